@@ -1,0 +1,12 @@
+"""The registry of ``graspgen`` tool subcommands (everything that is not fit/validate/test/predict).
+
+Each entry maps a subcommand to ``(module, one-line help)``. The module defines
+``add_arguments(parser: argparse.ArgumentParser)`` and ``run(args: argparse.Namespace) -> int``;
+it is imported only when its subcommand runs, so ``graspgen --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+TOOLS: dict[str, tuple[str, str]] = {
+    "demo": ("graspgen.cli.demo", "run the end-to-end demo on the built-in synthetic data"),
+}

@@ -1,0 +1,1 @@
+"""graspgen.data"""

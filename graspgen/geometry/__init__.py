@@ -1,0 +1,40 @@
+"""Pure geometry: rotations, frames, interpolation, surface sampling and signed distances.
+
+The lowest layer of graspgen: it imports nothing else from the package.
+"""
+
+from graspgen.geometry.frames import (
+    FloorTransform,
+    canonicalize_motion,
+    forward_direction,
+    from_pelvis_tokens,
+    object_frame,
+    to_pelvis_tokens,
+)
+from graspgen.geometry.interpolation import linear_interpolation
+from graspgen.geometry.mesh import as_trimesh, sample_surface, signed_distance
+from graspgen.geometry.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_rot6d,
+    rot6d_to_matrix,
+    rotation_about_z,
+)
+
+__all__ = [
+    "FloorTransform",
+    "as_trimesh",
+    "axis_angle_to_matrix",
+    "canonicalize_motion",
+    "forward_direction",
+    "from_pelvis_tokens",
+    "linear_interpolation",
+    "matrix_to_axis_angle",
+    "matrix_to_rot6d",
+    "object_frame",
+    "rot6d_to_matrix",
+    "rotation_about_z",
+    "sample_surface",
+    "signed_distance",
+    "to_pelvis_tokens",
+]

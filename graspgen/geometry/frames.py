@@ -1,0 +1,144 @@
+"""Body and object frames shared by every module (DESIGN.md §2).
+
+World is z-up with the floor at z = 0. A *rigid floor transform* here is a rotation about
+z followed by a horizontal translation; it never moves points vertically, so the floor stays
+at z = 0 in every frame we use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from graspgen.geometry.rotations import rotation_about_z
+
+__all__ = [
+    "FloorTransform",
+    "forward_direction",
+    "canonicalize_motion",
+    "object_frame",
+    "to_pelvis_tokens",
+    "from_pelvis_tokens",
+    "LEFT_HIP",
+    "RIGHT_HIP",
+    "PELVIS",
+]
+
+PELVIS, LEFT_HIP, RIGHT_HIP = 0, 1, 2
+
+
+def forward_direction(joints: Tensor) -> Tensor:
+    """Facing direction of bodies on the floor plane.
+
+    ``f = normalise(z × (right_hip − left_hip))`` with its z component removed; a body facing
+    +y has its right hip at +x.
+
+    Args:
+        joints: ``(..., J, 3)`` with the SMPL-X body joint order (left hip 1, right hip 2).
+
+    Returns:
+        ``(..., 3)`` unit vectors with zero z.
+    """
+    across = joints[..., RIGHT_HIP, :] - joints[..., LEFT_HIP, :]
+    up = torch.zeros_like(across)
+    up[..., 2] = 1.0
+    f = torch.cross(up, across, dim=-1)
+    f = torch.cat([f[..., :2], torch.zeros_like(f[..., 2:])], dim=-1)
+    return torch.nn.functional.normalize(f, dim=-1, eps=1e-8)
+
+
+@dataclass
+class FloorTransform:
+    """``x_local = R @ (x_world − t)`` with ``R`` a rotation about z and ``t = (tx, ty, 0)``.
+
+    Attributes:
+        rotation: ``(B, 3, 3)``.
+        translation: ``(B, 3)``, z component zero.
+    """
+
+    rotation: Tensor
+    translation: Tensor
+
+    def apply(self, points: Tensor) -> Tensor:
+        """World → local. ``points (B, ..., 3)`` → same shape."""
+        b = points.shape[0]
+        flat = points.reshape(b, -1, 3) - self.translation[:, None, :]
+        return (flat @ self.rotation.transpose(1, 2)).reshape(points.shape)
+
+    def invert(self, points: Tensor) -> Tensor:
+        """Local → world, the exact inverse of :meth:`apply`."""
+        b = points.shape[0]
+        flat = points.reshape(b, -1, 3) @ self.rotation
+        return (flat + self.translation[:, None, :]).reshape(points.shape)
+
+    @property
+    def yaw(self) -> Tensor:
+        """``(B,)`` the rotation angle about z in radians."""
+        return torch.atan2(self.rotation[:, 1, 0], self.rotation[:, 0, 0])
+
+    @classmethod
+    def from_yaw_translation(cls, yaw: Tensor, translation: Tensor) -> FloorTransform:
+        """Build from ``yaw (B,)`` and ``translation (B, 3)`` (its z is dropped)."""
+        t = translation.clone()
+        t[:, 2] = 0.0
+        return cls(rotation=rotation_about_z(yaw), translation=t)
+
+    def to(self, *args, **kwargs) -> FloorTransform:
+        return FloorTransform(self.rotation.to(*args, **kwargs), self.translation.to(*args, **kwargs))
+
+
+def canonicalize_motion(joints: Tensor, frame: int = 0) -> tuple[Tensor, FloorTransform]:
+    """Put motions in the canonical motion frame.
+
+    The pelvis of frame ``frame`` goes to x = y = 0 (z unchanged) and that frame's forward
+    direction becomes +y.
+
+    Args:
+        joints: ``(B, T, J, 3)`` world joints.
+        frame: the reference frame index.
+
+    Returns:
+        ``(canonical joints (B, T, J, 3), transform)``; apply ``transform`` to any other
+        points of the same motions (markers, object) and ``transform.invert`` to go back.
+    """
+    ref = joints[:, frame]
+    fwd = forward_direction(ref)
+    heading = torch.atan2(fwd[:, 1], fwd[:, 0])
+    # Rotate the heading onto +y (angle pi/2).
+    transform = FloorTransform.from_yaw_translation(torch.pi / 2 - heading, ref[:, PELVIS])
+    return transform.apply(joints), transform
+
+
+def object_frame(object_points: Tensor) -> FloorTransform:
+    """The grasp frame: the object centroid at x = y = 0, z and orientation unchanged.
+
+    Args:
+        object_points: ``(B, P, 3)`` object surface points in world coordinates.
+
+    Returns:
+        A :class:`FloorTransform` with identity rotation. The object height is
+        ``object_points.mean(1)[:, 2]``, which the transform leaves unchanged.
+    """
+    centroid = object_points.mean(dim=1)
+    zero_yaw = torch.zeros(object_points.shape[0], dtype=object_points.dtype, device=object_points.device)
+    return FloorTransform.from_yaw_translation(zero_yaw, centroid)
+
+
+def to_pelvis_tokens(joints: Tensor) -> Tensor:
+    """Infilling layout: token 0 = pelvis position, tokens 1..J = joints − pelvis.
+
+    Args:
+        joints: ``(B, T, J, 3)`` (canonical frame).
+
+    Returns:
+        ``(B, T, J + 1, 3)``.
+    """
+    pelvis = joints[..., PELVIS : PELVIS + 1, :]
+    return torch.cat([pelvis, joints - pelvis], dim=-2)
+
+
+def from_pelvis_tokens(tokens: Tensor) -> Tensor:
+    """Inverse of :func:`to_pelvis_tokens`: ``(B, T, J + 1, 3)`` → ``(B, T, J, 3)``."""
+    return tokens[..., 1:, :] + tokens[..., :1, :]
