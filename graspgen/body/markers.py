@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 
 import torch
@@ -107,7 +107,7 @@ def _indices(values) -> Tensor:
     return torch.tensor(sorted(values), dtype=torch.long)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _raw_groups() -> tuple[tuple[str, float, tuple[tuple[str, int], ...]], ...]:
     text = resources.files("graspgen.body").joinpath("data/smplx_markerset.json").read_text()
     groups = []
@@ -117,7 +117,7 @@ def _raw_groups() -> tuple[tuple[str, float, tuple[tuple[str, int], ...]], ...]:
     return tuple(groups)
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_marker_set(name: str = "f15_p22") -> MarkerSet:
     """Load a marker set by name (``"f15_p22"``, 143 markers, or ``"f0_p5"``, 79 markers).
 

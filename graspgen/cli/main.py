@@ -49,7 +49,12 @@ def run_lightning_cli(args: Sequence[str]) -> None:
 
     for package in REGISTERED_PACKAGES:
         importlib.import_module(package)
-    GraspgenLightningCLI(args=list(args))
+    # LightningCLI warns when it is given args while sys.argv also has some; ours come from sys.argv.
+    saved, sys.argv = sys.argv, sys.argv[:1]
+    try:
+        GraspgenLightningCLI(args=list(args))
+    finally:
+        sys.argv = saved
 
 
 def run_tool(name: str, args: Sequence[str]) -> int:
