@@ -1,1 +1,25 @@
-"""graspgen.data"""
+"""Readers of the real datasets, streaming caches and LightningDataModules (docs/cache-format.md)."""
+
+from graspgen.data.cache import (
+    CacheFormatError,
+    GraspPoseCache,
+    GraspPoseCacheWriter,
+    MotionCache,
+    MotionCacheWriter,
+    file_sha256,
+    foot_contact_labels,
+    open_cache,
+    read_manifest,
+)
+
+__all__ = [
+    "CacheFormatError",
+    "GraspPoseCache",
+    "GraspPoseCacheWriter",
+    "MotionCache",
+    "MotionCacheWriter",
+    "file_sha256",
+    "foot_contact_labels",
+    "open_cache",
+    "read_manifest",
+]
