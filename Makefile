@@ -16,7 +16,6 @@ $(PY):
 
 # torch first, from the constraints file (the CPU wheel on this machine), then the package.
 $(STAMP): $(PY) pyproject.toml constraints.txt
-	$(PIP) install -q --upgrade pip
 	$(PIP) install -q -c constraints.txt torch
 	$(PIP) install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
