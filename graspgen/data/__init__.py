@@ -11,8 +11,18 @@ from graspgen.data.cache import (
     open_cache,
     read_manifest,
 )
+from graspgen.data.datamodules import (
+    FramesDataModule,
+    GraspMotionDataModule,
+    GraspPoseDataModule,
+    MotionClipsDataModule,
+)
 
 __all__ = [
+    "FramesDataModule",
+    "GraspMotionDataModule",
+    "GraspPoseDataModule",
+    "MotionClipsDataModule",
     "CacheFormatError",
     "GraspPoseCache",
     "GraspPoseCacheWriter",

@@ -35,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zlib
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -61,6 +62,7 @@ __all__ = [
     "read_manifest",
     "foot_contact_labels",
     "file_sha256",
+    "object_seed",
     "atomic_write_text",
     "atomic_write_json",
 ]
@@ -108,6 +110,11 @@ def file_sha256(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
         while block := f.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def object_seed(name: str) -> int:
+    """The surface-sampling seed of an object: CRC32 of its name, so an object always gets the same points."""
+    return zlib.crc32(name.encode("utf-8"))
 
 
 def _npy_header(dtype: np.dtype, shape: tuple[int, ...]) -> bytes:

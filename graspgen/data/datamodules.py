@@ -1,0 +1,552 @@
+"""LightningDataModules over the caches of ``docs/cache-format.md``.
+
+Every DataModule reads any cache of its kind (``graspgen preprocess amass|grab`` or the synthetic
+generator). ``cache_dir`` may be the cache folder itself (holding ``manifest.json``) or a cache root
+holding ``motion/``, ``grasp_motion/``, ``grasp_pose/``.
+
+Batches are dicts of tensors, fetched a whole batch at a time: the datasets implement
+``__getitems__`` so the DataLoader asks for all indices of a batch at once and every array is read
+with one fancy index into its memory map (no per-sample Python loop, no per-sample file access).
+
+Splits come from the ``split`` field the preprocessor wrote per sequence / grasp (DESIGN.md §3:
+GRAB motion s1–s8 train / s9–s10 test; AMASS train / val sub-datasets; grasp poses hold out
+objects) and are selected with ``train_splits``, ``val_splits``, ``test_splits``. When the
+``val_splits`` select nothing (GRAB motion has no val subjects), validation uses ``test_splits``
+and logs that it does.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from lightning.pytorch import LightningDataModule
+from torch import Tensor
+from torch.utils.data import DataLoader, Dataset, default_collate
+
+from graspgen.data.cache import (
+    CacheFormatError,
+    GraspPoseCache,
+    MotionCache,
+    object_seed,
+    read_manifest,
+)
+from graspgen.geometry.frames import (
+    FloorTransform,
+    canonicalize_motion,
+    object_frame,
+    to_pelvis_tokens,
+)
+
+_log = logging.getLogger(__name__)
+
+__all__ = [
+    "FramesDataModule",
+    "MotionClipsDataModule",
+    "GraspPoseDataModule",
+    "GraspMotionDataModule",
+    "FramesDataset",
+    "MotionClipsDataset",
+    "GraspPoseDataset",
+    "GraspMotionDataset",
+    "resolve_cache_dir",
+    "clip_window_starts",
+]
+
+
+def resolve_cache_dir(cache_dir: str | os.PathLike, kinds: tuple[str, ...]) -> Path:
+    """The folder of a cache of one of ``kinds``: ``cache_dir`` itself or ``cache_dir/<kind>``.
+
+    Raises:
+        CacheFormatError: neither holds a finished cache of those kinds.
+    """
+    root = Path(cache_dir)
+    if (root / "manifest.json").is_file():
+        read_manifest(root, kinds)  # raises on a wrong kind
+        return root
+    for kind in kinds:
+        if (root / kind / "manifest.json").is_file():
+            return root / kind
+    raise CacheFormatError(f"{root}: no finished cache of kind {' or '.join(kinds)} (looked for {root}/manifest.json and {root}/<kind>/manifest.json)")
+
+
+def clip_window_starts(starts: np.ndarray, lengths: np.ndarray, clip_length: int, stride: int) -> np.ndarray:
+    """First rows of every ``clip_length`` window taken every ``stride`` frames inside each sequence.
+
+    Args:
+        starts, lengths: ``(S,)`` sequence start rows and lengths.
+
+    Returns:
+        ``(W,)`` int64 window start rows; sequences shorter than ``clip_length`` give none.
+    """
+    if stride < 1:
+        raise ValueError(f"stride must be ≥ 1, got {stride}")
+    counts = np.maximum((lengths - clip_length) // stride + 1, 0)
+    if counts.sum() == 0:
+        return np.zeros(0, dtype=np.int64)
+    seq = np.repeat(np.arange(len(starts)), counts)
+    first = np.cumsum(counts) - counts
+    offset = (np.arange(counts.sum()) - first[seq]) * stride
+    return (starts[seq] + offset).astype(np.int64)
+
+
+def _collate(data):
+    """Batches from ``__getitems__`` are already dicts of batched tensors."""
+    return data if isinstance(data, dict) else default_collate(data)
+
+
+def _t(a: np.ndarray) -> Tensor:
+    return torch.from_numpy(np.ascontiguousarray(a))
+
+
+class _BatchedDataset(Dataset):
+    """Map-style dataset over index rows of a cache, fetched a batch at a time.
+
+    The memory maps are opened lazily in each process (they are not pickled to workers).
+    """
+
+    def __init__(self, cache_path: Path, index: np.ndarray, train: bool = False) -> None:
+        self.cache_path = Path(cache_path)
+        self.index = np.asarray(index, dtype=np.int64)
+        self.train = train
+        self._cache = None
+
+    def _open(self):
+        raise NotImplementedError
+
+    @property
+    def cache(self):
+        if self._cache is None:
+            self._cache = self._open()
+        return self._cache
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_cache"] = None
+        return state
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitems__(self, indices) -> dict[str, Tensor]:
+        return self.fetch(self.index[np.asarray(indices, dtype=np.int64)])
+
+    def __getitem__(self, i: int) -> dict[str, Tensor]:
+        return {k: v[0] for k, v in self.fetch(self.index[[int(i)]]).items()}
+
+    def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
+        raise NotImplementedError
+
+
+class FramesDataset(_BatchedDataset):
+    """Single frames of a motion cache, each in its own canonical frame.
+
+    Batch: ``markers (B, 143, 3)``, ``joints (B, 22, 3)`` with the pelvis at x = y = 0, facing +y,
+    z kept.
+    """
+
+    def _open(self) -> MotionCache:
+        return MotionCache.open(self.cache_path)
+
+    def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
+        c = self.cache
+        joints = _t(c.joints[rows])[:, None]  # (B, 1, 22, 3)
+        canon, transform = canonicalize_motion(joints)
+        markers = transform.apply(_t(c.markers[rows]))
+        return {"markers": markers, "joints": canon[:, 0]}
+
+
+def _clip_batch(c: MotionCache, rows: np.ndarray, clip_length: int) -> tuple[dict[str, Tensor], FloorTransform]:
+    """Canonical clips starting at ``rows (B,)``; see :class:`MotionClipsDataset`."""
+    frames = (rows[:, None] + np.arange(clip_length)).reshape(-1)
+    b = len(rows)
+    joints = _t(c.joints[frames]).reshape(b, clip_length, -1, 3)
+    markers = _t(c.markers[frames]).reshape(b, clip_length, -1, 3)
+    contact = _t(c.foot_contact[frames]).reshape(b, clip_length, 4)
+    canon, transform = canonicalize_motion(joints)
+    batch = {
+        "joints": canon,
+        "tokens": to_pelvis_tokens(canon),
+        "markers": transform.apply(markers),
+        "foot_contact": contact,
+        "yaw": transform.yaw,
+        "translation": transform.translation,
+    }
+    return batch, transform
+
+
+class MotionClipsDataset(_BatchedDataset):
+    """``clip_length``-frame windows of a motion cache in the canonical motion frame.
+
+    Batch: ``joints (B, T, 22, 3)``, ``tokens (B, T, 23, 3)`` (pelvis-token layout),
+    ``markers (B, T, 143, 3)``, ``foot_contact (B, T, 4)`` bool (joints 7, 8, 10, 11),
+    ``yaw (B,)`` and ``translation (B, 3)``: the :class:`FloorTransform` that canonicalised the
+    clip (``FloorTransform.from_yaw_translation(yaw, translation).invert`` gives world back).
+    """
+
+    def __init__(self, cache_path: Path, index: np.ndarray, clip_length: int = 61, train: bool = False) -> None:
+        super().__init__(cache_path, index, train)
+        self.clip_length = clip_length
+
+    def _open(self) -> MotionCache:
+        return MotionCache.open(self.cache_path)
+
+    def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
+        return _clip_batch(self.cache, rows, self.clip_length)[0]
+
+
+class GraspMotionDataset(MotionClipsDataset):
+    """Clips of a grasp_motion cache ending at the grasp, with their end poses and the object.
+
+    Batch: the :class:`MotionClipsDataset` keys plus ``start_joints``, ``end_joints (B, 22, 3)``,
+    ``start_markers``, ``end_markers (B, 143, 3)`` (canonical), ``object_points (B, P, 3)``: the
+    object's surface points posed at the grasp (last) frame, in the clip's canonical frame, and
+    ``object_id (B,)``: the row of the object table.
+
+    Args:
+        object_of_row: ``(W,)`` object-table row of each clip (parallel to ``index``).
+        object_points: ``(O, P, 3)`` object surface points in the object mesh frame.
+    """
+
+    def __init__(self, cache_path: Path, index: np.ndarray, object_of_row: np.ndarray, object_points: np.ndarray, clip_length: int = 61, train: bool = False) -> None:
+        super().__init__(cache_path, index, clip_length, train)
+        self.object_of_row = np.asarray(object_of_row, dtype=np.int64)
+        self.object_points = np.asarray(object_points, dtype=np.float32)
+
+    def __getitems__(self, indices) -> dict[str, Tensor]:
+        indices = np.asarray(indices, dtype=np.int64)
+        return self._fetch(self.index[indices], self.object_of_row[indices])
+
+    def __getitem__(self, i: int) -> dict[str, Tensor]:
+        return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
+
+    def _fetch(self, rows: np.ndarray, object_ids: np.ndarray) -> dict[str, Tensor]:
+        c = self.cache
+        batch, transform = _clip_batch(c, rows, self.clip_length)
+        last = rows + self.clip_length - 1
+        rot = _t(c.object_rotation[last])  # (B, 3, 3)
+        transl = _t(c.object_transl[last])  # (B, 3)
+        points = _t(self.object_points[object_ids]) @ rot.transpose(1, 2) + transl[:, None]
+        batch.update(
+            start_joints=batch["joints"][:, 0],
+            end_joints=batch["joints"][:, -1],
+            start_markers=batch["markers"][:, 0],
+            end_markers=batch["markers"][:, -1],
+            object_points=transform.apply(points),
+            object_id=_t(object_ids),
+        )
+        return batch
+
+
+class GraspPoseDataset(_BatchedDataset):
+    """Grasps of a grasp_pose cache in the object frame (DESIGN.md §2).
+
+    The object's points are posed with the grasp's object pose; the frame puts the posed points'
+    centroid at x = y = 0 (z kept) and, when ``yaw_augmentation`` and training, rotates markers,
+    points and normals about the vertical axis through the centroid by a uniform random yaw.
+
+    Batch: ``markers (B, 143, 3)``, ``marker_contact (B, 143)`` float, ``object_points (B, P, 3)``,
+    ``object_normals (B, P, 3)``, ``object_contact (B, P)`` float, ``object_height (B,)`` (centroid z),
+    ``object_id (B,)`` int64.
+    """
+
+    def __init__(self, cache_path: Path, index: np.ndarray, train: bool = False, yaw_augmentation: bool = True) -> None:
+        super().__init__(cache_path, index, train)
+        self.yaw_augmentation = yaw_augmentation
+
+    def _open(self) -> GraspPoseCache:
+        return GraspPoseCache.open(self.cache_path)
+
+    def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
+        c = self.cache
+        oid = np.asarray(c.object_id[rows])
+        rot = _t(c.object_rotation[rows])
+        transl = _t(c.object_transl[rows])
+        points = _t(c.object_points[oid]) @ rot.transpose(1, 2) + transl[:, None]
+        normals = _t(c.object_normals[oid]) @ rot.transpose(1, 2)
+        frame = object_frame(points)
+        if self.train and self.yaw_augmentation:
+            yaw = torch.rand(len(rows), dtype=points.dtype) * (2 * math.pi)
+            frame = FloorTransform.from_yaw_translation(yaw, frame.translation)
+        return {
+            "markers": frame.apply(_t(c.markers[rows])),
+            "marker_contact": _t(c.marker_contact[rows]).float(),
+            "object_points": frame.apply(points),
+            "object_normals": normals @ frame.rotation.transpose(1, 2),
+            "object_contact": _t(c.object_contact[rows]).float(),
+            "object_height": points.mean(dim=1)[:, 2],
+            "object_id": _t(oid),
+        }
+
+
+# ----------------------------------------------------------------------------------------------
+# DataModules
+
+
+class _CacheDataModule(LightningDataModule):
+    kinds: tuple[str, ...] = ()
+
+    def __init__(
+        self,
+        cache_dir: str,
+        batch_size: int,
+        num_workers: int = 0,
+        train_splits: tuple[str, ...] = ("train",),
+        val_splits: tuple[str, ...] = ("val",),
+        test_splits: tuple[str, ...] = ("test",),
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__()
+        self.cache_dir = cache_dir
+        self.batch_size = batch_size
+        self.num_workers = num_workers
+        self.train_splits = tuple(train_splits)
+        self.val_splits = tuple(val_splits)
+        self.test_splits = tuple(test_splits)
+        self.pin_memory = pin_memory
+        self.datasets: dict[str, Dataset] = {}
+
+    @property
+    def cache_path(self) -> Path:
+        return resolve_cache_dir(self.cache_dir, self.kinds)
+
+    def _dataset(self, splits: tuple[str, ...], train: bool) -> Dataset:
+        raise NotImplementedError
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.datasets:
+            return
+        self.datasets["train"] = self._dataset(self.train_splits, train=True)
+        val = self._dataset(self.val_splits, train=False)
+        if len(val) == 0 and self.val_splits != self.test_splits:
+            _log.info("%s: no samples in val splits %s; validating on %s", self.cache_path, self.val_splits, self.test_splits)
+            val = self._dataset(self.test_splits, train=False)
+        self.datasets["val"] = val
+        self.datasets["test"] = self._dataset(self.test_splits, train=False)
+
+    def _loader(self, name: str, shuffle: bool) -> DataLoader:
+        if not self.datasets:
+            self.setup()
+        return DataLoader(
+            self.datasets[name],
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            collate_fn=_collate,
+            pin_memory=self.pin_memory,
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", shuffle=False)
+
+
+class FramesDataModule(_CacheDataModule):
+    """Single frames (markers, joints) of a motion cache, for the spatial and lift-up tasks.
+
+    Batch: ``markers (B, 143, 3)``, ``joints (B, 22, 3)``, each frame in its own canonical frame
+    (pelvis at x = y = 0, facing +y, z kept).
+
+    Args:
+        cache_dir: a ``motion`` (or ``grasp_motion``) cache folder or a cache root.
+        batch_size, num_workers: DataLoader settings.
+        frame_stride: keep every ``frame_stride``-th frame of each sequence (neighbouring frames
+            at 30 fps are nearly identical).
+        train_splits, val_splits, test_splits: ``split`` values of the sequences of each stage.
+    """
+
+    kinds = ("motion", "grasp_motion")
+
+    def __init__(
+        self,
+        cache_dir: str,
+        batch_size: int = 256,
+        num_workers: int = 0,
+        frame_stride: int = 1,
+        train_splits: tuple[str, ...] = ("train",),
+        val_splits: tuple[str, ...] = ("val",),
+        test_splits: tuple[str, ...] = ("test",),
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        if frame_stride < 1:
+            raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
+        self.frame_stride = frame_stride
+        self.save_hyperparameters()
+
+    def _dataset(self, splits, train):
+        path = self.cache_path
+        starts, lengths = MotionCache.open(path).starts_lengths(splits)
+        return FramesDataset(path, clip_window_starts(starts, lengths, 1, self.frame_stride), train=train)
+
+
+class MotionClipsDataModule(_CacheDataModule):
+    """``clip_length``-frame windows (T = 61 at 30 fps) of a motion cache, canonical motion frame.
+
+    Batch: ``joints (B, 61, 22, 3)``, ``tokens (B, 61, 23, 3)``, ``markers (B, 61, 143, 3)``,
+    ``foot_contact (B, 61, 4)`` bool, ``yaw (B,)``, ``translation (B, 3)`` (see
+    :class:`MotionClipsDataset`).
+
+    Args:
+        cache_dir: a ``motion`` (or ``grasp_motion``) cache folder or a cache root.
+        stride: frames between consecutive training windows of a sequence.
+        eval_stride: the same for validation and test.
+        clip_length: T.
+    """
+
+    kinds = ("motion", "grasp_motion")
+
+    def __init__(
+        self,
+        cache_dir: str,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        clip_length: int = 61,
+        stride: int = 10,
+        eval_stride: int = 30,
+        train_splits: tuple[str, ...] = ("train",),
+        val_splits: tuple[str, ...] = ("val",),
+        test_splits: tuple[str, ...] = ("test",),
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        self.clip_length, self.stride, self.eval_stride = clip_length, stride, eval_stride
+        self.save_hyperparameters()
+
+    def _dataset(self, splits, train):
+        path = self.cache_path
+        starts, lengths = MotionCache.open(path).starts_lengths(splits)
+        index = clip_window_starts(starts, lengths, self.clip_length, self.stride if train else self.eval_stride)
+        return MotionClipsDataset(path, index, self.clip_length, train=train)
+
+
+class GraspPoseDataModule(_CacheDataModule):
+    """Grasp poses in the object frame, with contacts and the object's points and normals.
+
+    Batch: ``markers (B, 143, 3)``, ``marker_contact (B, 143)``, ``object_points (B, 2048, 3)``,
+    ``object_normals (B, 2048, 3)``, ``object_contact (B, 2048)``, ``object_height (B,)``,
+    ``object_id (B,)`` (see :class:`GraspPoseDataset`). The split of a grasp is its object's
+    split (held-out objects).
+
+    Args:
+        cache_dir: a ``grasp_pose`` cache folder or a cache root.
+        yaw_augmentation: random yaw about the object's vertical axis in training batches.
+    """
+
+    kinds = ("grasp_pose",)
+
+    def __init__(
+        self,
+        cache_dir: str,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        yaw_augmentation: bool = True,
+        train_splits: tuple[str, ...] = ("train",),
+        val_splits: tuple[str, ...] = ("val",),
+        test_splits: tuple[str, ...] = ("test",),
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        self.yaw_augmentation = yaw_augmentation
+        self.save_hyperparameters()
+
+    def _dataset(self, splits, train):
+        path = self.cache_path
+        cache = GraspPoseCache.open(path)
+        split_of_grasp = np.array([g["split"] for g in cache.grasps])
+        index = np.flatnonzero(np.isin(split_of_grasp, list(splits))) if len(split_of_grasp) else np.zeros(0, np.int64)
+        return GraspPoseDataset(path, index, train=train, yaw_augmentation=self.yaw_augmentation)
+
+
+def load_object_table(cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048) -> tuple[list[str], np.ndarray]:
+    """Object surface points ``(O, P, 3)`` for the named objects, in the object mesh frame.
+
+    Looks in ``objects_cache`` (a grasp_pose cache; default the sibling ``../grasp_pose``) and
+    otherwise samples ``../objects/<name>.ply`` with the object's seed.
+
+    Returns:
+        ``(object names in table order, points (O, P, 3) float32)``.
+    """
+    names = sorted(set(names))
+    table: dict[str, np.ndarray] = {}
+    pose_dir = Path(objects_cache) if objects_cache else cache_path.parent / "grasp_pose"
+    if (pose_dir / "manifest.json").is_file():
+        pose = GraspPoseCache.open(pose_dir)
+        for i, o in enumerate(pose.objects):
+            if o["name"] in names:
+                table[o["name"]] = np.asarray(pose.object_points[i])
+    missing = [n for n in names if n not in table]
+    if missing:
+        import trimesh
+
+        from graspgen.geometry.mesh import sample_surface
+
+        for name in missing:
+            mesh_path = cache_path.parent / "objects" / f"{name}.ply"
+            if not mesh_path.is_file():
+                raise CacheFormatError(f"{cache_path}: object {name!r} is in no grasp_pose cache ({pose_dir}) and its mesh {mesh_path} is missing")
+            table[name] = sample_surface(trimesh.load(mesh_path, force="mesh", process=False), num_points, seed=object_seed(name))[0]
+    return names, np.stack([table[n] for n in names]).astype(np.float32) if names else np.zeros((0, num_points, 3), np.float32)
+
+
+class GraspMotionDataModule(_CacheDataModule):
+    """Clips of a grasp_motion cache that end at the grasp, with start/end poses and the object.
+
+    Batch: the :class:`MotionClipsDataModule` keys plus ``start_joints``, ``end_joints (B, 22, 3)``,
+    ``start_markers``, ``end_markers (B, 143, 3)``, ``object_points (B, 2048, 3)`` in the clip's
+    canonical frame and ``object_id (B,)`` (row of :attr:`object_names`). Each clip is the
+    ``clip_length`` frames ending at its ``grasp_frame`` (default: its last frame).
+
+    Args:
+        cache_dir: a ``grasp_motion`` cache folder or a cache root.
+        objects_cache: grasp_pose cache holding the object points (default: sibling ``grasp_pose``,
+            else the meshes in sibling ``objects/``).
+    """
+
+    kinds = ("grasp_motion",)
+
+    def __init__(
+        self,
+        cache_dir: str,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        clip_length: int = 61,
+        objects_cache: str | None = None,
+        train_splits: tuple[str, ...] = ("train",),
+        val_splits: tuple[str, ...] = ("val",),
+        test_splits: tuple[str, ...] = ("test",),
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        self.clip_length = clip_length
+        self.objects_cache = objects_cache
+        self.object_names: list[str] = []
+        self._object_points: np.ndarray | None = None
+        self.save_hyperparameters()
+
+    def _dataset(self, splits, train):
+        path = self.cache_path
+        cache = MotionCache.open(path, kinds=("grasp_motion",))
+        if self._object_points is None:
+            self.object_names, self._object_points = load_object_table(path, [s.get("object", "") for s in cache.sequences], self.objects_cache)
+        ids = {n: i for i, n in enumerate(self.object_names)}
+        rows, objects = [], []
+        for s in cache.sequences:
+            if s["split"] not in splits:
+                continue
+            end = s["start"] + int(s.get("grasp_frame", s["length"] - 1))
+            if end - self.clip_length + 1 < s["start"]:
+                continue  # shorter than a clip before the grasp
+            rows.append(end - self.clip_length + 1)
+            objects.append(ids[s.get("object", "")])
+        return GraspMotionDataset(path, np.array(rows, np.int64), np.array(objects, np.int64), self._object_points, self.clip_length, train=train)

@@ -1,0 +1,178 @@
+"""The four DataModules: batch keys, shapes, frames and splits on caches of every kind."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from graspgen.data import (
+    FramesDataModule,
+    GraspMotionDataModule,
+    GraspPoseCache,
+    GraspPoseDataModule,
+    MotionCache,
+    MotionClipsDataModule,
+)
+from graspgen.data.cache import CacheFormatError
+from graspgen.data.datamodules import clip_window_starts
+from graspgen.geometry.frames import FloorTransform, forward_direction, from_pelvis_tokens
+
+
+def _first(dm, stage="train"):
+    dm.setup("fit")
+    loader = {"train": dm.train_dataloader, "val": dm.val_dataloader, "test": dm.test_dataloader}[stage]()
+    return next(iter(loader))
+
+
+def _assert_facing_plus_y(joints_frame):
+    """``joints_frame (B, 22, 3)`` has the pelvis at x = y = 0 and faces +y."""
+    torch.testing.assert_close(joints_frame[:, 0, :2], torch.zeros_like(joints_frame[:, 0, :2]), atol=1e-5, rtol=0)
+    fwd = forward_direction(joints_frame)
+    torch.testing.assert_close(fwd, torch.tensor([0.0, 1.0, 0.0]).expand_as(fwd), atol=1e-5, rtol=0)
+
+
+def test_clip_window_starts():
+    starts = clip_window_starts(np.array([0, 100, 130]), np.array([100, 30, 25]), 25, 10)
+    assert starts.tolist() == [0, 10, 20, 30, 40, 50, 60, 70, 100, 130]
+
+
+def test_frames_datamodule(tiny_cache_root):
+    dm = FramesDataModule(str(tiny_cache_root), batch_size=8)
+    batch = _first(dm)
+    assert set(batch) == {"markers", "joints"}
+    assert batch["markers"].shape == (8, 143, 3) and batch["joints"].shape == (8, 22, 3)
+    assert batch["markers"].dtype == torch.float32
+    _assert_facing_plus_y(batch["joints"])
+    cache = MotionCache.open(tiny_cache_root / "motion")
+    train_frames = sum(s["length"] for s in cache.sequences if s["split"] == "train")
+    assert len(dm.datasets["train"]) == train_frames and len(dm.datasets["val"]) == 65
+    # z is kept and distances within a frame are preserved.
+    row = int(dm.datasets["val"].index[0])
+    sample = dm.datasets["val"][0]
+    np.testing.assert_allclose(sample["joints"][:, 2].numpy(), cache.joints[row, :, 2], atol=1e-6)
+    d_world = np.linalg.norm(cache.markers[row] - cache.joints[row, :1], axis=-1)
+    d_canon = (sample["markers"] - sample["joints"][:1]).norm(dim=-1).numpy()
+    np.testing.assert_allclose(d_canon, d_world, atol=1e-5)
+    assert len(FramesDataModule(str(tiny_cache_root / "motion"), batch_size=4, frame_stride=10)._dataset(("train",), True)) == 9 + 7 + 4
+
+
+def test_motion_clips_undo_canonicalisation(tiny_cache_root):
+    dm = MotionClipsDataModule(str(tiny_cache_root), batch_size=4, stride=5)
+    batch = _first(dm, "train")
+    b = batch["joints"].shape[0]
+    assert batch["joints"].shape == (b, 61, 22, 3) and batch["tokens"].shape == (b, 61, 23, 3)
+    assert batch["markers"].shape == (b, 61, 143, 3) and batch["foot_contact"].shape == (b, 61, 4)
+    assert batch["foot_contact"].dtype == torch.bool and batch["yaw"].shape == (b,) and batch["translation"].shape == (b, 3)
+    _assert_facing_plus_y(batch["joints"][:, 0])
+    torch.testing.assert_close(from_pelvis_tokens(batch["tokens"]), batch["joints"], atol=1e-6, rtol=0)
+    # The stored transform maps the clip back to the cache's world rows exactly.
+    ds = dm.datasets["train"]
+    cache = MotionCache.open(tiny_cache_root / "motion")
+    rows = ds.index[:3]
+    test_batch = ds.__getitems__([0, 1, 2])
+    transform = FloorTransform.from_yaw_translation(test_batch["yaw"], test_batch["translation"])
+    frames = rows[:, None] + np.arange(61)
+    torch.testing.assert_close(transform.invert(test_batch["joints"]), torch.from_numpy(cache.joints[frames]), atol=2e-6, rtol=0)
+    torch.testing.assert_close(transform.invert(test_batch["markers"]), torch.from_numpy(cache.markers[frames]), atol=2e-6, rtol=0)
+    np.testing.assert_array_equal(test_batch["foot_contact"].numpy(), cache.foot_contact[frames])
+    # Windows: the 90- and 70-frame train sequences at stride 5 (the 40-frame one is too short).
+    assert len(dm.datasets["train"]) == 6 + 2 and len(dm.datasets["test"]) == 1
+
+
+def test_val_falls_back_to_test(tiny_cache_root, caplog):
+    dm = MotionClipsDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",))
+    with caplog.at_level("INFO", logger="graspgen.data.datamodules"):
+        dm.setup("fit")
+    assert "validating on ('test',)" in caplog.text
+    assert len(dm.datasets["val"]) == len(dm.datasets["test"]) == 1
+
+
+def test_grasp_pose_datamodule(tiny_cache_root):
+    dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, yaw_augmentation=False)
+    dm.setup("fit")
+    batch = next(iter(dm.train_dataloader()))
+    assert batch["markers"].shape == (2, 143, 3) and batch["marker_contact"].shape == (2, 143)
+    assert batch["object_points"].shape == (2, 2048, 3) and batch["object_normals"].shape == (2, 2048, 3)
+    assert batch["object_contact"].shape == (2, 2048) and batch["object_height"].shape == (2,)
+    assert batch["marker_contact"].dtype == torch.float32 and batch["object_id"].dtype == torch.int64
+    assert (batch["object_id"] == 0).all()  # train = the box only (held-out objects)
+    centroid = batch["object_points"].mean(1)
+    torch.testing.assert_close(centroid[:, :2], torch.zeros(2, 2), atol=1e-5, rtol=0)
+    torch.testing.assert_close(centroid[:, 2], batch["object_height"])
+    # Reference computed another way: pose the points and shift by the centroid.
+    cache = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    g = int(dm.datasets["train"].index[0])
+    sample = dm.datasets["train"][0]
+    world = cache.object_points[0] @ cache.object_rotation[g].T + cache.object_transl[g]
+    c = world.mean(0) * [1, 1, 0]
+    np.testing.assert_allclose(sample["object_points"].numpy(), world - c, atol=1e-5)
+    np.testing.assert_allclose(sample["markers"].numpy(), cache.markers[g] - c, atol=1e-5)
+    np.testing.assert_allclose(sample["object_normals"].numpy(), cache.object_normals[0] @ cache.object_rotation[g].T, atol=1e-6)
+    np.testing.assert_array_equal(sample["object_contact"].numpy() > 0.5, cache.object_contact[g])
+    assert len(dm.datasets["test"]) == 3 and (dm.datasets["val"] is not None)
+
+
+def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
+    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, yaw_augmentation=False)
+    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, yaw_augmentation=True)
+    plain.setup(), aug.setup()
+    a, b = plain.datasets["train"].__getitems__([0, 1, 2]), aug.datasets["train"].__getitems__([0, 1, 2])
+    assert not torch.allclose(a["markers"], b["markers"], atol=1e-3)
+    # Same heights and the same horizontal radius about the object axis; contacts unchanged.
+    torch.testing.assert_close(a["markers"][..., 2], b["markers"][..., 2])
+    torch.testing.assert_close(a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(a["object_contact"], b["object_contact"])
+    # Validation batches are not augmented.
+    torch.testing.assert_close(plain.datasets["test"][0]["markers"], aug.datasets["test"][0]["markers"])
+
+
+def test_grasp_motion_datamodule(tiny_cache_root):
+    dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2)
+    batch = _first(dm)
+    assert batch["joints"].shape == (2, 61, 22, 3) and batch["tokens"].shape == (2, 61, 23, 3)
+    for key in ("start_joints", "end_joints"):
+        assert batch[key].shape == (2, 22, 3)
+    for key in ("start_markers", "end_markers"):
+        assert batch[key].shape == (2, 143, 3)
+    assert batch["object_points"].shape == (2, 2048, 3) and batch["object_id"].shape == (2,)
+    torch.testing.assert_close(batch["end_markers"], batch["markers"][:, -1])
+    assert dm.object_names == ["ball", "box"]
+    # The object goes back to world exactly like the body.
+    cache = MotionCache.open(tiny_cache_root / "grasp_motion")
+    pose = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    s = dm.datasets["test"][0]
+    transform = FloorTransform.from_yaw_translation(s["yaw"][None], s["translation"][None])
+    row = cache.sequences[2]["start"] + 60
+    world = pose.object_points[0] @ cache.object_rotation[row].T + cache.object_transl[row]
+    torch.testing.assert_close(transform.invert(s["object_points"][None])[0], torch.from_numpy(world.astype(np.float32)), atol=2e-6, rtol=0)
+
+
+def test_grasp_motion_objects_from_meshes(tiny_cache_root, tmp_path):
+    import shutil
+
+    for name in ("grasp_motion", "objects"):
+        shutil.copytree(tiny_cache_root / name, tmp_path / name)
+    dm = GraspMotionDataModule(str(tmp_path), batch_size=2)
+    dm.setup()
+    pose = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    # Sampling the mesh with the object's seed gives the same points as the grasp_pose cache.
+    np.testing.assert_allclose(dm._object_points[1], pose.object_points[0], atol=1e-6)
+    (tmp_path / "objects" / "ball.ply").unlink()
+    with pytest.raises(CacheFormatError, match="ball.ply is missing"):
+        GraspMotionDataModule(str(tmp_path), batch_size=2).setup()
+
+
+def test_wrong_kind_is_refused(tiny_cache_root):
+    with pytest.raises(CacheFormatError, match="kind is 'motion', expected 'grasp_pose'"):
+        GraspPoseDataModule(str(tiny_cache_root / "motion"), batch_size=2).setup()
+
+
+def test_worker_processes(tiny_cache_root):
+    dm = FramesDataModule(str(tiny_cache_root), batch_size=16, num_workers=1)
+    dm.setup()
+    batches = list(dm.val_dataloader())
+    assert sum(b["joints"].shape[0] for b in batches) == 65
+    assert math.isfinite(float(batches[0]["markers"].sum()))
