@@ -1,1 +1,30 @@
-"""graspgen.stages"""
+"""The three pipeline stages (DESIGN.md §1, §4), each a LightningModule that trains alone.
+
+- :class:`GraspPoseVAE` — object points → whole-body grasp poses (``sample``);
+- :class:`TemporalInfilling` — start and grasp joints → a 61-frame motion (``infill``);
+- :class:`LiftUp` — per-frame 22 joints → 143 markers (``lift``).
+
+Each can start from a pretraining checkpoint (``backbone_ckpt``, see
+:mod:`graspgen.stages.backbone`). See ``docs/stages.md``.
+"""
+
+from graspgen.stages.backbone import (
+    BackboneCheckpointError,
+    freeze_module,
+    load_backbone,
+    read_backbone_state,
+)
+from graspgen.stages.grasp_pose import GraspPoseOutput, GraspPoseVAE
+from graspgen.stages.infilling import TemporalInfilling
+from graspgen.stages.liftup import LiftUp
+
+__all__ = [
+    "BackboneCheckpointError",
+    "GraspPoseOutput",
+    "GraspPoseVAE",
+    "LiftUp",
+    "TemporalInfilling",
+    "freeze_module",
+    "load_backbone",
+    "read_backbone_state",
+]

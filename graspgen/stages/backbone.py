@@ -1,0 +1,184 @@
+"""Loading pretrained backbones into the stages, and the base class the three stages share.
+
+A pretraining LightningModule (``graspgen.pretrain``) keeps its transferable network in a
+``backbone`` attribute, so its checkpoint's ``state_dict`` holds the backbone weights under the
+``backbone.`` prefix. A stage builds a backbone of the same class and sizes and loads those keys
+with :func:`load_backbone` — from the checkpoint *file*, never by importing the pretraining module
+(DESIGN.md §1).
+
+Loading is strict: the checkpoint must hold exactly the backbone's keys with the same shapes, so
+a checkpoint of the wrong task, of other sizes or of another marker set fails loudly with a
+:class:`BackboneCheckpointError` that names the file and the offending keys.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+from collections.abc import Iterator, Mapping
+
+import lightning as L
+import torch
+from torch import Tensor, nn
+
+__all__ = [
+    "BACKBONE_PREFIX",
+    "BackboneCheckpointError",
+    "read_backbone_state",
+    "load_backbone",
+    "freeze_module",
+    "StageModule",
+]
+
+BACKBONE_PREFIX = "backbone."
+_LISTED = 8  # key names quoted per category in an error message
+
+
+class BackboneCheckpointError(ValueError):
+    """A pretraining checkpoint does not fit the backbone it should initialise.
+
+    The message names the checkpoint path and the missing, unexpected or mis-shaped keys.
+    """
+
+
+def _quote(keys: list[str]) -> str:
+    shown = ", ".join(keys[:_LISTED])
+    return shown + (f", ... ({len(keys) - _LISTED} more)" if len(keys) > _LISTED else "")
+
+
+def read_backbone_state(path: str | os.PathLike, prefix: str = BACKBONE_PREFIX) -> dict[str, Tensor]:
+    """Read the ``prefix``-ed tensors of a checkpoint, with the prefix removed.
+
+    Accepts a Lightning checkpoint (``{"state_dict": {...}, ...}``) or a plain state dict.
+    Loads with ``torch.load(..., weights_only=True)``: nothing but tensors and plain containers
+    is unpickled.
+
+    Args:
+        path: checkpoint file.
+        prefix: key prefix of the backbone (``"backbone."``).
+
+    Returns:
+        ``{name: tensor}`` with ``prefix`` stripped.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        BackboneCheckpointError: the file cannot be read safely or holds no ``prefix`` keys.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"backbone checkpoint not found: {path}")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        raise BackboneCheckpointError(
+            f"cannot read backbone checkpoint {path} with torch.load(weights_only=True): {error}"
+        ) from error
+    if isinstance(checkpoint, Mapping) and isinstance(checkpoint.get("state_dict"), Mapping):
+        state = checkpoint["state_dict"]
+    elif isinstance(checkpoint, Mapping):
+        state = checkpoint
+    else:
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} holds a {type(checkpoint).__name__}, expected a state dict "
+            "or a Lightning checkpoint with a 'state_dict' entry"
+        )
+    found = {k[len(prefix) :]: v for k, v in state.items() if isinstance(k, str) and k.startswith(prefix)}
+    if not found:
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} has no '{prefix}*' keys (it has e.g. {_quote(sorted(map(str, state))[:_LISTED])}); "
+            "pass the checkpoint of the matching graspgen.pretrain task"
+        )
+    return found
+
+
+def load_backbone(backbone: nn.Module, path: str | os.PathLike, prefix: str = BACKBONE_PREFIX) -> None:
+    """Copy the ``prefix``-ed weights of checkpoint ``path`` into ``backbone``, strictly.
+
+    Every parameter and persistent buffer of ``backbone`` must be in the checkpoint with the same
+    shape, and the checkpoint must hold no other ``prefix`` keys.
+
+    Args:
+        backbone: the module to initialise (in place).
+        path: pretraining checkpoint (see :func:`read_backbone_state`).
+        prefix: key prefix (``"backbone."``).
+
+    Raises:
+        FileNotFoundError: no such file.
+        BackboneCheckpointError: missing / unexpected / mis-shaped keys (all named, with the path).
+    """
+    state = read_backbone_state(path, prefix)
+    expected = backbone.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    mismatched = sorted(
+        f"{k} (checkpoint {tuple(state[k].shape)}, model {tuple(expected[k].shape)})"
+        for k in set(state) & set(expected)
+        if tuple(state[k].shape) != tuple(expected[k].shape)
+    )
+    if missing or unexpected or mismatched:
+        parts = []
+        if missing:
+            parts.append(f"missing keys: {_quote([prefix + k for k in missing])}")
+        if unexpected:
+            parts.append(f"unexpected keys: {_quote([prefix + k for k in unexpected])}")
+        if mismatched:
+            parts.append(f"shape mismatches: {_quote([prefix + k for k in mismatched])}")
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {os.fspath(path)} does not fit {type(backbone).__name__}: "
+            + "; ".join(parts)
+            + ". Build the stage with the same backbone sizes as the pretraining run."
+        )
+    backbone.load_state_dict(state, strict=True)
+
+
+def freeze_module(module: nn.Module) -> None:
+    """Stop gradients into ``module`` and put it in eval mode (no dropout)."""
+    for p in module.parameters():
+        p.requires_grad_(False)
+    module.eval()
+
+
+class StageModule(L.LightningModule):
+    """Base of the three stages: a ``backbone`` attribute, optional pretrained loading/freezing,
+    and optimisers over the trainable parameters only.
+
+    Subclasses build ``self.backbone`` and then call :meth:`setup_backbone`.
+    """
+
+    backbone: nn.Module
+    freeze_backbone: bool = False
+
+    def setup_backbone(self, backbone_ckpt: str | None, freeze_backbone: bool) -> None:
+        """Load ``backbone_ckpt`` (if given) into ``self.backbone`` and freeze it if asked.
+
+        The checkpoint path is deliberately not a saved hyperparameter: a fine-tuned stage
+        checkpoint already holds the backbone weights and must reload on another machine.
+        """
+        if backbone_ckpt is not None:
+            load_backbone(self.backbone, backbone_ckpt)
+        self.freeze_backbone = bool(freeze_backbone)
+        if self.freeze_backbone:
+            freeze_module(self.backbone)
+
+    def train(self, mode: bool = True) -> StageModule:  # keep a frozen backbone in eval mode
+        super().train(mode)
+        if self.freeze_backbone:
+            self.backbone.eval()
+        return self
+
+    def trainable_parameters(self) -> Iterator[nn.Parameter]:
+        """Parameters that receive gradients (all but a frozen backbone's)."""
+        return (p for p in self.parameters() if p.requires_grad)
+
+    def log_terms(self, stage: str, terms: Mapping[str, Tensor], batch_size: int) -> None:
+        """Log ``{stage}/{name}`` for every term (``loss`` is the one the CLI monitors)."""
+        on_step = stage == "train"
+        for name, value in terms.items():
+            self.log(
+                f"{stage}/{name}",
+                value.detach() if isinstance(value, Tensor) else value,
+                on_step=on_step,
+                on_epoch=True,
+                prog_bar=name == "loss",
+                batch_size=batch_size,
+            )

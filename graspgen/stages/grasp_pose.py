@@ -1,0 +1,518 @@
+"""Stage 1, GraspPoseVAE: whole-body grasp poses for an object (DESIGN.md §4).
+
+A Transformer-VAE in the object frame (object centroid at x = y = 0, z kept):
+
+- **object encoder** — :class:`graspgen.nn.pointcloud.PointCloudEncoder` over the ``P = 2048``
+  surface points with their normals: per-point features, a global feature and ``M`` compact
+  object tokens (the second-level centres). The object height (centroid z) is embedded and added
+  to the global feature; together they are the *condition*.
+- **encoder** (training only) — one token per marker from its GT position and GT contact label,
+  plus body-part and marker embeddings; blocks of marker self-attention and *distance-biased*
+  cross-attention to the object tokens, whose logits get ``−w·d`` (the paper's
+  ``I_w(d) = exp(−w·d)``, ``d`` = marker-to-centre distance) → ``μ, log σ²`` of a 16-d latent.
+- **decoder** — 143 learned marker queries plus the latent and the condition, cross-attending to
+  the object tokens → coarse markers; the marker tokens are then refined by the (optionally
+  pretrained) :class:`graspgen.nn.backbones.MaskedMarkerTransformer` (``self.backbone``): its
+  own embedding of the coarse markers plus a zero-initialised projection of the decoder tokens,
+  so a pretrained refiner starts exactly as it was pretrained.
+- **heads** — markers (the refiner's head), marker contact (refined tokens cross-attending to the
+  object tokens with distances from the predicted markers), object contact (per point: its
+  feature, the latent/condition, the features of and distance to its nearest predicted marker).
+
+Losses (SAGA): hand-weighted L1 on markers (finger and palm markers ×3), BCE on object contact
+(positive weight 3) and on marker contact (positive weight 5), KL with the annealing
+``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``, and two consistency terms that compare the
+predicted and GT signed distances marker → object and object → marker, gated by the predicted
+contact probabilities (gates detached, so the model cannot lower the term by predicting no
+contact). Signed distances use the nearest object point and its normal (exact enough near the
+surface, differentiable in the marker positions; see :func:`marker_to_object_distance`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from graspgen.body.markers import load_marker_set
+from graspgen.nn.backbones import MaskedMarkerTransformer
+from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
+from graspgen.nn.pointcloud import PointCloudEncoder, gather_points
+from graspgen.nn.transformer import (
+    CrossAttentionBlock,
+    DistanceBiasedCrossAttentionBlock,
+    FeedForward,
+)
+from graspgen.stages.backbone import StageModule
+
+__all__ = [
+    "GraspPoseOutput",
+    "GraspPoseDecoding",
+    "ObjectContext",
+    "GraspPoseVAE",
+    "marker_to_object_distance",
+    "object_to_marker_distance",
+    "kl_annealing_weight",
+]
+
+
+@dataclass
+class GraspPoseOutput:
+    """Sampled grasps, in the object frame of the inputs.
+
+    Attributes:
+        markers: ``(B, K, 143, 3)``.
+        marker_contact: ``(B, K, 143)`` contact probabilities in [0, 1].
+        object_contact: ``(B, K, P)`` contact probabilities of the object points.
+    """
+
+    markers: Tensor
+    marker_contact: Tensor
+    object_contact: Tensor
+
+
+@dataclass
+class GraspPoseDecoding:
+    """Decoder output for ``B`` latents (logits, not probabilities).
+
+    Attributes:
+        markers: ``(B, 143, 3)``.
+        marker_contact_logits: ``(B, 143)``.
+        object_contact_logits: ``(B, P)``.
+        coarse_markers: ``(B, 143, 3)`` before the refiner.
+    """
+
+    markers: Tensor
+    marker_contact_logits: Tensor
+    object_contact_logits: Tensor
+    coarse_markers: Tensor
+
+
+@dataclass
+class ObjectContext:
+    """The encoded object of each sample.
+
+    Attributes:
+        points, normals: ``(B, P, 3)`` object frame.
+        point_features: ``(B, P, C)``.
+        centers: ``(B, M, 3)`` positions of the object tokens.
+        tokens: ``(B, M, C)`` object tokens (features + position embedding).
+        condition: ``(B, C)`` global feature + height embedding.
+    """
+
+    points: Tensor
+    normals: Tensor
+    point_features: Tensor
+    centers: Tensor
+    tokens: Tensor
+    condition: Tensor
+
+    def repeat_interleave(self, k: int) -> ObjectContext:
+        """Each sample repeated ``k`` times along the batch: ``B → B·k``."""
+        return ObjectContext(*(t.repeat_interleave(k, dim=0) for t in vars(self).values()))
+
+
+def _safe_norm(x: Tensor, eps: float = 1e-12) -> Tensor:
+    return (x.pow(2).sum(-1) + eps).sqrt()  # finite gradient at 0
+
+
+def _sign(x: Tensor) -> Tensor:
+    return torch.where(x < 0, -torch.ones_like(x), torch.ones_like(x))
+
+
+def marker_to_object_distance(markers: Tensor, points: Tensor, normals: Tensor) -> Tensor:
+    """Signed distance of each marker to the object, from its nearest surface point.
+
+    ``d = ‖m − p‖ · sign((m − p)·n)`` with ``p, n`` the nearest object point and its outward
+    normal: negative inside. The nearest point is picked without gradient; ``d`` is
+    differentiable in ``m``.
+
+    Args:
+        markers: ``(B, N, 3)``.
+        points, normals: ``(B, P, 3)``.
+
+    Returns:
+        ``(B, N)``.
+    """
+    with torch.no_grad():
+        nearest = torch.cdist(markers, points).argmin(-1)  # (B, N)
+    diff = markers - gather_points(points, nearest)
+    return _safe_norm(diff) * _sign((diff * gather_points(normals, nearest)).sum(-1))
+
+
+def object_to_marker_distance(points: Tensor, normals: Tensor, markers: Tensor) -> Tensor:
+    """Signed distance from each object point to its nearest marker.
+
+    ``d = ‖m − p‖ · sign((m − p)·n_p)``: negative when the nearest marker lies behind the
+    point's tangent plane (inside the object). Differentiable in the markers.
+
+    Args:
+        points, normals: ``(B, P, 3)``.
+        markers: ``(B, N, 3)``.
+
+    Returns:
+        ``(B, P)``.
+    """
+    with torch.no_grad():
+        nearest = torch.cdist(points, markers).argmin(-1)  # (B, P)
+    diff = gather_points(markers, nearest) - points
+    return _safe_norm(diff) * _sign((diff * normals).sum(-1))
+
+
+def kl_annealing_weight(epoch: int, kl_max: float = 0.5, kl_anneal_epochs: int = 100) -> float:
+    """SAGA's KL weight ``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``."""
+    return min(kl_max * (epoch + 1) / max(kl_anneal_epochs, 1), kl_max)
+
+
+class GraspPoseVAE(StageModule):
+    """Transformer-VAE for whole-body grasp poses (see the module docstring).
+
+    Trains on ``GraspPoseDataModule`` batches: ``markers (B, 143, 3)``, ``marker_contact (B, 143)``,
+    ``object_points``/``object_normals (B, P, 3)``, ``object_contact (B, P)``, ``object_height (B,)``,
+    all in the object frame.
+
+    Args:
+        marker_set: ``"f15_p22"`` (143 markers).
+        latent_dim: VAE latent size (16).
+        dim: token width of the object encoder, encoder and decoder.
+        num_heads: heads of the encoder/decoder attention.
+        encoder_depth: distance-biased blocks of the encoder.
+        decoder_depth: cross-attention blocks of the decoder (before the refiner).
+        mlp_ratio, dropout: of those blocks.
+        distance_weight: initial ``w`` of the distance bias ``−w·d`` (5, learnable per head).
+        object_centers, object_neighbors, object_sampling: the point encoder's set-abstraction
+            centres per level, kNN size and centre sampling (``"fps"`` keeps :meth:`sample`
+            deterministic).
+        refiner_dim, refiner_depth, refiner_heads, refiner_mlp_ratio: the
+            :class:`~graspgen.nn.backbones.MaskedMarkerTransformer` sizes; must equal the
+            pretraining run's when ``backbone_ckpt`` is given.
+        hand_weight: L1 weight of finger and palm markers (3).
+        object_contact_pos_weight, marker_contact_pos_weight: BCE positive weights (3, 5).
+        marker_weight, object_contact_weight, marker_contact_weight, consistency_weight: weights
+            of the loss terms (KL has its own schedule).
+        kl_max, kl_anneal_epochs: the KL annealing schedule.
+        lr, weight_decay, lr_milestones, lr_gamma: Adam + MultiStepLR (per epoch).
+        backbone_ckpt: a ``MaskedMarkerPretraining`` checkpoint (``backbone.*`` keys, strict; not
+            saved as a hyperparameter).
+        freeze_backbone: keep the refiner fixed.
+    """
+
+    def __init__(
+        self,
+        marker_set: str = "f15_p22",
+        latent_dim: int = 16,
+        dim: int = 64,
+        num_heads: int = 4,
+        encoder_depth: int = 2,
+        decoder_depth: int = 2,
+        mlp_ratio: float = 4.0,
+        dropout: float = 0.0,
+        distance_weight: float = 5.0,
+        object_centers: Sequence[int] = (512, 128),
+        object_neighbors: int = 32,
+        object_sampling: str = "fps",
+        refiner_dim: int = 64,
+        refiner_depth: int = 6,
+        refiner_heads: int = 4,
+        refiner_mlp_ratio: float = 4.0,
+        hand_weight: float = 3.0,
+        object_contact_pos_weight: float = 3.0,
+        marker_contact_pos_weight: float = 5.0,
+        marker_weight: float = 1.0,
+        object_contact_weight: float = 1.0,
+        marker_contact_weight: float = 1.0,
+        consistency_weight: float = 1.0,
+        kl_max: float = 0.5,
+        kl_anneal_epochs: int = 100,
+        lr: float = 5e-4,
+        weight_decay: float = 5e-4,
+        lr_milestones: Sequence[int] = (20, 40, 60),
+        lr_gamma: float = 0.5,
+        backbone_ckpt: str | None = None,
+        freeze_backbone: bool = False,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(ignore=["backbone_ckpt"])
+        markers = load_marker_set(marker_set)
+        self.num_markers = n = len(markers)
+        self.latent_dim = latent_dim
+        if len(object_centers) != 2:
+            raise ValueError(f"object_centers must give the two set-abstraction sizes, got {object_centers}")
+
+        # object
+        self.object_encoder = PointCloudEncoder(
+            num_centers=tuple(int(c) for c in object_centers),
+            neighbors=object_neighbors,
+            dim=dim,
+            point_dim=dim,
+            global_dim=dim,
+            sampling=object_sampling,
+        )
+        self.height_embedding = nn.Linear(1, dim)
+        self.object_position = nn.Linear(3, dim)
+
+        # encoder q(z | markers, contacts, object)
+        self.encoder_input = nn.Linear(4, dim)
+        self.encoder_part = BodyPartEmbedding(markers.part_ids, dim)
+        self.encoder_marker = MarkerEmbedding(n, dim)
+        self.encoder_blocks = nn.ModuleList(
+            DistanceBiasedCrossAttentionBlock(
+                dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
+            )
+            for _ in range(encoder_depth)
+        )
+        self.encoder_norm = nn.LayerNorm(dim)
+        self.to_latent = nn.Linear(2 * dim, 2 * latent_dim)
+
+        # decoder p(markers, contacts | z, object)
+        self.latent_embedding = nn.Linear(latent_dim, dim)
+        self.decoder_part = BodyPartEmbedding(markers.part_ids, dim)
+        self.decoder_queries = MarkerEmbedding(n, dim)
+        self.decoder_blocks = nn.ModuleList(
+            CrossAttentionBlock(dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout)
+            for _ in range(decoder_depth)
+        )
+        self.decoder_norm = nn.LayerNorm(dim)
+        self.coarse_head = nn.Linear(dim, 3)
+        self.backbone = MaskedMarkerTransformer(
+            marker_set=marker_set,
+            dim=refiner_dim,
+            depth=refiner_depth,
+            num_heads=refiner_heads,
+            mlp_ratio=refiner_mlp_ratio,
+            dropout=dropout,
+        )
+        self.to_refiner = nn.Linear(dim, refiner_dim)
+        nn.init.zeros_(self.to_refiner.weight)  # a pretrained refiner starts unchanged
+        nn.init.zeros_(self.to_refiner.bias)
+
+        # contact heads
+        self.from_refiner = nn.Linear(refiner_dim, dim)
+        self.marker_contact_block = DistanceBiasedCrossAttentionBlock(
+            dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
+        )
+        self.marker_contact_head = nn.Linear(dim, 1)
+        self.object_contact_input = nn.Linear(3 * dim + 2, dim)
+        self.object_contact_ffn = FeedForward(dim, mlp_ratio, dropout)
+        self.object_contact_norm = nn.LayerNorm(dim)
+        self.object_contact_head = nn.Linear(dim, 1)
+        self.register_buffer("contact_scale", torch.tensor(float(distance_weight)), persistent=False)
+
+        weights = torch.ones(n)
+        weights[markers.fingers] = hand_weight
+        weights[markers.palm] = hand_weight
+        self.register_buffer("marker_weights", weights, persistent=False)
+        self.register_buffer("object_pos_weight", torch.tensor(float(object_contact_pos_weight)), persistent=False)
+        self.register_buffer("marker_pos_weight", torch.tensor(float(marker_contact_pos_weight)), persistent=False)
+        self.setup_backbone(backbone_ckpt, freeze_backbone)
+
+    # ---- parts ----------------------------------------------------------------------------
+    def encode_object(self, points: Tensor, normals: Tensor, height: Tensor) -> ObjectContext:
+        """Object points and normals ``(B, P, 3)`` (object frame) and height ``(B,)`` →
+        :class:`ObjectContext`."""
+        if points.dim() != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
+            raise ValueError(
+                f"object_points and object_normals must both be (B, P, 3), got {tuple(points.shape)} "
+                f"and {tuple(normals.shape)}"
+            )
+        if height.shape != points.shape[:1]:
+            raise ValueError(f"object_height must be (B,) = ({points.shape[0]},), got {tuple(height.shape)}")
+        features = self.object_encoder(points, normals)
+        condition = features.global_feature + self.height_embedding(height.to(points.dtype)[:, None])
+        tokens = features.center_features + self.object_position(features.centers)
+        return ObjectContext(points, normals, features.point_features, features.centers, tokens, condition)
+
+    def encode(self, markers: Tensor, marker_contact: Tensor, obj: ObjectContext) -> tuple[Tensor, Tensor]:
+        """GT ``markers (B, 143, 3)`` and ``marker_contact (B, 143)`` → ``(μ, log σ²)``, each ``(B, latent)``."""
+        x = torch.cat([markers, marker_contact.to(markers.dtype)[..., None]], dim=-1)
+        h = self.encoder_input(x) + self.encoder_part() + self.encoder_marker() + obj.condition[:, None]
+        distances = torch.cdist(markers, obj.centers)  # (B, N, M)
+        for block in self.encoder_blocks:
+            h = block(h, obj.tokens, distances=distances)
+        pooled = self.encoder_norm(h).mean(dim=1)
+        mu, logvar = self.to_latent(torch.cat([pooled, obj.condition], dim=-1)).chunk(2, dim=-1)
+        return mu, logvar.clamp(-10.0, 10.0)
+
+    def decode(self, z: Tensor, obj: ObjectContext) -> GraspPoseDecoding:
+        """Latents ``(B, latent)`` and the object → :class:`GraspPoseDecoding`."""
+        cond = obj.condition + self.latent_embedding(z)  # (B, C)
+        h = (self.decoder_queries() + self.decoder_part())[None] + cond[:, None]
+        for block in self.decoder_blocks:
+            h = block(h, obj.tokens)
+        h = self.decoder_norm(h)
+        coarse = self.coarse_head(h)
+        refined = self.backbone.encode(self.backbone.embed(coarse) + self.to_refiner(h))
+        markers = self.backbone.head(refined)
+
+        # marker contact: refined tokens attend to the object, biased by predicted distances
+        q = self.from_refiner(refined) + h
+        q = self.marker_contact_block(q, obj.tokens, distances=torch.cdist(markers, obj.centers))
+        marker_logits = self.marker_contact_head(q).squeeze(-1)
+
+        # object contact: each point with its nearest predicted marker
+        point_marker = torch.cdist(obj.points, markers)  # (B, P, N)
+        dist, nearest = point_marker.min(dim=-1)
+        nearest_features = gather_points(q, nearest)
+        proximity = torch.exp(-self.contact_scale * dist)[..., None]
+        x = torch.cat(
+            [
+                obj.point_features,
+                nearest_features,
+                cond[:, None].expand(-1, obj.points.shape[1], -1),
+                dist[..., None],
+                proximity,
+            ],
+            dim=-1,
+        )
+        x = self.object_contact_input(x)
+        x = x + self.object_contact_ffn(self.object_contact_norm(x))
+        object_logits = self.object_contact_head(x).squeeze(-1)
+        return GraspPoseDecoding(markers, marker_logits, object_logits, coarse)
+
+    def forward(
+        self,
+        markers: Tensor,
+        marker_contact: Tensor,
+        object_points: Tensor,
+        object_normals: Tensor,
+        object_height: Tensor,
+        sample_posterior: bool = True,
+    ) -> tuple[GraspPoseDecoding, Tensor, Tensor]:
+        """Reconstruct GT grasps through the posterior.
+
+        Args:
+            markers: ``(B, 143, 3)``; marker_contact: ``(B, 143)``;
+            object_points, object_normals: ``(B, P, 3)``; object_height: ``(B,)``.
+            sample_posterior: draw ``z ~ q(z|x)`` (training) or take its mean.
+
+        Returns:
+            ``(decoding, μ (B, latent), log σ² (B, latent))``.
+        """
+        obj = self.encode_object(object_points, object_normals, object_height)
+        mu, logvar = self.encode(markers, marker_contact, obj)
+        z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample_posterior else mu
+        return self.decode(z, obj), mu, logvar
+
+    def sample(
+        self,
+        object_points: Tensor,
+        object_normals: Tensor,
+        object_height: Tensor,
+        num_samples: int = 1,
+        generator: torch.Generator | None = None,
+    ) -> GraspPoseOutput:
+        """Draw ``K = num_samples`` grasps per object from the prior ``z ~ N(0, I)``.
+
+        Args:
+            object_points: ``(B, P, 3)`` surface points in the object frame.
+            object_normals: ``(B, P, 3)`` unit outward normals.
+            object_height: ``(B,)`` object centroid height above the floor (metres).
+            num_samples: ``K``.
+            generator: the source of the latents (on any device); the same seed gives the same
+                grasps (with ``object_sampling="fps"``).
+
+        Returns:
+            :class:`GraspPoseOutput` with markers ``(B, K, 143, 3)``, marker contact
+            ``(B, K, 143)`` and object contact ``(B, K, P)`` probabilities, object frame.
+        """
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be >= 1, got {num_samples}")
+        b, p = object_points.shape[:2]
+        obj = self.encode_object(object_points, object_normals, object_height).repeat_interleave(num_samples)
+        z = torch.randn(
+            b * num_samples,
+            self.latent_dim,
+            generator=generator,
+            device=generator.device if generator is not None else object_points.device,
+            dtype=object_points.dtype,
+        ).to(object_points.device)
+        out = self.decode(z, obj)
+        return GraspPoseOutput(
+            markers=out.markers.view(b, num_samples, self.num_markers, 3),
+            marker_contact=torch.sigmoid(out.marker_contact_logits).view(b, num_samples, self.num_markers),
+            object_contact=torch.sigmoid(out.object_contact_logits).view(b, num_samples, p),
+        )
+
+    # ---- losses ---------------------------------------------------------------------------
+    def kl_weight(self) -> float:
+        """The KL weight at the current epoch (see :func:`kl_annealing_weight`)."""
+        return kl_annealing_weight(self.current_epoch, self.hparams.kl_max, self.hparams.kl_anneal_epochs)
+
+    def compute_losses(self, batch: dict[str, Tensor], sample_posterior: bool = True) -> dict[str, Tensor]:
+        """All loss terms for a ``GraspPoseDataModule`` batch; ``loss`` is their weighted sum."""
+        markers = batch["markers"]
+        points, normals = batch["object_points"], batch["object_normals"]
+        marker_contact = batch["marker_contact"].to(markers.dtype)
+        object_contact = batch["object_contact"].to(markers.dtype)
+        out, mu, logvar = self(markers, marker_contact, points, normals, batch["object_height"], sample_posterior)
+        hp = self.hparams
+
+        w = self.marker_weights
+        marker_l1 = ((out.markers - markers).abs() * w[:, None]).sum() / (w.sum() * 3 * markers.shape[0])
+        object_bce = F.binary_cross_entropy_with_logits(
+            out.object_contact_logits, object_contact, pos_weight=self.object_pos_weight
+        )
+        marker_bce = F.binary_cross_entropy_with_logits(
+            out.marker_contact_logits, marker_contact, pos_weight=self.marker_pos_weight
+        )
+        kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp()).sum(-1)).mean()
+
+        gate_m = torch.sigmoid(out.marker_contact_logits).detach()
+        gate_o = torch.sigmoid(out.object_contact_logits).detach()
+        with torch.no_grad():
+            gt_m = marker_to_object_distance(markers, points, normals)
+            gt_o = object_to_marker_distance(points, normals, markers)
+        consistency_marker = (gate_m * (marker_to_object_distance(out.markers, points, normals) - gt_m).abs()).mean()
+        consistency_object = (gate_o * (object_to_marker_distance(points, normals, out.markers) - gt_o).abs()).mean()
+
+        kl_w = self.kl_weight()
+        loss = (
+            hp.marker_weight * marker_l1
+            + hp.object_contact_weight * object_bce
+            + hp.marker_contact_weight * marker_bce
+            + kl_w * kl
+            + hp.consistency_weight * (consistency_marker + consistency_object)
+        )
+        return {
+            "loss": loss,
+            "marker_l1": marker_l1.detach(),
+            "object_contact_bce": object_bce.detach(),
+            "marker_contact_bce": marker_bce.detach(),
+            "kl": kl.detach(),
+            "kl_weight": torch.tensor(kl_w),
+            "consistency_marker": consistency_marker.detach(),
+            "consistency_object": consistency_object.detach(),
+            "_markers": out.markers.detach(),
+        }
+
+    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+        terms = self.compute_losses(batch, sample_posterior=stage == "train")
+        pred = terms.pop("_markers")
+        if stage != "train":
+            terms["recon_ade"] = (pred - batch["markers"]).norm(dim=-1).mean()
+        self.log_terms(stage, terms, batch["markers"].shape[0])
+        return terms["loss"]
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> GraspPoseOutput:
+        """One grasp per batch object (``K = 1``) from the prior."""
+        return self.sample(batch["object_points"], batch["object_normals"], batch["object_height"], 1)
+
+    def configure_optimizers(self):
+        hp = self.hparams
+        optimizer = torch.optim.Adam(self.trainable_parameters(), lr=hp.lr, weight_decay=hp.weight_decay)
+        scheduler = torch.optim.lr_scheduler.MultiStepLR(
+            optimizer, milestones=[int(m) for m in hp.lr_milestones], gamma=hp.lr_gamma
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "epoch"}}

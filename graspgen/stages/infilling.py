@@ -1,0 +1,200 @@
+"""Stage 2, TemporalInfilling: from a start pose and a grasp pose to a 61-frame motion (DESIGN.md §4).
+
+The start and end joints are put in the motion canonical frame (start pelvis at x = y = 0,
+start facing +y), linearly interpolated over ``T`` frames, written in the pelvis-token layout
+``(T, J + 1, 3)`` (token 0 = pelvis trajectory, tokens 1..J = joints − pelvis), and refined by
+:class:`graspgen.nn.backbones.SpatioTemporalTransformer` (optionally initialised from a
+``MotionDenoisingPretraining`` checkpoint). The refinement is a residual that is pinned to zero
+at the first and last frames, so the motion starts and ends exactly at the given poses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import torch
+from torch import Tensor
+
+from graspgen.body.joints import NUM_JOINTS
+from graspgen.geometry.frames import canonicalize_motion, from_pelvis_tokens, to_pelvis_tokens
+from graspgen.geometry.interpolation import linear_interpolation
+from graspgen.nn.backbones import SpatioTemporalTransformer
+from graspgen.nn.losses import InfillingLoss
+from graspgen.stages.backbone import StageModule
+
+__all__ = ["TemporalInfilling"]
+
+
+class TemporalInfilling(StageModule):
+    """Refines the linear interpolation between two poses into a motion.
+
+    Trains on ``GraspMotionDataModule`` batches (``joints (B, T, 22, 3)`` canonical, ``tokens``,
+    ``start_joints``, ``end_joints``, ``foot_contact``) or on ``MotionClipsDataModule`` batches
+    (the start and end poses are then the clip's first and last frames).
+
+    Loss (:class:`graspgen.nn.losses.InfillingLoss`): ``α·recon + β·vel + γ·accel + δ·pelvis +
+    ζ·foot`` on the pelvis-token clips, differences along time, pelvis token ×5 and leg joints ×2
+    in the weighted terms. Validation and test also log the joint ADE of the model (``ade``) and
+    of the linear interpolation it starts from (``ade_linear``), in metres.
+
+    Args:
+        num_frames: ``T`` (61 = 2 s at 30 fps).
+        dim, depth, num_heads, mlp_ratio, dropout: the backbone sizes (reference 128, 5, 8, 4);
+            must equal the pretraining run's when ``backbone_ckpt`` is given.
+        alpha, beta, gamma, delta, zeta: loss term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
+        pelvis_token_weight, leg_weight: token weights of the weighted terms (5, 2).
+        lr, weight_decay: AdamW (fine-tuning reference 3e-5, 1e-4; from scratch use ~1e-4..1e-3).
+        backbone_ckpt: a ``MotionDenoisingPretraining`` checkpoint (``backbone.*`` keys, strict;
+            not saved as a hyperparameter).
+        freeze_backbone: keep the backbone fixed (then nothing is trainable).
+        zero_init_head: when no checkpoint is loaded (and ``backbone_residual``), zero the
+            backbone's output layer so that an untrained model returns exactly the linear
+            interpolation.
+        backbone_residual: the backbone adds its input to its output (``SpatioTemporalTransformer
+            (residual=...)``); must match the pretraining run, whose checkpoint cannot tell.
+    """
+
+    def __init__(
+        self,
+        num_frames: int = 61,
+        dim: int = 128,
+        depth: int = 5,
+        num_heads: int = 8,
+        mlp_ratio: float = 4.0,
+        dropout: float = 0.0,
+        alpha: float = 0.6,
+        beta: float = 0.1,
+        gamma: float = 0.05,
+        delta: float = 0.1,
+        zeta: float = 0.15,
+        pelvis_token_weight: float = 5.0,
+        leg_weight: float = 2.0,
+        lr: float = 3e-5,
+        weight_decay: float = 1e-4,
+        backbone_ckpt: str | None = None,
+        freeze_backbone: bool = False,
+        zero_init_head: bool = True,
+        backbone_residual: bool = True,
+    ) -> None:
+        super().__init__()
+        if num_frames < 3:
+            raise ValueError(f"num_frames must be >= 3, got {num_frames}")
+        self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.num_frames = num_frames
+        # residual: the backbone returns x + head(...), a correction of its input. Either way the
+        # stage applies backbone(x) − x as a correction, pinned at the ends.
+        self.backbone = SpatioTemporalTransformer(
+            num_tokens=NUM_JOINTS + 1,
+            max_frames=num_frames,
+            in_dim=3,
+            out_dim=3,
+            dim=dim,
+            depth=depth,
+            num_heads=num_heads,
+            mlp_ratio=mlp_ratio,
+            dropout=dropout,
+            residual=backbone_residual,
+        )
+        if backbone_ckpt is None and zero_init_head and backbone_residual:
+            torch.nn.init.zeros_(self.backbone.head.weight)
+            torch.nn.init.zeros_(self.backbone.head.bias)
+        self.loss_fn = InfillingLoss(alpha, beta, gamma, delta, zeta, pelvis_token_weight, leg_weight, NUM_JOINTS)
+        inner = torch.ones(num_frames)
+        inner[0] = inner[-1] = 0.0  # the ends are given, never changed
+        self.register_buffer("inner_frames", inner.view(1, num_frames, 1, 1), persistent=False)
+        self.setup_backbone(backbone_ckpt, freeze_backbone)
+
+    # ---- model ----------------------------------------------------------------------------
+    def interpolate_tokens(self, start_joints: Tensor, end_joints: Tensor) -> Tensor:
+        """Canonical ``start``/``end`` joints ``(B, 22, 3)`` → the linear interpolation in the
+        pelvis-token layout ``(B, T, 23, 3)``."""
+        return to_pelvis_tokens(linear_interpolation(start_joints, end_joints, self.num_frames))
+
+    def forward(self, tokens: Tensor) -> Tensor:
+        """Refine pelvis-token clips ``(B, T, 23, 3)`` → ``(B, T, 23, 3)``; frames 0 and T−1
+        are returned unchanged."""
+        if tokens.dim() != 4 or tokens.shape[1:] != (self.num_frames, NUM_JOINTS + 1, 3):
+            raise ValueError(
+                f"tokens must be (B, {self.num_frames}, {NUM_JOINTS + 1}, 3), got {tuple(tokens.shape)}"
+            )
+        correction = self.backbone(tokens) - tokens
+        return tokens + correction * self.inner_frames
+
+    def infill_canonical(self, start_joints: Tensor, end_joints: Tensor) -> Tensor:
+        """Canonical-frame ``(B, 22, 3)`` start/end → canonical joints ``(B, T, 22, 3)``."""
+        return from_pelvis_tokens(self(self.interpolate_tokens(start_joints, end_joints)))
+
+    def infill(self, start_joints: Tensor, end_joints: Tensor) -> Tensor:
+        """World start and end poses → the world motion between them.
+
+        Args:
+            start_joints: ``(B, 22, 3)`` world joints of the first frame.
+            end_joints: ``(B, 22, 3)`` world joints of the last frame (the grasp).
+
+        Returns:
+            ``(B, T, 22, 3)`` world joints; frame 0 equals ``start_joints`` and frame T−1
+            equals ``end_joints`` exactly.
+        """
+        if start_joints.shape != end_joints.shape or start_joints.dim() != 3 or start_joints.shape[1:] != (NUM_JOINTS, 3):
+            raise ValueError(
+                f"start_joints and end_joints must both be (B, {NUM_JOINTS}, 3), got "
+                f"{tuple(start_joints.shape)} and {tuple(end_joints.shape)}"
+            )
+        pair, transform = canonicalize_motion(torch.stack([start_joints, end_joints], dim=1))
+        motion = transform.invert(self.infill_canonical(pair[:, 0], pair[:, 1]))
+        # Undo the float round-off of canonicalise → restore at the given frames.
+        return torch.cat([start_joints[:, None], motion[:, 1:-1], end_joints[:, None]], dim=1)
+
+    # ---- training -------------------------------------------------------------------------
+    def _endpoints(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        joints = batch["joints"]
+        start = batch.get("start_joints", joints[:, 0])
+        end = batch.get("end_joints", joints[:, -1])
+        return start, end
+
+    def compute_losses(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Loss terms for a clip batch (see the class docstring); ``"_pred"`` holds the refined
+        tokens ``(B, T, 23, 3)`` and ``"_linear"`` the interpolation."""
+        joints = batch["joints"]
+        if joints.dim() != 4 or joints.shape[1:] != (self.num_frames, NUM_JOINTS, 3):
+            raise ValueError(
+                f"batch['joints'] must be (B, {self.num_frames}, {NUM_JOINTS}, 3), got {tuple(joints.shape)}"
+            )
+        target = batch["tokens"] if "tokens" in batch else to_pelvis_tokens(joints)
+        linear = self.interpolate_tokens(*self._endpoints(batch))
+        pred = self(linear)
+        terms = self.loss_fn(pred, target, batch.get("foot_contact"))
+        out = {"loss": terms.total}
+        # (InfillingLossTerms.as_dict deep-copies, which fails on non-leaf tensors: read fields.)
+        out.update({f.name: getattr(terms, f.name).detach() for f in fields(terms) if f.name != "total"})
+        out["_pred"], out["_linear"] = pred, linear
+        return out
+
+    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+        terms = self.compute_losses(batch)
+        pred, linear = terms.pop("_pred"), terms.pop("_linear")
+        if stage != "train":
+            joints = batch["joints"]
+            terms["ade"] = (from_pelvis_tokens(pred.detach()) - joints).norm(dim=-1).mean()
+            terms["ade_linear"] = (from_pelvis_tokens(linear) - joints).norm(dim=-1).mean()
+        self.log_terms(stage, terms, batch["joints"].shape[0])
+        return terms["loss"]
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        """Canonical joints ``(B, T, 22, 3)`` infilled between the batch's start and end poses."""
+        return self.infill_canonical(*self._endpoints(batch))
+
+    def configure_optimizers(self):
+        params = list(self.trainable_parameters())
+        if not params:
+            raise ValueError("TemporalInfilling(freeze_backbone=True) has nothing to train; unfreeze it")
+        return torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -1,0 +1,148 @@
+"""Stage 3, LiftUp: per-frame 22 body joints → the 143 markers (DESIGN.md §4).
+
+The network is :class:`graspgen.nn.backbones.LiftUpTransformer` (learnable marker queries
+cross-attending to the encoded joints of one frame), optionally initialised from a
+``LiftUpPretraining`` checkpoint. It works in a frame's own canonical frame (pelvis at x = y = 0,
+facing +y, z kept) — exactly what ``FramesDataModule`` yields — and :meth:`LiftUp.lift` puts
+world-coordinate joints into that frame and the markers back, so the result does not depend on
+where the body stands or which way it faces.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from graspgen.body.joints import NUM_JOINTS
+from graspgen.geometry.frames import canonicalize_motion
+from graspgen.nn.backbones import LiftUpTransformer
+from graspgen.nn.losses import right_hand_marker_weights, weighted_mse
+from graspgen.stages.backbone import StageModule
+
+__all__ = ["LiftUp"]
+
+
+class LiftUp(StageModule):
+    """Joints → markers, frame by frame; trains on ``FramesDataModule`` batches
+    (``joints (B, 22, 3)``, ``markers (B, 143, 3)``) or on clip batches
+    (``joints (B, T, 22, 3)``, ``markers (B, T, 143, 3)``).
+
+    Loss: weighted MSE ``Σ_i w_i ‖m̂_i − m_i‖² / (3·Σ w)`` with the right-hand markers weighted
+    ``right_hand_weight`` (2 in fine-tuning, DESIGN.md §4). Validation and test also log the
+    marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
+
+    Args:
+        marker_set: ``"f15_p22"`` (143 markers).
+        dim, depth, num_heads, decoder_depth, mlp_ratio, dropout: the
+            :class:`~graspgen.nn.backbones.LiftUpTransformer` sizes; must equal the pretraining
+            run's when ``backbone_ckpt`` is given.
+        right_hand_weight: loss weight of the 37 right-hand markers.
+        lr, weight_decay: AdamW.
+        backbone_ckpt: a ``LiftUpPretraining`` checkpoint whose ``backbone.*`` weights initialise
+            the network (strict; not saved as a hyperparameter).
+        freeze_backbone: train nothing of the backbone (then nothing is trainable: use it to
+            evaluate a pretrained backbone as a stage).
+    """
+
+    def __init__(
+        self,
+        marker_set: str = "f15_p22",
+        dim: int = 64,
+        depth: int = 6,
+        num_heads: int = 4,
+        decoder_depth: int = 2,
+        mlp_ratio: float = 4.0,
+        dropout: float = 0.0,
+        right_hand_weight: float = 2.0,
+        lr: float = 1e-4,
+        weight_decay: float = 1e-4,
+        backbone_ckpt: str | None = None,
+        freeze_backbone: bool = False,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.backbone = LiftUpTransformer(
+            num_joints=NUM_JOINTS,
+            marker_set=marker_set,
+            dim=dim,
+            depth=depth,
+            num_heads=num_heads,
+            decoder_depth=decoder_depth,
+            mlp_ratio=mlp_ratio,
+            dropout=dropout,
+            center_on_pelvis=True,
+        )
+        self.num_markers = self.backbone.num_markers
+        self.register_buffer(
+            "marker_weights", right_hand_marker_weights(marker_set, right_hand_weight), persistent=False
+        )
+        self.register_buffer(
+            "right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False
+        )
+        self.setup_backbone(backbone_ckpt, freeze_backbone)
+
+    def forward(self, joints: Tensor) -> Tensor:
+        """Canonical-frame joints ``(B, 22, 3)`` or ``(B, T, 22, 3)`` → markers
+        ``(B, 143, 3)`` / ``(B, T, 143, 3)`` in the same frame."""
+        return self.backbone(joints)
+
+    def lift(self, joints: Tensor) -> Tensor:
+        """World joints → world markers, every frame on its own.
+
+        Each frame is canonicalised (its pelvis to x = y = 0, its forward to +y), lifted, and the
+        markers are moved back with that frame's inverse transform.
+
+        Args:
+            joints: ``(B, T, 22, 3)`` (or ``(B, 22, 3)``) world coordinates.
+
+        Returns:
+            ``(B, T, 143, 3)`` (or ``(B, 143, 3)``) world markers.
+        """
+        if joints.dim() not in (3, 4) or joints.shape[-2:] != (NUM_JOINTS, 3):
+            raise ValueError(f"joints must be (B, T, {NUM_JOINTS}, 3) or (B, {NUM_JOINTS}, 3), got {tuple(joints.shape)}")
+        lead = joints.shape[:-2]
+        frames = joints.reshape(-1, 1, NUM_JOINTS, 3)
+        canonical, transform = canonicalize_motion(frames)  # one transform per frame
+        markers = self.backbone(canonical[:, 0])  # (B·T, 143, 3)
+        return transform.invert(markers).reshape(*lead, self.num_markers, 3)
+
+    # ---- training -------------------------------------------------------------------------
+    def compute_losses(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """``{"loss", "weighted_mse"}`` for a batch with ``joints`` and ``markers``."""
+        pred = self(batch["joints"])
+        loss = weighted_mse(pred, batch["markers"], self.marker_weights)
+        return {"loss": loss, "weighted_mse": loss.detach(), "_pred": pred}
+
+    def _errors(self, pred: Tensor, target: Tensor) -> dict[str, Tensor]:
+        err = (pred - target).norm(dim=-1)  # (..., N)
+        return {"ade": err.mean(), "ade_right_hand": err[..., self.right_hand].mean()}
+
+    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+        terms = self.compute_losses(batch)
+        pred = terms.pop("_pred")
+        if stage != "train":
+            terms.update(self._errors(pred.detach(), batch["markers"]))
+        self.log_terms(stage, terms, batch["joints"].shape[0])
+        return terms["loss"]
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        """Markers ``(B, [T,] 143, 3)`` for the batch's canonical-frame ``joints``."""
+        return self(batch["joints"])
+
+    def configure_optimizers(self):
+        params = list(self.trainable_parameters())
+        if not params:
+            raise ValueError(
+                "LiftUp(freeze_backbone=True) has nothing to train: the backbone is the whole "
+                "network. Use `graspgen test`/`validate` to evaluate it, or unfreeze it."
+            )
+        return torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
