@@ -4,6 +4,7 @@ Backends share :class:`BodyModel`/:class:`BodyOutput`: :class:`SMPLXBody` reads 
 SMPL-X model files.
 """
 
+from graspgen.body.fast_markers import MarkerSMPLX as MarkerSMPLX
 from graspgen.body.joints import (
     FOOT_JOINTS,
     JOINT_NAMES,
