@@ -7,7 +7,7 @@ difference **along time**, never along xyz (a bug of the reference code, DESIGN.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import torch
 from torch import Tensor, nn
@@ -150,7 +150,7 @@ class InfillingLossTerms:
     foot: Tensor
 
     def as_dict(self) -> dict[str, Tensor]:
-        return asdict(self)
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def infilling_loss(

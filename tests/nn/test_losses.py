@@ -91,3 +91,11 @@ def test_weights_and_loss_module():
     got = loss(pred, target, contact)
     torch.testing.assert_close(got.total, expected.total)
     torch.testing.assert_close(got.foot, expected.foot)
+
+
+def test_loss_terms_keep_their_graph():
+    pred = torch.randn(1, 4, 23, 3, requires_grad=True)
+    terms = infilling_loss(pred, torch.zeros(1, 4, 23, 3), torch.ones(1, 4, 4, dtype=torch.bool)).as_dict()
+    assert terms["total"] is not None and terms["total"].requires_grad
+    terms["total"].backward()
+    assert pred.grad is not None

@@ -1,0 +1,221 @@
+"""The three generalized pretraining tasks (DESIGN.md §4), one LightningModule each.
+
+Each keeps its network in ``self.backbone`` so a stage loads it from the checkpoint by the
+``backbone.`` prefix (:func:`graspgen.nn.checkpoints.load_backbone`).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from graspgen.body.joints import FOOT_JOINTS
+from graspgen.geometry.frames import from_pelvis_tokens
+from graspgen.nn.backbones import (
+    LiftUpTransformer,
+    MaskedMarkerTransformer,
+    SpatioTemporalTransformer,
+)
+from graspgen.nn.losses import InfillingLoss, masked_l1, right_hand_marker_weights, weighted_mse
+from graspgen.pretrain.base import PretrainingModule, random_mask, require_keys
+
+__all__ = ["MaskedMarkerPretraining", "MotionDenoisingPretraining", "LiftUpPretraining"]
+
+
+def _randn_like(x: Tensor, generator: torch.Generator | None) -> Tensor:
+    return torch.randn(x.shape, dtype=x.dtype, device=x.device, generator=generator)
+
+
+class MaskedMarkerPretraining(PretrainingModule):
+    """Generalized Spatial Transformer: recover hidden markers of one frame.
+
+    Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token; the
+    loss is the L1 error on those markers (+ ``all_markers_weight`` × L1 on all markers).
+
+    Batch (``FramesDataModule``): ``markers (B, 143, 3)``.
+
+    Logged terms: ``loss``, ``masked_l1``, ``all_l1`` (all markers), ``masked_error``
+    (mean Euclidean error of the masked markers, metres).
+
+    Args:
+        backbone: the network (default: reference-size :class:`MaskedMarkerTransformer`).
+        mask_ratio: fraction of markers hidden per frame (reference 0.15).
+        input_noise_std: Gaussian noise (metres) added to the visible markers while training.
+        all_markers_weight: weight of the L1 over all markers in the loss.
+        lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
+    """
+
+    def __init__(
+        self,
+        backbone: MaskedMarkerTransformer | None = None,
+        mask_ratio: float = 0.15,
+        input_noise_std: float = 0.0,
+        all_markers_weight: float = 0.0,
+        lr: float = 1e-3,
+        weight_decay: float = 1e-4,
+        warmup_steps: int = 0,
+        eval_seed: int = 0,
+    ) -> None:
+        super().__init__(lr, weight_decay, warmup_steps, eval_seed)
+        self.save_hyperparameters(ignore=["backbone"])
+        self.backbone = backbone if backbone is not None else MaskedMarkerTransformer()
+        self.mask_ratio = mask_ratio
+        self.input_noise_std = input_noise_std
+        self.all_markers_weight = all_markers_weight
+
+    def forward(self, markers: Tensor, mask: Tensor | None = None) -> Tensor:
+        """``(B, N, 3)`` markers, ``(B, N)`` bool hidden mask → ``(B, N, 3)``."""
+        return self.backbone(markers, mask)
+
+    def compute_losses(self, batch, generator):
+        require_keys(batch, {"markers": "(B, N, 3)"}, type(self).__name__)
+        markers = batch["markers"]
+        mask = random_mask(markers.shape[:2], self.mask_ratio, markers.device, generator)
+        inputs = markers
+        if self.input_noise_std > 0 and self.training:
+            inputs = markers + self.input_noise_std * _randn_like(markers, generator)
+        pred = self.backbone(inputs, mask)
+        masked = masked_l1(pred, markers, mask)
+        all_l1 = masked_l1(pred, markers)
+        with torch.no_grad():
+            err = (pred - markers).norm(dim=-1)
+            masked_error = (err * mask).sum() / mask.sum().clamp(min=1)
+        loss = masked + self.all_markers_weight * all_l1
+        return {"loss": loss, "masked_l1": masked, "all_l1": all_l1, "masked_error": masked_error}
+
+
+class MotionDenoisingPretraining(PretrainingModule):
+    """Generalized Spatio-Temporal Transformer (MotionBERT-style): recover clean clips.
+
+    Input: pelvis-token clips ``(B, T, 23, 3)`` corrupted by Gaussian noise (``noise_std``,
+    metres) and with ``round(frame_mask_ratio·T)`` frames per clip replaced by the mask token.
+    Loss: ``α·recon + β·vel + γ·accel + δ·pelvis + ζ·foot`` (:class:`graspgen.nn.losses.InfillingLoss`,
+    differences along time) between the prediction and the clean clip.
+
+    Batch (``MotionClipsDataModule``): ``tokens (B, T, 23, 3)``, ``foot_contact (B, T, 4)``
+    (optional; without it the foot term is 0).
+
+    Logged terms: ``loss``, ``recon``, ``vel``, ``accel``, ``pelvis``, ``foot``, ``mpjpe``
+    (mean global joint error, metres) and ``masked_mpjpe`` (on the masked frames).
+
+    Args:
+        backbone: the network (default: reference-size :class:`SpatioTemporalTransformer`).
+        noise_std: Gaussian noise on every token (metres).
+        frame_mask_ratio: fraction of frames hidden per clip.
+        alpha, beta, gamma, delta, zeta: loss-term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
+        pelvis_token_weight, leg_weight: token weights inside recon/vel/accel (reference 5, 2).
+        lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
+    """
+
+    def __init__(
+        self,
+        backbone: SpatioTemporalTransformer | None = None,
+        noise_std: float = 0.02,
+        frame_mask_ratio: float = 0.15,
+        alpha: float = 0.6,
+        beta: float = 0.1,
+        gamma: float = 0.05,
+        delta: float = 0.1,
+        zeta: float = 0.15,
+        pelvis_token_weight: float = 5.0,
+        leg_weight: float = 2.0,
+        lr: float = 5e-4,
+        weight_decay: float = 1e-4,
+        warmup_steps: int = 0,
+        eval_seed: int = 0,
+    ) -> None:
+        super().__init__(lr, weight_decay, warmup_steps, eval_seed)
+        self.save_hyperparameters(ignore=["backbone"])
+        self.backbone = backbone if backbone is not None else SpatioTemporalTransformer()
+        self.noise_std = noise_std
+        self.frame_mask_ratio = frame_mask_ratio
+        self.loss_fn = InfillingLoss(
+            alpha, beta, gamma, delta, zeta, pelvis_token_weight, leg_weight, self.backbone.num_tokens - 1
+        )
+
+    def forward(self, tokens: Tensor, frame_mask: Tensor | None = None) -> Tensor:
+        """``(B, T, 23, 3)`` tokens, ``(B, T)`` bool hidden frames → ``(B, T, 23, 3)``."""
+        return self.backbone(tokens, frame_mask)
+
+    def compute_losses(self, batch, generator):
+        require_keys(batch, {"tokens": "(B, T, 23, 3)"}, type(self).__name__)
+        tokens = batch["tokens"]
+        contact = batch.get("foot_contact")
+        if contact is not None and contact.shape[-1] != len(FOOT_JOINTS):
+            raise ValueError(f"foot_contact must be (B, T, {len(FOOT_JOINTS)}), got {tuple(contact.shape)}")
+        frame_mask = random_mask(tokens.shape[:2], self.frame_mask_ratio, tokens.device, generator)
+        noisy = tokens + self.noise_std * _randn_like(tokens, generator) if self.noise_std > 0 else tokens
+        pred = self.backbone(noisy, frame_mask)
+        terms = self.loss_fn(pred, tokens, contact).as_dict()
+        with torch.no_grad():
+            err = (from_pelvis_tokens(pred) - from_pelvis_tokens(tokens)).norm(dim=-1).mean(-1)  # (B, T)
+            terms["mpjpe"] = err.mean()
+            terms["masked_mpjpe"] = (err * frame_mask).sum() / frame_mask.sum().clamp(min=1)
+        terms["loss"] = terms.pop("total")
+        return terms
+
+
+class LiftUpPretraining(PretrainingModule):
+    """Generalized LiftUp Transformer: the 22 joints of a frame → its 143 markers.
+
+    Loss: marker-weighted MSE with the right-hand markers × ``right_hand_weight`` (reference 3
+    in pretraining, 2 in fine-tuning).
+
+    Batch (``FramesDataModule``): ``joints (B, 22, 3)``, ``markers (B, 143, 3)`` (clips
+    ``(B, T, 22, 3)`` / ``(B, T, 143, 3)`` work too: every frame on its own).
+
+    Logged terms: ``loss`` (= ``weighted_mse``), ``mse``, ``marker_error`` and
+    ``right_hand_error`` (mean Euclidean marker error, metres).
+
+    Args:
+        backbone: the network (default: reference-size :class:`LiftUpTransformer`).
+        right_hand_weight: weight of the right-hand markers.
+        joint_noise_std: Gaussian noise (metres) on the input joints while training.
+        marker_set: which marker set the weights follow (must match the backbone's).
+        lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
+    """
+
+    def __init__(
+        self,
+        backbone: LiftUpTransformer | None = None,
+        right_hand_weight: float = 3.0,
+        joint_noise_std: float = 0.0,
+        marker_set: str = "f15_p22",
+        lr: float = 1e-3,
+        weight_decay: float = 1e-4,
+        warmup_steps: int = 0,
+        eval_seed: int = 0,
+    ) -> None:
+        super().__init__(lr, weight_decay, warmup_steps, eval_seed)
+        self.save_hyperparameters(ignore=["backbone"])
+        self.backbone = backbone if backbone is not None else LiftUpTransformer(marker_set=marker_set)
+        weights = right_hand_marker_weights(marker_set, right_hand_weight)
+        if weights.shape[0] != self.backbone.num_markers:
+            raise ValueError(
+                f"marker_set {marker_set!r} has {weights.shape[0]} markers, the backbone predicts {self.backbone.num_markers}"
+            )
+        self.register_buffer("marker_weights", weights, persistent=False)
+        self.register_buffer("right_hand", weights > 1, persistent=False)
+        self.joint_noise_std = joint_noise_std
+
+    def forward(self, joints: Tensor) -> Tensor:
+        """``(B, 22, 3)`` → ``(B, 143, 3)``."""
+        return self.backbone(joints)
+
+    def compute_losses(self, batch, generator):
+        require_keys(batch, {"joints": "(B, 22, 3)", "markers": "(B, 143, 3)"}, type(self).__name__)
+        joints, markers = batch["joints"], batch["markers"]
+        if self.joint_noise_std > 0 and self.training:
+            joints = joints + self.joint_noise_std * _randn_like(joints, generator)
+        pred = self.backbone(joints)
+        if pred.shape != markers.shape:
+            raise ValueError(f"markers must be {tuple(pred.shape)} for joints {tuple(joints.shape)}, got {tuple(markers.shape)}")
+        loss = weighted_mse(pred, markers, self.marker_weights)
+        with torch.no_grad():
+            err = (pred - markers).norm(dim=-1)
+            terms = {
+                "mse": ((pred - markers) ** 2).mean(),
+                "marker_error": err.mean(),
+                "right_hand_error": err[..., self.right_hand].mean(),
+            }
+        return {"loss": loss, "weighted_mse": loss.detach(), **terms}

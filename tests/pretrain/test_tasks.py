@@ -1,0 +1,174 @@
+import lightning as L
+import pytest
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from graspgen.geometry.frames import to_pelvis_tokens
+from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
+from graspgen.nn.checkpoints import load_backbone, load_prefixed_state_dict
+from graspgen.nn.losses import infilling_loss, pelvis_token_weights
+from graspgen.pretrain import (
+    LiftUpPretraining,
+    MaskedMarkerPretraining,
+    MotionDenoisingPretraining,
+    random_mask,
+)
+
+
+def frames_batch(b=4):
+    joints = torch.randn(b, 22, 3) * 0.3
+    markers = joints[:, torch.arange(143) % 22] + 0.05 * torch.randn(b, 143, 3)
+    return {"joints": joints, "markers": markers}
+
+
+def clips_batch(b=2, t=16):
+    steps = torch.cumsum(0.02 * torch.randn(b, t, 22, 3), dim=1)
+    joints = torch.randn(b, 1, 22, 3) * 0.3 + steps
+    return {"tokens": to_pelvis_tokens(joints), "foot_contact": torch.rand(b, t, 4) > 0.5}
+
+
+def tiny_marker_task(**kw):
+    return MaskedMarkerPretraining(MaskedMarkerTransformer(dim=32, depth=2, num_heads=2), **kw)
+
+
+def tiny_motion_task(**kw):
+    return MotionDenoisingPretraining(SpatioTemporalTransformer(max_frames=16, dim=32, depth=1, num_heads=2), **kw)
+
+
+def tiny_liftup_task(**kw):
+    return LiftUpPretraining(LiftUpTransformer(dim=32, depth=1, num_heads=2, decoder_depth=1), **kw)
+
+
+def test_random_mask_counts_and_determinism():
+    mask = random_mask((5, 143), 0.15, torch.device("cpu"))
+    assert mask.dtype == torch.bool and (mask.sum(-1) == 21).all()
+    g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
+    assert torch.equal(random_mask((2, 61), 0.2, torch.device("cpu"), g1), random_mask((2, 61), 0.2, torch.device("cpu"), g2))
+    assert not random_mask((2, 10), 0.0, torch.device("cpu")).any()
+    assert (random_mask((2, 10), 0.01, torch.device("cpu")).sum(-1) == 1).all()
+    with pytest.raises(ValueError, match="mask ratio"):
+        random_mask((2, 10), 1.0, torch.device("cpu"))
+
+
+def overfit(task, batch, steps, lr=3e-3):
+    """Train on one batch with the same masks and noise every step; return (first, last) loss."""
+    opt = torch.optim.Adam(task.parameters(), lr=lr)
+    task.train()
+    losses = []
+    for _ in range(steps):
+        loss = task.compute_losses(batch, torch.Generator().manual_seed(0))["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return losses[0], min(losses[-5:])
+
+
+def test_masked_marker_overfits_one_batch():
+    first, last = overfit(tiny_marker_task(), frames_batch(), 300)
+    assert last < 0.1 * first, (first, last)
+
+
+def test_motion_denoising_overfits_one_batch():
+    first, last = overfit(tiny_motion_task(noise_std=0.01), clips_batch(), 60)
+    assert last < 0.1 * first, (first, last)
+
+
+def test_liftup_overfits_one_batch():
+    first, last = overfit(tiny_liftup_task(), frames_batch(), 200)
+    assert last < 0.1 * first, (first, last)
+
+
+def test_masked_marker_loss_is_l1_on_masked_markers():
+    task = tiny_marker_task(mask_ratio=0.2).eval()
+    batch = frames_batch(3)
+    terms = task.compute_losses(batch, torch.Generator().manual_seed(5))
+    mask = random_mask((3, 143), 0.2, torch.device("cpu"), torch.Generator().manual_seed(5))
+    pred = task(batch["markers"], mask)
+    expected = (pred - batch["markers"]).abs()[mask].mean()
+    torch.testing.assert_close(terms["masked_l1"], expected)
+    torch.testing.assert_close(terms["loss"], expected)
+    torch.testing.assert_close(terms["all_l1"], (pred - batch["markers"]).abs().mean())
+
+
+def test_motion_loss_matches_infilling_loss():
+    task = tiny_motion_task(noise_std=0.0, frame_mask_ratio=0.25, zeta=0.3).eval()
+    batch = clips_batch()
+    terms = task.compute_losses(batch, torch.Generator().manual_seed(1))
+    mask = random_mask((2, 16), 0.25, torch.device("cpu"), torch.Generator().manual_seed(1))
+    pred = task(batch["tokens"], mask)
+    ref = infilling_loss(pred, batch["tokens"], batch["foot_contact"], pelvis_token_weights(), zeta=0.3)
+    torch.testing.assert_close(terms["loss"], ref.total)
+    for name in ("recon", "vel", "accel", "pelvis", "foot"):
+        torch.testing.assert_close(terms[name], getattr(ref, name))
+
+
+def test_liftup_loss_weights_right_hand():
+    task = tiny_liftup_task(right_hand_weight=3.0).eval()
+    batch = frames_batch(2)
+    terms = task.compute_losses(batch, None)
+    pred = task(batch["joints"])
+    sq = ((pred - batch["markers"]) ** 2).sum(-1)  # (B, 143)
+    w = torch.ones(143)
+    w[list(range(64, 79)) + list(range(121, 143))] = 3.0
+    expected = (sq * w).sum() / (w.sum() * 2 * 3)
+    torch.testing.assert_close(terms["loss"], expected)
+
+
+def test_missing_batch_key_is_a_clear_error():
+    with pytest.raises(KeyError, match="tokens"):
+        tiny_motion_task().compute_losses({"joints": torch.zeros(1, 16, 22, 3)}, None)
+    with pytest.raises(KeyError, match="markers"):
+        tiny_liftup_task().compute_losses({"joints": torch.zeros(1, 22, 3)}, None)
+
+
+class _ListDataset(Dataset):
+    def __init__(self, batches):
+        self.items = [{k: v[i] for k, v in b.items()} for b in batches for i in range(len(next(iter(b.values()))))]
+
+    def __len__(self):
+        return len(self.items)
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+
+@pytest.mark.parametrize(
+    "make_task, make_batch, terms",
+    [
+        (tiny_marker_task, frames_batch, ["masked_l1", "all_l1", "masked_error"]),
+        (tiny_motion_task, clips_batch, ["recon", "vel", "accel", "pelvis", "foot", "mpjpe", "masked_mpjpe"]),
+        (tiny_liftup_task, frames_batch, ["weighted_mse", "mse", "marker_error", "right_hand_error"]),
+    ],
+)
+def test_trainer_logs_every_term_and_backbone_reloads(tmp_path, make_task, make_batch, terms):
+    task = make_task()
+    data = DataLoader(_ListDataset([make_batch(4)]), batch_size=2)
+    ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=tmp_path, monitor="val/loss", save_last=True)
+    trainer = L.Trainer(
+        max_steps=2, limit_val_batches=1, accelerator="cpu", logger=False, enable_progress_bar=False,
+        enable_model_summary=False, callbacks=[ckpt], num_sanity_val_steps=0,
+    )
+    trainer.fit(task, data, data)
+    logged = trainer.callback_metrics
+    for stage in ("train", "val"):
+        for name in ["loss", *terms]:
+            assert f"{stage}/{name}" in logged, (stage, name, sorted(logged))
+    assert (tmp_path / "last.ckpt").exists()
+    # the best checkpoint's backbone.* keys load into a fresh backbone, with weights_only=True
+    fresh = make_task().backbone
+    load_backbone(fresh, ckpt.best_model_path)
+    for (k, v), (k2, v2) in zip(task.backbone.state_dict().items(), fresh.state_dict().items()):
+        assert k == k2 and torch.equal(v, v2)
+    with pytest.raises(KeyError, match="no keys starting with 'decoder.'"):
+        load_prefixed_state_dict(ckpt.best_model_path, "decoder.")
+
+
+def test_validation_masks_are_the_same_every_epoch():
+    task = tiny_motion_task()
+    batch = clips_batch()
+    task.eval()
+    a = task.compute_losses(batch, task._eval_generator(0, torch.device("cpu")))["loss"]
+    b = task.compute_losses(batch, task._eval_generator(0, torch.device("cpu")))["loss"]
+    c = task.compute_losses(batch, task._eval_generator(1, torch.device("cpu")))["loss"]
+    assert a == b and a != c
