@@ -1,0 +1,37 @@
+# Generalized Spatial Transformer: recover 15 % hidden markers per frame (initialises the GraspPoseVAE decoder).
+#   graspgen fit --config examples/configs/pretrain_masked_marker_synthetic.yaml
+#   graspgen test --config examples/configs/pretrain_masked_marker_synthetic.yaml --ckpt_path runs/pretrain_masked_marker_synthetic/checkpoints/last.ckpt
+# Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].
+# Data: the built-in synthetic motion cache (`cache/synthetic/motion`). Another location:
+#   --data.init_args.cache_dir <root>
+seed_everything: 0
+trainer:
+  default_root_dir: runs/pretrain_masked_marker_synthetic
+  max_epochs: 30
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: 32-true
+  gradient_clip_val: 1.0
+  log_every_n_steps: 20
+checkpoint:
+  dirpath: runs/pretrain_masked_marker_synthetic/checkpoints
+model:
+  class_path: graspgen.pretrain.MaskedMarkerPretraining
+  init_args:
+    backbone:
+      class_path: graspgen.nn.MaskedMarkerTransformer
+      init_args: {marker_set: f15_p22, dim: 64, depth: 6, num_heads: 4, mlp_ratio: 4.0, dropout: 0.0}
+    mask_ratio: 0.15
+    input_noise_std: 0.0
+    all_markers_weight: 0.0
+    lr: 1.0e-3
+    weight_decay: 1.0e-4
+    warmup_steps: 500
+data:
+  class_path: graspgen.data.FramesDataModule
+  init_args:
+    cache_dir: cache/synthetic
+    batch_size: 256
+    num_workers: 0
+    frame_stride: 2

@@ -1,0 +1,47 @@
+# Generalized Spatio-Temporal Transformer (DSTformer): denoise / fill masked frames of 61-frame clips (initialises TemporalInfilling).
+#   graspgen fit --config examples/configs/pretrain_motion_denoising_amass.yaml
+#   graspgen test --config examples/configs/pretrain_motion_denoising_amass.yaml --ckpt_path runs/pretrain_motion_denoising_amass/checkpoints/last.ckpt
+# Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].
+# Data: an AMASS motion cache written by the AMASS preprocessor (`cache/amass/motion`; train
+# HumanEva, ACCAD, CMU, DanceDB, Eyes_Japan_Dataset; val HUMAN4D, KIT; GRAB s9/s10 excluded).
+# Another location: --data.init_args.cache_dir <root>
+seed_everything: 0
+trainer:
+  default_root_dir: runs/pretrain_motion_denoising_amass
+  max_epochs: 100
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: 32-true
+  gradient_clip_val: 1.0
+  log_every_n_steps: 20
+checkpoint:
+  dirpath: runs/pretrain_motion_denoising_amass/checkpoints
+model:
+  class_path: graspgen.pretrain.MotionDenoisingPretraining
+  init_args:
+    backbone:
+      class_path: graspgen.nn.SpatioTemporalTransformer
+      init_args: {num_tokens: 23, max_frames: 61, dim: 128, depth: 5, num_heads: 8, mlp_ratio: 4.0, dropout: 0.0}
+    noise_std: 0.02
+    frame_mask_ratio: 0.15
+    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (DESIGN.md §4)
+    alpha: 0.6
+    beta: 0.1
+    gamma: 0.05
+    delta: 0.1
+    zeta: 0.15
+    pelvis_token_weight: 5.0
+    leg_weight: 2.0
+    lr: 5.0e-4
+    weight_decay: 1.0e-4
+    warmup_steps: 500
+data:
+  class_path: graspgen.data.MotionClipsDataModule
+  init_args:
+    cache_dir: cache/amass
+    batch_size: 64
+    num_workers: 4
+    clip_length: 61
+    stride: 10
+    eval_stride: 30

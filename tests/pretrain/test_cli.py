@@ -1,0 +1,67 @@
+"""`graspgen fit` then `graspgen test` of every pretraining config on the tiny cache."""
+
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from graspgen.cli.main import main
+from graspgen.nn.checkpoints import load_prefixed_state_dict
+
+CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
+TASKS = ("masked_marker", "motion_denoising", "liftup")
+
+TINY = {
+    "masked_marker": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
+                      "--model.init_args.backbone.init_args.num_heads", "2"],
+    "motion_denoising": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
+                         "--model.init_args.backbone.init_args.num_heads", "2"],
+    "liftup": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
+               "--model.init_args.backbone.init_args.num_heads", "2", "--model.init_args.backbone.init_args.decoder_depth", "1"],
+}
+
+
+def common_args(config: Path, cache: str, out: Path) -> list[str]:
+    return [
+        "--config", str(config),
+        "--data.init_args.cache_dir", cache,
+        "--data.init_args.batch_size", "4",
+        "--trainer.default_root_dir", str(out),
+        "--trainer.accelerator", "cpu",
+        "--trainer.devices", "1",
+        "--trainer.enable_progress_bar", "false",
+        "--trainer.enable_model_summary", "false",
+        "--trainer.limit_val_batches", "1",
+        "--trainer.limit_test_batches", "1",
+    ]
+
+
+@pytest.mark.parametrize("variant", ["synthetic", "amass"])
+@pytest.mark.parametrize("task", TASKS)
+def test_configs_exist_and_name_their_classes(task, variant):
+    config = yaml.safe_load((CONFIGS / f"pretrain_{task}_{variant}.yaml").read_text())
+    assert config["model"]["class_path"].startswith("graspgen.pretrain.")
+    assert config["data"]["class_path"] in ("graspgen.data.FramesDataModule", "graspgen.data.MotionClipsDataModule")
+    assert config["model"]["init_args"]["backbone"]["class_path"].startswith("graspgen.nn.")
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
+    config = CONFIGS / f"pretrain_{task}_synthetic.yaml"
+    ckpt_dir = tmp_path / "ckpt"
+    args = common_args(config, pretrain_cache_dir, tmp_path / "run") + TINY[task]
+    main(["fit", *args, "--checkpoint.dirpath", str(ckpt_dir),
+          "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "3", "--trainer.log_every_n_steps", "1"])
+    last = ckpt_dir / "last.ckpt"
+    assert last.is_file()
+    assert list(ckpt_dir.glob("best-*.ckpt")), sorted(p.name for p in ckpt_dir.iterdir())
+    checkpoint = torch.load(last, map_location="cpu", weights_only=True)
+    assert 0 < checkpoint["global_step"] <= 3  # limit_train_batches 3 (fewer if the cache is tinier)
+    assert load_prefixed_state_dict(last, "backbone.")
+    metrics = sorted(tmp_path.rglob("metrics.csv"))
+    header = metrics[-1].read_text().splitlines()[0].split(",")
+    assert "val/loss" in header and "train/loss_step" in header
+    main(["test", *args, "--ckpt_path", str(last)])
+    metrics = sorted(tmp_path.rglob("metrics.csv"), key=lambda p: p.stat().st_mtime)
+    assert "test/loss" in metrics[-1].read_text().splitlines()[0].split(",")
