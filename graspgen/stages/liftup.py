@@ -36,6 +36,8 @@ class LiftUp(StageModule):
         dim, depth, num_heads, decoder_depth, mlp_ratio, dropout: the
             :class:`~graspgen.nn.backbones.LiftUpTransformer` sizes; must equal the pretraining
             run's when ``backbone_ckpt`` is given.
+        center_on_pelvis: the backbone predicts markers relative to the pelvis (must match the
+            pretraining run; a checkpoint cannot tell).
         right_hand_weight: loss weight of the 37 right-hand markers.
         lr, weight_decay: AdamW.
         backbone_ckpt: a ``LiftUpPretraining`` checkpoint whose ``backbone.*`` weights initialise
@@ -53,6 +55,7 @@ class LiftUp(StageModule):
         decoder_depth: int = 2,
         mlp_ratio: float = 4.0,
         dropout: float = 0.0,
+        center_on_pelvis: bool = True,
         right_hand_weight: float = 2.0,
         lr: float = 1e-4,
         weight_decay: float = 1e-4,
@@ -70,7 +73,7 @@ class LiftUp(StageModule):
             decoder_depth=decoder_depth,
             mlp_ratio=mlp_ratio,
             dropout=dropout,
-            center_on_pelvis=True,
+            center_on_pelvis=center_on_pelvis,
         )
         self.num_markers = self.backbone.num_markers
         self.register_buffer(

@@ -1,0 +1,122 @@
+"""GraspPoseVAE: shapes, determinism, losses, signed distances, overfitting one batch."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from graspgen.body.markers import load_marker_set
+from graspgen.stages.grasp_pose import (
+    GraspPoseOutput,
+    kl_annealing_weight,
+    marker_to_object_distance,
+    object_to_marker_distance,
+)
+from tests.stages.conftest import sphere_points, tiny_vae
+
+
+def test_sample_shapes_and_probabilities(grasp_batch):
+    model = tiny_vae().eval()
+    with torch.no_grad():
+        out = model.sample(grasp_batch["object_points"], grasp_batch["object_normals"], grasp_batch["object_height"], 3)
+    assert isinstance(out, GraspPoseOutput)
+    assert out.markers.shape == (2, 3, 143, 3)
+    assert out.marker_contact.shape == (2, 3, 143)
+    assert out.object_contact.shape == (2, 3, 2048)
+    for probs in (out.marker_contact, out.object_contact):
+        assert probs.min() >= 0 and probs.max() <= 1
+    assert torch.isfinite(out.markers).all()
+
+
+def test_sample_is_deterministic_for_a_seed_and_varies_across_seeds(grasp_batch):
+    model = tiny_vae().eval()
+    args = (grasp_batch["object_points"], grasp_batch["object_normals"], grasp_batch["object_height"], 4)
+    with torch.no_grad():
+        a = model.sample(*args, generator=torch.Generator().manual_seed(7))
+        b = model.sample(*args, generator=torch.Generator().manual_seed(7))
+        c = model.sample(*args, generator=torch.Generator().manual_seed(8))
+    assert torch.equal(a.markers, b.markers) and torch.equal(a.object_contact, b.object_contact)
+    assert not torch.allclose(a.markers, c.markers)
+    # the K samples of one object differ (the latent matters)
+    assert (a.markers[0, 0] - a.markers[0, 1]).abs().max() > 1e-6
+
+
+def test_sample_rejects_bad_shapes(grasp_batch):
+    model = tiny_vae()
+    with pytest.raises(ValueError, match="object_height"):
+        model.sample(grasp_batch["object_points"], grasp_batch["object_normals"], torch.zeros(3), 1)
+    with pytest.raises(ValueError, match="object_normals"):
+        model.sample(grasp_batch["object_points"], grasp_batch["object_normals"][:, :10], grasp_batch["object_height"], 1)
+
+
+def test_kl_annealing_schedule():
+    assert kl_annealing_weight(0) == pytest.approx(0.005)
+    assert kl_annealing_weight(49) == pytest.approx(0.25)
+    assert kl_annealing_weight(99) == pytest.approx(0.5)
+    assert kl_annealing_weight(500) == pytest.approx(0.5)
+    assert kl_annealing_weight(0, kl_max=1.0, kl_anneal_epochs=4) == pytest.approx(0.25)
+
+
+def test_signed_distances_on_a_sphere():
+    radius = 0.05
+    points, normals = sphere_points(1, 4096, radius)
+    g = torch.Generator().manual_seed(3)
+    direction = torch.nn.functional.normalize(torch.randn(1, 50, 3, generator=g), dim=-1)
+    true = torch.linspace(-0.03, 0.1, 50)[None]  # signed: inside up to 3 cm, outside up to 10 cm
+    markers = direction * (radius + true)[..., None]
+    d = marker_to_object_distance(markers, points, normals)
+    # exact up to the sample spacing (~1.5 mm on this sphere), sign always right away from the surface
+    assert (d - true).abs().max() < 4e-3
+    far = true.abs() > 4e-3
+    assert torch.equal(torch.sign(d[far]), torch.sign(true[far]))
+    # object → marker: one marker inside at the centre-ish, the point nearest to it is "negative"
+    inner = torch.tensor([[[0.0, 0.0, 0.02]]])
+    d_obj = object_to_marker_distance(points, normals, inner)
+    top = points[0, :, 2].argmax()
+    assert d_obj[0, top] < 0 and d_obj[0, top] == pytest.approx(-(radius - 0.02), abs=2e-3)
+    # differentiable in the markers
+    markers = markers.clone().requires_grad_(True)
+    marker_to_object_distance(markers, points, normals).sum().backward()
+    assert torch.isfinite(markers.grad).all() and markers.grad.abs().sum() > 0
+
+
+def test_loss_terms_and_gradients(grasp_batch):
+    model = tiny_vae()
+    terms = model.compute_losses(grasp_batch)
+    for name in ("marker_l1", "object_contact_bce", "marker_contact_bce", "kl", "consistency_marker", "consistency_object"):
+        assert torch.isfinite(terms[name]) and terms[name] >= 0, name
+    assert terms["kl_weight"] == pytest.approx(0.005)  # epoch 0 without a trainer
+    terms["loss"].backward()
+    grads = [p.grad for p in model.parameters() if p.requires_grad]
+    assert all(g is not None for g in grads[:5])
+    assert model.backbone.head.weight.grad.abs().sum() > 0  # the refiner is trained too
+
+
+def test_hand_markers_weigh_three_times():
+    w = tiny_vae().marker_weights
+    ms = load_marker_set("f15_p22")
+    assert torch.all(w[ms.fingers] == 3) and torch.all(w[ms.palm] == 3)
+    body = torch.ones(143, dtype=torch.bool)
+    body[ms.fingers] = False
+    body[ms.palm] = False
+    assert torch.all(w[body] == 1) and int(body.sum()) == 143 - 30 - 44
+
+
+def test_overfits_one_batch(grasp_batch):
+    torch.manual_seed(0)
+    model = tiny_vae(kl_max=0.01, dim=32, refiner_dim=32)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    first = None
+    for _ in range(150):
+        terms = model.compute_losses(grasp_batch, sample_posterior=False)
+        opt.zero_grad()
+        terms["loss"].backward()
+        opt.step()
+        if first is None:
+            first = {k: float(v.detach()) for k, v in terms.items() if not k.startswith("_")}
+    with torch.no_grad():
+        last = {k: float(v) for k, v in model.compute_losses(grasp_batch, sample_posterior=False).items() if not k.startswith("_")}
+    print("GraspPoseVAE overfit:", {k: (round(first[k], 4), round(last[k], 4)) for k in first})
+    assert last["marker_l1"] < 0.2 * first["marker_l1"]
+    assert last["marker_contact_bce"] < 0.5 * first["marker_contact_bce"]
+    assert last["object_contact_bce"] < 0.5 * first["object_contact_bce"]
