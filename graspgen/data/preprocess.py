@@ -1,0 +1,486 @@
+"""Turn AMASS and GRAB into graspgen caches (``docs/cache-format.md``).
+
+:func:`preprocess_amass` writes ``<out>/motion``; :func:`preprocess_grab` writes
+``<out>/grasp_motion`` (per sequence, the 61-frame 30 fps clip ending at the grasp),
+``<out>/grasp_pose`` (the grasp frames with contacts) and ``<out>/objects`` (the object meshes).
+
+* Source files are processed in sorted order, in parallel worker processes (``workers``); the main
+  process appends each file's result to the streaming writers in that same order, so the output
+  does not depend on the number of workers and peak memory is a few files, not the dataset.
+* Every finished file is committed to ``progress.json``; running again on the same ``out``
+  resumes after the last committed file and gives byte-identical arrays.
+* A broken file (missing key, wrong shape, NaN, unknown gender, missing mesh, refused pickle) is
+  reported with file and key and skipped, as are files without motion; the run ends with a
+  summary, also stored in the manifest (``extra.skipped``).
+* After a cache is finished, a marker → joint regressor is fitted on its train split and stored
+  next to it (:mod:`graspgen.data.regressor`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import multiprocessing as mp
+import os
+import shutil
+import sys
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspgen.data.amass import (
+    AMASS_VAL_DATASETS,
+    GRAB_TEST_SUBJECTS,
+    TARGET_FPS,
+    SMPLXParams,
+    SourceFileError,
+    _slerp_axis_angle,
+    amass_split,
+    pose_markers,
+    read_amass,
+    resample_indices,
+    resample_params,
+)
+from graspgen.data.cache import (
+    GraspPoseCacheWriter,
+    MotionCacheWriter,
+    file_sha256,
+    object_seed,
+)
+from graspgen.data.grab import (
+    GRAB_MOTION_TEST_SUBJECTS,
+    GRAB_TEST_OBJECTS,
+    GRAB_VAL_OBJECTS,
+    grab_object_split,
+    grab_subject_split,
+    read_grab,
+)
+
+__all__ = ["FileResult", "PreprocessSummary", "preprocess_amass", "preprocess_grab", "process_amass_file", "process_grab_file", "find_source_files"]
+
+CLIP_LENGTH = 61
+
+
+@dataclass
+class FileResult:
+    """What one worker made of one source file.
+
+    Attributes:
+        key: the file's path relative to the source root (POSIX).
+        status: ``"ok"``, ``"skipped"`` (no motion, excluded, no grasp) or ``"broken"``.
+        note: why it was skipped or broken (names the key for broken files).
+        sha256: the file's hash (``ok`` files).
+        sequences: ``[(arrays, record)]`` for the motion/grasp_motion writer.
+        grasps: ``[(arrays, record)]`` for the grasp_pose writer.
+        objects: ``{name: dict(points, normals, mesh_file, split)}`` used by the grasps.
+    """
+
+    key: str
+    status: str = "ok"
+    note: str | None = None
+    sha256: str | None = None
+    sequences: list[tuple[dict, dict]] = field(default_factory=list)
+    grasps: list[tuple[dict, dict]] = field(default_factory=list)
+    objects: dict[str, dict] = field(default_factory=dict)
+
+
+@dataclass
+class PreprocessSummary:
+    """Counts of a run (resumed files included) and what was skipped, by file."""
+
+    files: int = 0
+    ok: int = 0
+    skipped: dict[str, str] = field(default_factory=dict)
+    broken: dict[str, str] = field(default_factory=dict)
+    rows: dict[str, int] = field(default_factory=dict)
+    caches: list[str] = field(default_factory=list)
+    regressor_error: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def usable(self) -> bool:
+        return any(n != 0 for n in self.rows.values())  # -1: a cache finished earlier
+
+    def text(self) -> str:
+        lines = [f"{self.files} source files: {self.ok} used, {len(self.skipped)} skipped, {len(self.broken)} broken"]
+        lines += [f"  {kind}: {n} rows" for kind, n in self.rows.items()]
+        lines += [f"  skipped {k}: {v}" for k, v in self.skipped.items()]
+        lines += [f"  BROKEN  {v}" for v in self.broken.values()]
+        for cache, err in self.regressor_error.items():
+            lines.append(f"  marker→joint regressor ({cache}): " + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in err.items() if k.endswith("mpjpe")))
+        return "\n".join(lines)
+
+
+def find_source_files(src: Path, exclude_dirs: tuple[str, ...] = ()) -> list[str]:
+    """Sorted relative POSIX paths of the ``.npz`` files under ``src`` (skipping ``exclude_dirs``)."""
+    out = []
+    for path in src.rglob("*.npz"):
+        rel = path.relative_to(src)
+        if rel.parts and rel.parts[0] in exclude_dirs:
+            continue
+        out.append(rel.as_posix())
+    return sorted(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# workers (module level so worker processes can import them)
+
+_MODELS: dict[tuple, Any] = {}
+
+
+def _model(smplx_dir: str, gender: str, **kwargs):
+    """A :class:`MarkerSMPLX`, cached per process (a GRAB subject mesh keys by its file)."""
+    from graspgen.body.fast_markers import MarkerSMPLX
+
+    key = (smplx_dir, gender, tuple(sorted((k, v) for k, v in kwargs.items() if k != "v_template")), kwargs.get("_template_key"))
+    if key not in _MODELS:
+        if len(_MODELS) > 16:
+            _MODELS.clear()
+        kwargs.pop("_template_key", None)
+        with contextlib.redirect_stdout(io.StringIO()):  # smplx prints shape-count warnings
+            _MODELS[key] = MarkerSMPLX(smplx_dir, gender=gender, **kwargs)
+    return _MODELS[key]
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def process_amass_file(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> FileResult:
+    """One AMASS file → one 30 fps motion-cache sequence (or a skip/broken result)."""
+    path = Path(src) / key
+    split = amass_split(key, val_datasets, exclude_grab_subjects)
+    if split is None:
+        return FileResult(key, "skipped", "AMASS copy of a GRAB test subject (s9/s10), excluded from pretraining")
+    try:
+        sha = file_sha256(path)
+        params = read_amass(path)
+        if params is None:
+            return FileResult(key, "skipped", "no motion (shape-only file)")
+        i0, i1, w = resample_indices(params.num_frames, params.fps, TARGET_FPS)
+        p30 = resample_params(params, i0, i1, w)
+        model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True)
+        markers, joints = pose_markers(model, p30)
+    except SourceFileError as e:
+        return FileResult(key, "broken", str(e))
+    parts = Path(key).parts
+    record = {
+        "name": key[:-4] if key.endswith(".npz") else key,
+        "source": f"amass/{key}",
+        "subject": "/".join(parts[:2]) if len(parts) > 2 else parts[0],
+        "gender": params.gender,
+        "split": split,
+        "dataset": parts[0],
+        "source_fps": params.fps,
+    }
+    return FileResult(key, "ok", sha256=sha, sequences=[({"markers": markers, "joints": joints}, record)])
+
+
+def _take(params: SMPLXParams, frames: np.ndarray) -> SMPLXParams:
+    zero = np.zeros(len(frames))
+    return resample_params(params, frames, frames, zero, fps=params.fps, hands_axis_angle=False)
+
+
+def process_grab_file(
+    src: str,
+    key: str,
+    smplx_dir: str,
+    grasp_stride: int = 4,
+    lift_threshold: float = 0.005,
+    test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
+    test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
+    val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
+    num_points: int = 2048,
+) -> FileResult:
+    """One GRAB sequence → a grasp_motion clip and grasp-pose frames.
+
+    The grasp frames are the frames where the right hand touches the object and the object has
+    risen more than ``lift_threshold`` (m) above its first-frame height; the clip is the
+    ``CLIP_LENGTH`` frames at 30 fps ending at the first of them. Every ``grasp_stride``-th grasp
+    frame becomes a grasp-pose sample.
+    """
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    from graspgen.body.markers import load_marker_set
+    from graspgen.geometry.mesh import sample_surface
+
+    path = Path(src) / key
+    try:
+        sha = file_sha256(path)
+        seq = read_grab(path, src)
+    except SourceFileError as e:
+        return FileResult(key, "broken", str(e))
+    lifted = seq.object_transl[:, 2] - seq.object_transl[0, 2] > lift_threshold
+    grasping = np.flatnonzero(seq.right_hand_contact() & lifted)
+    if len(grasping) == 0:
+        return FileResult(key, "skipped", "no frame where the right hand holds the lifted object")
+    model = _model(
+        smplx_dir,
+        seq.params.gender,
+        use_pca=True,
+        num_pca_comps=seq.n_comps,
+        flat_hand_mean=False,
+        v_template=seq.subject_vertices,
+        _template_key=(str(seq.path.parent), seq.subject, hash(seq.subject_vertices.tobytes())),
+    )
+    name = key[:-4] if key.endswith(".npz") else key
+    result = FileResult(key, "ok", sha256=sha)
+    base = {"source": f"grab/{key}", "subject": seq.subject, "gender": seq.params.gender}
+
+    # The approach clip: CLIP_LENGTH frames at 30 fps ending exactly at the first grasp frame.
+    grasp = int(grasping[0])
+    end_time = grasp / seq.params.fps
+    if end_time * TARGET_FPS + 1e-6 >= CLIP_LENGTH - 1:
+        i0, i1, w = resample_indices(seq.num_frames, seq.params.fps, TARGET_FPS, end_time=end_time, num_out=CLIP_LENGTH)
+        clip = resample_params(seq.params, i0, i1, w, hands_axis_angle=False)
+        markers, joints = pose_markers(model, clip)
+        rotvec = Rotation.from_matrix(seq.object_rotation).as_rotvec()
+        rotation = Rotation.from_rotvec(_slerp_axis_angle(rotvec, i0, i1, w)).as_matrix()
+        transl = (1 - w)[:, None] * seq.object_transl[i0] + w[:, None] * seq.object_transl[i1]
+        arrays = {"markers": markers, "joints": joints, "object_transl": transl.astype(np.float32), "object_rotation": rotation.astype(np.float32)}
+        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
+        result.sequences.append((arrays, record))
+    else:
+        result.note = f"grasp at {end_time:.2f} s, too early for a {(CLIP_LENGTH - 1) / TARGET_FPS:.0f} s clip: no grasp_motion clip"
+
+    # Grasp poses with contacts.
+    frames = grasping[::grasp_stride]
+    markers, joints = pose_markers(model, _take(seq.params, frames))
+    points, normals = sample_surface(seq.object_mesh, num_points, seed=object_seed(seq.object_name))
+    nearest = cKDTree(np.asarray(seq.object_mesh.vertices)).query(points)[1]
+    marker_ids = load_marker_set("f15_p22").vertex_ids.numpy()
+    marker_contact = seq.body_contact[frames][:, marker_ids] > 0
+    object_contact = seq.object_contact[frames][:, nearest] > 0
+    split = grab_object_split(seq.object_name, test_objects, val_objects)
+    for k, f in enumerate(frames):
+        arrays = {
+            "markers": markers[k],
+            "joints": joints[k],
+            "marker_contact": marker_contact[k],
+            "object_transl": seq.object_transl[f].astype(np.float32),
+            "object_rotation": seq.object_rotation[f].astype(np.float32),
+            "object_contact": object_contact[k],
+        }
+        result.grasps.append((arrays, {"sequence": name, "frame": int(f), "subject": seq.subject, "object": seq.object_name, "split": split}))
+    result.objects[seq.object_name] = {"points": points, "normals": normals, "mesh_file": str(seq.object_mesh_path), "split": split}
+    return result
+
+
+# ----------------------------------------------------------------------------------------------
+# the driver
+
+
+def _results(fn: Callable[..., FileResult], keys: list[str], workers: int, kwargs: dict) -> Iterator[FileResult]:
+    """``fn(key=k, **kwargs)`` for every key, in order; at most ``2·workers`` results in flight."""
+    if workers <= 1:
+        for k in keys:
+            yield fn(key=k, **kwargs)
+        return
+    ctx = mp.get_context("spawn")  # no fork after torch threads exist
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
+        pending = []
+        it = iter(keys)
+        for k in it:
+            pending.append(pool.submit(fn, key=k, **kwargs))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            yield pending.pop(0).result()
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.append(pool.submit(fn, key=nxt, **kwargs))
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="file", file=sys.stderr, dynamic_ncols=True)
+
+
+def _open_writer(factory: Callable[[], Any], out: Path, overwrite: bool, log: Callable[[str], None]):
+    if (out / "manifest.json").exists() and not overwrite:
+        log(f"{out} is already a finished cache; leaving it as it is (pass --overwrite to rebuild it)")
+        return None
+    if overwrite and out.exists():
+        shutil.rmtree(out)
+    return factory()
+
+
+def _record_status(summary: PreprocessSummary, key: str, status: dict) -> None:
+    summary.files += 1
+    if status["status"] == "ok":
+        summary.ok += 1
+    elif status["status"] == "skipped":
+        summary.skipped[key] = status["note"]
+    else:
+        summary.broken[key] = status["note"]
+
+
+def _finish(writer, summary: PreprocessSummary, kind: str, extra: dict, fit_regressor: bool, log) -> None:
+    from graspgen.data.regressor import fit_and_save_regressor
+
+    rows = writer.num_rows
+    summary.rows[kind] = rows
+    if rows == 0:
+        writer.close()
+        log(f"{writer.out_dir}: nothing usable, cache not finished")
+        return
+    path = writer.finish(extra={**extra, "skipped": {**summary.skipped, **summary.broken}})
+    summary.caches.append(str(path))
+    if fit_regressor:
+        try:
+            reg = fit_and_save_regressor(path)
+            summary.regressor_error[kind] = reg.errors
+        except ValueError as e:  # e.g. no train rows
+            log(f"{path}: marker→joint regressor not fitted ({e})")
+
+
+def preprocess_amass(
+    src: str | os.PathLike,
+    smplx_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    workers: int = 1,
+    progress: bool = True,
+    overwrite: bool = False,
+    val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS,
+    exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS,
+    fit_regressor: bool = True,
+    log: Callable[[str], None] = print,
+) -> PreprocessSummary:
+    """AMASS folder → ``<out>/motion`` (30 fps, world coordinates, foot contact).
+
+    Args:
+        src: the AMASS root (``<dataset>/<subject>/<sequence>.npz``, both variants).
+        smplx_dir: folder with the SMPL-X model files.
+        out: cache root.
+        workers: worker processes (1 = in this process).
+        val_datasets: AMASS sub-datasets that form the val split.
+        exclude_grab_subjects: AMASS's GRAB subjects left out (GRAB's test subjects).
+    """
+    src, out = Path(src), Path(out)
+    summary = PreprocessSummary()
+    keys = find_source_files(src)
+    writer = _open_writer(lambda: MotionCacheWriter(out / "motion", source="amass"), out / "motion", overwrite, log)
+    if writer is None:
+        summary.rows["motion"] = -1
+        return summary
+    kwargs = {"src": str(src), "smplx_dir": str(smplx_dir), "val_datasets": tuple(val_datasets), "exclude_grab_subjects": tuple(exclude_grab_subjects)}
+    with writer:
+        todo = [k for k in keys if not writer.is_done(k)]
+        for k in keys:
+            if writer.is_done(k):
+                _record_status(summary, k, writer.done_status(k))
+        bar = _progress(len(keys), progress, "amass")
+        bar.update(len(keys) - len(todo))
+        with bar:
+            for res in _results(process_amass_file, todo, workers, kwargs):
+                for arrays, rec in res.sequences:
+                    writer.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], **rec)
+                writer.commit(res.key, res.sha256, res.status, res.note)
+                _record_status(summary, res.key, {"status": res.status, "note": res.note})
+                if res.status != "ok":
+                    bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
+                bar.update(1)
+        _finish(writer, summary, "motion", {"val_datasets": list(val_datasets), "excluded_grab_subjects": list(exclude_grab_subjects)}, fit_regressor, log)
+    return summary
+
+
+def preprocess_grab(
+    src: str | os.PathLike,
+    smplx_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    workers: int = 1,
+    progress: bool = True,
+    overwrite: bool = False,
+    grasp_stride: int = 4,
+    lift_threshold: float = 0.005,
+    test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
+    test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
+    val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
+    fit_regressor: bool = True,
+    log: Callable[[str], None] = print,
+) -> PreprocessSummary:
+    """GRAB folder → ``<out>/grasp_motion``, ``<out>/grasp_pose`` and ``<out>/objects``.
+
+    Args:
+        src: the GRAB root: sequences under ``grab/sN/*.npz`` (or ``sN/*.npz``) and the meshes
+            under ``tools/`` as the files name them.
+        grasp_stride: keep every n-th grasp frame (120 fps source; 4 → 30 fps).
+        lift_threshold: metres the object must have risen to count as lifted.
+        test_subjects: motion split; test_objects / val_objects: grasp-pose split.
+    """
+    src, out = Path(src), Path(out)
+    summary = PreprocessSummary()
+    keys = find_source_files(src, exclude_dirs=("tools",))
+    motion = _open_writer(lambda: MotionCacheWriter(out / "grasp_motion", source="grab", grasp_motion=True), out / "grasp_motion", overwrite, log)
+    pose = _open_writer(lambda: GraspPoseCacheWriter(out / "grasp_pose", source="grab"), out / "grasp_pose", overwrite, log)
+    writers = [w for w in (motion, pose) if w is not None]
+    if not writers:
+        summary.rows["grasp_motion"] = summary.rows["grasp_pose"] = -1
+        return summary
+    (out / "objects").mkdir(parents=True, exist_ok=True)
+    kwargs = {
+        "src": str(src),
+        "smplx_dir": str(smplx_dir),
+        "grasp_stride": grasp_stride,
+        "lift_threshold": lift_threshold,
+        "test_subjects": tuple(test_subjects),
+        "test_objects": tuple(test_objects),
+        "val_objects": tuple(val_objects),
+    }
+
+    def done(k: str) -> bool:
+        return all(w.is_done(k) for w in writers)
+
+    try:
+        todo = [k for k in keys if not done(k)]
+        for k in keys:
+            if done(k):
+                _record_status(summary, k, writers[0].done_status(k))
+        bar = _progress(len(keys), progress, "grab")
+        bar.update(len(keys) - len(todo))
+        with bar:
+            for res in _results(process_grab_file, todo, workers, kwargs):
+                if motion is not None and not motion.is_done(res.key):
+                    for arrays, rec in res.sequences:
+                        rec = dict(rec)
+                        motion.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], object_transl=arrays["object_transl"], object_rotation=arrays["object_rotation"], **rec)
+                    motion.commit(res.key, res.sha256, res.status, res.note)
+                if pose is not None and not pose.is_done(res.key):
+                    for name, obj in res.objects.items():
+                        if name not in pose.object_ids:
+                            _copy_atomic(Path(obj["mesh_file"]), out / "objects" / f"{name}.ply")
+                            pose.add_object(name, obj["points"], obj["normals"], mesh_path=f"../objects/{name}.ply", split=obj["split"])
+                    for arrays, rec in res.grasps:
+                        rec = dict(rec)
+                        pose.add_grasp(
+                            arrays["markers"], arrays["joints"], arrays["marker_contact"], rec.pop("object"), arrays["object_transl"], arrays["object_rotation"], arrays["object_contact"], **rec
+                        )
+                    pose.commit(res.key, res.sha256, res.status, res.note)
+                _record_status(summary, res.key, {"status": res.status, "note": res.note})
+                if res.status != "ok":
+                    bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
+                elif res.note:
+                    bar.write(f"note: {res.key}: {res.note}")
+                bar.update(1)
+        extra = {"grasp_stride": grasp_stride, "lift_threshold": lift_threshold, "test_subjects": list(test_subjects)}
+        if motion is not None:
+            _finish(motion, summary, "grasp_motion", extra, fit_regressor, log)
+        if pose is not None:
+            _finish(pose, summary, "grasp_pose", {**extra, "test_objects": list(test_objects), "val_objects": list(val_objects)}, fit_regressor, log)
+    finally:
+        for w in writers:
+            w.close()
+    return summary
+
+
+def _copy_atomic(src: Path, dst: Path) -> None:
+    tmp = dst.with_name(dst.name + ".tmp")
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
