@@ -9,4 +9,5 @@ from __future__ import annotations
 
 TOOLS: dict[str, tuple[str, str]] = {
     "demo": ("graspgen.cli.demo", "run the end-to-end demo on the built-in synthetic data"),
+    "preprocess": ("graspgen.cli.preprocess", "build caches from AMASS or GRAB: preprocess amass|grab --src DIR --smplx-dir DIR --out DIR"),
 }
