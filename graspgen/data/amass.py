@@ -101,11 +101,19 @@ def normalise_gender(value, path, key: str = "gender") -> str:
     return gender
 
 
-def _array(data, key: str, path, shape: tuple, dtype=np.float64) -> np.ndarray:
-    """``data[key]`` checked against ``shape`` (``None`` = any size) and for NaN/inf."""
+def _get(data, key: str, path) -> np.ndarray:
+    """``data[key]`` of an ``np.load`` result opened with ``allow_pickle=False``."""
     if key not in data:
         raise SourceFileError(path, key, "missing")
-    arr = np.asarray(data[key])
+    try:
+        return np.asarray(data[key])
+    except ValueError as e:  # an object array: its pickle is never loaded
+        raise SourceFileError(path, key, f"holds pickled objects, refused ({e})") from None
+
+
+def _array(data, key: str, path, shape: tuple, dtype=np.float64) -> np.ndarray:
+    """``data[key]`` checked against ``shape`` (``None`` = any size) and for NaN/inf."""
+    arr = _get(data, key, path)
     if arr.dtype.kind not in "fiu":
         raise SourceFileError(path, key, f"expected a numeric array, got dtype {arr.dtype}")
     if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
@@ -153,9 +161,7 @@ def read_amass(path: str | os.PathLike) -> SMPLXParams | None:
         fps = float(_array(data, fps_key, path, ()))
         if fps <= 0:
             raise SourceFileError(path, fps_key, f"frame rate must be positive, got {fps}")
-        if "gender" not in keys:
-            raise SourceFileError(path, "gender", "missing")
-        gender = normalise_gender(data["gender"], path)
+        gender = normalise_gender(_get(data, "gender", path), path)
         betas_all = _array(data, "betas", path, (None,))
         betas = np.zeros(NUM_BETAS)
         betas[: min(NUM_BETAS, len(betas_all))] = betas_all[:NUM_BETAS]
@@ -197,7 +203,8 @@ def resample_indices(num_frames: int, src_fps: float, dst_fps: float = TARGET_FP
         t = np.arange(k) * (src_fps / dst_fps)
     else:
         t = end_time * src_fps - np.arange(num_out - 1, -1, -1) * (src_fps / dst_fps)
-    t = np.round(t, 6)  # 4.0000000001 → source frame 4
+    nearest = np.round(t)
+    t = np.where(np.abs(t - nearest) < 1e-6, nearest, t)  # 3.9999999999 → source frame 4 exactly
     if t.min() < 0 or t.max() > num_frames - 1:
         raise ValueError(f"resampling grid {t.min():.3f}…{t.max():.3f} leaves the {num_frames} source frames")
     i0 = np.floor(t).astype(np.int64)

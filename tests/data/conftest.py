@@ -81,3 +81,50 @@ def tiny_cache_root(tmp_path_factory):
     root = tmp_path_factory.mktemp("tiny_caches")
     write_tiny_caches(root)
     return root
+
+
+# ----------------------------------------------------------------------------------------------
+# AMASS / GRAB fixture files in the real formats, and their preprocessed caches
+
+
+@pytest.fixture(scope="session")
+def amass_root(tmp_path_factory):
+    """A tiny AMASS tree (see :func:`tests.data.real_formats.write_amass_tree`)."""
+    from tests.data.real_formats import write_amass_tree
+
+    root = tmp_path_factory.mktemp("amass")
+    write_amass_tree(root)
+    return root
+
+
+@pytest.fixture(scope="session")
+def amass_cache(amass_root, smplx_model_dir, tmp_path_factory):
+    """``(cache root, summary)`` of ``preprocess_amass`` on :func:`amass_root` (read-only)."""
+    from graspgen.data.preprocess import preprocess_amass
+
+    out = tmp_path_factory.mktemp("amass_cache")
+    summary = preprocess_amass(amass_root, smplx_model_dir, out, progress=False, log=lambda s: None)
+    return out, summary
+
+
+@pytest.fixture(scope="session")
+def grab_root(smplx_model_dir, tmp_path_factory):
+    """A tiny GRAB root: s1/mug (male, train subject, test object), s2/box (female, train object)
+    and s9/box (male, test subject)."""
+    from tests.data.real_formats import write_grab_sequence
+
+    root = tmp_path_factory.mktemp("grab")
+    write_grab_sequence(root, smplx_model_dir, "s1", "mug", gender="male", seed=0)
+    write_grab_sequence(root, smplx_model_dir, "s2", "box", gender="female", seed=1)
+    write_grab_sequence(root, smplx_model_dir, "s9", "box", gender="male", seed=2, num_frames=280, grasp_start=230, lift_start=235)
+    return root
+
+
+@pytest.fixture(scope="session")
+def grab_cache(grab_root, smplx_model_dir, tmp_path_factory):
+    """``(cache root, summary)`` of ``preprocess_grab`` on :func:`grab_root` (read-only)."""
+    from graspgen.data.preprocess import preprocess_grab
+
+    out = tmp_path_factory.mktemp("grab_cache")
+    summary = preprocess_grab(grab_root, smplx_model_dir, out, progress=False, log=lambda s: None)
+    return out, summary

@@ -1,0 +1,207 @@
+"""AMASS: both variants read, resampled to 30 fps, preprocessed to markers/joints equal to ``smplx``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import smplx
+import torch
+from scipy.spatial.transform import Rotation, Slerp
+
+from graspgen.body.markers import load_marker_set
+from graspgen.cli.main import main as graspgen_main
+from graspgen.data.amass import SourceFileError, read_amass, resample_indices, resample_params
+from graspgen.data.cache import MotionCache, MotionCacheWriter
+from graspgen.data.preprocess import preprocess_amass
+from tests.data.real_formats import write_amass_smplh, write_amass_smplx
+
+MARKER_IDS = load_marker_set("f15_p22").vertex_ids
+
+
+def _smplx_reference(model_dir, path, frames=None, times=None):
+    """Markers and joints of an AMASS file by a direct ``smplx`` forward pass (at source frames, or
+    at ``times`` in seconds with rotations slerped by scipy)."""
+    d = dict(np.load(path))
+    fps = float(d.get("mocap_framerate", d.get("mocap_frame_rate")))
+    if d["poses"].shape[1] == 156:
+        p = d["poses"]
+        parts = {"global_orient": p[:, :3], "body_pose": p[:, 3:66], "left_hand_pose": p[:, 66:111], "right_hand_pose": p[:, 111:]}
+    else:
+        parts = {"global_orient": d["root_orient"], "body_pose": d["pose_body"], "jaw_pose": d["pose_jaw"], "leye_pose": d["pose_eye"][:, :3], "reye_pose": d["pose_eye"][:, 3:]}
+        parts |= {"left_hand_pose": d["pose_hand"][:, :45], "right_hand_pose": d["pose_hand"][:, 45:]}
+    parts["transl"] = d["trans"]
+    src_t = np.arange(len(d["trans"])) / fps
+    out = {}
+    for k, v in parts.items():
+        if frames is not None:
+            out[k] = v[frames]
+        elif k == "transl":
+            out[k] = np.stack([np.interp(times, src_t, v[:, c]) for c in range(3)], 1)
+        else:
+            joints = v.reshape(len(v), -1, 3)
+            out[k] = np.stack([Slerp(src_t, Rotation.from_rotvec(joints[:, j]))(times).as_rotvec() for j in range(joints.shape[1])], 1).reshape(len(times), -1)
+    b = len(out["transl"])
+    gender = str(d["gender"])
+    model = smplx.create(model_dir, "smplx", gender=gender, ext="npz", use_pca=False, flat_hand_mean=True, batch_size=b, num_betas=10, num_expression_coeffs=10)
+    with torch.no_grad():
+        res = model(betas=torch.tensor(d["betas"][None, :10], dtype=torch.float32).expand(b, -1), **{k: torch.tensor(v, dtype=torch.float32) for k, v in out.items()})
+    return res.vertices[:, MARKER_IDS].numpy(), res.joints[:, :22].numpy()
+
+
+def _rows(cache, name):
+    s = next(s for s in cache.sequences if s["name"] == name)
+    return slice(s["start"], s["start"] + s["length"]), s
+
+
+def test_resample_indices():
+    i0, i1, w = resample_indices(41, 120.0)
+    assert i0.tolist() == list(range(0, 41, 4)) and (w == 0).all()
+    i0, i1, w = resample_indices(25, 100.0)  # 0.24 s → 8 frames at 30 fps
+    np.testing.assert_allclose(i0 + w, np.arange(8) * 100 / 30)
+    i0, i1, w = resample_indices(300, 120.0, end_time=256 / 120, num_out=61)
+    assert i0[-1] == 256 and i0[0] == 16 and (w == 0).all()
+    with pytest.raises(ValueError, match="leaves"):
+        resample_indices(100, 120.0, end_time=100 / 120, num_out=61)
+
+
+def test_slerp_resampling_follows_a_constant_rotation(tmp_path):
+    # A root turning at constant angular velocity about a fixed axis: slerp must give the exact angle.
+    path = write_amass_smplh(tmp_path / "a.npz", num_frames=11, fps=50.0)
+    params = read_amass(path)
+    axis = np.array([0.0, 0.6, 0.8])
+    params.global_orient = np.arange(11)[:, None] * 0.1 * axis
+    i0, i1, w = resample_indices(11, 50.0, 30.0)
+    out = resample_params(params, i0, i1, w)
+    np.testing.assert_allclose(out.global_orient, (i0 + w)[:, None] * 0.1 * axis, atol=1e-9)
+    np.testing.assert_allclose(out.transl, (1 - w)[:, None] * params.transl[i0] + w[:, None] * params.transl[i1])
+
+
+def test_read_both_variants(amass_root):
+    g = read_amass(amass_root / "CMU/01/01_01_poses.npz")
+    n = read_amass(amass_root / "KIT/3/walk_stageii.npz")
+    assert g.fps == 120.0 and g.gender == "male" and g.body_pose.shape == (40, 63) and g.left_hand_pose.shape == (40, 45)
+    assert not g.jaw_pose.any() and g.betas.shape == (10,)
+    raw = np.load(amass_root / "KIT/3/walk_stageii.npz")
+    assert n.fps == 60.0 and n.gender == "female"
+    np.testing.assert_array_equal(n.jaw_pose, raw["pose_jaw"])
+    np.testing.assert_array_equal(n.right_hand_pose, raw["pose_hand"][:, 45:])
+    assert read_amass(amass_root / "CMU/01/shape.npz") is None
+
+
+def test_preprocess_matches_smplx(amass_root, amass_cache, smplx_model_dir):
+    out, summary = amass_cache
+    cache = MotionCache.open(out / "motion")
+    assert cache.fps == 30.0 and cache.manifest["source"] == "amass" and cache.manifest["marker_set"] == "f15_p22"
+    # SMPL+H at 120 fps: every 4th frame, exactly.
+    rows, seq = _rows(cache, "CMU/01/01_01_poses")
+    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "CMU/01/01_01_poses.npz", frames=np.arange(0, 40, 4))
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    assert seq["gender"] == "male" and seq["split"] == "train" and seq["subject"] == "CMU/01" and seq["source"] == "amass/CMU/01/01_01_poses.npz"
+    # SMPL-X at 60 fps (jaw and eyes used): every 2nd frame; KIT is a val dataset.
+    rows, seq = _rows(cache, "KIT/3/walk_stageii")
+    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "KIT/3/walk_stageii.npz", frames=np.arange(0, 30, 2))
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    assert seq["split"] == "val" and seq["gender"] == "female"
+    # 100 fps is not a stride: compare with scipy's slerp at the 30 fps times.
+    rows, seq = _rows(cache, "ACCAD/Female1/jump_poses")
+    assert seq["length"] == 8
+    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "ACCAD/Female1/jump_poses.npz", times=np.arange(8) / 30)
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    # Skips: the motion-less file and AMASS's GRAB test subject, not its train subject.
+    names = [s["name"] for s in cache.sequences]
+    assert "GRAB/s1/apple_lift_poses" in names and not any("s9" in n for n in names)
+    assert summary.skipped == {"CMU/01/shape.npz": "no motion (shape-only file)", "GRAB/s9/mug_drink_poses.npz": summary.skipped["GRAB/s9/mug_drink_poses.npz"]}
+    assert "GRAB test subject" in summary.skipped["GRAB/s9/mug_drink_poses.npz"]
+    assert set(cache.manifest["sources"]) == {"CMU/01/01_01_poses.npz", "KIT/3/walk_stageii.npz", "ACCAD/Female1/jump_poses.npz", "GRAB/s1/apple_lift_poses.npz"}
+    assert set(cache.manifest["extra"]["skipped"]) == set(summary.skipped)
+    # Foot contact is stored per frame.
+    assert cache.foot_contact.shape == (cache.num_frames, 4)
+    # The regressor was fitted and stored with the cache.
+    assert (out / "motion" / "joint_regressor.npy").is_file()
+    assert json.loads((out / "motion" / "joint_regressor.json").read_text())["errors"]["train_mpjpe"] >= 0
+
+
+def _break(path, **changes):
+    d = dict(np.load(path))
+    for k, v in changes.items():
+        if v is None:
+            d.pop(k)
+        else:
+            d[k] = v
+    np.savez(path, **d)
+
+
+@pytest.mark.parametrize(
+    "changes,message",
+    [
+        ({"trans": None}, "key 'trans': missing"),
+        ({"poses": np.zeros((40, 100))}, r"key 'poses': expected shape \(T, 156\) \(SMPL\+H\) or \(T, 165\)"),
+        ({"trans": np.full((40, 3), np.nan)}, "key 'trans': contains NaN or inf"),
+        ({"gender": np.array("robot")}, "key 'gender': unknown gender 'robot'"),
+        ({"mocap_framerate": None}, "key 'mocap_framerate': missing"),
+        ({"trans": np.array([{"a": 1}], dtype=object)}, "key 'trans': holds pickled objects, refused"),
+    ],
+)
+def test_broken_amass_file_is_reported(tmp_path, smplx_model_dir, changes, message):
+    src = tmp_path / "amass"
+    good = write_amass_smplh(src / "CMU/01/good_poses.npz", 12)
+    bad = write_amass_smplh(src / "CMU/01/bad_poses.npz", 40)
+    _break(bad, **changes)
+    with pytest.raises(SourceFileError, match=message):
+        read_amass(bad)
+    summary = preprocess_amass(src, smplx_model_dir, tmp_path / "out", progress=False, log=lambda s: None)
+    assert list(summary.broken) == ["CMU/01/bad_poses.npz"] and str(bad) in summary.broken["CMU/01/bad_poses.npz"]
+    assert summary.ok == 1 and good.name
+    assert [s["name"] for s in MotionCache.open(tmp_path / "out" / "motion").sequences] == ["CMU/01/good_poses"]
+
+
+def test_cli_exit_codes_and_summary(tmp_path, smplx_model_dir, capsys):
+    src = tmp_path / "amass"
+    bad = write_amass_smplx(src / "KIT/1/bad.npz", 10)
+    _break(bad, gender=np.array("robot"))
+    rc = graspgen_main(["preprocess", "amass", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    out = capsys.readouterr()
+    assert rc == 1 and "nothing usable" in out.err and "BROKEN" in out.out and "unknown gender 'robot'" in out.out
+    assert not (tmp_path / "out" / "motion" / "manifest.json").exists()
+    write_amass_smplx(src / "KIT/1/good.npz", 10)
+    rc = graspgen_main(["preprocess", "amass", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    out = capsys.readouterr()
+    assert rc == 0 and "1 used" in out.out and "1 broken" in out.out
+    assert MotionCache.open(tmp_path / "out" / "motion").num_frames == 5
+    rc = graspgen_main(["preprocess", "amass", "--src", str(tmp_path / "nope"), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "o2")])
+    assert rc == 2
+
+
+def test_interrupt_and_resume_is_byte_identical(amass_root, amass_cache, smplx_model_dir, tmp_path, monkeypatch):
+    full = amass_cache[0] / "motion"
+    original = MotionCacheWriter.commit
+    calls = {"n": 0}
+
+    def flaky(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(MotionCacheWriter, "commit", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        preprocess_amass(amass_root, smplx_model_dir, tmp_path, progress=False, log=lambda s: None)
+    assert (tmp_path / "motion" / "progress.json").exists() and not (tmp_path / "motion" / "manifest.json").exists()
+    monkeypatch.setattr(MotionCacheWriter, "commit", original)
+    summary = preprocess_amass(amass_root, smplx_model_dir, tmp_path, progress=False, log=lambda s: None)
+    assert summary.files == 6 and summary.ok == 4
+    for name in ("markers", "joints", "foot_contact", "joint_regressor"):
+        assert (full / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
+    assert (full / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
+
+
+@pytest.mark.slow  # spawning workers that import torch takes ~20 s on this machine
+def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_model_dir, tmp_path):
+    preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
+    for name in ("markers", "joints", "foot_contact"):
+        assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
