@@ -1,0 +1,57 @@
+# GraspPoseVAE: object points -> whole-body grasp poses (markers + contacts).
+# Data: the GRAB caches of `graspgen preprocess grab` (docs/data.md) at `cache/grab`;
+#   another location: --data.init_args.cache_dir <root>
+# Starts from the masked_marker pretraining backbone (amass); run that first:
+#   graspgen fit --config examples/configs/pretrain_masked_marker_amass.yaml
+#   (another checkpoint: --model.init_args.backbone_ckpt <file>)
+#   graspgen fit --config examples/configs/stage_grasp_pose_grab_pretrained.yaml
+#   graspgen test --config examples/configs/stage_grasp_pose_grab_pretrained.yaml --ckpt_path runs/stage_grasp_pose_grab_pretrained/checkpoints/last.ckpt
+# See docs/stages.md.
+seed_everything: 0
+trainer:
+  default_root_dir: runs/stage_grasp_pose_grab_pretrained
+  max_epochs: 100
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: 32-true
+  gradient_clip_val: 1.0
+  log_every_n_steps: 20
+checkpoint:
+  dirpath: runs/stage_grasp_pose_grab_pretrained/checkpoints
+model:
+  class_path: graspgen.stages.GraspPoseVAE
+  init_args:
+    latent_dim: 16
+    dim: 64
+    num_heads: 4
+    encoder_depth: 2
+    decoder_depth: 2
+    distance_weight: 5.0
+    object_centers: [512, 128]
+    object_neighbors: 32
+    object_sampling: fps
+    # the refiner (MaskedMarkerTransformer); with backbone_ckpt these must equal the pretraining run's
+    refiner_dim: 64
+    refiner_depth: 6
+    refiner_heads: 4
+    hand_weight: 3.0
+    object_contact_pos_weight: 3.0
+    marker_contact_pos_weight: 5.0
+    consistency_weight: 1.0
+    # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max)
+    kl_max: 0.5
+    kl_anneal_epochs: 100
+    lr: 5.0e-4
+    weight_decay: 5.0e-4
+    lr_milestones: [20, 40, 60]
+    lr_gamma: 0.5
+    backbone_ckpt: runs/pretrain_masked_marker_amass/checkpoints/last.ckpt
+    freeze_backbone: false
+data:
+  class_path: graspgen.data.GraspPoseDataModule
+  init_args:
+    cache_dir: cache/grab
+    batch_size: 64
+    num_workers: 4
+    yaw_augmentation: true

@@ -1,0 +1,51 @@
+# TemporalInfilling: start + grasp joints -> a 61-frame motion (refined linear interpolation).
+# Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
+#   another location: --data.init_args.cache_dir <root>
+# Starts from the motion_denoising pretraining backbone (synthetic); run that first:
+#   graspgen fit --config examples/configs/pretrain_motion_denoising_synthetic.yaml
+#   (another checkpoint: --model.init_args.backbone_ckpt <file>)
+#   graspgen fit --config examples/configs/stage_infilling_synthetic_pretrained.yaml
+#   graspgen test --config examples/configs/stage_infilling_synthetic_pretrained.yaml --ckpt_path runs/stage_infilling_synthetic_pretrained/checkpoints/last.ckpt
+# See docs/stages.md.
+seed_everything: 0
+trainer:
+  default_root_dir: runs/stage_infilling_synthetic_pretrained
+  max_epochs: 50
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: 32-true
+  gradient_clip_val: 1.0
+  log_every_n_steps: 20
+checkpoint:
+  dirpath: runs/stage_infilling_synthetic_pretrained/checkpoints
+model:
+  class_path: graspgen.stages.TemporalInfilling
+  init_args:
+    num_frames: 61
+    # the SpatioTemporalTransformer; with backbone_ckpt these must equal the pretraining run's
+    dim: 128
+    depth: 5
+    num_heads: 8
+    mlp_ratio: 4.0
+    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (DESIGN.md §4)
+    alpha: 0.6
+    beta: 0.1
+    gamma: 0.05
+    delta: 0.1
+    zeta: 0.15
+    pelvis_token_weight: 5.0
+    leg_weight: 2.0
+    lr: 3.0e-5
+    weight_decay: 1.0e-4
+    # MotionDenoisingPretraining's backbone is not residual (it outputs clean clips); from
+    # scratch a residual backbone with a zeroed output layer starts at the linear interpolation.
+    backbone_residual: false
+    backbone_ckpt: runs/pretrain_motion_denoising_synthetic/checkpoints/last.ckpt
+    freeze_backbone: false
+data:
+  class_path: graspgen.data.GraspMotionDataModule
+  init_args:
+    cache_dir: cache/synthetic
+    batch_size: 64
+    num_workers: 0

@@ -1,0 +1,39 @@
+# LiftUp: per-frame 22 joints -> 143 markers (right-hand markers x2).
+# Data: the GRAB caches of `graspgen preprocess grab` (docs/data.md) at `cache/grab`;
+#   another location: --data.init_args.cache_dir <root>
+# From scratch (randomly initialised backbone).
+#   graspgen fit --config examples/configs/stage_liftup_grab.yaml
+#   graspgen test --config examples/configs/stage_liftup_grab.yaml --ckpt_path runs/stage_liftup_grab/checkpoints/last.ckpt
+# See docs/stages.md.
+seed_everything: 0
+trainer:
+  default_root_dir: runs/stage_liftup_grab
+  max_epochs: 30
+  accelerator: auto
+  devices: auto
+  strategy: auto
+  precision: 32-true
+  gradient_clip_val: 1.0
+  log_every_n_steps: 20
+checkpoint:
+  dirpath: runs/stage_liftup_grab/checkpoints
+model:
+  class_path: graspgen.stages.LiftUp
+  init_args:
+    marker_set: f15_p22
+    # the LiftUpTransformer; with backbone_ckpt these must equal the pretraining run's
+    dim: 64
+    depth: 6
+    num_heads: 4
+    decoder_depth: 2
+    center_on_pelvis: true
+    right_hand_weight: 2.0
+    lr: 1.0e-3
+    weight_decay: 1.0e-4
+data:
+  class_path: graspgen.data.FramesDataModule
+  init_args:
+    cache_dir: cache/grab
+    batch_size: 256
+    num_workers: 4
+    frame_stride: 2
