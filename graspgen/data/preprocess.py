@@ -229,9 +229,10 @@ def process_grab_file(
         v_template=seq.subject_vertices,
         _template_key=(str(seq.path.parent), seq.subject, hash(seq.subject_vertices.tobytes())),
     )
-    name = key[:-4] if key.endswith(".npz") else key
+    inner = key[len("grab/") :] if key.startswith("grab/") else key  # sN/<object>_<intent>_k.npz
+    name = inner[:-4] if inner.endswith(".npz") else inner
     result = FileResult(key, "ok", sha256=sha)
-    base = {"source": f"grab/{key}", "subject": seq.subject, "gender": seq.params.gender}
+    base = {"source": f"grab/{inner}", "subject": seq.subject, "gender": seq.params.gender}
 
     # The approach clip: CLIP_LENGTH frames at 30 fps ending exactly at the first grasp frame.
     grasp = int(grasping[0])

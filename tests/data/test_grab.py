@@ -1,0 +1,201 @@
+"""GRAB: restricted unpickling, preprocessing against ``smplx``, contacts, object poses, broken files, resume."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import smplx
+import torch
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from graspgen.body.markers import load_marker_set
+from graspgen.data import GraspMotionDataModule, GraspPoseDataModule
+from graspgen.data.amass import SourceFileError
+from graspgen.data.cache import GraspPoseCache, GraspPoseCacheWriter, MotionCache, object_seed
+from graspgen.data.grab import load_grab_npz, read_grab
+from graspgen.data.preprocess import preprocess_grab
+from graspgen.geometry.mesh import sample_surface
+from tests.data.real_formats import grab_sequence_dict, write_grab_sequence
+
+MARKER_IDS = load_marker_set("f15_p22").vertex_ids.numpy()
+
+
+class _Payload:
+    """Unpickling this calls ``open(path, "w")``: a file appears if the pickle ever runs."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_restricted_unpickler_reads_grab_layout(grab_root):
+    d = load_grab_npz(grab_root / "grab/s1/mug_lift_1.npz")
+    assert d["body"]["params"]["body_pose"].shape == (300, 63) and d["body"]["params"]["body_pose"].dtype == np.float32
+    assert d["object"]["object_mesh"] == "tools/object_meshes/contact_meshes/mug.ply"
+    assert str(d["gender"]) == "male" and int(d["n_comps"]) == 24
+    assert d["contact"]["object"].dtype == np.int32
+
+
+def test_pickle_that_runs_code_is_refused_and_never_runs(tmp_path, smplx_model_dir):
+    marker = tmp_path / "pwned"
+    d = grab_sequence_dict(tmp_path, smplx_model_dir, num_frames=20, grasp_start=5, lift_start=6)
+    d["body"]["params"]["transl"] = _Payload(marker)
+    path = tmp_path / "grab/s1/evil_lift_1.npz"
+    path.parent.mkdir(parents=True)
+    np.savez(path, **d)
+    with pytest.raises(SourceFileError) as info:
+        load_grab_npz(path)
+    assert str(path) in str(info.value) and "key 'body'" in str(info.value) and "refusing to load global io.open" in str(info.value)
+    with pytest.raises(SourceFileError):
+        read_grab(path, tmp_path)
+    assert not marker.exists()
+    # Control: the payload is real — numpy's own loader with pickles allowed would run it.
+    np.load(path, allow_pickle=True)["body"].item()
+    assert marker.exists()
+
+
+def _smplx_grab(model_dir, root, path, frames):
+    d = load_grab_npz(path)
+    p = d["body"]["params"]
+    gender = str(d["gender"])
+    v_template = trimesh.load(root / d["body"]["vtemp"], process=False).vertices
+    model = smplx.create(
+        model_dir, "smplx", gender=gender, ext="npz", num_pca_comps=24, batch_size=len(frames),
+        v_template=torch.tensor(v_template, dtype=torch.float32), num_betas=10, num_expression_coeffs=10,
+    )  # fmt: skip
+    keys = ("transl", "global_orient", "body_pose", "jaw_pose", "leye_pose", "reye_pose", "left_hand_pose", "right_hand_pose", "expression")
+    with torch.no_grad():
+        out = model(**{k: torch.from_numpy(p[k][frames]) for k in keys})
+    return out.vertices[:, MARKER_IDS].numpy(), out.joints[:, :22].numpy(), d
+
+
+def test_grasp_poses_match_smplx(grab_root, grab_cache, smplx_model_dir):
+    out, summary = grab_cache
+    assert summary.ok == 3 and not summary.broken
+    cache = GraspPoseCache.open(out / "grasp_pose")
+    rows = [i for i, g in enumerate(cache.grasps) if g["sequence"] == "s1/mug_lift_1"]
+    frames = np.array([cache.grasps[i]["frame"] for i in rows])
+    # Grasp frames: right hand in contact (from 240) and the object lifted > 5 mm (6 mm at frame 255), every 4th.
+    assert frames.tolist() == list(range(255, 300, 4))
+    markers, joints, d = _smplx_grab(smplx_model_dir, grab_root, grab_root / "grab/s1/mug_lift_1.npz", frames)
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    # Marker contact = GRAB body contact at the marker vertices.
+    np.testing.assert_array_equal(cache.marker_contact[rows], d["contact"]["body"][frames][:, MARKER_IDS] > 0)
+    assert cache.marker_contact[rows].any()
+    # Object pose: GRAB's row-vector convention v @ R(go) + t equals the stored R @ v + t.
+    mesh = trimesh.load(grab_root / d["object"]["object_mesh"], process=False)
+    go, tr = d["object"]["params"]["global_orient"], d["object"]["params"]["transl"]
+    for i, f in zip(rows, frames):
+        row_convention = mesh.vertices @ Rotation.from_rotvec(go[f]).as_matrix() + tr[f]
+        np.testing.assert_allclose(mesh.vertices @ cache.object_rotation[i].T + cache.object_transl[i], row_convention, atol=1e-5)
+    # Object points: seeded surface samples; their contact = contact of the nearest mesh vertex.
+    oid = cache.object_id[rows[0]]
+    assert cache.objects[oid]["name"] == "mug" and cache.objects[oid]["split"] == "test"
+    points, normals = sample_surface(mesh, 2048, seed=object_seed("mug"))
+    np.testing.assert_array_equal(cache.object_points[oid], points)
+    np.testing.assert_array_equal(cache.object_normals[oid], normals)
+    nearest = np.argmin(((points[:, None] - mesh.vertices[None]) ** 2).sum(-1), axis=1)
+    np.testing.assert_array_equal(cache.object_contact[rows], d["contact"]["object"][frames][:, nearest] > 0)
+    assert (out / "objects" / "mug.ply").read_bytes() == (grab_root / d["object"]["object_mesh"]).read_bytes()
+    assert {g["object"]: g["split"] for g in cache.grasps} == {"mug": "test", "box": "train"}
+
+
+def test_grasp_motion_clip_ends_at_the_grasp(grab_root, grab_cache, smplx_model_dir):
+    out, _ = grab_cache
+    cache = MotionCache.open(out / "grasp_motion")
+    assert [s["name"] for s in cache.sequences] == ["s1/mug_lift_1", "s2/box_lift_1", "s9/box_lift_1"]
+    s1, _, s9 = cache.sequences
+    assert s1["length"] == 61 and s1["grasp_frame"] == 60 and s1["source_grasp_frame"] == 255 and s1["object"] == "mug"
+    assert s1["split"] == "train" and s9["split"] == "test" and s9["gender"] == "male"
+    frames = np.arange(15, 256, 4)  # 2 s at 30 fps ending at the first grasp frame
+    markers, joints, d = _smplx_grab(smplx_model_dir, grab_root, grab_root / "grab/s1/mug_lift_1.npz", frames)
+    rows = slice(s1["start"], s1["start"] + 61)
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    go = d["object"]["params"]["global_orient"][frames]
+    np.testing.assert_allclose(cache.object_rotation[rows], Rotation.from_rotvec(go).as_matrix().transpose(0, 2, 1), atol=1e-6)
+    np.testing.assert_allclose(cache.object_transl[rows], d["object"]["params"]["transl"][frames], atol=1e-7)
+    assert cache.foot_contact.dtype == bool
+
+
+def test_datamodules_read_the_grab_caches(grab_cache):
+    out, _ = grab_cache
+    pose = GraspPoseDataModule(str(out), batch_size=4)
+    pose.setup()
+    batch = next(iter(pose.train_dataloader()))
+    assert batch["markers"].shape == (4, 143, 3) and batch["object_points"].shape == (4, 2048, 3)
+    motion = GraspMotionDataModule(str(out), batch_size=2, test_splits=("test",))
+    motion.setup()
+    batch = next(iter(motion.train_dataloader()))
+    assert batch["joints"].shape == (2, 61, 22, 3) and batch["object_points"].shape == (2, 2048, 3)
+    assert motion.object_names == ["box", "mug"]
+
+
+def _broken(d, case, root):
+    if case == "missing key":
+        del d["body"]["params"]["body_pose"]
+    elif case == "wrong shape":
+        d["body"]["params"]["right_hand_pose"] = d["body"]["params"]["right_hand_pose"][:, :12]
+    elif case == "nan":
+        d["object"]["params"]["transl"][5, 1] = np.nan
+    elif case == "gender":
+        d["gender"] = "unknown"
+    elif case == "mesh":
+        d["object"]["object_mesh"] = "tools/object_meshes/contact_meshes/ghost.ply"
+    elif case == "subject mesh":
+        d["body"]["vtemp"] = "tools/subject_meshes/male/s7.ply"
+
+
+@pytest.mark.parametrize(
+    "case,message",
+    [
+        ("missing key", "key 'body.params.body_pose': missing"),
+        ("wrong shape", r"key 'body.params.right_hand_pose': expected shape \(300, 24\), got \(300, 12\)"),
+        ("nan", "key 'object.params.transl': contains NaN or inf"),
+        ("gender", "key 'gender': unknown gender 'unknown'"),
+        ("mesh", "key 'object.object_mesh': mesh .*ghost.ply is missing"),
+        ("subject mesh", "key 'body.vtemp': mesh .*s7.ply is missing"),
+    ],
+)
+def test_broken_grab_file_is_reported(tmp_path, smplx_model_dir, case, message):
+    src = tmp_path / "grab_root"
+    write_grab_sequence(src, smplx_model_dir, "s1", "mug")
+    d = grab_sequence_dict(src, smplx_model_dir, "s2", obj="box")
+    _broken(d, case, src)
+    bad = src / "grab/s2/box_lift_1.npz"
+    bad.parent.mkdir(parents=True)
+    np.savez(bad, **d)
+    with pytest.raises(SourceFileError, match=message):
+        read_grab(bad, src)
+    summary = preprocess_grab(src, smplx_model_dir, tmp_path / "out", progress=False, log=lambda s: None)
+    assert list(summary.broken) == ["grab/s2/box_lift_1.npz"] and str(bad) in summary.broken["grab/s2/box_lift_1.npz"]
+    assert summary.usable and summary.rows["grasp_pose"] == 12
+    assert "grab/s2/box_lift_1.npz" in GraspPoseCache.open(tmp_path / "out" / "grasp_pose").manifest["extra"]["skipped"]
+
+
+def test_interrupt_between_the_two_caches_resumes_identically(grab_root, grab_cache, smplx_model_dir, tmp_path, monkeypatch):
+    full = grab_cache[0]
+    original = GraspPoseCacheWriter.commit
+    calls = {"n": 0}
+
+    def flaky(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:  # the second file is in grasp_motion but not yet in grasp_pose
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(GraspPoseCacheWriter, "commit", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        preprocess_grab(grab_root, smplx_model_dir, tmp_path, progress=False, log=lambda s: None)
+    monkeypatch.setattr(GraspPoseCacheWriter, "commit", original)
+    summary = preprocess_grab(grab_root, smplx_model_dir, tmp_path, progress=False, log=lambda s: None)
+    assert summary.ok == 3
+    for kind in ("grasp_motion", "grasp_pose"):
+        for f in sorted((full / kind).glob("*.npy")):
+            assert f.read_bytes() == (tmp_path / kind / f.name).read_bytes(), f"{kind}/{f.name}"
+        for f in sorted((full / kind).glob("*s.json")):
+            assert f.read_bytes() == (tmp_path / kind / f.name).read_bytes(), f"{kind}/{f.name}"
