@@ -1,5 +1,10 @@
-"""Readers of the real datasets, streaming caches and LightningDataModules (docs/cache-format.md)."""
+"""Readers of the real datasets, streaming caches and LightningDataModules (docs/cache-format.md, docs/data.md).
 
+The preprocessing drivers (:mod:`graspgen.data.preprocess`) and the dataset readers
+(:mod:`graspgen.data.amass`, :mod:`graspgen.data.grab`) are imported from their modules.
+"""
+
+from graspgen.data.amass import SourceFileError
 from graspgen.data.cache import (
     CacheFormatError,
     GraspPoseCache,
@@ -8,6 +13,7 @@ from graspgen.data.cache import (
     MotionCacheWriter,
     file_sha256,
     foot_contact_labels,
+    object_seed,
     open_cache,
     read_manifest,
 )
@@ -17,19 +23,25 @@ from graspgen.data.datamodules import (
     GraspPoseDataModule,
     MotionClipsDataModule,
 )
+from graspgen.data.regressor import JointRegressor, MarkerToJoints, fit_joint_regressor
 
 __all__ = [
+    "CacheFormatError",
     "FramesDataModule",
     "GraspMotionDataModule",
-    "GraspPoseDataModule",
-    "MotionClipsDataModule",
-    "CacheFormatError",
     "GraspPoseCache",
     "GraspPoseCacheWriter",
+    "GraspPoseDataModule",
+    "JointRegressor",
+    "MarkerToJoints",
     "MotionCache",
     "MotionCacheWriter",
+    "MotionClipsDataModule",
+    "SourceFileError",
     "file_sha256",
+    "fit_joint_regressor",
     "foot_contact_labels",
+    "object_seed",
     "open_cache",
     "read_manifest",
 ]
