@@ -20,9 +20,11 @@ from graspgen.geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_z,
 )
+from graspgen.geometry.sdf import MeshSDF
 
 __all__ = [
     "FloorTransform",
+    "MeshSDF",
     "as_trimesh",
     "axis_angle_to_matrix",
     "canonicalize_motion",
