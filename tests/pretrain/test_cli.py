@@ -29,7 +29,6 @@ def common_args(config: Path, cache: str, out: Path) -> list[str]:
         "--data.init_args.batch_size", "4",
         "--trainer.default_root_dir", str(out),
         "--trainer.accelerator", "cpu",
-        "--trainer.devices", "1",
         "--trainer.enable_progress_bar", "false",
         "--trainer.enable_model_summary", "false",
         "--trainer.limit_val_batches", "1",
@@ -65,3 +64,27 @@ def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     main(["test", *args, "--ckpt_path", str(last)])
     metrics = sorted(tmp_path.rglob("metrics.csv"), key=lambda p: p.stat().st_mtime)
     assert "test/loss" in metrics[-1].read_text().splitlines()[0].split(",")
+
+
+def test_ddp_two_cpu_processes(pretrain_cache_dir, tmp_path):
+    """The same config under `--trainer.strategy ddp --trainer.devices 2` (gloo on CPU), with the
+    two processes started by torchrun (as on a cluster; Lightning sees them as external)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(CONFIGS.parents[1])}
+    ckpt_dir = tmp_path / "ckpt"
+    args = common_args(CONFIGS / "pretrain_liftup_synthetic.yaml", pretrain_cache_dir, tmp_path / "run") + TINY["liftup"]
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+           "-m", "graspgen.cli.main", "fit", *args, "--checkpoint.dirpath", str(ckpt_dir),
+           "--trainer.strategy", "ddp", "--trainer.devices", "2", "--trainer.max_epochs", "1",
+           "--trainer.limit_train_batches", "3"]
+    result = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    log = result.stdout + result.stderr
+    assert result.returncode == 0, log[-3000:]
+    assert "distributed_backend=gloo" in log and "All distributed processes registered" in log
+    assert "MEMBER: 2/2" in log
+    checkpoint = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)
+    assert checkpoint["global_step"] == 3
+    assert any(k.startswith("backbone.") for k in checkpoint["state_dict"])
