@@ -171,7 +171,8 @@ class StageModule(L.LightningModule):
         return (p for p in self.parameters() if p.requires_grad)
 
     def log_terms(self, stage: str, terms: Mapping[str, Tensor], batch_size: int) -> None:
-        """Log ``{stage}/{name}`` for every term (``loss`` is the one the CLI monitors)."""
+        """Log ``{stage}/{name}`` for every term (``loss`` is the one the CLI monitors);
+        validation/test values are averaged over DDP processes."""
         on_step = stage == "train"
         for name, value in terms.items():
             self.log(
@@ -181,4 +182,5 @@ class StageModule(L.LightningModule):
                 on_epoch=True,
                 prog_bar=name == "loss",
                 batch_size=batch_size,
+                sync_dist=not on_step,
             )

@@ -3,6 +3,7 @@ from scratch and from a (tiny) pretraining checkpoint; the GRAB configs mirror t
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 import lightning as L
@@ -95,6 +96,10 @@ def test_fit_then_test_synthetic_config(stage, pretrained, stage_cache_dir, tmp_
     checkpoint = torch.load(last, map_location="cpu", weights_only=True)
     assert "backbone_ckpt" not in checkpoint["hyper_parameters"]
     assert any(k.startswith("backbone.") for k in checkpoint["state_dict"])
+    # the CLI's checkpoint also reloads in Python, safely, with the model's sizes
+    cls = getattr(importlib.import_module("graspgen.stages"), CLASSES[stage].rsplit(".", 1)[1])
+    reloaded = cls.load_from_checkpoint(last, map_location="cpu", weights_only=True)
+    assert all(torch.equal(v, checkpoint["state_dict"][k]) for k, v in reloaded.state_dict().items())
     header = _header(tmp_path)
     assert "val/loss" in header and "train/loss_step" in header
     # test from the checkpoint, with the pretraining file gone (the stage checkpoint holds it all)
