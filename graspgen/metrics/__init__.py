@@ -1,1 +1,15 @@
-"""graspgen.metrics"""
+"""Evaluation metrics: pure functions in :mod:`graspgen.metrics.functional` and DDP-safe
+torchmetrics classes (sum-reduced states). Definitions and units: docs/metrics.md."""
+
+from graspgen.metrics import functional
+from graspgen.metrics.classes import (
+    ADE,
+    APD,
+    PSKL,
+    ContactRatio,
+    FootSkating,
+    MinADE,
+    PenetrationDepth,
+)
+
+__all__ = ["ADE", "APD", "PSKL", "ContactRatio", "FootSkating", "MinADE", "PenetrationDepth", "functional"]

@@ -1,0 +1,268 @@
+"""The evaluation metrics as pure tensor functions (definitions, units and choices: docs/metrics.md).
+
+Every function accepts tensors on any device and returns a 0-d tensor (``pskl``: two of them),
+computed in float64 so that the torchmetrics classes in :mod:`graspgen.metrics` (which keep
+float64 sums) give the same numbers. Distances are in metres, speeds in metres per second.
+
+Functions that need an object take ``sdf``: a callable mapping points ``(B, P, 3)`` to signed
+distances ``(B, P)`` (negative inside; a :class:`graspgen.geometry.MeshSDF` works), or a tensor
+of precomputed signed distances ``(B, P)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+__all__ = [
+    "ade",
+    "apd",
+    "contact_ratio",
+    "foot_skating",
+    "max_penetration_depth",
+    "mean_penetration_depth",
+    "min_ade",
+    "penetration_depth",
+    "pskl",
+    "pskl_spectra",
+    "signed_distances",
+]
+
+SignedDistance = Callable[[Tensor], Tensor] | Tensor
+
+# PSKL constants (docs/metrics.md): series flatter than this in the target set are dropped, and
+# this floor keeps the log finite for empty frequency bins.
+PSKL_MIN_STD = 1e-4
+PSKL_EPS = 1e-8
+
+
+def _check(name: str, x: Tensor, ndim: int, layout: str) -> None:
+    if not torch.is_tensor(x) or x.dim() != ndim or x.shape[-1] != 3:
+        shape = tuple(x.shape) if torch.is_tensor(x) else type(x).__name__
+        raise ValueError(f"{name} must have shape {layout}, got {shape}")
+
+
+def _same_shape(pred: Tensor, target: Tensor) -> None:
+    if pred.shape != target.shape:
+        raise ValueError(f"pred {tuple(pred.shape)} and target {tuple(target.shape)} must have the same shape")
+
+
+def apd(samples: Tensor) -> Tensor:
+    """Average pairwise distance (diversity) of K samples per condition.
+
+    APD = mean_c [ 2 / (K(K−1)) Σ_{i<j} ‖X_{c,i} − X_{c,j}‖₂ ], X the flattened ``N·3`` vector.
+
+    Args:
+        samples: ``(C, K, N, 3)`` K samples for each of C conditions, or ``(K, N, 3)`` for one.
+
+    Returns:
+        ``()`` metres (of the 3N-dimensional vector), float64.
+    """
+    if torch.is_tensor(samples) and samples.dim() == 3:
+        samples = samples.unsqueeze(0)
+    _check("samples", samples, 4, "(C, K, N, 3) or (K, N, 3)")
+    return apd_per_condition(samples).mean()
+
+
+def apd_per_condition(samples: Tensor) -> Tensor:
+    """APD of each condition ``(C,)`` float64 for ``samples (C, K, N, 3)``, K ≥ 2."""
+    c, k = samples.shape[:2]
+    if k < 2:
+        raise ValueError(f"APD needs at least 2 samples per condition, got K={k}")
+    flat = samples.reshape(c, k, -1).double()
+    dist = torch.cdist(flat, flat, compute_mode="donot_use_mm_for_euclid_dist")  # exact, no Gram trick
+    i, j = torch.triu_indices(k, k, offset=1, device=samples.device)
+    return dist[:, i, j].mean(-1)
+
+
+def ade(pred: Tensor, target: Tensor) -> Tensor:
+    """Average displacement error: mean over B, T, N of ‖x̂ − x‖₂.
+
+    Args:
+        pred, target: ``(B, T, N, 3)`` markers or joints.
+
+    Returns:
+        ``()`` metres, float64.
+    """
+    _check("pred", pred, 4, "(B, T, N, 3)")
+    _same_shape(pred, target)
+    return (pred.double() - target.double()).norm(dim=-1).mean()
+
+
+def min_ade(pred: Tensor, target: Tensor) -> Tensor:
+    """Best-of-K ADE: mean over B of min over K of (mean over T, N of ‖x̂_k − x‖₂).
+
+    Args:
+        pred: ``(B, K, T, N, 3)`` K samples per sequence; target: ``(B, T, N, 3)``.
+
+    Returns:
+        ``()`` metres, float64.
+    """
+    return min_ade_per_sequence(pred, target).mean()
+
+
+def min_ade_per_sequence(pred: Tensor, target: Tensor) -> Tensor:
+    """Best-of-K ADE of each sequence ``(B,)`` float64 (shapes as in :func:`min_ade`)."""
+    _check("pred", pred, 5, "(B, K, T, N, 3)")
+    _check("target", target, 4, "(B, T, N, 3)")
+    if pred.shape[:1] + pred.shape[2:] != target.shape:
+        raise ValueError(f"pred {tuple(pred.shape)} must be target {tuple(target.shape)} with a K axis at dim 1")
+    per_sample = (pred.double() - target.double().unsqueeze(1)).norm(dim=-1).mean(dim=(2, 3))  # (B, K)
+    return per_sample.amin(dim=1)
+
+
+def _difference(x: Tensor, order: int) -> Tensor:
+    """``order``-th finite difference along time of ``(B, T, J, 3)`` → ``(B, T − order, J·3)`` float64."""
+    if order < 0:
+        raise ValueError(f"order must be >= 0, got {order}")
+    if x.shape[1] <= order:
+        raise ValueError(f"need more than order={order} frames, got T={x.shape[1]}")
+    x = x.double().flatten(2)
+    return torch.diff(x, n=order, dim=1) if order else x
+
+
+def pskl_spectra(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """The sums PSKL is computed from (so they can be accumulated over batches and processes).
+
+    Args:
+        pred, target: ``(B, T, J, 3)``.
+        order: finite-difference order along time (0 positions, 1 velocities, 2 accelerations).
+
+    Returns:
+        ``power_pred (S, F)`` and ``power_target (S, F)``: Σ_b |FFT_t(x_b)|² per series
+        (S = J·3 coordinate series, F = T − order frequencies, the full FFT), and the target's
+        per-series ``sum (S,)`` and ``sum of squares (S,)`` over all (b, t) for the std test; float64.
+    """
+    _check("pred", pred, 4, "(B, T, J, 3)")
+    _same_shape(pred, target)
+    p, t = _difference(pred, order), _difference(target, order)
+    power_p = torch.fft.fft(p, dim=1).abs().square().sum(0).T
+    power_t = torch.fft.fft(t, dim=1).abs().square().sum(0).T
+    return power_p, power_t, t.sum(dim=(0, 1)), t.square().sum(dim=(0, 1))
+
+
+def pskl_from_spectra(
+    power_pred: Tensor, power_target: Tensor, target_sum: Tensor, target_sq_sum: Tensor, count: Tensor | int
+) -> tuple[Tensor, Tensor]:
+    """PSKL from accumulated sums (see :func:`pskl_spectra`); ``count`` = number of (b, t) values.
+
+    Returns:
+        ``(kl_pred_to_gt, kl_gt_to_pred)`` = (KL(P_pred ‖ P_gt), KL(P_gt ‖ P_pred)), float64;
+        NaN when no series varies enough in the target set.
+    """
+    mean = target_sum / count
+    std = (target_sq_sum / count - mean.square()).clamp_min(0).sqrt()  # population std over (b, t)
+    keep = std >= PSKL_MIN_STD
+    p = power_pred[keep] + PSKL_EPS
+    q = power_target[keep] + PSKL_EPS
+    p = p / p.sum(-1, keepdim=True)
+    q = q / q.sum(-1, keepdim=True)
+    if not bool(keep.any()):
+        nan = torch.tensor(float("nan"), dtype=torch.float64, device=power_pred.device)
+        return nan, nan.clone()
+    kl_pq = (p * (p / q).log()).sum(-1).mean()
+    kl_qp = (q * (q / p).log()).sum(-1).mean()
+    return kl_pq, kl_qp
+
+
+def pskl(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor]:
+    """Power-spectrum KL divergence between a set of predicted and a set of ground-truth sequences.
+
+    Take the ``order``-th finite difference along time (default 2: accelerations, the paper's
+    PSKL-J); treat each of the J·3 coordinate series separately; keep the series whose (population)
+    standard deviation over the whole target set is ≥ 1e-4 (the same series for both directions);
+    per series P = Σ_b |FFT_t(x_b)|² + 1e-8 over the full length, normalised over frequency;
+    KL(P‖Q) = Σ_f P·log(P/Q), averaged over the kept series.
+
+    Args:
+        pred, target: ``(B, T, J, 3)`` joints (or markers).
+        order: 0 positions, 1 velocities, 2 accelerations.
+
+    Returns:
+        ``(kl_pred_to_gt, kl_gt_to_pred)`` = (KL(P_pred ‖ P_gt), KL(P_gt ‖ P_pred)), float64 scalars
+        (NaN if no series is kept).
+    """
+    power_p, power_t, s, ss = pskl_spectra(pred, target, order)
+    count = target.shape[0] * (target.shape[1] - order)
+    return pskl_from_spectra(power_p, power_t, s, ss, count)
+
+
+def foot_skating_counts(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> tuple[Tensor, int]:
+    """Number of skating (sample, step, foot) triples and the number of triples (see :func:`foot_skating`)."""
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    if feet.shape[1] < 2:
+        raise ValueError(f"foot skating needs T >= 2 frames, got {feet.shape[1]}")
+    x = feet.double()
+    low = torch.minimum(x[:, :-1, :, 2], x[:, 1:, :, 2]) <= height
+    moving = (x[:, 1:, :, :2] - x[:, :-1, :, :2]).norm(dim=-1) * fps > speed
+    skating = low & moving
+    return skating.sum(), skating.numel()
+
+
+def foot_skating(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> Tensor:
+    """Fraction of (sample, step t = 1..T−1, foot) where the foot is low and slides.
+
+    A step skates when min(z_{t−1}, z_t) ≤ ``height`` (near the floor, z = 0) and the horizontal
+    speed ‖xy_t − xy_{t−1}‖·fps > ``speed``.
+
+    Args:
+        feet: ``(B, T, F, 3)`` heel markers or foot joints, z-up world (floor at 0).
+        fps: frame rate; height: metres; speed: metres per second (75 mm/s).
+
+    Returns:
+        ``()`` fraction in [0, 1], float64.
+    """
+    skating, total = foot_skating_counts(feet, fps, height, speed)
+    return skating.double() / total
+
+
+def signed_distances(points: Tensor, sdf: SignedDistance) -> Tensor:
+    """Signed distances ``(B, P)`` of ``points (B, P, 3)`` from a callable or a precomputed tensor."""
+    _check("points", points, 3, "(B, P, 3)")
+    d = sdf(points) if callable(sdf) else sdf
+    if not torch.is_tensor(d) or d.shape != points.shape[:2]:
+        shape = tuple(d.shape) if torch.is_tensor(d) else type(d).__name__
+        raise ValueError(f"sdf must give signed distances of shape {tuple(points.shape[:2])}, got {shape}")
+    return d.double()
+
+
+def contact_ratio(points: Tensor, sdf: SignedDistance, threshold: float = 0.003) -> Tensor:
+    """Mean over B of the fraction of points with |signed distance| < ``threshold``.
+
+    Args:
+        points: ``(B, P, 3)`` hand points (mesh vertices or right-hand markers) in the object's frame.
+        sdf: callable ``(B, P, 3) → (B, P)`` or precomputed ``(B, P)``, negative inside.
+        threshold: metres (3 mm).
+
+    Returns:
+        ``()`` fraction in [0, 1] (the tables report %), float64.
+    """
+    return (signed_distances(points, sdf).abs() < threshold).double().mean()
+
+
+def _depths(points: Tensor, sdf: SignedDistance) -> Tensor:
+    return (-signed_distances(points, sdf)).clamp_min(0)
+
+
+def penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
+    """Interpenetration: mean over B of Σ_p max(0, −signed distance) (the reference convention).
+
+    Args:
+        points: ``(B, P, 3)``; sdf: as in :func:`contact_ratio`.
+
+    Returns:
+        ``()`` metres (the tables report cm), float64.
+    """
+    return _depths(points, sdf).sum(-1).mean()
+
+
+def mean_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
+    """Mean over B of the mean over all P points of max(0, −signed distance); ``()`` metres."""
+    return _depths(points, sdf).mean()
+
+
+def max_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
+    """Mean over B of the deepest point's max(0, −signed distance); ``()`` metres."""
+    return _depths(points, sdf).amax(-1).mean()
