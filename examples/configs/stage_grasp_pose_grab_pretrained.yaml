@@ -46,6 +46,9 @@ model:
     weight_decay: 5.0e-4
     lr_milestones: [20, 40, 60]
     lr_gamma: 0.5
+    # diversity (val/apd, test/apd): K grasps from the prior per object, seeded
+    eval_num_samples: 4
+    eval_seed: 0
     backbone_ckpt: runs/pretrain_masked_marker_amass/checkpoints/last.ckpt
     freeze_backbone: false
 data:

@@ -38,6 +38,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set
+from graspgen.metrics import APD
 from graspgen.nn.backbones import MaskedMarkerTransformer
 from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
 from graspgen.nn.pointcloud import PointCloudEncoder, gather_points
@@ -195,6 +196,9 @@ class GraspPoseVAE(StageModule):
             of the loss terms (KL has its own schedule).
         kl_max, kl_anneal_epochs: the KL annealing schedule.
         lr, weight_decay, lr_milestones, lr_gamma: Adam + MultiStepLR (per epoch).
+        eval_num_samples: grasps drawn from the prior per validation/test object for the
+            diversity metric ``apd`` (metres; 0 or 1 turns it off).
+        eval_seed: seed of those draws (the same every epoch, so ``val/apd`` curves compare).
         backbone_ckpt: a ``MaskedMarkerPretraining`` checkpoint (``backbone.*`` keys, strict; not
             saved as a hyperparameter).
         freeze_backbone: keep the refiner fixed.
@@ -231,6 +235,8 @@ class GraspPoseVAE(StageModule):
         weight_decay: float = 5e-4,
         lr_milestones: Sequence[int] = (20, 40, 60),
         lr_gamma: float = 0.5,
+        eval_num_samples: int = 4,
+        eval_seed: int = 0,
         backbone_ckpt: str | None = None,
         freeze_backbone: bool = False,
     ) -> None:
@@ -307,6 +313,7 @@ class GraspPoseVAE(StageModule):
         self.register_buffer("marker_weights", weights, persistent=False)
         self.register_buffer("object_pos_weight", torch.tensor(float(object_contact_pos_weight)), persistent=False)
         self.register_buffer("marker_pos_weight", torch.tensor(float(marker_contact_pos_weight)), persistent=False)
+        self.metrics = nn.ModuleDict({"val_apd": APD(), "test_apd": APD()})  # sum-reduced (DDP-exact)
         self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     # ---- parts ----------------------------------------------------------------------------
@@ -488,22 +495,31 @@ class GraspPoseVAE(StageModule):
             "_markers": out.markers.detach(),
         }
 
-    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+    def _step(self, batch: dict[str, Tensor], stage: str, batch_idx: int = 0) -> Tensor:
         terms = self.compute_losses(batch, sample_posterior=stage == "train")
         pred = terms.pop("_markers")
+        size = batch["markers"].shape[0]
         if stage != "train":
             terms["recon_ade"] = (pred - batch["markers"]).norm(dim=-1).mean()
-        self.log_terms(stage, terms, batch["markers"].shape[0])
+        self.log_terms(stage, terms, size)
+        k = self.hparams.eval_num_samples
+        if stage != "train" and k >= 2:
+            device = batch["markers"].device
+            generator = torch.Generator(device=device).manual_seed(self.hparams.eval_seed * 1_000_003 + batch_idx)
+            grasps = self.sample(batch["object_points"], batch["object_normals"], batch["object_height"], k, generator)
+            apd = self.metrics[f"{stage}_apd"]
+            apd.update(grasps.markers)
+            self.log(f"{stage}/apd", apd, on_step=False, on_epoch=True, batch_size=size)
         return terms["loss"]
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         return self._step(batch, "train")
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "val")
+        self._step(batch, "val", batch_idx)
 
     def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "test")
+        self._step(batch, "test", batch_idx)
 
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> GraspPoseOutput:
         """One grasp per batch object (``K = 1``) from the prior."""

@@ -15,9 +15,10 @@ from dataclasses import fields
 import torch
 from torch import Tensor
 
-from graspgen.body.joints import NUM_JOINTS
+from graspgen.body.joints import FOOT_JOINTS, NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion, from_pelvis_tokens, to_pelvis_tokens
 from graspgen.geometry.interpolation import linear_interpolation
+from graspgen.metrics import ADE, PSKL, FootSkating
 from graspgen.nn.backbones import SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss
 from graspgen.stages.backbone import StageModule
@@ -102,6 +103,16 @@ class TemporalInfilling(StageModule):
         inner = torch.ones(num_frames)
         inner[0] = inner[-1] = 0.0  # the ends are given, never changed
         self.register_buffer("inner_frames", inner.view(1, num_frames, 1, 1), persistent=False)
+        # Evaluation metrics (graspgen.metrics, sum-reduced: exact over batches and DDP processes);
+        # every metric of the model is computed for the linear interpolation in the same run.
+        metrics = {}
+        for stage in ("val", "test"):
+            for source in ("", "_linear"):
+                metrics[f"{stage}_ade{source}"] = ADE()
+        for source in ("", "_linear"):
+            metrics[f"test_foot_skating{source}"] = FootSkating()
+            metrics[f"test_pskl{source}"] = PSKL(num_frames=num_frames, num_joints=NUM_JOINTS)
+        self.metrics = torch.nn.ModuleDict(metrics)
         self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     # ---- model ----------------------------------------------------------------------------
@@ -173,12 +184,35 @@ class TemporalInfilling(StageModule):
     def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
         terms = self.compute_losses(batch)
         pred, linear = terms.pop("_pred"), terms.pop("_linear")
+        size = batch["joints"].shape[0]
+        self.log_terms(stage, terms, size)
         if stage != "train":
-            joints = batch["joints"]
-            terms["ade"] = (from_pelvis_tokens(pred.detach()) - joints).norm(dim=-1).mean()
-            terms["ade_linear"] = (from_pelvis_tokens(linear) - joints).norm(dim=-1).mean()
-        self.log_terms(stage, terms, batch["joints"].shape[0])
+            self._update_metrics(stage, batch["joints"], from_pelvis_tokens(pred.detach()), from_pelvis_tokens(linear), size)
         return terms["loss"]
+
+    def _update_metrics(self, stage: str, target: Tensor, pred: Tensor, linear: Tensor, size: int) -> None:
+        """``{stage}/ade`` and ``{stage}/ade_linear`` (metres); in test also foot skating of the
+        foot joints (fraction; canonical z is world z) and PSKL-J of the joints (both
+        directions), for the model and the linear interpolation."""
+        for source, joints in (("", pred), ("_linear", linear)):
+            ade = self.metrics[f"{stage}_ade{source}"]
+            ade.update(joints, target)
+            self.log(f"{stage}/ade{source}", ade, on_step=False, on_epoch=True, batch_size=size)
+            if stage == "test":
+                skating = self.metrics[f"test_foot_skating{source}"]
+                skating.update(joints[:, :, list(FOOT_JOINTS)])
+                self.log(f"test/foot_skating{source}", skating, on_step=False, on_epoch=True, batch_size=size)
+                self.metrics[f"test_pskl{source}"].update(joints, target)
+
+    def on_test_epoch_end(self) -> None:
+        for source in ("", "_linear"):
+            metric = self.metrics[f"test_pskl{source}"]
+            if int(metric.count) == 0:
+                continue
+            to_gt, from_gt = metric.compute()
+            self.log(f"test/pskl_pred_to_gt{source}", to_gt.float())
+            self.log(f"test/pskl_gt_to_pred{source}", from_gt.float())
+            metric.reset()
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         return self._step(batch, "train")

@@ -15,6 +15,7 @@ from torch import Tensor
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion
+from graspgen.metrics import ADE
 from graspgen.nn.backbones import LiftUpTransformer
 from graspgen.nn.losses import right_hand_marker_weights, weighted_mse
 from graspgen.stages.backbone import StageModule
@@ -82,6 +83,10 @@ class LiftUp(StageModule):
         self.register_buffer(
             "right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False
         )
+        # marker ADE over all markers and over the right hand (sum-reduced: exact over batches/DDP)
+        self.metrics = torch.nn.ModuleDict(
+            {f"{stage}_{name}": ADE() for stage in ("val", "test") for name in ("ade", "ade_right_hand")}
+        )
         self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     def forward(self, joints: Tensor) -> Tensor:
@@ -116,16 +121,19 @@ class LiftUp(StageModule):
         loss = weighted_mse(pred, batch["markers"], self.marker_weights)
         return {"loss": loss, "weighted_mse": loss.detach(), "_pred": pred}
 
-    def _errors(self, pred: Tensor, target: Tensor) -> dict[str, Tensor]:
-        err = (pred - target).norm(dim=-1)  # (..., N)
-        return {"ade": err.mean(), "ade_right_hand": err[..., self.right_hand].mean()}
-
     def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
         terms = self.compute_losses(batch)
-        pred = terms.pop("_pred")
+        pred = terms.pop("_pred").detach()
+        size = batch["joints"].shape[0]
+        self.log_terms(stage, terms, size)
         if stage != "train":
-            terms.update(self._errors(pred.detach(), batch["markers"]))
-        self.log_terms(stage, terms, batch["joints"].shape[0])
+            target = batch["markers"]
+            if pred.dim() == 3:  # frames (B, N, 3) → (B, 1, N, 3) for the metric
+                pred, target = pred[:, None], target[:, None]
+            for name, index in (("ade", slice(None)), ("ade_right_hand", self.right_hand)):
+                metric = self.metrics[f"{stage}_{name}"]
+                metric.update(pred[:, :, index], target[:, :, index])
+                self.log(f"{stage}/{name}", metric, on_step=False, on_epoch=True, batch_size=size)
         return terms["loss"]
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:

@@ -111,8 +111,9 @@ def test_fit_then_test_synthetic_config(stage, pretrained, stage_cache_dir, tmp_
           "--ckpt_path", str(last)])
     header = _header(tmp_path)
     assert "test/loss" in header
-    expected = {"grasp_pose": ("test/marker_l1", "test/kl", "test/consistency_marker", "test/recon_ade"),
-                "infilling": ("test/ade", "test/ade_linear", "test/foot"),
+    expected = {"grasp_pose": ("test/marker_l1", "test/kl", "test/consistency_marker", "test/recon_ade", "test/apd"),
+                "infilling": ("test/ade", "test/ade_linear", "test/foot", "test/foot_skating", "test/foot_skating_linear",
+                              "test/pskl_pred_to_gt", "test/pskl_gt_to_pred", "test/pskl_pred_to_gt_linear"),
                 "liftup": ("test/ade", "test/ade_right_hand")}[stage]
     assert set(expected) <= set(header), header
 
