@@ -35,6 +35,17 @@ def smplx_model_dir(tmp_path_factory) -> str:
     return str(root)
 
 
+@pytest.fixture(scope="session")
+def synthetic_cache_dir(tmp_path_factory) -> str:
+    """The tiny built-in synthetic build (seed 0), made once per session: a cache root holding
+    ``motion/``, ``grasp_motion/``, ``grasp_pose/`` and ``objects/`` (docs/synthetic.md)."""
+    from graspgen.data.synthetic import build_synthetic
+
+    root = tmp_path_factory.mktemp("synthetic_tiny")
+    build_synthetic(root, size="tiny", seed=0, progress=False)
+    return str(root)
+
+
 @pytest.fixture(autouse=True)
 def _seed_and_chdir(tmp_path, monkeypatch):
     """Each test starts seeded, inside its own temp dir (Lightning writes logs to cwd)."""

@@ -1,0 +1,29 @@
+"""``graspgen synth [motions|grasps] --out DIR --size tiny|small|medium --seed N``.
+
+Builds the built-in synthetic caches (a stand-in for GRAB/AMASS in demos and tests; see
+docs/synthetic.md): ``motions`` writes the pretraining motion cache, ``grasps`` the objects, the
+grasp poses and the approach motions; without a part, both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("part", nargs="?", choices=("all", "motions", "grasps"), default="all", help="what to build (default: all)")
+    parser.add_argument("--out", required=True, help="cache root folder (gets motion/, grasp_pose/, grasp_motion/, objects/)")
+    parser.add_argument("--size", choices=("tiny", "small", "medium"), default="small", help="tiny: tests (seconds); small: demo; medium: benchmarks")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (same seed → identical caches)")
+    parser.add_argument("--overwrite", action="store_true", help="rebuild caches that are already finished")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from graspgen.data.synthetic import build_synthetic
+
+    parts = ("motions", "grasps") if args.part == "all" else (args.part,)
+    stats = build_synthetic(args.out, size=args.size, seed=args.seed, parts=parts, progress=not args.no_progress, overwrite=args.overwrite)
+    print(json.dumps(stats, indent=1))
+    return 0
