@@ -64,10 +64,12 @@ def closest_point_on_triangles(p: Tensor, a: Tensor, b: Tensor, c: Tensor) -> tu
         4–6 edge ab/bc/ca.
     """
     ab, ac, ap = b - a, c - a, p - a
-    bp, cp = p - b, p - c
-    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
-    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
-    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+    dot = torch.linalg.vecdot
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    ab_ab, ac_ac, ab_ac = dot(ab, ab), dot(ac, ac), dot(ab, ac)
+    # Ericson's d3..d6 (dot products with p − b and p − c) from d1, d2 and the triangle's Gram matrix.
+    d3, d4 = d1 - ab_ab, d2 - ab_ac
+    d5, d6 = d1 - ab_ac, d2 - ac_ac
     va = d3 * d6 - d5 * d4
     vb = d5 * d2 - d1 * d6
     vc = d1 * d4 - d3 * d2
@@ -78,28 +80,27 @@ def closest_point_on_triangles(p: Tensor, a: Tensor, b: Tensor, c: Tensor) -> tu
         tiny = torch.finfo(den.dtype).tiny
         return num / torch.where(den.abs() > tiny, den, torch.full_like(den, tiny))
 
-    # Face interior (lowest priority in Ericson's sequence, so it is the default).
+    # The answer is a + v·ab + w·ac; select (v, w) per region. Face interior is the default
+    # (lowest priority in Ericson's sequence); the other regions follow in reverse priority so
+    # that the highest-priority match is written last.
     denom = va + vb + vc
-    v_face, w_face = safe_div(vb, denom), safe_div(vc, denom)
-    closest = a + ab * v_face[..., None] + ac * w_face[..., None]
+    v, w = safe_div(vb, denom), safe_div(vc, denom)
     feature = torch.full(d1.shape, FACE, dtype=torch.long, device=p.device)
-
-    # Regions in reverse priority so that the highest-priority match is written last.
+    zero, one = torch.zeros_like(d1), torch.ones_like(d1)
+    t_bc = safe_div(d4 - d3, (d4 - d3) + (d5 - d6))
     regions = [
-        (
-            (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
-            lambda: b + (c - b) * safe_div(d4 - d3, (d4 - d3) + (d5 - d6))[..., None],
-            EDGE_BC,
-        ),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), lambda: a + ac * safe_div(d2, d2 - d6)[..., None], EDGE_CA),
-        ((d6 >= 0) & (d5 <= d6), lambda: c.expand_as(closest), VERTEX_C),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), lambda: a + ab * safe_div(d1, d1 - d3)[..., None], EDGE_AB),
-        ((d3 >= 0) & (d4 <= d3), lambda: b.expand_as(closest), VERTEX_B),
-        ((d1 <= 0) & (d2 <= 0), lambda: a.expand_as(closest), VERTEX_A),
+        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 1 - t_bc, t_bc, EDGE_BC),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), zero, safe_div(d2, d2 - d6), EDGE_CA),
+        ((d6 >= 0) & (d5 <= d6), zero, one, VERTEX_C),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), safe_div(d1, d1 - d3), zero, EDGE_AB),
+        ((d3 >= 0) & (d4 <= d3), one, zero, VERTEX_B),
+        ((d1 <= 0) & (d2 <= 0), zero, zero, VERTEX_A),
     ]
-    for mask, point, code in regions:
-        closest = torch.where(mask[..., None], point(), closest)
-        feature = torch.where(mask, torch.full_like(feature, code), feature)
+    for mask, v_region, w_region, code in regions:
+        v = torch.where(mask, v_region, v)
+        w = torch.where(mask, w_region, w)
+        feature = feature.masked_fill(mask, code)
+    closest = a + ab * v[..., None] + ac * w[..., None]
     return closest, feature
 
 
@@ -160,7 +161,7 @@ def _ragged_pairs(counts: Tensor) -> tuple[Tensor, Tensor]:
     """For rows with ``counts (M,)`` items: the row of every item and its index within the row, ``(K,)`` each."""
     row = torch.repeat_interleave(torch.arange(len(counts), device=counts.device), counts)
     first = torch.cumsum(counts, 0) - counts
-    local = torch.arange(len(row), device=counts.device) - first[row]
+    local = torch.arange(len(row), device=counts.device) - first.index_select(0, row)
     return row, local
 
 
@@ -168,7 +169,7 @@ def _segment_argmin(values: Tensor, row: Tensor, tri: Tensor, num_rows: int) -> 
     """Per row, the minimum of ``values (K,)`` and the triangle id ``tri (K,)`` attaining it, ``(M,)`` each."""
     low = torch.full((num_rows,), math.inf, dtype=values.dtype, device=values.device)
     low = low.scatter_reduce(0, row, values, reduce="amin")
-    winner = values <= low[row]
+    winner = values <= low.index_select(0, row)
     best = torch.zeros(num_rows, dtype=torch.long, device=values.device)
     best = best.scatter_reduce(0, row[winner], tri[winner], reduce="amax", include_self=False)
     return low, best
@@ -212,13 +213,13 @@ def _prune(
     """
     lower = _lower_bounds(points, row, tri, bounds)
     _, by_bound = _segment_argmin(lower, row, tri, len(points))
-    upper_seed = _squared_distance(points, corners[seed]).sqrt()
-    upper_bound = _squared_distance(points, corners[by_bound]).sqrt()
+    upper_seed = _squared_distance(points, corners.index_select(0, seed)).sqrt()
+    upper_bound = _squared_distance(points, corners.index_select(0, by_bound)).sqrt()
     nearest = torch.where(upper_bound < upper_seed, by_bound, seed)
     upper = torch.minimum(upper_bound, upper_seed)
     # A small tolerance keeps ties and float rounding on the safe (conservative) side.
     tol = 1e-6 + 1e-5 * upper
-    keep = lower <= (upper + slack + tol)[row]
+    keep = lower <= (upper + slack + tol).index_select(0, row)
     return keep, lower, nearest, upper
 
 
@@ -250,7 +251,7 @@ class MeshSDF(nn.Module):
         faces,
         padding: float = 0.06,
         resolution: int = 24,
-        max_pairs: int = 2_000_000,
+        max_pairs: int = 250_000,
     ) -> None:
         super().__init__()
         v = _to_numpy(vertices, np.float64)
@@ -334,13 +335,16 @@ class MeshSDF(nn.Module):
         cell = ((q - self.lo.to(dtype)) / self.cell_size).floor().long()
         cell = torch.minimum(cell.clamp_min(0), self.dims - 1)
         flat = (cell[:, 0] * self.dims[1] + cell[:, 1]) * self.dims[2] + cell[:, 2]
+        # Points of the same cell read the same list: sorting them by cell keeps the gathers cache-friendly.
+        order = torch.argsort(flat)
+        q, cell, flat = q[order], cell[order], flat[order]
         start, count = self.cell_start[flat], self.cell_count[flat]
 
         # Upper bound: exact distance to the cell centre's most promising triangle. Lower bounds are
         # 1-Lipschitz, so only list entries with lb(centre) ≤ upper + |q − centre| can matter; the
         # lists are sorted by lb(centre), which makes that a prefix found by binary search.
         seed = self.cell_best[flat]
-        upper = _squared_distance(q, corners[seed]).sqrt()
+        upper = _squared_distance(q, corners.index_select(0, seed)).sqrt()
         centre = self.lo.to(dtype) + (cell.to(dtype) + 0.5) * self.cell_size
         threshold = (upper + (q - centre).norm(dim=-1)) * (1 + 1e-5) + 1e-6
         lower_sorted = self.candidate_lower.to(dtype)
@@ -356,12 +360,12 @@ class MeshSDF(nn.Module):
         best = seed.clone()
         for a, b in _chunks(prefix, self.max_pairs):
             row, local = _ragged_pairs(prefix[a:b])
-            tri = self.candidates[start[a:b][row] + local].long()
+            tri = self.candidates.index_select(0, start[a:b].index_select(0, row) + local).long()
             pts = q[a:b]
             zero = torch.zeros(len(pts), dtype=dtype, device=q.device)
             keep, _, _, _ = _prune(pts, row, tri, zero, corners, bounds, seed[a:b])
             row, tri = row[keep], tri[keep]
-            sq = _squared_distance(pts[row], corners[tri])
+            sq = _squared_distance(pts.index_select(0, row), corners.index_select(0, tri))
             low, winner = _segment_argmin(sq, row, tri, len(pts))
             found = torch.isfinite(low)
             best[a:b] = torch.where(found, winner, seed[a:b])
@@ -375,7 +379,9 @@ class MeshSDF(nn.Module):
         unit_normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(dtype).tiny)
         # On the surface the offset has no direction: the pseudonormal is the gradient there.
         direction = torch.where(dist > 1e-12, side * offset / dist.clamp_min(torch.finfo(dtype).tiny), unit_normal)
-        return closest, direction
+        unsorted = torch.empty_like(order)
+        unsorted[order] = torch.arange(len(order), device=order.device)
+        return closest[unsorted], direction[unsorted]
 
 
 def _chunks(counts: Tensor, max_pairs: int):
@@ -446,7 +452,7 @@ def _build_cell_lists(
         rows, lists, lowers = [], [], []
         for a, b in _chunks(counts, max_pairs):
             row, local = _ragged_pairs(counts[a:b])
-            tri = parent_list[parent_start[from_parent[a:b]][row] + local]
+            tri = parent_list.index_select(0, parent_start[from_parent[a:b]].index_select(0, row) + local)
             keep, lower, best[a:b], _ = _prune(centres[a:b], row, tri, slack[a:b], corners, bounds, seed[a:b])
             new_count[a:b] = torch.bincount(row[keep], minlength=b - a)
             rows.append(row[keep] + a)
