@@ -1,5 +1,6 @@
 # LiftUp: per-frame 22 joints -> 143 markers (right-hand markers x2).
-# Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
+# Data: the built-in synthetic approach clips (a stand-in for demos and tests, not GRAB) at `cache/synthetic/grasp_motion`,
+#   like GRAB, whose cache holds grasp_motion/ only (pretraining uses the general motion/ cache);
 #   another location: --data.init_args.cache_dir <root>
 # Starts from the liftup pretraining backbone (synthetic); run that first:
 #   graspgen fit --config examples/configs/pretrain_liftup_synthetic.yaml
@@ -37,7 +38,7 @@ model:
 data:
   class_path: graspgen.data.FramesDataModule
   init_args:
-    cache_dir: cache/synthetic
+    cache_dir: cache/synthetic/grasp_motion
     batch_size: 256
     num_workers: 0
     frame_stride: 2

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 import torch
-import trimesh
 
 from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
@@ -82,82 +80,3 @@ def grasp_batch() -> dict[str, torch.Tensor]:
         object_height=torch.tensor([0.8, 1.0]),
     )
 
-
-@pytest.fixture(scope="session")
-def stage_cache_dir(request, tmp_path_factory) -> str:
-    """A cache root with ``motion/``, ``grasp_motion/``, ``grasp_pose/``, ``objects/``: the shared
-    tiny synthetic cache when its fixture exists, else the data tests' tiny hand-made caches."""
-    try:
-        return str(request.getfixturevalue("synthetic_cache_dir"))
-    except pytest.FixtureLookupError:
-        pass
-    from tests.data.conftest import write_tiny_caches
-
-    root = tmp_path_factory.mktemp("stage_cache")
-    write_tiny_caches(root)
-    return str(root)
-
-
-def _yaw_matrices(yaw: np.ndarray) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    m = np.zeros(yaw.shape + (3, 3))
-    m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1], m[..., 2, 2] = c, -s, s, c, 1.0
-    return m
-
-
-def write_approach_cache(root, seed: int = 0, counts=(("train", 24), ("val", 6), ("test", 4))) -> None:
-    """A small ``grasp_motion`` cache of approach-like clips that differ systematically from the
-    linear interpolation of their end poses: eased timing, a turn interpolated in angle, a reach
-    whose wrist arcs upward, a pelvis bob. (A stand-in until the synthetic approach motions exist.)"""
-    from graspgen.data.cache import MotionCacheWriter
-
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, 61)
-    ease = s * s * (3 - 2 * s)
-    objects = root / "objects"
-    objects.mkdir(parents=True, exist_ok=True)
-    trimesh.creation.box((0.08, 0.08, 0.16)).export(objects / "box.ply")
-    writer = MotionCacheWriter(root / "grasp_motion", source="synthetic", grasp_motion=True)
-    offsets = rng.normal(scale=0.04, size=(143, 3))
-    i = 0
-    for split, count in counts:
-        for _ in range(count):
-            body = rng.normal(scale=0.12, size=(22, 3)) + [0.0, 0.0, 0.9]
-            body[0] = [0.0, 0.0, 0.95]
-            body[1], body[2] = [-0.1, 0.0, 0.9], [0.1, 0.0, 0.9]
-            reach = np.zeros((22, 3))
-            reach[21] = [0.1, rng.uniform(0.25, 0.45), rng.uniform(0.1, 0.3)]
-            reach[19] = reach[21] * 0.5
-            yaw0 = rng.uniform(-np.pi, np.pi)
-            yaw = yaw0 + ease * rng.uniform(-0.6, 0.6)
-            start = np.append(rng.uniform(-1.0, 1.0, 2), 0.0)
-            heading = np.array([-np.sin(yaw0), np.cos(yaw0), 0.0])
-            end = start + heading * rng.uniform(0.5, 1.2)
-            local = body[None] + ease[:, None, None] * reach[None]
-            local[:, 21, 2] += 0.15 * np.sin(np.pi * s)  # the wrist arcs up on its way
-            local[:, :, 2] += 0.02 * np.sin(4 * np.pi * s)[:, None]  # gait bob
-            rot = _yaw_matrices(yaw)
-            place = start[None] + ease[:, None] * (end - start)[None]
-            joints = np.einsum("tij,tnj->tni", rot, local) + place[:, None]
-            markers = np.einsum("tij,tnj->tni", rot, local[:, np.arange(143) % 22] + offsets) + place[:, None]
-            obj_t = np.tile(joints[-1, 21] + [0.0, 0.0, -0.05], (61, 1))
-            writer.add_sequence(
-                f"approach{i}", markers.astype(np.float32), joints.astype(np.float32),
-                object_transl=obj_t.astype(np.float32), object_rotation=np.tile(np.eye(3, dtype=np.float32), (61, 1, 1)),
-                source=f"approach{i}", subject=f"s{i % 8 + 1}", split=split, object="box", grasp_frame=60,
-            )
-            i += 1
-    writer.finish()
-
-
-@pytest.fixture(scope="session")
-def approach_cache_dir(request, tmp_path_factory) -> str:
-    """A cache root whose ``grasp_motion/`` clips an infiller can learn: the shared tiny synthetic
-    cache when its fixture exists, else :func:`write_approach_cache`."""
-    try:
-        return str(request.getfixturevalue("synthetic_cache_dir"))
-    except pytest.FixtureLookupError:
-        pass
-    root = tmp_path_factory.mktemp("approach_cache")
-    write_approach_cache(root)
-    return str(root)

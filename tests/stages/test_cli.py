@@ -60,7 +60,11 @@ def _pretraining_checkpoint(stage: str, path: Path) -> str:
     return str(path)
 
 
-def _common(config: Path, cache: str, out: Path) -> list[str]:
+def _common(config: Path, cache_root: str, out: Path) -> list[str]:
+    # the config's own cache folder, moved from cache/synthetic to the test cache root
+    cache = yaml.safe_load(config.read_text())["data"]["init_args"]["cache_dir"]
+    assert cache.startswith("cache/synthetic"), cache
+    cache = cache_root + cache[len("cache/synthetic"):]
     return [
         "--config", str(config),
         "--data.init_args.cache_dir", cache,
@@ -83,9 +87,9 @@ def _header(tmp_path: Path) -> list[str]:
 
 @pytest.mark.parametrize("pretrained", [False, True], ids=["scratch", "pretrained"])
 @pytest.mark.parametrize("stage", STAGES)
-def test_fit_then_test_synthetic_config(stage, pretrained, stage_cache_dir, tmp_path):
+def test_fit_then_test_synthetic_config(stage, pretrained, synthetic_cache_dir, tmp_path):
     name = f"stage_{stage}_synthetic" + ("_pretrained" if pretrained else "")
-    args = _common(CONFIGS / f"{name}.yaml", stage_cache_dir, tmp_path / "run") + TINY[stage]
+    args = _common(CONFIGS / f"{name}.yaml", synthetic_cache_dir, tmp_path / "run") + TINY[stage]
     if pretrained:
         args += ["--model.init_args.backbone_ckpt", _pretraining_checkpoint(stage, tmp_path / "pre.ckpt")]
     ckpt_dir = tmp_path / "ckpt"
@@ -126,7 +130,7 @@ def test_grab_config_mirrors_the_synthetic_one(stage, pretrained):
     synthetic = yaml.safe_load((CONFIGS / f"stage_{stage}_synthetic{suffix}.yaml").read_text())
     assert grab["model"]["class_path"] == synthetic["model"]["class_path"] == CLASSES[stage]
     assert grab["data"]["class_path"] == synthetic["data"]["class_path"]
-    assert grab["data"]["init_args"]["cache_dir"] == "cache/grab"
+    assert grab["data"]["init_args"]["cache_dir"] == "cache/grab"  # GRAB writes grasp_motion/ + grasp_pose/ only
     g, s = dict(grab["model"]["init_args"]), dict(synthetic["model"]["init_args"])
     if pretrained:
         assert "amass" in g.pop("backbone_ckpt") and "synthetic" in s.pop("backbone_ckpt")

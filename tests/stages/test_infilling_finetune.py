@@ -26,9 +26,9 @@ def _validation_ade(model, loader) -> tuple[float, float]:
     return err_model / count, err_linear / count
 
 
-def test_short_finetune_beats_linear_interpolation(approach_cache_dir):
+def test_short_finetune_beats_linear_interpolation(synthetic_cache_dir):
     torch.manual_seed(0)
-    data = GraspMotionDataModule(approach_cache_dir, batch_size=8)
+    data = GraspMotionDataModule(synthetic_cache_dir, batch_size=8)
     data.setup("fit")
     model = tiny_infilling(dim=32, depth=1, num_heads=4)
     optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-4)
