@@ -222,6 +222,8 @@ def _palm_offsets() -> list[tuple[float, float, float]]:
     """22 points on the right palm face (wrist-local): a 5×4 grid plus two on the thenar eminence."""
     z = -_PALM_HALF_THICKNESS
     pts = [(x, y, z) for x in (0.015, 0.032, 0.049, 0.066, 0.080) for y in (-0.030, -0.012, 0.006, 0.024)]
+    # The thumb's base covers the grid point (0.032, 0.024): move it beside the thumb.
+    pts[pts.index((0.032, 0.024, z))] = (0.040, 0.018, z)
     pts += [(0.028, 0.036, z + 0.002), (0.012, 0.030, z + 0.002)]
     return pts
 
@@ -322,7 +324,8 @@ def _capsules() -> list[tuple[int, tuple, tuple, float, int]]:
         ("foot", (0.0, 0.0, -0.005), (0.0, 0.055, -0.005), 0.025),
         ("collar", (0.0, 0.0, 0.0), (0.11, -0.01, 0.03), 0.05),
         ("shoulder", (0.0, 0.0, 0.0), (_UPPER_ARM, 0.0, 0.0), 0.045),
-        ("elbow", (0.0, 0.0, 0.0), (_FOREARM, 0.0, 0.0), 0.035),
+        # The forearm stops short of the wrist so its end cap does not swallow the palm.
+        ("elbow", (0.0, 0.0, 0.0), (_FOREARM - 0.03, 0.0, 0.0), 0.033),
     ]
     for y in (-0.03, -0.01, 0.01, 0.026):
         sided.append(("wrist", (0.012, y, 0.0), (0.078, y, 0.0), _PALM_HALF_THICKNESS))
@@ -332,7 +335,7 @@ def _capsules() -> list[tuple[int, tuple, tuple, float, int]]:
         for k in range(3):
             sided.append((f"{finger}{k + 1}", (0.0, 0.0, 0.0), tuple(_PHALANGES[finger][k] * d), r))
     # Capsules that run along a bone end at the child joint, so they follow limb-length shapes.
-    child_of = {"hip": "knee", "knee": "ankle", "shoulder": "elbow", "elbow": "wrist"}
+    child_of = {"hip": "knee", "knee": "ankle", "shoulder": "elbow"}
     for finger in FINGER_NAMES:
         child_of[f"{finger}1"] = f"{finger}2"
         child_of[f"{finger}2"] = f"{finger}3"
@@ -426,8 +429,8 @@ class ProceduralBody(BodyModel):
     """Rigid-bone procedural body with the SMPL-X joint layout and the ``f15_p22`` markers.
 
     Args:
-        marker_set: marker set name; only ``"f15_p22"`` has a placement for every marker
-            (``"f0_p5"``'s ``palm5_*`` markers have none).
+        marker_set: marker set name (``"f15_p22"``; ``"f0_p5"`` works too, its five ``palm5_*``
+            markers per hand taking the first five palm points).
 
     Buffers: ``rest_offsets (52, 3)``, ``angle_limits (52, 3, 2)``, ``neutral (52, 3)``,
     ``marker_bones (N,)``, ``marker_offsets (N, 3)``, capsule data, ``faces (F, 3)``.

@@ -327,10 +327,12 @@ def optimise_grasps(
         else:
             loss = loss + 2e2 * (palm_c - (target + 0.008 * normal)).pow(2).sum(-1)
             near = torch.topk(d[:, right_palm], 4, dim=1, largest=False).values
-            loss = loss + 2e3 * torch.relu(near - 0.003).pow(2).sum(-1)
+            loss = loss + 5e3 * torch.relu(near - 0.003).pow(2).sum(-1)
             for name, idx in fingers.items():
                 closest = d[:, idx].min(dim=1).values
                 loss = loss + finger_w[name] * 3e3 * torch.relu(closest - 0.002).pow(2)
+                # All pads of the finger are drawn in too, so fingers wrap instead of poking.
+                loss = loss + finger_w[name] * 3e2 * torch.relu(d[:, idx] - 0.003).pow(2).sum(-1)
             loss = loss + 3e5 * torch.relu(0.0015 - d[:, right_hand]).pow(2).sum(-1)
             # The finger capsules (between markers) must stay out of the object too.
             caps = _hand_points(out.all_joints, hand_joints)
