@@ -10,8 +10,6 @@ at the first and last frames, so the motion starts and ends exactly at the given
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 import torch
 from torch import Tensor
 
@@ -176,8 +174,7 @@ class TemporalInfilling(StageModule):
         pred = self(linear)
         terms = self.loss_fn(pred, target, batch.get("foot_contact"))
         out = {"loss": terms.total}
-        # (InfillingLossTerms.as_dict deep-copies, which fails on non-leaf tensors: read fields.)
-        out.update({f.name: getattr(terms, f.name).detach() for f in fields(terms) if f.name != "total"})
+        out.update({k: v.detach() for k, v in terms.as_dict().items() if k != "total"})
         out["_pred"], out["_linear"] = pred, linear
         return out
 
