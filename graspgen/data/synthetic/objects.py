@@ -200,7 +200,7 @@ def make_object(kind: str, name: str, rng: np.random.Generator) -> SyntheticObje
         raise KeyError(f"unknown object kind {kind!r}; known: {list(OBJECT_KINDS)}")
     s = float(rng.uniform(0.88, 1.12))
     profile = None
-    voxel = 0.004
+    voxel = 0.003
     if kind == "mug":
         r, h, w, b = 0.041 * s, 0.095 * float(rng.uniform(0.92, 1.08)) * s, 0.007, 0.009
         c = 0.004
