@@ -29,7 +29,7 @@ from tests.stages.conftest import (
 # (stage factory, pretraining module with the matching tiny backbone)
 PAIRS = {
     "vae": (tiny_vae, lambda: MaskedMarkerPretraining(backbone=MaskedMarkerTransformer(dim=16, depth=1, num_heads=2))),
-    "infilling": (tiny_infilling, lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2))),
+    "infilling": (lambda **kw: tiny_infilling(backbone_residual=False, **kw), lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2))),
     "liftup": (tiny_liftup, lambda: LiftUpPretraining(backbone=LiftUpTransformer(dim=16, depth=1, num_heads=2, decoder_depth=1))),
 }
 
@@ -81,6 +81,18 @@ def test_wrong_sizes_name_the_mismatched_keys(tmp_path):
     assert path in str(info.value)
 
 
+def test_settings_no_weight_reveals_must_match(tmp_path):
+    """MotionDenoisingPretraining's backbone is not residual; a residual stage backbone would
+    misread its output, although every weight shape fits."""
+    pre = PAIRS["infilling"][1]()
+    assert pre.backbone.residual is False
+    path = _save_pretraining(pre, tmp_path / "pre.ckpt")
+    with pytest.raises(BackboneCheckpointError, match=r"setting mismatches: residual \(checkpoint False, model True\)"):
+        tiny_infilling(backbone_ckpt=path, backbone_residual=True)
+    # dropout may differ in a fine-tune
+    assert tiny_infilling(backbone_ckpt=path, backbone_residual=False, dropout=0.1).backbone.config["dropout"] == 0.1
+
+
 def test_checkpoint_without_backbone_keys(tmp_path):
     path = tmp_path / "other.ckpt"
     torch.save({"state_dict": {"net.weight": torch.zeros(2)}}, path)
@@ -112,7 +124,7 @@ def test_unsafe_checkpoint_is_refused_without_running_code(tmp_path):
 
 def test_freeze_backbone(tmp_path):
     path = _save_pretraining(PAIRS["infilling"][1](), tmp_path / "pre.ckpt")
-    model = tiny_infilling(backbone_ckpt=path, freeze_backbone=True)
+    model = tiny_infilling(backbone_ckpt=path, freeze_backbone=True, backbone_residual=False)
     assert all(not p.requires_grad for p in model.backbone.parameters())
     model.train()
     assert model.training and not model.backbone.training
@@ -155,7 +167,7 @@ def _frame_batches():
     "cls, kwargs, pair, batches",
     [
         (GraspPoseVAE, TINY_VAE, "vae", _grasp_batches),
-        (TemporalInfilling, TINY_INFILLING, "infilling", _clip_batches),
+        (TemporalInfilling, {**TINY_INFILLING, "backbone_residual": False}, "infilling", _clip_batches),
         (LiftUp, TINY_LIFTUP, "liftup", _frame_batches),
     ],
     ids=["vae", "infilling", "liftup"],
