@@ -7,7 +7,8 @@
 - :class:`LiftUpTransformer` (Generalized LiftUp Transformer): joints ``(B, 22, 3)`` of one frame
   → markers ``(B, 143, 3)`` through learnable marker queries; initialises LiftUp.
 
-Each splits into ``embed`` → ``encode`` → ``head`` so a stage can feed its own tokens in.
+Each splits into ``embed`` → ``encode`` → ``head`` so a stage can feed its own tokens in, and
+keeps its constructor arguments in ``.config`` (saved in checkpoints' hyper-parameters).
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ from graspgen.nn.spatiotemporal import DualStreamBlock
 from graspgen.nn.transformer import LearnedQueryDecoder, TransformerEncoder
 
 __all__ = ["MaskedMarkerTransformer", "SpatioTemporalTransformer", "LiftUpTransformer"]
+
+
+def _init_args(local_vars: dict) -> dict:
+    """The constructor arguments of a backbone (its ``config``), from ``locals()`` at the top of
+    ``__init__``; LightningModules save them so that checkpoints rebuild the same sizes."""
+    return {k: v for k, v in local_vars.items() if k not in ("self", "__class__")}
 
 
 def _check_last(x: Tensor, name: str, count: int, expected: str) -> None:
@@ -61,7 +68,9 @@ class MaskedMarkerTransformer(nn.Module):
         dropout: float = 0.0,
         marker_embedding: bool = True,
     ) -> None:
+        config = _init_args(locals())
         super().__init__()
+        self.config = config
         markers = load_marker_set(marker_set)
         self.num_markers = len(markers)
         self.dim = dim
@@ -128,7 +137,9 @@ class SpatioTemporalTransformer(nn.Module):
         dropout: float = 0.0,
         residual: bool = False,
     ) -> None:
+        config = _init_args(locals())
         super().__init__()
+        self.config = config
         if residual and in_dim != out_dim:
             raise ValueError(f"residual needs in_dim == out_dim, got {in_dim} and {out_dim}")
         self.num_tokens = num_tokens
@@ -222,7 +233,9 @@ class LiftUpTransformer(nn.Module):
         dropout: float = 0.0,
         center_on_pelvis: bool = True,
     ) -> None:
+        config = _init_args(locals())
         super().__init__()
+        self.config = config
         self.num_joints = num_joints
         self.num_markers = len(load_marker_set(marker_set))
         self.center_on_pelvis = center_on_pelvis

@@ -6,6 +6,8 @@ Each keeps its network in ``self.backbone`` so a stage loads it from the checkpo
 
 from __future__ import annotations
 
+from functools import partial
+
 import torch
 from torch import Tensor
 
@@ -57,8 +59,7 @@ class MaskedMarkerPretraining(PretrainingModule):
         eval_seed: int = 0,
     ) -> None:
         super().__init__(lr, weight_decay, warmup_steps, eval_seed)
-        self.save_hyperparameters(ignore=["backbone"])
-        self.backbone = backbone if backbone is not None else MaskedMarkerTransformer()
+        self._set_backbone(backbone, MaskedMarkerTransformer)
         self.mask_ratio = mask_ratio
         self.input_noise_std = input_noise_std
         self.all_markers_weight = all_markers_weight
@@ -125,8 +126,7 @@ class MotionDenoisingPretraining(PretrainingModule):
         eval_seed: int = 0,
     ) -> None:
         super().__init__(lr, weight_decay, warmup_steps, eval_seed)
-        self.save_hyperparameters(ignore=["backbone"])
-        self.backbone = backbone if backbone is not None else SpatioTemporalTransformer()
+        self._set_backbone(backbone, SpatioTemporalTransformer)
         self.noise_std = noise_std
         self.frame_mask_ratio = frame_mask_ratio
         self.loss_fn = InfillingLoss(
@@ -187,8 +187,7 @@ class LiftUpPretraining(PretrainingModule):
         eval_seed: int = 0,
     ) -> None:
         super().__init__(lr, weight_decay, warmup_steps, eval_seed)
-        self.save_hyperparameters(ignore=["backbone"])
-        self.backbone = backbone if backbone is not None else LiftUpTransformer(marker_set=marker_set)
+        self._set_backbone(backbone, partial(LiftUpTransformer, marker_set=marker_set))
         weights = right_hand_marker_weights(marker_set, right_hand_weight)
         if weights.shape[0] != self.backbone.num_markers:
             raise ValueError(

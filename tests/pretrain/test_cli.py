@@ -58,6 +58,14 @@ def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     checkpoint = torch.load(last, map_location="cpu", weights_only=True)
     assert 0 < checkpoint["global_step"] <= 3  # limit_train_batches 3 (fewer if the cache is tinier)
     assert load_prefixed_state_dict(last, "backbone.")
+    # the checkpoint alone rebuilds the tiny model (backbone sizes are in its hyper-parameters)
+    import importlib
+
+    config = yaml.safe_load(config.read_text())
+    module_name, _, cls_name = config["model"]["class_path"].rpartition(".")
+    task_cls = getattr(importlib.import_module(module_name), cls_name)
+    loaded = task_cls.load_from_checkpoint(last, weights_only=True)
+    assert loaded.backbone.config["dim"] == 16 and loaded.backbone.config["depth"] == 1
     metrics = sorted(tmp_path.rglob("metrics.csv"))
     header = metrics[-1].read_text().splitlines()[0].split(",")
     assert "val/loss" in header and "train/loss_step" in header

@@ -172,3 +172,28 @@ def test_validation_masks_are_the_same_every_epoch():
     b = task.compute_losses(batch, task._eval_generator(0, torch.device("cpu")))["loss"]
     c = task.compute_losses(batch, task._eval_generator(1, torch.device("cpu")))["loss"]
     assert a == b and a != c
+
+
+@pytest.mark.parametrize("make_task", [tiny_marker_task, tiny_motion_task, tiny_liftup_task])
+def test_hparams_rebuild_the_same_backbone(make_task, tmp_path):
+    task = make_task(lr=2e-3)
+    assert task.hparams["lr"] == 2e-3 and task.hparams["eval_seed"] == 0
+    saved = task.hparams["backbone"]
+    assert saved["class_path"].startswith("graspgen.nn.") and saved["init_args"]["dim"] == 32
+    trainer = L.Trainer(max_steps=0, logger=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.strategy.connect(task)
+    path = tmp_path / "task.ckpt"
+    trainer.save_checkpoint(path)
+    loaded = type(task).load_from_checkpoint(path, weights_only=True)
+    assert loaded.backbone.config == task.backbone.config and loaded.hparams["lr"] == 2e-3
+    for (k, v), (k2, v2) in zip(task.state_dict().items(), loaded.state_dict().items()):
+        assert k == k2 and torch.equal(v, v2)
+
+
+def test_backbone_from_checkpoint_hparams_must_be_graspgen_nn():
+    from graspgen.pretrain.base import build_backbone
+
+    with pytest.raises(ValueError, match="class_path 'os.system'"):
+        build_backbone({"class_path": "os.system", "init_args": {}}, MaskedMarkerTransformer)
+    built = build_backbone({"class_path": "graspgen.nn.LiftUpTransformer", "init_args": {"dim": 8, "depth": 1, "num_heads": 2}}, LiftUpTransformer)
+    assert isinstance(built, LiftUpTransformer) and built.config["dim"] == 8
