@@ -32,40 +32,31 @@ def timed(fn, *args, repeats: int = 1, **kwargs) -> tuple[float, object]:
 
 def main() -> None:
     torch.set_num_threads(1)
+    from graspgen.data.synthetic.objects import make_object
+
     meshes = {
-        "icosphere r=8cm (5120 faces)": trimesh.creation.icosphere(subdivisions=4, radius=0.08),
-        "torus (5120 faces)": trimesh.creation.torus(0.06, 0.02, major_sections=64, minor_sections=40),
+        "icosphere r=8cm": trimesh.creation.icosphere(subdivisions=4, radius=0.08),
+        "torus R=6cm r=2cm": trimesh.creation.torus(0.06, 0.02, major_sections=64, minor_sections=40),
+        "capsule r=3cm h=10cm": trimesh.creation.capsule(0.1, 0.03),
+        "box 10x20x5 cm": trimesh.creation.box((0.1, 0.2, 0.05)),
+        "synthetic mug (marching tetrahedra)": make_object("mug", "mug", np.random.default_rng(0)).mesh(),
     }
     print(f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}")
-    print("| mesh | faces | resolution | build (s) | MeshSDF query (s) | trimesh (s) | speed-up | max abs error (m) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("10,000 points within 5 cm of the surface (surface samples moved along the normal by U(-5, 5) cm)")
+    print("| mesh | faces | build (s) | MeshSDF query (s) | trimesh (s) | speed-up | max abs error (m) |")
+    print("|---|---|---|---|---|---|---|")
     for name, mesh in meshes.items():
         points = near_surface_points(mesh, 10_000, band=0.05)
         query = torch.tensor(points, dtype=torch.float32)
-        ref_s, ref = timed(trimesh.proximity.signed_distance, mesh, points)
-        for resolution in (24, 32):
-            build, sdf = timed(MeshSDF.from_trimesh, mesh, resolution=resolution)
-            sdf(query)  # warm-up
-            ours_s, ours = timed(sdf, query, repeats=3)
-            err = float(np.abs(ours.numpy() + ref).max())  # trimesh is positive inside
-            print(
-                f"| {name} | {len(mesh.faces)} | {resolution} | {build:.2f} | {ours_s:.3f} | {ref_s:.2f} "
-                f"| {ref_s / ours_s:.1f}x | {err:.1e} |"
-            )
-
-    print()
-    print("Build time at the default resolution for smaller objects:")
-    print("| mesh | faces | build (s) | mean list length |")
-    print("|---|---|---|---|")
-    small = {
-        "box 10x20x5 cm": trimesh.creation.box((0.1, 0.2, 0.05)),
-        "cylinder r=4cm h=12cm": trimesh.creation.cylinder(0.04, 0.12, sections=32),
-        "icosphere r=5cm": trimesh.creation.icosphere(subdivisions=3, radius=0.05),
-        "capsule r=3cm h=10cm": trimesh.creation.capsule(0.1, 0.03),
-    }
-    for name, mesh in small.items():
         build, sdf = timed(MeshSDF.from_trimesh, mesh)
-        print(f"| {name} | {len(mesh.faces)} | {build:.2f} | {sdf.mean_list_length:.0f} |")
+        sdf(query[:100])  # warm-up
+        ours_s, ours = timed(sdf, query, repeats=3)
+        ref_s, ref = timed(trimesh.proximity.signed_distance, mesh, points)
+        err = float(np.abs(ours.numpy() + ref).max())  # trimesh is positive inside
+        print(
+            f"| {name} | {len(mesh.faces)} | {build:.2f} | {ours_s:.3f} | {ref_s:.2f} "
+            f"| {ref_s / ours_s:.1f}x | {err:.1e} |"
+        )
 
 
 if __name__ == "__main__":

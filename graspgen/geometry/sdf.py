@@ -1,38 +1,29 @@
 """Fast exact signed distances to a triangle mesh, in torch (differentiable w.r.t. the points).
 
-:class:`MeshSDF` is built once per mesh. The build lays a regular grid of cells over the mesh's
-bounding box padded by ``padding`` and stores, for every cell, the list of triangles that can be
-the closest triangle to *any* point inside that cell. A query prunes its cell's list further with a
-cheap lower bound and then measures exact point–triangle distances to the few survivors — no
-interpolation — so results match an exact reference (trimesh) to float precision, at sharp edges
-and corners too.
+:class:`MeshSDF` is built once per mesh: a balanced bounding-volume hierarchy over the triangles
+(median splits along the longest axis, all leaves at the same depth, a few triangles per leaf).
+A query walks the tree level by level for all points at once (a frontier of (point, node) pairs,
+pure tensor ops, any device), discards nodes that cannot hold the closest triangle, and measures
+exact point–triangle distances to the triangles of the surviving leaves. There is no grid and no
+interpolation: results are exact everywhere (to float precision), at sharp edges and corners
+too, and the cost grows with log(F), so dense meshes (tens of thousands of faces) are fine.
 
-Lower bound of the distance from q to triangle t: t lies in the disk of radius ρ_t (its largest
-centroid–vertex distance) around its centroid m_t in its plane (unit normal n_t), so with
-h = ⟨q − m_t, n_t⟩ and s = |q − m_t − h n_t|, dist(q, t)² ≥ h² + max(0, s − ρ_t)². Unlike a
-bounding sphere this stays tight far from the surface, so lists stay short at any distance.
+Node bound: the node's triangles lie in a "puck" — the cylinder of radius ρ and half-height τ
+around the plane through a centre m with unit normal n (the node's mean face normal) — so with
+h = ⟨q − m, n⟩ and s = |q − m − h n|, dist(q, node)² ≥ max(0, |h| − τ)² + max(0, s − ρ)².
+For near-planar patches (τ ≪ ρ) this stays tight far from the surface, unlike a bounding sphere
+or an axis-aligned box.
 
-Pruning: for a point (or a cell centre) c, let u(c) be the exact distance to the triangle with the
-smallest lower bound (so u ≥ udf(c)). For a cell of half-diagonal r and any q in it,
-udf(q) ≤ u(c) + r and dist(q, t) ≥ lb(c, t) − r, so t can only be closest to q if
-lb(c, t) ≤ u(c) + 2r. The build applies this coarse-to-fine (children of a cell only test their
-parent's list); a query applies it with r = 0.
+Pruning: every point keeps an upper bound u of its distance to the mesh, tightened at each level
+with the exact distance to a representative triangle of its most promising node; a node is
+dropped when its lower bound exceeds u. The true closest triangle's ancestors are never dropped.
 
 Sign: negative inside, from the angle-weighted pseudonormal of the closest feature (face, edge or
-vertex; Bærentzen & Aanæs 2005), which is exact for a closed, consistently oriented mesh.
+vertex; Bærentzen & Aanæs 2005), exact for a closed, consistently oriented mesh.
 
 Gradient: d(q) = ⟨q − c, g⟩ with the closest point c and the unit direction g = sign·(q − c)/|q − c|
 held constant, so ∂d/∂q = g, the true gradient of the signed distance (envelope theorem). On the
 surface itself g is the pseudonormal.
-
-Outside the padded box a point q gets d(q') + |q − q'| with q' the point clamped to the box: an
-upper bound of the true distance, positive, continuous, exact in the limit q → box. With the
-default padding (6 cm around the bounding box) every point within 5 cm of the surface is inside
-the box and therefore exact.
-
-Resolution trade-off (``resolution`` = cells along the longest padded axis): accuracy never
-depends on it. Finer cells give shorter lists (faster queries) but cost more build time and
-memory; coarser cells build faster. See ``benchmarks/bench_sdf.py`` and ``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -41,7 +32,6 @@ import math
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 from torch import Tensor, nn
 
 __all__ = ["MeshSDF", "closest_point_on_triangles"]
@@ -147,16 +137,6 @@ def _to_numpy(x, dtype) -> np.ndarray:
     return np.asarray(x, dtype=dtype)
 
 
-def _disk_bounds(corners: Tensor) -> Tensor:
-    """Per-triangle bounding disk ``(F, 7)``: centroid (3), unit normal (3, zero if degenerate), radius (1)."""
-    centroid = corners.mean(1)
-    radius = (corners - centroid[:, None]).norm(dim=-1).amax(-1)
-    cross = torch.linalg.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    norm = cross.norm(dim=-1, keepdim=True)
-    normal = torch.where(norm > 0, cross / norm.clamp_min(torch.finfo(cross.dtype).tiny), torch.zeros_like(cross))
-    return torch.cat([centroid, normal, radius[:, None]], dim=1)
-
-
 def _ragged_pairs(counts: Tensor) -> tuple[Tensor, Tensor]:
     """For rows with ``counts (M,)`` items: the row of every item and its index within the row, ``(K,)`` each."""
     row = torch.repeat_interleave(torch.arange(len(counts), device=counts.device), counts)
@@ -181,46 +161,84 @@ def _squared_distance(points: Tensor, corners: Tensor) -> Tensor:
     return ((points - closest) ** 2).sum(-1)
 
 
-def _lower_bounds(points: Tensor, row: Tensor, tri: Tensor, bounds: Tensor) -> Tensor:
-    """Distance ``(K,)`` from ``points[row]`` to the bounding disk of triangle ``tri`` (≤ the true distance).
 
-    Args:
-        points: ``(M, 3)``; row, tri: ``(K,)`` pair indices; bounds: ``(F, 7)`` from :func:`_disk_bounds`.
-    """
-    b = bounds.index_select(0, tri)
-    offset = points.index_select(0, row) - b[:, :3]
-    h = torch.linalg.vecdot(offset, b[:, 3:6])
+
+def _puck_distance(points: Tensor, bounds: Tensor) -> Tensor:
+    """Distance ``(K,)`` from ``points (K, 3)`` to node pucks ``bounds (K, 8)`` (m, n, ρ, τ): a lower bound."""
+    offset = points - bounds[:, :3]
+    h = torch.linalg.vecdot(offset, bounds[:, 3:6])
     in_plane = (torch.linalg.vecdot(offset, offset) - h * h).clamp_min(0).sqrt()
-    return torch.hypot(h, (in_plane - b[:, 6]).clamp_min(0))
+    return torch.hypot((h.abs() - bounds[:, 7]).clamp_min(0), (in_plane - bounds[:, 6]).clamp_min(0))
 
 
-def _prune(
-    points: Tensor, row: Tensor, tri: Tensor, slack: Tensor, corners: Tensor, bounds: Tensor, seed: Tensor
-) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-    """Which (point, triangle) pairs can hold the closest triangle of some point within slack/2 of the point.
+def _face_pucks(corners: Tensor) -> Tensor:
+    """Each triangle's own puck ``(F, 8)``: centroid, unit normal, radius (largest centroid–vertex distance), τ = 0."""
+    centroid = corners.mean(1)
+    radius = (corners - centroid[:, None]).norm(dim=-1).amax(-1)
+    cross = torch.linalg.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    norm = cross.norm(dim=-1, keepdim=True)
+    # A degenerate triangle has no plane: a zero normal turns its puck into a ball of that radius.
+    normal = torch.where(norm > 0, cross / norm.clamp_min(1e-300), torch.zeros_like(cross))
+    return torch.cat([centroid, normal, radius[:, None], torch.zeros_like(radius)[:, None]], dim=1)
 
-    Args:
-        points: ``(M, 3)`` points or cell centres.
-        row, tri: ``(K,)`` pairs (point index, triangle index), sorted by row.
-        slack: ``(M,)`` 2·(cell half-diagonal); 0 for a single point.
-        corners: ``(F, 3, 3)`` triangles; bounds: ``(F, 7)`` from :func:`_disk_bounds`.
-        seed: ``(M,)`` a triangle near each point (the owner of the nearest surface sample).
+
+def _level_boundaries(num_faces: int, level: int) -> Tensor:
+    """Start of every node's triangle range at ``level`` (2^level nodes), plus the end: ``(2^level + 1,)``."""
+    i = torch.arange(2**level + 1, dtype=torch.long)
+    return (i * num_faces) // 2**level
+
+
+def _build_tree(corners: Tensor, leaf_size: int) -> tuple[Tensor, Tensor, Tensor, int]:
+    """Balanced BVH over ``corners (F, 3, 3)`` (float64).
 
     Returns:
-        ``keep (K,)`` bool, ``lower (K,)`` the pairs' lower bounds, ``nearest (M,)`` the better of
-        the seed and the triangle with the smallest lower bound, and ``upper (M,)`` the exact
-        distance to it (≥ the distance to the mesh).
+        ``order (F,)`` triangle ids in tree order (node i of level d covers positions
+        [⌊iF/2^d⌋, ⌊(i+1)F/2^d⌋)), ``bounds (2^(D+1) − 1, 8)`` node pucks in level order (node i of
+        level d at row 2^d − 1 + i), ``representative (same,)`` a triangle near each node's middle,
+        and the leaf depth D.
     """
-    lower = _lower_bounds(points, row, tri, bounds)
-    _, by_bound = _segment_argmin(lower, row, tri, len(points))
-    upper_seed = _squared_distance(points, corners.index_select(0, seed)).sqrt()
-    upper_bound = _squared_distance(points, corners.index_select(0, by_bound)).sqrt()
-    nearest = torch.where(upper_bound < upper_seed, by_bound, seed)
-    upper = torch.minimum(upper_bound, upper_seed)
-    # A small tolerance keeps ties and float rounding on the safe (conservative) side.
-    tol = 1e-6 + 1e-5 * upper
-    keep = lower <= (upper + slack + tol).index_select(0, row)
-    return keep, lower, nearest, upper
+    num_faces = len(corners)
+    depth = max(0, math.ceil(math.log2(num_faces / leaf_size))) if num_faces > leaf_size else 0
+    centroid = corners.mean(1)
+    order = torch.arange(num_faces)
+    positions = torch.arange(num_faces)
+    for level in range(depth):  # sort every node's triangles along its longest axis, then halve
+        node = torch.searchsorted(_level_boundaries(num_faces, level), positions, right=True) - 1
+        c = centroid[order]
+        n_nodes = 2**level
+        lo = torch.full((n_nodes, 3), math.inf, dtype=c.dtype).scatter_reduce(
+            0, node[:, None].expand(-1, 3), c, reduce="amin"
+        )
+        hi = torch.full((n_nodes, 3), -math.inf, dtype=c.dtype).scatter_reduce(
+            0, node[:, None].expand(-1, 3), c, reduce="amax"
+        )
+        axis = (hi - lo).argmax(-1)
+        extent = (hi - lo).gather(1, axis[:, None])[:, 0]
+        coord = c.gather(1, axis[node][:, None])[:, 0] - lo.gather(1, axis[:, None])[:, 0][node]
+        key = node.double() + coord / (extent[node] * 1.001 + 1e-30)  # node, then coordinate in [0, 1)
+        order = order[torch.argsort(key)]
+
+    face_cross = torch.linalg.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    all_bounds, all_reps = [], []
+    for level in range(depth + 1):
+        starts = _level_boundaries(num_faces, level)
+        node = torch.searchsorted(starts, positions, right=True) - 1
+        n_nodes = 2**level
+        tri = corners[order]  # (F, 3, 3) in tree order
+        counts = (starts[1:] - starts[:-1]).to(tri.dtype)
+        centre = torch.zeros(n_nodes, 3, dtype=tri.dtype).index_add_(0, node, centroid[order]) / counts[:, None]
+        normal = torch.zeros(n_nodes, 3, dtype=tri.dtype).index_add_(0, node, face_cross[order])
+        norm = normal.norm(dim=-1, keepdim=True)
+        fallback = torch.tensor([0.0, 0.0, 1.0], dtype=tri.dtype).expand_as(normal)
+        normal = torch.where(norm > 1e-12 * counts[:, None].clamp_min(1), normal / norm.clamp_min(1e-300), fallback)
+        offset = tri - centre[node][:, None]  # (F, 3, 3) vertices relative to their node's centre
+        h = torch.linalg.vecdot(offset, normal[node][:, None])
+        s = (torch.linalg.vecdot(offset, offset) - h * h).clamp_min(0).sqrt()
+        thickness = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, h.abs().amax(-1), reduce="amax")
+        radius = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, s.amax(-1), reduce="amax")
+        all_bounds.append(torch.cat([centre, normal, radius[:, None], thickness[:, None]], dim=1))
+        all_reps.append(order[(starts[:-1] + starts[1:]) // 2])
+    return order, torch.cat(all_bounds), torch.cat(all_reps), depth
 
 
 class MeshSDF(nn.Module):
@@ -234,10 +252,8 @@ class MeshSDF(nn.Module):
         vertices: ``(V, 3)`` numpy array or tensor.
         faces: ``(F, 3)`` integer indices, counter-clockwise seen from outside (trimesh's
             convention); a closed mesh for a meaningful sign.
-        padding: margin (metres) around the bounding box inside which results are exact.
-        resolution: cells along the longest padded axis (speed/memory only, never accuracy).
-        max_pairs: points are processed in chunks of at most this many point–triangle pairs
-            (bounds peak memory, ~100 bytes per pair).
+        leaf_size: triangles per leaf (≥ 2); speed only, never accuracy.
+        chunk_size: points processed together (bounds peak memory, ~10 kB per point).
 
     Example::
 
@@ -245,14 +261,7 @@ class MeshSDF(nn.Module):
         sdf(torch.tensor([[0.0, 0.0, 0.06]]))   # ≈ 0.01 (outside); at the centre ≈ −0.05
     """
 
-    def __init__(
-        self,
-        vertices,
-        faces,
-        padding: float = 0.06,
-        resolution: int = 24,
-        max_pairs: int = 250_000,
-    ) -> None:
+    def __init__(self, vertices, faces, leaf_size: int = 4, chunk_size: int = 16384) -> None:
         super().__init__()
         v = _to_numpy(vertices, np.float64)
         f = _to_numpy(faces, np.int64)
@@ -264,44 +273,24 @@ class MeshSDF(nn.Module):
             raise ValueError(f"MeshSDF: face indices must lie in [0, {len(v) - 1}], got [{f.min()}, {f.max()}]")
         if not np.isfinite(v).all():
             raise ValueError("MeshSDF: vertices contain NaN or inf")
-        if not padding > 0 or resolution < 1 or max_pairs < 1:
-            raise ValueError(
-                f"MeshSDF: need padding > 0, resolution >= 1, max_pairs >= 1; got {padding}, {resolution}, {max_pairs}"
-            )
-        self.max_pairs = int(max_pairs)
-
-        lo = v.min(0) - padding
-        extent = v.max(0) + padding - lo
-        cell = float(extent.max()) / resolution
-        dims = np.maximum(np.ceil(extent / cell - 1e-9).astype(np.int64), 1)
+        if leaf_size < 2 or chunk_size < 1:
+            raise ValueError(f"MeshSDF: need leaf_size >= 2 and chunk_size >= 1, got {leaf_size}, {chunk_size}")
+        self.chunk_size = int(chunk_size)
         corners = torch.from_numpy(v[f])
-        bounds = _disk_bounds(corners)
-        cell_start, cell_count, cell_best, candidates, candidate_lower = _build_cell_lists(
-            corners.float(), bounds.float(), lo, cell, dims, self.max_pairs
-        )
-
+        order, bounds, representative, depth = _build_tree(corners, leaf_size)
+        self.depth = depth
         self.register_buffer("corners", corners.float(), persistent=False)  # (F, 3, 3)
-        self.register_buffer("bounds", bounds.float(), persistent=False)  # (F, 7)
+        self.register_buffer("face_bounds", _face_pucks(corners).float(), persistent=False)  # (F, 8)
         self.register_buffer("normals", torch.from_numpy(_pseudonormals(v, f)).float(), persistent=False)
-        self.register_buffer("lo", torch.from_numpy(lo).float(), persistent=False)
-        self.register_buffer("hi", torch.from_numpy(lo + dims * cell).float(), persistent=False)
-        self.register_buffer("dims", torch.from_numpy(dims), persistent=False)
-        self.register_buffer("cell_start", cell_start, persistent=False)
-        self.register_buffer("cell_count", cell_count, persistent=False)
-        self.register_buffer("cell_best", cell_best, persistent=False)
-        self.register_buffer("candidates", candidates.int(), persistent=False)  # int32 halves the memory
-        self.register_buffer("candidate_lower", candidate_lower.float(), persistent=False)
-        self.cell_size = cell
+        self.register_buffer("order", order, persistent=False)  # (F,) triangles in tree order
+        self.register_buffer("node_bounds", bounds.float(), persistent=False)  # (2^(D+1) − 1, 8)
+        self.register_buffer("node_representative", representative, persistent=False)
+        self.register_buffer("leaf_starts", _level_boundaries(len(f), depth), persistent=False)  # (2^D + 1,)
 
     @classmethod
     def from_trimesh(cls, mesh, **kwargs) -> MeshSDF:
         """Build from a :class:`trimesh.Trimesh` (keyword arguments as in the constructor)."""
         return cls(np.asarray(mesh.vertices), np.asarray(mesh.faces), **kwargs)
-
-    @property
-    def mean_list_length(self) -> float:
-        """Mean number of triangles listed per cell (what the cheap pruning costs per point)."""
-        return float(self.cell_count.double().mean())
 
     def forward(self, points: Tensor) -> Tensor:
         """Signed distance, negative inside.
@@ -319,56 +308,49 @@ class MeshSDF(nn.Module):
             raise ValueError(f"MeshSDF: points are on {points.device} but the SDF is on {self.corners.device}")
         shape = points.shape[:-1]
         q = points.reshape(-1, 3)
-        if q.shape[0] == 0:
-            return q.new_zeros(shape)
-        in_box = q.clamp(self.lo.to(q.dtype), self.hi.to(q.dtype))
-        gap = (q - in_box).norm(dim=-1)  # 0 inside the box
         with torch.no_grad():
-            closest, direction = self._closest(in_box.detach())
-        d = ((in_box - closest) * direction).sum(-1) + gap
-        return d.reshape(shape)
+            parts = [self._closest(q[i : i + self.chunk_size].detach()) for i in range(0, len(q), self.chunk_size)]
+        if not parts:
+            return q.new_zeros(shape)
+        closest = torch.cat([p[0] for p in parts])
+        direction = torch.cat([p[1] for p in parts])
+        return ((q - closest) * direction).sum(-1).reshape(shape)
 
     def _closest(self, q: Tensor) -> tuple[Tensor, Tensor]:
-        """Closest surface point ``(M, 3)`` and unit signed-distance gradient ``(M, 3)`` for in-box points."""
-        dtype = q.dtype
-        corners, bounds = self.corners.to(dtype), self.bounds.to(dtype)
-        cell = ((q - self.lo.to(dtype)) / self.cell_size).floor().long()
-        cell = torch.minimum(cell.clamp_min(0), self.dims - 1)
-        flat = (cell[:, 0] * self.dims[1] + cell[:, 1]) * self.dims[2] + cell[:, 2]
-        # Points of the same cell read the same list: sorting them by cell keeps the gathers cache-friendly.
-        order = torch.argsort(flat)
-        q, cell, flat = q[order], cell[order], flat[order]
-        start, count = self.cell_start[flat], self.cell_count[flat]
+        """Closest surface point ``(M, 3)`` and unit signed-distance gradient ``(M, 3)``."""
+        dtype, device, m = q.dtype, q.device, len(q)
+        corners, bounds = self.corners.to(dtype), self.node_bounds.to(dtype)
+        tol = 1e-6  # absolute slack (metres) on top of a relative 1e-5: pruning stays conservative
+        upper = torch.full((m,), math.inf, dtype=dtype, device=device)
+        row = torch.arange(m, device=device)
+        node = torch.zeros(m, dtype=torch.long, device=device)
+        for level in range(self.depth + 1):
+            index = node + (2**level - 1)
+            lower = _puck_distance(q.index_select(0, row), bounds.index_select(0, index))
+            keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
+            row, node, index, lower = row[keep], node[keep], index[keep], lower[keep]
+            # Tighten each point's upper bound with its most promising node's representative triangle.
+            _, best = _segment_argmin(lower, row, index, m)
+            rep = self.node_representative.index_select(0, best)
+            upper = torch.minimum(upper, _squared_distance(q, corners.index_select(0, rep)).sqrt())
+            keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
+            row, node = row[keep], node[keep]
+            if level < self.depth:
+                row = row.repeat_interleave(2)
+                node = (2 * node[:, None] + torch.tensor([0, 1], device=device)).reshape(-1)
 
-        # Upper bound: exact distance to the cell centre's most promising triangle. Lower bounds are
-        # 1-Lipschitz, so only list entries with lb(centre) ≤ upper + |q − centre| can matter; the
-        # lists are sorted by lb(centre), which makes that a prefix found by binary search.
-        seed = self.cell_best[flat]
-        upper = _squared_distance(q, corners.index_select(0, seed)).sqrt()
-        centre = self.lo.to(dtype) + (cell.to(dtype) + 0.5) * self.cell_size
-        threshold = (upper + (q - centre).norm(dim=-1)) * (1 + 1e-5) + 1e-6
-        lower_sorted = self.candidate_lower.to(dtype)
-        lo, hi = torch.zeros_like(count), count.clone()
-        for _ in range(int(count.max()).bit_length()):
-            mid = (lo + hi) // 2
-            below = lower_sorted[(start + mid).clamp_max(len(lower_sorted) - 1)] <= threshold
-            go_right = below & (lo < hi)
-            lo = torch.where(go_right, mid + 1, lo)
-            hi = torch.where(go_right | (lo >= hi), hi, mid)
-        prefix = lo
-
-        best = seed.clone()
-        for a, b in _chunks(prefix, self.max_pairs):
-            row, local = _ragged_pairs(prefix[a:b])
-            tri = self.candidates.index_select(0, start[a:b].index_select(0, row) + local).long()
-            pts = q[a:b]
-            zero = torch.zeros(len(pts), dtype=dtype, device=q.device)
-            keep, _, _, _ = _prune(pts, row, tri, zero, corners, bounds, seed[a:b])
-            row, tri = row[keep], tri[keep]
-            sq = _squared_distance(pts.index_select(0, row), corners.index_select(0, tri))
-            low, winner = _segment_argmin(sq, row, tri, len(pts))
-            found = torch.isfinite(low)
-            best[a:b] = torch.where(found, winner, seed[a:b])
+        # Leaves: exact distances to their triangles.
+        counts = self.leaf_starts[node + 1] - self.leaf_starts[node]
+        pair, local = _ragged_pairs(counts)
+        tri = self.order.index_select(0, self.leaf_starts.index_select(0, node).index_select(0, pair) + local)
+        row = row.index_select(0, pair)
+        # A triangle's own bounding disk is a cheap last filter before the exact distances.
+        disk = self.face_bounds.to(dtype).index_select(0, tri)
+        lower = _puck_distance(q.index_select(0, row), disk)
+        keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
+        row, tri = row[keep], tri[keep]
+        sq = _squared_distance(q.index_select(0, row), corners.index_select(0, tri))
+        _, best = _segment_argmin(sq, row, tri, m)
 
         tri = corners[best]
         closest, feature = closest_point_on_triangles(q, tri[:, 0], tri[:, 1], tri[:, 2])
@@ -379,98 +361,4 @@ class MeshSDF(nn.Module):
         unit_normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(dtype).tiny)
         # On the surface the offset has no direction: the pseudonormal is the gradient there.
         direction = torch.where(dist > 1e-12, side * offset / dist.clamp_min(torch.finfo(dtype).tiny), unit_normal)
-        unsorted = torch.empty_like(order)
-        unsorted[order] = torch.arange(len(order), device=order.device)
-        return closest[unsorted], direction[unsorted]
-
-
-def _chunks(counts: Tensor, max_pairs: int):
-    """Consecutive row ranges ``(lo, hi)`` whose total count stays ≤ max_pairs (at least one row each)."""
-    ends = torch.cumsum(counts, 0)
-    lo = 0
-    while lo < len(counts):
-        done = int(ends[lo - 1]) if lo else 0
-        hi = max(int(torch.searchsorted(ends, done + max_pairs, right=True)), lo + 1)
-        yield lo, hi
-        lo = hi
-
-
-def _build_cell_lists(
-    corners: Tensor, bounds: Tensor, lo: np.ndarray, cell: float, dims: np.ndarray, max_pairs: int
-) -> tuple[Tensor, ...]:
-    """Per-cell triangle lists, coarse to fine, in CSR layout over the C-ordered leaf grid.
-
-    Args:
-        corners: ``(F, 3, 3)`` triangles; bounds: ``(F, 7)`` their disks (float32 is enough here:
-            the pruning tolerance is far above float32 rounding at object scale).
-        lo: ``(3,)`` grid origin; cell: leaf cell size; dims: ``(3,)`` leaf cells per axis.
-
-    Returns:
-        ``cell_start (G,)``, ``cell_count (G,)``, ``cell_best (G,)`` (the triangle with the smallest
-        lower bound at the cell centre), ``candidates (L,)`` int64 triangle ids sorted within each
-        cell by ``candidate_lower (L,)``, their lower bounds at the cell centre; G = prod(dims).
-    """
-    levels = max(0, math.ceil(math.log2(max(int(dims.max()), 1) / 4)))  # coarsest grid ≤ 4 cells per axis
-    origin = torch.from_numpy(lo).to(corners.dtype)
-    leaf_dims = torch.from_numpy(dims)
-    num_faces = len(corners)
-    offsets = torch.stack(torch.meshgrid(*[torch.arange(2)] * 3, indexing="ij"), dim=-1).reshape(-1, 3)
-
-    # Surface samples (about four per leaf cell area, at least the centroids) give every cell centre
-    # a nearby triangle, hence a tight upper bound even where bounding disks are loose (long,
-    # skinny triangles).
-    area = 0.5 * torch.linalg.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).norm(dim=-1)
-    per_face = (area / (cell / 2) ** 2).ceil().long().clamp(1, 64)
-    if int(per_face.sum()) > 400_000:  # cap the sample count on huge or finely tessellated meshes
-        per_face = torch.ones_like(per_face)
-    sample_owner = torch.repeat_interleave(torch.arange(num_faces), per_face)
-    weights = torch.from_numpy(np.random.default_rng(0).dirichlet(np.ones(3), size=len(sample_owner)))
-    samples = torch.einsum("sk,skd->sd", weights.to(corners.dtype), corners[sample_owner])
-    sample_tree = cKDTree(samples.numpy())
-    sample_owner = sample_owner.numpy()
-
-    coarse_dims = -(-leaf_dims // 2**levels)
-    cells = torch.stack(torch.meshgrid(*[torch.arange(int(n)) for n in coarse_dims], indexing="ij"), -1).reshape(-1, 3)
-    from_parent = torch.zeros(len(cells), dtype=torch.long)
-    parent_count = torch.tensor([num_faces])  # a virtual root listing every triangle
-    parent_list = torch.arange(num_faces)
-    for level in range(levels, -1, -1):
-        size = cell * 2**level
-        if level < levels:  # split every cell of the previous level into its (up to) 8 children
-            level_dims = -(-leaf_dims // 2**level)
-            children = (cells[:, None] * 2 + offsets).reshape(-1, 3)
-            from_parent = torch.arange(len(cells)).repeat_interleave(8)
-            inside = (children < level_dims).all(-1)
-            cells, from_parent = children[inside], from_parent[inside]
-        centres = origin + (cells.to(corners.dtype) + 0.5) * size
-        seed = torch.from_numpy(sample_owner[sample_tree.query(centres.numpy())[1]])
-        slack = torch.full((len(cells),), math.sqrt(3.0) * size, dtype=corners.dtype)  # 2 · half-diagonal
-        parent_start = torch.cumsum(parent_count, 0) - parent_count
-        counts = parent_count[from_parent]
-        new_count = torch.zeros(len(cells), dtype=torch.long)
-        best = torch.zeros(len(cells), dtype=torch.long)
-        rows, lists, lowers = [], [], []
-        for a, b in _chunks(counts, max_pairs):
-            row, local = _ragged_pairs(counts[a:b])
-            tri = parent_list.index_select(0, parent_start[from_parent[a:b]].index_select(0, row) + local)
-            keep, lower, best[a:b], _ = _prune(centres[a:b], row, tri, slack[a:b], corners, bounds, seed[a:b])
-            new_count[a:b] = torch.bincount(row[keep], minlength=b - a)
-            rows.append(row[keep] + a)
-            lists.append(tri[keep])  # rows stay in order, so lists stay grouped by cell
-            lowers.append(lower[keep])
-        parent_count, parent_list = new_count, torch.cat(lists)
-
-    # Sort each leaf list by its lower bound at the cell centre (stable sorts: by value, then by cell).
-    row, lower = torch.cat(rows), torch.cat(lowers)
-    # One sort on (cell, lower bound) packed into a float64 key: the fraction resolves lower bounds
-    # to ~1e-11 of their range, far below the pruning tolerance.
-    order = torch.sort(row.double() + lower.double() / (float(lower.max()) * 1.001 + 1e-12)).indices
-    flat = (cells[:, 0] * leaf_dims[1] + cells[:, 1]) * leaf_dims[2] + cells[:, 2]
-    num_cells = int(leaf_dims.prod())
-    cell_count = torch.zeros(num_cells, dtype=torch.long)
-    cell_start = torch.zeros(num_cells, dtype=torch.long)
-    cell_best = torch.zeros(num_cells, dtype=torch.long)
-    cell_count[flat] = parent_count
-    cell_start[flat] = torch.cumsum(parent_count, 0) - parent_count
-    cell_best[flat] = best
-    return cell_start, cell_count, cell_best, parent_list[order], lower[order]
+        return closest, direction

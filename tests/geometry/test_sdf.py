@@ -29,7 +29,7 @@ MESHES = {
 @pytest.mark.parametrize("name", sorted(MESHES))
 def test_matches_trimesh_within_5cm(name):
     mesh = MESHES[name]()
-    sdf = MeshSDF.from_trimesh(mesh, resolution=12)
+    sdf = MeshSDF.from_trimesh(mesh)
     points = _near_surface_points(mesh, 400, band=0.045)
     reference = -trimesh.proximity.signed_distance(mesh, points)  # trimesh: positive inside
     ours = sdf(torch.tensor(points, dtype=torch.float64).float()).double().numpy()
@@ -55,7 +55,7 @@ def test_exact_at_sharp_box_features():
 def test_sphere_at_known_points_and_radial_gradient():
     radius = 0.05
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=radius)
-    sdf = MeshSDF.from_trimesh(mesh, resolution=12)
+    sdf = MeshSDF.from_trimesh(mesh)
     rng = np.random.default_rng(1)
     directions = rng.normal(size=(200, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
@@ -73,7 +73,7 @@ def test_sphere_at_known_points_and_radial_gradient():
 
 def test_gradient_matches_finite_differences():
     mesh = MESHES["torus"]()
-    sdf = MeshSDF.from_trimesh(mesh, resolution=12).double()
+    sdf = MeshSDF.from_trimesh(mesh).double()
     points = torch.tensor(_near_surface_points(mesh, 50, band=0.02, seed=3), requires_grad=True)
     (grad,) = torch.autograd.grad(sdf(points).sum(), points)
     eps = 1e-6
@@ -86,7 +86,7 @@ def test_gradient_matches_finite_differences():
 
 def test_nonconvex_signs_and_shapes():
     mesh = trimesh.creation.torus(0.06, 0.02, major_sections=32, minor_sections=16)
-    sdf = MeshSDF.from_trimesh(mesh, resolution=10)
+    sdf = MeshSDF.from_trimesh(mesh)
     points = torch.tensor([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.06, 0.03]]).reshape(1, 3, 3).expand(2, 3, 3)
     d = sdf(points)
     assert d.shape == (2, 3)
@@ -96,24 +96,32 @@ def test_nonconvex_signs_and_shapes():
     assert sdf(torch.zeros(0, 3)).shape == (0,)
 
 
-def test_outside_the_grid_is_a_positive_upper_bound():
+def test_far_points_are_exact_and_leaf_size_changes_nothing():
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
-    sdf = MeshSDF.from_trimesh(mesh, padding=0.02, resolution=8)
     rng = np.random.default_rng(2)
     directions = rng.normal(size=(100, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    points = directions * rng.uniform(0.1, 0.5, size=(100, 1))
-    assert (np.abs(points) > 0.07).any(1).all()  # all beyond the padded box
+    points = directions * rng.uniform(0.1, 2.0, size=(100, 1))  # 5 cm to 2 m away
     exact = -trimesh.proximity.signed_distance(mesh, points)
-    ours = sdf(torch.tensor(points, dtype=torch.float32)).numpy()
-    assert (ours > 0).all()
-    assert (ours >= exact - 1e-5).all()
-    assert (ours <= exact + 0.05).all()  # never more than the padded box's size off
+    query = torch.tensor(points, dtype=torch.float64)
+    results = [MeshSDF.from_trimesh(mesh, leaf_size=k).double()(query).numpy() for k in (2, 3, 16, 1000)]
+    for ours in results:
+        np.testing.assert_allclose(ours, exact, atol=1e-7, rtol=0)  # buffers are float32
+    with pytest.raises(ValueError, match="leaf_size"):
+        MeshSDF.from_trimesh(mesh, leaf_size=1)
+
+
+def test_chunked_queries_equal_one_chunk():
+    mesh = MESHES["capsule"]()
+    points = torch.tensor(_near_surface_points(mesh, 300, band=0.05), dtype=torch.float32)
+    whole = MeshSDF.from_trimesh(mesh)(points)
+    chunked = MeshSDF.from_trimesh(mesh, chunk_size=7)(points)
+    torch.testing.assert_close(whole, chunked, atol=0, rtol=0)
 
 
 def test_float64_and_device_move_keep_results():
     mesh = MESHES["box"]()
-    sdf = MeshSDF.from_trimesh(mesh, resolution=8)
+    sdf = MeshSDF.from_trimesh(mesh)
     points = torch.tensor(_near_surface_points(mesh, 50, band=0.03), dtype=torch.float32)
     d32 = sdf(points)
     sdf64 = sdf.to(torch.float64)
@@ -125,8 +133,8 @@ def test_float64_and_device_move_keep_results():
 
 def test_numpy_and_torch_inputs_agree():
     mesh = MESHES["box"]()
-    a = MeshSDF(mesh.vertices, mesh.faces, resolution=6)
-    b = MeshSDF(torch.tensor(mesh.vertices), torch.tensor(mesh.faces), resolution=6)
+    a = MeshSDF(mesh.vertices, mesh.faces)
+    b = MeshSDF(torch.tensor(mesh.vertices), torch.tensor(mesh.faces))
     p = torch.rand(20, 3) * 0.2 - 0.1
     torch.testing.assert_close(a(p), b(p))
 
@@ -155,7 +163,7 @@ def test_bad_mesh_raises(vertices, faces, match):
 
 
 def test_bad_points_raise():
-    sdf = MeshSDF.from_trimesh(MESHES["box"](), resolution=4)
+    sdf = MeshSDF.from_trimesh(MESHES["box"]())
     with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
         sdf(torch.zeros(5, 2))
     with pytest.raises(ValueError, match="floating"):

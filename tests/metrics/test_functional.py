@@ -172,7 +172,7 @@ def test_standing_still_never_skates_and_sliding_always_does():
 
 
 def test_half_inside_a_box_gives_expected_contact_and_penetration():
-    box = MeshSDF.from_trimesh(trimesh.creation.box((0.2, 0.2, 0.2)), resolution=8)  # top face at z = 0.1
+    box = MeshSDF.from_trimesh(trimesh.creation.box((0.2, 0.2, 0.2)))  # top face at z = 0.1
     rng = np.random.default_rng(0)
     xy = rng.uniform(-0.05, 0.05, size=(2, 40, 2))
     z = np.concatenate([np.full((2, 20, 1), 0.08), np.full((2, 20, 1), 0.101)], axis=1)  # 2 cm in, 1 mm out
