@@ -5,7 +5,7 @@
 2. Peak memory (max RSS) of preprocessing at two dataset sizes, each in a fresh process, next to
    the RSS of that process after its imports; streaming writers keep it flat.
 3. ``MotionClipsDataModule`` samples/s (batch 64, main process) against the training-step samples/s
-   of the default ``TemporalInfilling`` model (forward + backward + AdamW step; batch 16 to keep
+   of the default ``TemporalInfilling`` model (forward + backward + AdamW step; batch 8 to keep
    the run short on a 2-core CPU, samples/s is what is compared).
 
     .venv/bin/python benchmarks/bench_data.py [--small 6] [--large 24] [--frames 2400]
@@ -52,7 +52,7 @@ def _preprocess_in_child(src: Path, smplx: Path, out: Path) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def _loader_vs_training(tmp: Path, batch: int = 64, train_batch: int = 16, steps: int = 2) -> tuple[float, float]:
+def _loader_vs_training(tmp: Path, batch: int = 64, train_batch: int = 8, steps: int = 2) -> tuple[float, float]:
     import numpy as np
     import torch
 

@@ -115,6 +115,8 @@ class MarkerSMPLX(BodyModel):
         if vertex_ids is not None:
             ids = torch.cat([ids, torch.as_tensor(np.asarray(vertex_ids), dtype=torch.long)])
         num_vertices = m.v_template.shape[0]
+        if num_vertices != m.shapedirs.shape[0]:
+            raise ValueError(f"{self.model_path}: v_template has {num_vertices} vertices, the model's blend shapes have {m.shapedirs.shape[0]}")
         if int(ids.max()) >= num_vertices:
             raise ValueError(f"{self.model_path}: vertex id {int(ids.max())} out of range for {num_vertices} vertices")
 

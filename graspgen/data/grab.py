@@ -272,7 +272,9 @@ def read_grab(path: str | os.PathLike, grab_root: str | os.PathLike) -> GrabSequ
     obj_mesh = load_mesh(obj_mesh_path, path, "object.object_mesh")
     obj_orient = _arr(d, path, "object.params.global_orient", (t, 3))
     obj_transl = _arr(d, path, "object.params.transl", (t, 3))
-    body_contact = _arr(d, path, "contact.body", (t, len(subject_mesh.vertices)), dtype=np.int64)
+    body_contact = _arr(d, path, "contact.body", (t, None), dtype=np.int64)
+    if body_contact.shape[1] != len(subject_mesh.vertices):
+        raise SourceFileError(path, "body.vtemp", f"subject mesh has {len(subject_mesh.vertices)} vertices, contact.body has {body_contact.shape[1]}")
     object_contact = _arr(d, path, "contact.object", (t, len(obj_mesh.vertices)), dtype=np.int64)
     # GRAB poses row vectors: v_world = v @ R(global_orient) + t  ⇒  column convention R(global_orient)ᵀ.
     rotation = Rotation.from_rotvec(obj_orient).as_matrix().transpose(0, 2, 1)

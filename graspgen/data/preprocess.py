@@ -151,23 +151,40 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
-def process_amass_file(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> FileResult:
-    """One AMASS file → one 30 fps motion-cache sequence (or a skip/broken result)."""
+def _guarded(fn: Callable[..., FileResult], src: str, key: str, **kwargs) -> FileResult:
+    """``fn`` with every failure of the file turned into a ``broken`` result (a missing SMPL-X
+    model file still aborts: it is no fault of the source file)."""
+    from graspgen.body.smplx_body import SMPLXModelNotFoundError
+
+    try:
+        return fn(src=src, key=key, **kwargs)
+    except SourceFileError as e:
+        return FileResult(key, "broken", str(e))
+    except SMPLXModelNotFoundError:
+        raise
+    except Exception as e:  # an unforeseen defect must not end a multi-hour run
+        return FileResult(key, "broken", f"{Path(src) / key}: {type(e).__name__}: {e}")
+
+
+def process_amass_file(src: str, key: str, smplx_dir: str, **kwargs) -> FileResult:
+    """One AMASS file → one 30 fps motion-cache sequence, or a skipped/broken result (never raises
+    for a bad file). Keyword arguments: ``val_datasets``, ``exclude_grab_subjects``."""
+    return _guarded(_process_amass, src, key, smplx_dir=smplx_dir, **kwargs)
+
+
+def _process_amass(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> FileResult:
     path = Path(src) / key
     split = amass_split(key, val_datasets, exclude_grab_subjects)
     if split is None:
         return FileResult(key, "skipped", "AMASS copy of a GRAB test subject (s9/s10), excluded from pretraining")
-    try:
-        sha = file_sha256(path)
-        params = read_amass(path)
-        if params is None:
-            return FileResult(key, "skipped", "no motion (shape-only file)")
-        i0, i1, w = resample_indices(params.num_frames, params.fps, TARGET_FPS)
-        p30 = resample_params(params, i0, i1, w)
-        model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True)
-        markers, joints = pose_markers(model, p30)
-    except SourceFileError as e:
-        return FileResult(key, "broken", str(e))
+    sha = file_sha256(path)
+    params = read_amass(path)
+    if params is None:
+        return FileResult(key, "skipped", "no motion (shape-only file)")
+    i0, i1, w = resample_indices(params.num_frames, params.fps, TARGET_FPS)
+    p30 = resample_params(params, i0, i1, w)
+    model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True)
+    markers, joints = pose_markers(model, p30)
     parts = Path(key).parts
     record = {
         "name": key[:-4] if key.endswith(".npz") else key,
@@ -186,7 +203,13 @@ def _take(params: SMPLXParams, frames: np.ndarray) -> SMPLXParams:
     return resample_params(params, frames, frames, zero, fps=params.fps, hands_axis_angle=False)
 
 
-def process_grab_file(
+def process_grab_file(src: str, key: str, smplx_dir: str, **kwargs) -> FileResult:
+    """One GRAB sequence → a grasp_motion clip and grasp-pose frames, or a skipped/broken result
+    (never raises for a bad file); see :func:`_process_grab` for the keyword arguments."""
+    return _guarded(_process_grab, src, key, smplx_dir=smplx_dir, **kwargs)
+
+
+def _process_grab(
     src: str,
     key: str,
     smplx_dir: str,
@@ -211,24 +234,24 @@ def process_grab_file(
     from graspgen.geometry.mesh import sample_surface
 
     path = Path(src) / key
-    try:
-        sha = file_sha256(path)
-        seq = read_grab(path, src)
-    except SourceFileError as e:
-        return FileResult(key, "broken", str(e))
+    sha = file_sha256(path)
+    seq = read_grab(path, src)
     lifted = seq.object_transl[:, 2] - seq.object_transl[0, 2] > lift_threshold
     grasping = np.flatnonzero(seq.right_hand_contact() & lifted)
     if len(grasping) == 0:
         return FileResult(key, "skipped", "no frame where the right hand holds the lifted object")
-    model = _model(
-        smplx_dir,
-        seq.params.gender,
-        use_pca=True,
-        num_pca_comps=seq.n_comps,
-        flat_hand_mean=False,
-        v_template=seq.subject_vertices,
-        _template_key=(str(seq.path.parent), seq.subject, hash(seq.subject_vertices.tobytes())),
-    )
+    try:
+        model = _model(
+            smplx_dir,
+            seq.params.gender,
+            use_pca=True,
+            num_pca_comps=seq.n_comps,
+            flat_hand_mean=False,
+            v_template=seq.subject_vertices,
+            _template_key=(str(seq.path.parent), seq.subject, hash(seq.subject_vertices.tobytes())),
+        )
+    except (ValueError, RuntimeError) as e:
+        raise SourceFileError(path, "body.vtemp", f"subject mesh does not fit the SMPL-X model ({e})") from e
     inner = key[len("grab/") :] if key.startswith("grab/") else key  # sN/<object>_<intent>_k.npz
     name = inner[:-4] if inner.endswith(".npz") else inner
     result = FileResult(key, "ok", sha256=sha)

@@ -69,3 +69,8 @@ def test_defaults_and_batch_sizes(smplx_model_dir):
         assert out.vertices is None
     with pytest.raises(ValueError, match=r"body_pose must be \(B, 63\)"):
         fast(torch.zeros(2, 3), torch.zeros(2, 60))
+
+
+def test_template_of_the_wrong_size_is_refused(smplx_model_dir):
+    with pytest.raises(ValueError, match="v_template has 10000 vertices"):
+        MarkerSMPLX(smplx_model_dir, v_template=np.zeros((10000, 3), np.float32))

@@ -148,6 +148,12 @@ def _broken(d, case, root):
         d["object"]["object_mesh"] = "tools/object_meshes/contact_meshes/ghost.ply"
     elif case == "subject mesh":
         d["body"]["vtemp"] = "tools/subject_meshes/male/s7.ply"
+    elif case == "subject vertices":
+        mesh = trimesh.load(root / d["body"]["vtemp"], process=False)
+        d["body"]["vtemp"] = "tools/subject_meshes/male/small.ply"
+        trimesh.Trimesh(mesh.vertices[:5000], mesh.faces[:100], process=False).export(root / d["body"]["vtemp"])
+    elif case == "pickle":
+        d["contact"]["object"] = _Payload(root / "pwned")
 
 
 @pytest.mark.parametrize(
@@ -159,6 +165,8 @@ def _broken(d, case, root):
         ("gender", "key 'gender': unknown gender 'unknown'"),
         ("mesh", "key 'object.object_mesh': mesh .*ghost.ply is missing"),
         ("subject mesh", "key 'body.vtemp': mesh .*s7.ply is missing"),
+        ("subject vertices", "key 'body.vtemp': subject mesh has 5000 vertices, contact.body has 10475"),
+        ("pickle", "key 'contact': refused"),
     ],
 )
 def test_broken_grab_file_is_reported(tmp_path, smplx_model_dir, case, message):
@@ -175,6 +183,7 @@ def test_broken_grab_file_is_reported(tmp_path, smplx_model_dir, case, message):
     assert list(summary.broken) == ["grab/s2/box_lift_1.npz"] and str(bad) in summary.broken["grab/s2/box_lift_1.npz"]
     assert summary.usable and summary.rows["grasp_pose"] == 12
     assert "grab/s2/box_lift_1.npz" in GraspPoseCache.open(tmp_path / "out" / "grasp_pose").manifest["extra"]["skipped"]
+    assert not (src / "pwned").exists()
 
 
 def test_interrupt_between_the_two_caches_resumes_identically(grab_root, grab_cache, smplx_model_dir, tmp_path, monkeypatch):
