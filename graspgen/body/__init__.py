@@ -16,6 +16,7 @@ from graspgen.body.joints import (
 )
 from graspgen.body.markers import BODY_PARTS, MARKER_SETS, MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
+from graspgen.body.procedural import ProceduralBody as ProceduralBody, ProceduralOutput as ProceduralOutput
 from graspgen.body.smplx_body import SMPLX_ENV_VAR, SMPLXBody, SMPLXModelNotFoundError, find_smplx_file
 
 __all__ = [

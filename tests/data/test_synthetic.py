@@ -226,7 +226,8 @@ def test_approach_motion_plants_feet_and_starts_facing_the_object(body):
         assert np.linalg.norm(np.diff(feet, axis=0), axis=-1).max(-1)[still].max() < 0.01
         np.testing.assert_array_equal(m.markers[-1], render_grasp_pose(body, g).markers[0])
         assert abs(info["facing_error_deg"]) <= 30
-        assert 0.5 <= info["distance"] <= 1.5 + 1e-9 or info["distance"] > 0.5
+        assert 0.5 <= info["distance"] <= 1.5  # from the object (the stance here is 0.5 m from it)
+        assert info["walk"] > 0.1
 
 
 def test_datamodules_read_the_synthetic_caches(synthetic_cache_dir):

@@ -130,7 +130,9 @@ def plot_motion_strip(path: str | Path, cache_root: str | Path) -> None:
     fig = plt.figure(figsize=(11, 5.5), dpi=80)
     for k, (sub, pick) in enumerate((("motion", "walk"), ("grasp_motion", None))):
         cache = MotionCache.open(Path(cache_root) / sub)
-        seq = next(s for s in cache.sequences if pick is None or s.get("kind") == pick)
+        candidates = [s for s in cache.sequences if pick is None or s.get("kind") == pick]
+        # The approach that walks farthest shows the gait best.
+        seq = max(candidates, key=lambda s: s.get("walk", 0.0)) if pick is None else candidates[0]
         joints = np.asarray(cache.joints[seq["start"] : seq["start"] + seq["length"]])
         markers = np.asarray(cache.markers[seq["start"] : seq["start"] + seq["length"]])
         ax = _axes3d(fig, (1, 2, k + 1), f"{sub}: {seq['name']} ({seq['length']} frames)")
