@@ -40,6 +40,15 @@ __all__ = ["MeshSDF", "closest_point_on_triangles"]
 FACE, VERTEX_A, VERTEX_B, VERTEX_C, EDGE_AB, EDGE_BC, EDGE_CA = range(7)
 
 
+def _dot(a: Tensor, b: Tensor) -> Tensor:
+    """Dot product over the last axis (size 3): ``(..., 3) · (..., 3) → (...)``.
+
+    Written out with ``addcmul``: on CPU this is several times faster than ``linalg.vecdot`` or
+    ``(a * b).sum(-1)``, whose reductions over a length-3 axis dominate the query time.
+    """
+    return torch.addcmul(torch.addcmul(a[..., 0] * b[..., 0], a[..., 1], b[..., 1]), a[..., 2], b[..., 2])
+
+
 def closest_point_on_triangles(p: Tensor, a: Tensor, b: Tensor, c: Tensor) -> tuple[Tensor, Tensor]:
     """Closest point on triangles (a, b, c) to points p, and which feature of the triangle it lies on.
 
@@ -54,7 +63,7 @@ def closest_point_on_triangles(p: Tensor, a: Tensor, b: Tensor, c: Tensor) -> tu
         4–6 edge ab/bc/ca.
     """
     ab, ac, ap = b - a, c - a, p - a
-    dot = torch.linalg.vecdot
+    dot = _dot
     d1, d2 = dot(ab, ap), dot(ac, ap)
     ab_ab, ac_ac, ab_ac = dot(ab, ab), dot(ac, ac), dot(ab, ac)
     # Ericson's d3..d6 (dot products with p − b and p − c) from d1, d2 and the triangle's Gram matrix.
@@ -158,17 +167,25 @@ def _segment_argmin(values: Tensor, row: Tensor, tri: Tensor, num_rows: int) -> 
 def _squared_distance(points: Tensor, corners: Tensor) -> Tensor:
     """Exact squared distance ``(K,)`` from ``points (K, 3)`` to triangles ``corners (K, 3, 3)``."""
     closest, _ = closest_point_on_triangles(points, corners[:, 0], corners[:, 1], corners[:, 2])
-    return ((points - closest) ** 2).sum(-1)
+    offset = points - closest
+    return _dot(offset, offset)
 
 
 
 
-def _puck_distance(points: Tensor, bounds: Tensor) -> Tensor:
-    """Distance ``(K,)`` from ``points (K, 3)`` to node pucks ``bounds (K, 8)`` (m, n, ρ, τ): a lower bound."""
-    offset = points - bounds[:, :3]
-    h = torch.linalg.vecdot(offset, bounds[:, 3:6])
-    in_plane = (torch.linalg.vecdot(offset, offset) - h * h).clamp_min(0).sqrt()
-    return torch.hypot((h.abs() - bounds[:, 7]).clamp_min(0), (in_plane - bounds[:, 6]).clamp_min(0))
+def _puck_distance(points: Tensor, bounds: Tensor, index: Tensor) -> Tensor:
+    """Distance ``(K,)`` from ``points (3, K)`` (coordinates as rows) to the pucks ``bounds[:, index]``: a lower bound.
+
+    Args:
+        bounds: ``(8, B)`` rows m (3), n (3), ρ, τ — one contiguous row per quantity, so the
+            gathers and the arithmetic below run on contiguous arrays.
+    """
+    b = bounds.index_select(1, index)
+    ox, oy, oz = points[0] - b[0], points[1] - b[1], points[2] - b[2]
+    h = torch.addcmul(torch.addcmul(ox * b[3], oy, b[4]), oz, b[5])
+    sq = torch.addcmul(torch.addcmul(ox * ox, oy, oy), oz, oz)
+    in_plane = torch.addcmul(sq, h, h, value=-1).clamp_min_(0).sqrt_()
+    return torch.hypot((h.abs_() - b[7]).clamp_min_(0), (in_plane - b[6]).clamp_min_(0))
 
 
 def _face_pucks(corners: Tensor) -> Tensor:
@@ -232,8 +249,8 @@ def _build_tree(corners: Tensor, leaf_size: int) -> tuple[Tensor, Tensor, Tensor
         fallback = torch.tensor([0.0, 0.0, 1.0], dtype=tri.dtype).expand_as(normal)
         normal = torch.where(norm > 1e-12 * counts[:, None].clamp_min(1), normal / norm.clamp_min(1e-300), fallback)
         offset = tri - centre[node][:, None]  # (F, 3, 3) vertices relative to their node's centre
-        h = torch.linalg.vecdot(offset, normal[node][:, None])
-        s = (torch.linalg.vecdot(offset, offset) - h * h).clamp_min(0).sqrt()
+        h = _dot(offset, normal[node][:, None])
+        s = (_dot(offset, offset) - h * h).clamp_min(0).sqrt()
         thickness = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, h.abs().amax(-1), reduce="amax")
         radius = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, s.amax(-1), reduce="amax")
         all_bounds.append(torch.cat([centre, normal, radius[:, None], thickness[:, None]], dim=1))
@@ -280,10 +297,10 @@ class MeshSDF(nn.Module):
         order, bounds, representative, depth = _build_tree(corners, leaf_size)
         self.depth = depth
         self.register_buffer("corners", corners.float(), persistent=False)  # (F, 3, 3)
-        self.register_buffer("face_bounds", _face_pucks(corners).float(), persistent=False)  # (F, 8)
+        self.register_buffer("face_bounds", _face_pucks(corners).T.float().contiguous(), persistent=False)  # (8, F)
         self.register_buffer("normals", torch.from_numpy(_pseudonormals(v, f)).float(), persistent=False)
         self.register_buffer("order", order, persistent=False)  # (F,) triangles in tree order
-        self.register_buffer("node_bounds", bounds.float(), persistent=False)  # (2^(D+1) − 1, 8)
+        self.register_buffer("node_bounds", bounds.T.float().contiguous(), persistent=False)  # (8, 2^(D+1) − 1)
         self.register_buffer("node_representative", representative, persistent=False)
         self.register_buffer("leaf_starts", _level_boundaries(len(f), depth), persistent=False)  # (2^D + 1,)
 
@@ -324,20 +341,20 @@ class MeshSDF(nn.Module):
         upper = torch.full((m,), math.inf, dtype=dtype, device=device)
         row = torch.arange(m, device=device)
         node = torch.zeros(m, dtype=torch.long, device=device)
+        two = torch.tensor([0, 1], device=device)
+        q_rows = q.T.contiguous()  # (3, M)
         for level in range(self.depth + 1):
             index = node + (2**level - 1)
-            lower = _puck_distance(q.index_select(0, row), bounds.index_select(0, index))
-            keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
-            row, node, index, lower = row[keep], node[keep], index[keep], lower[keep]
-            # Tighten each point's upper bound with its most promising node's representative triangle.
+            lower = _puck_distance(q_rows.index_select(1, row), bounds, index)
+            # Tighten each point's upper bound with the representative triangle of its most promising node.
             _, best = _segment_argmin(lower, row, index, m)
             rep = self.node_representative.index_select(0, best)
             upper = torch.minimum(upper, _squared_distance(q, corners.index_select(0, rep)).sqrt())
-            keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
-            row, node = row[keep], node[keep]
+            keep = (lower <= upper.index_select(0, row) * (1 + 1e-5) + tol).nonzero().squeeze(1)
+            row, node = row.index_select(0, keep), node.index_select(0, keep)
             if level < self.depth:
                 row = row.repeat_interleave(2)
-                node = (2 * node[:, None] + torch.tensor([0, 1], device=device)).reshape(-1)
+                node = (2 * node[:, None] + two).reshape(-1)
 
         # Leaves: exact distances to their triangles.
         counts = self.leaf_starts[node + 1] - self.leaf_starts[node]
@@ -345,10 +362,9 @@ class MeshSDF(nn.Module):
         tri = self.order.index_select(0, self.leaf_starts.index_select(0, node).index_select(0, pair) + local)
         row = row.index_select(0, pair)
         # A triangle's own bounding disk is a cheap last filter before the exact distances.
-        disk = self.face_bounds.to(dtype).index_select(0, tri)
-        lower = _puck_distance(q.index_select(0, row), disk)
-        keep = lower <= upper.index_select(0, row) * (1 + 1e-5) + tol
-        row, tri = row[keep], tri[keep]
+        lower = _puck_distance(q_rows.index_select(1, row), self.face_bounds.to(dtype), tri)
+        keep = (lower <= upper.index_select(0, row) * (1 + 1e-5) + tol).nonzero().squeeze(1)
+        row, tri = row.index_select(0, keep), tri.index_select(0, keep)
         sq = _squared_distance(q.index_select(0, row), corners.index_select(0, tri))
         _, best = _segment_argmin(sq, row, tri, m)
 
