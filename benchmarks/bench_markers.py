@@ -4,7 +4,7 @@ Both paths pose the same random bodies at batch 1024 on the CPU, side by side in
 prints frames/s of each, the speed-up and the largest difference. Uses the SMPL-X files in
 ``--smplx-dir`` when given, otherwise a random model in the real layout (same array sizes).
 
-    .venv/bin/python benchmarks/bench_markers.py [--smplx-dir DIR] [--batch 1024] [--reps 3]
+    .venv/bin/python benchmarks/bench_markers.py [--smplx-dir DIR] [--batch 1024] [--reps 3] [--threads 1]
 """
 
 from __future__ import annotations
@@ -38,7 +38,9 @@ def main() -> None:
     ap.add_argument("--smplx-dir", default=None)
     ap.add_argument("--batch", type=int, default=1024)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads for both paths (1, as in the preprocessing workers)")
     args = ap.parse_args()
+    torch.set_num_threads(args.threads)
     tmp = None
     if args.smplx_dir is None:
         from tests.fixtures.smplx_model import write_test_smplx_model

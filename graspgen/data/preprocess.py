@@ -303,8 +303,17 @@ def _process_grab(
 def _results(fn: Callable[..., FileResult], keys: list[str], workers: int, kwargs: dict) -> Iterator[FileResult]:
     """``fn(key=k, **kwargs)`` for every key, in order; at most ``2·workers`` results in flight."""
     if workers <= 1:
-        for k in keys:
-            yield fn(key=k, **kwargs)
+        import torch
+
+        # One thread, as in the workers: the marker-only forward is many small ops that extra
+        # threads slow down, and the same thread count keeps the output bytes independent of workers.
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            for k in keys:
+                yield fn(key=k, **kwargs)
+        finally:
+            torch.set_num_threads(threads)
         return
     ctx = mp.get_context("spawn")  # no fork after torch threads exist
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
