@@ -1,0 +1,84 @@
+"""Markdown tables of an evaluation's results (``results.md``; also what ``graspgen evaluate`` prints)."""
+
+from __future__ import annotations
+
+__all__ = ["GRASP_COLUMNS", "MOTION_COLUMNS", "markdown_table", "render_markdown"]
+
+# (key in the row dict, header, format)
+GRASP_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("method", "method", "{}"),
+    ("object", "object", "{}"),
+    ("apd", "APD (m) ↑", "{:.3f}"),
+    ("contact_ratio_pct", "contact (%) ↑", "{:.1f}"),
+    ("penetration_cm", "interpenetration (cm) ↓", "{:.2f}"),
+    ("penetration_mean_cm", "mean depth (cm)", "{:.3f}"),
+    ("penetration_max_cm", "max depth (cm)", "{:.2f}"),
+    ("conditions", "conditions", "{}"),
+    ("samples", "samples", "{}"),
+)
+MOTION_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("method", "method", "{}"),
+    ("ade_markers_m", "ADE markers (m) ↓", "{:.3f}"),
+    ("ade_joints_m", "ADE joints (m) ↓", "{:.3f}"),
+    ("skating_heels", "skating heels ↓", "{:.3f}"),
+    ("skating_foot_joints", "skating foot joints ↓", "{:.3f}"),
+    ("pskl_j_pred_to_gt", "PSKL-J pred→GT ↓", "{:.3f}"),
+    ("pskl_j_gt_to_pred", "PSKL-J GT→pred ↓", "{:.3f}"),
+    ("clips", "clips", "{}"),
+)
+
+
+def markdown_table(rows: list[dict], columns: tuple[tuple[str, str, str], ...]) -> str:
+    """A GitHub-markdown table; ``None`` values print as ``—`` (metric not applicable)."""
+    lines = ["| " + " | ".join(h for _, h, _ in columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    for r in rows:
+        cells = ["—" if r.get(k) is None else fmt.format(r[k]) for k, _, fmt in columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def render_markdown(results: dict) -> str:
+    """``results.md``: a header with the run's inputs, then the grasp-pose and motion tables
+    (each replaced by a one-line note when its stage was left out)."""
+    s = results["settings"]
+    ck = results["checkpoints"]
+    out = [
+        "# graspgen evaluation",
+        "",
+        f"data `{results['data']}` · seed {s['seed']} · K = {s['num_samples']} samples · device {s['device']}"
+        + (f" · first {s['limit']} test items per table" if s.get("limit") else ""),
+        "",
+        f"checkpoints: pose `{ck['pose']}` · infill `{ck['infill']}` · liftup `{ck['liftup']}`",
+        "",
+        "## Grasp pose",
+        "",
+    ]
+    grasp = results.get("grasp_pose")
+    if grasp is None:
+        out.append(f"skipped: {results['skipped'].get('grasp_pose', 'no pose stage')}")
+    else:
+        out += [
+            f"Test split of the grasp_pose cache; K = {grasp['num_samples']} samples per condition; contact and "
+            f"interpenetration on the {grasp['hand_points']} against the object mesh (contact: |signed distance| < 3 mm; "
+            "interpenetration: sum over hand points of the depth inside, mean over samples). "
+            "`ground truth` = the recorded grasps (APD needs K samples of one condition: —).",
+            "",
+            markdown_table(grasp["rows"], GRASP_COLUMNS),
+        ]
+    out += ["", "## Motion", ""]
+    motion = results.get("motion")
+    if motion is None:
+        out.append(f"skipped: {results['skipped'].get('motion', 'no infilling stage')}")
+    else:
+        note = results["skipped"].get("motion_markers")
+        out += [
+            f"{motion['num_clips']} test clips of {motion['num_frames']} frames at {motion['fps']:g} fps; "
+            f"end poses: {motion['end_pose']}. Skating: fraction of (motion, step, foot) within 5 cm of the floor "
+            "moving faster than 75 mm/s. PSKL-J on joint accelerations. — = not applicable "
+            "(trivially 0 for the ground truth, or no LiftUp)." + (f" {note}." if note else ""),
+            "",
+            markdown_table(motion["rows"], MOTION_COLUMNS),
+        ]
+    if results.get("regressor"):
+        out += ["", f"marker→joint regressor (pipeline rows): {results['regressor']}"]
+    return "\n".join(out) + "\n"
