@@ -12,4 +12,13 @@ from graspgen.metrics.classes import (
     PenetrationDepth,
 )
 
-__all__ = ["ADE", "APD", "PSKL", "ContactRatio", "FootSkating", "MinADE", "PenetrationDepth", "functional"]
+__all__ = [
+    "ADE",
+    "APD",
+    "PSKL",
+    "ContactRatio",
+    "FootSkating",
+    "MinADE",
+    "PenetrationDepth",
+    "functional",
+]

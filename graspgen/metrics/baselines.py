@@ -35,7 +35,9 @@ __all__ = [
 LiftFn = Callable[[Tensor], Tensor]
 
 
-def linear_interpolation_baseline(start_joints: Tensor, end_joints: Tensor, num_frames: int = 61) -> Tensor:
+def linear_interpolation_baseline(
+    start_joints: Tensor, end_joints: Tensor, num_frames: int = 61
+) -> Tensor:
     """Straight-line motion from the start to the end joints.
 
     Args:
@@ -63,9 +65,16 @@ def lift_frames(joints: Tensor, lift: LiftFn) -> Tensor:
     F._check("joints", joints, 4, "(B, T, J, 3)")
     b, t = joints.shape[:2]
     markers = lift(joints.reshape(b * t, *joints.shape[2:]))
-    if not torch.is_tensor(markers) or markers.dim() != 3 or markers.shape[0] != b * t or markers.shape[-1] != 3:
+    if (
+        not torch.is_tensor(markers)
+        or markers.dim() != 3
+        or markers.shape[0] != b * t
+        or markers.shape[-1] != 3
+    ):
         shape = tuple(markers.shape) if torch.is_tensor(markers) else type(markers).__name__
-        raise ValueError(f"lift must map ({b * t}, J, 3) joints to ({b * t}, N, 3) markers, got {shape}")
+        raise ValueError(
+            f"lift must map ({b * t}, J, 3) joints to ({b * t}, N, 3) markers, got {shape}"
+        )
     return markers.reshape(b, t, *markers.shape[1:])
 
 
@@ -103,7 +112,11 @@ def motion_scores(
     F._same_shape(pred_joints, gt_joints)
     if (pred_markers is None) != (gt_markers is None):
         raise ValueError("give both pred_markers and gt_markers, or neither")
-    ade = F.ade(pred_markers, gt_markers) if pred_markers is not None else F.ade(pred_joints, gt_joints)
+    ade = (
+        F.ade(pred_markers, gt_markers)
+        if pred_markers is not None
+        else F.ade(pred_joints, gt_joints)
+    )
     skating = F.foot_skating(pred_joints[:, :, list(feet)], fps=fps)
     kl_pg, kl_gp = F.pskl(pred_joints, gt_joints, order=2)
     return MotionScores(float(ade), float(skating), float(kl_pg), float(kl_gp))
@@ -137,7 +150,9 @@ def motion_baselines(
         rows["linear interpolation (lifted markers)"] = motion_scores(
             linear, gt_joints, lift_frames(linear, lift), gt_markers, fps=fps, feet=feet
         )
-    rows["ground truth"] = motion_scores(gt_joints, gt_joints, gt_markers, gt_markers, fps=fps, feet=feet)
+    rows["ground truth"] = motion_scores(
+        gt_joints, gt_joints, gt_markers, gt_markers, fps=fps, feet=feet
+    )
     return rows
 
 
@@ -175,7 +190,9 @@ def grasp_scores(markers: Tensor, hand: Sequence[int], sdf: F.SignedDistance) ->
     )
 
 
-def grasp_baselines(gt_markers: Tensor, hand: Sequence[int], sdf: F.SignedDistance) -> dict[str, GraspScores]:
+def grasp_baselines(
+    gt_markers: Tensor, hand: Sequence[int], sdf: F.SignedDistance
+) -> dict[str, GraspScores]:
     """The ground-truth row of the grasp table for one object: ``{"ground truth": GraspScores}``.
 
     Args:

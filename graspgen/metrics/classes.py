@@ -108,7 +108,9 @@ class PSKL(_SumMetric):
 
     higher_is_better = False
 
-    def __init__(self, num_frames: int = 61, num_joints: int = 22, order: int = 2, **kwargs) -> None:
+    def __init__(
+        self, num_frames: int = 61, num_joints: int = 22, order: int = 2, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         if num_frames <= order:
             raise ValueError(f"PSKL: need num_frames > order, got {num_frames} and {order}")
@@ -134,7 +136,9 @@ class PSKL(_SumMetric):
         self.count += target.shape[0] * (self.num_frames - self.order)
 
     def compute(self) -> tuple[Tensor, Tensor]:
-        return F.pskl_from_spectra(self.power_pred, self.power_target, self.target_sum, self.target_sq_sum, self.count)
+        return F.pskl_from_spectra(
+            self.power_pred, self.power_target, self.target_sum, self.target_sq_sum, self.count
+        )
 
 
 class FootSkating(_SumMetric):
@@ -142,7 +146,9 @@ class FootSkating(_SumMetric):
 
     higher_is_better = False
 
-    def __init__(self, fps: float = 30.0, height: float = 0.05, speed: float = 0.075, **kwargs) -> None:
+    def __init__(
+        self, fps: float = 30.0, height: float = 0.05, speed: float = 0.075, **kwargs
+    ) -> None:
         super().__init__(**kwargs)
         self.fps, self.height, self.speed = fps, height, speed
         self._sum_state("skating")

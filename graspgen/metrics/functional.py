@@ -46,7 +46,9 @@ def _check(name: str, x: Tensor, ndim: int, layout: str) -> None:
 
 def _same_shape(pred: Tensor, target: Tensor) -> None:
     if pred.shape != target.shape:
-        raise ValueError(f"pred {tuple(pred.shape)} and target {tuple(target.shape)} must have the same shape")
+        raise ValueError(
+            f"pred {tuple(pred.shape)} and target {tuple(target.shape)} must have the same shape"
+        )
 
 
 def apd(samples: Tensor) -> Tensor:
@@ -72,7 +74,9 @@ def apd_per_condition(samples: Tensor) -> Tensor:
     if k < 2:
         raise ValueError(f"APD needs at least 2 samples per condition, got K={k}")
     flat = samples.reshape(c, k, -1).double()
-    dist = torch.cdist(flat, flat, compute_mode="donot_use_mm_for_euclid_dist")  # exact, no Gram trick
+    dist = torch.cdist(
+        flat, flat, compute_mode="donot_use_mm_for_euclid_dist"
+    )  # exact, no Gram trick
     i, j = torch.triu_indices(k, k, offset=1, device=samples.device)
     return dist[:, i, j].mean(-1)
 
@@ -108,8 +112,12 @@ def min_ade_per_sequence(pred: Tensor, target: Tensor) -> Tensor:
     _check("pred", pred, 5, "(B, K, T, N, 3)")
     _check("target", target, 4, "(B, T, N, 3)")
     if pred.shape[:1] + pred.shape[2:] != target.shape:
-        raise ValueError(f"pred {tuple(pred.shape)} must be target {tuple(target.shape)} with a K axis at dim 1")
-    per_sample = (pred.double() - target.double().unsqueeze(1)).norm(dim=-1).mean(dim=(2, 3))  # (B, K)
+        raise ValueError(
+            f"pred {tuple(pred.shape)} must be target {tuple(target.shape)} with a K axis at dim 1"
+        )
+    per_sample = (
+        (pred.double() - target.double().unsqueeze(1)).norm(dim=-1).mean(dim=(2, 3))
+    )  # (B, K)
     return per_sample.amin(dim=1)
 
 
@@ -123,7 +131,9 @@ def _difference(x: Tensor, order: int) -> Tensor:
     return torch.diff(x, n=order, dim=1) if order else x
 
 
-def pskl_spectra(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+def pskl_spectra(
+    pred: Tensor, target: Tensor, order: int = 2
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """The sums PSKL is computed from (so they can be accumulated over batches and processes).
 
     Args:
@@ -144,7 +154,11 @@ def pskl_spectra(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, 
 
 
 def pskl_from_spectra(
-    power_pred: Tensor, power_target: Tensor, target_sum: Tensor, target_sq_sum: Tensor, count: Tensor | int
+    power_pred: Tensor,
+    power_target: Tensor,
+    target_sum: Tensor,
+    target_sq_sum: Tensor,
+    count: Tensor | int,
 ) -> tuple[Tensor, Tensor]:
     """PSKL from accumulated sums (see :func:`pskl_spectra`); ``count`` = number of (b, t) values.
 
@@ -189,7 +203,9 @@ def pskl(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor]:
     return pskl_from_spectra(power_p, power_t, s, ss, count)
 
 
-def foot_skating_counts(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> tuple[Tensor, int]:
+def foot_skating_counts(
+    feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075
+) -> tuple[Tensor, int]:
     """Number of skating (sample, step, foot) triples and the number of triples (see :func:`foot_skating`)."""
     _check("feet", feet, 4, "(B, T, F, 3)")
     if feet.shape[1] < 2:
@@ -201,7 +217,9 @@ def foot_skating_counts(feet: Tensor, fps: float = 30.0, height: float = 0.05, s
     return skating.sum(), skating.numel()
 
 
-def foot_skating(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> Tensor:
+def foot_skating(
+    feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075
+) -> Tensor:
     """Fraction of (sample, step t = 1..T−1, foot) where the foot is low and slides.
 
     A step skates when min(z_{t−1}, z_t) ≤ ``height`` (near the floor, z = 0) and the horizontal
@@ -224,7 +242,9 @@ def signed_distances(points: Tensor, sdf: SignedDistance) -> Tensor:
     d = sdf(points) if callable(sdf) else sdf
     if not torch.is_tensor(d) or d.shape != points.shape[:2]:
         shape = tuple(d.shape) if torch.is_tensor(d) else type(d).__name__
-        raise ValueError(f"sdf must give signed distances of shape {tuple(points.shape[:2])}, got {shape}")
+        raise ValueError(
+            f"sdf must give signed distances of shape {tuple(points.shape[:2])}, got {shape}"
+        )
     return d.double()
 
 

@@ -25,7 +25,9 @@ def test_linear_baseline_runs_between_the_clip_ends():
     assert linear.shape == gt.shape
     torch.testing.assert_close(linear[:, 0], gt[:, 0])
     torch.testing.assert_close(linear[:, -1], gt[:, -1])
-    torch.testing.assert_close(linear[:, 1] - linear[:, 0], (gt[:, -1] - gt[:, 0]) / (gt.shape[1] - 1))
+    torch.testing.assert_close(
+        linear[:, 1] - linear[:, 0], (gt[:, -1] - gt[:, 0]) / (gt.shape[1] - 1)
+    )
     with pytest.raises(ValueError, match=r"start_joints must have shape \(B, J, 3\)"):
         B.linear_interpolation_baseline(gt[0, 0], gt[0, -1])
 
@@ -39,14 +41,22 @@ def test_motion_baselines_rows():
 
     gt_markers = B.lift_frames(gt, lift)
     rows = B.motion_baselines(gt, gt_markers, lift)
-    assert list(rows) == ["linear interpolation (joints)", "linear interpolation (lifted markers)", "ground truth"]
+    assert list(rows) == [
+        "linear interpolation (joints)",
+        "linear interpolation (lifted markers)",
+        "ground truth",
+    ]
 
     linear = B.linear_interpolation_baseline(gt[:, 0], gt[:, -1], gt.shape[1])
     joints_row = rows["linear interpolation (joints)"]
     assert joints_row.ade == pytest.approx(float(F.ade(linear, gt)))
-    assert joints_row.foot_skating == pytest.approx(float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)])))
+    assert joints_row.foot_skating == pytest.approx(
+        float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)]))
+    )
     kl = F.pskl(linear, gt)
-    assert (joints_row.pskl_pred_to_gt, joints_row.pskl_gt_to_pred) == pytest.approx((float(kl[0]), float(kl[1])))
+    assert (joints_row.pskl_pred_to_gt, joints_row.pskl_gt_to_pred) == pytest.approx(
+        (float(kl[0]), float(kl[1]))
+    )
     # A straight line has no acceleration: its spectrum is flat, so KL(gt ‖ linear) ≤ log(T − 2).
     assert 0 < joints_row.pskl_gt_to_pred <= math.log(gt.shape[1] - 2) + 1e-9
 
@@ -64,7 +74,9 @@ def test_motion_scores_and_lift_errors():
     gt = _clips(b=2, t=8)
     with pytest.raises(ValueError, match="both pred_markers and gt_markers"):
         B.motion_scores(gt, gt, pred_markers=torch.zeros(2, 8, 5, 3))
-    with pytest.raises(ValueError, match=r"lift must map \(16, J, 3\) joints to \(16, N, 3\) markers"):
+    with pytest.raises(
+        ValueError, match=r"lift must map \(16, J, 3\) joints to \(16, N, 3\) markers"
+    ):
         B.lift_frames(gt, lambda j: j.reshape(-1, 3))
     assert B.motion_baselines(gt).keys() == {"linear interpolation (joints)", "ground truth"}
 

@@ -36,7 +36,8 @@ def test_batched_updates_equal_functional():
     apd, ade, made, skate = APD(), ADE(), MinADE(), FootSkating()
     contact, pen, pskl = ContactRatio(), PenetrationDepth(), PSKL(num_frames=9, num_joints=4)
     for s, p, t, m, f, pt, jp, jt in zip(
-        *(batches(x) for x in (samples, pred, target, multi, feet, points, joints_p, joints_t)), strict=True
+        *(batches(x) for x in (samples, pred, target, multi, feet, points, joints_p, joints_t)),
+        strict=True,
     ):
         apd.update(s)
         ade.update(p, t)
@@ -51,11 +52,19 @@ def test_batched_updates_equal_functional():
     assert float(ade.compute()) == pytest.approx(float(F.ade(pred, target)), **close)
     assert float(made.compute()) == pytest.approx(float(F.min_ade(multi, target)), **close)
     assert float(skate.compute()) == pytest.approx(float(F.foot_skating(feet)), **close)
-    assert float(contact.compute()) == pytest.approx(float(F.contact_ratio(points, sphere_sdf)), **close)
+    assert float(contact.compute()) == pytest.approx(
+        float(F.contact_ratio(points, sphere_sdf)), **close
+    )
     depths = pen.compute()
-    assert float(depths["depth"]) == pytest.approx(float(F.penetration_depth(points, sphere_sdf)), **close)
-    assert float(depths["mean_depth"]) == pytest.approx(float(F.mean_penetration_depth(points, sphere_sdf)), **close)
-    assert float(depths["max_depth"]) == pytest.approx(float(F.max_penetration_depth(points, sphere_sdf)), **close)
+    assert float(depths["depth"]) == pytest.approx(
+        float(F.penetration_depth(points, sphere_sdf)), **close
+    )
+    assert float(depths["mean_depth"]) == pytest.approx(
+        float(F.mean_penetration_depth(points, sphere_sdf)), **close
+    )
+    assert float(depths["max_depth"]) == pytest.approx(
+        float(F.max_penetration_depth(points, sphere_sdf)), **close
+    )
     ours, ref = pskl.compute(), F.pskl(joints_p, joints_t)
     assert float(ours[0]) == pytest.approx(float(ref[0]), rel=1e-9)
     assert float(ours[1]) == pytest.approx(float(ref[1]), rel=1e-9)
@@ -69,8 +78,10 @@ def test_reset_and_state_reduction_are_sums():
     metric.update(torch.zeros(1, 2, 3, 3), torch.zeros(1, 2, 3, 3))
     assert float(metric.compute()) == 0.0
     for m in (APD(), ADE(), MinADE(), PSKL(), FootSkating(), ContactRatio(), PenetrationDepth()):
-        assert m._reductions and all(fx is torch.sum or getattr(fx, "__name__", "") == "dim_zero_sum"
-                                     for fx in m._reductions.values()), type(m).__name__
+        assert m._reductions and all(
+            fx is torch.sum or getattr(fx, "__name__", "") == "dim_zero_sum"
+            for fx in m._reductions.values()
+        ), type(m).__name__
 
 
 def test_pskl_checks_its_configured_shape():
@@ -87,4 +98,6 @@ def test_pskl_positions_and_velocities_are_selectable():
     for order in (0, 1):
         metric = PSKL(num_frames=12, num_joints=3, order=order)
         metric.update(x, y)
-        torch.testing.assert_close(torch.stack(metric.compute()), torch.stack(F.pskl(x, y, order=order)))
+        torch.testing.assert_close(
+            torch.stack(metric.compute()), torch.stack(F.pskl(x, y, order=order))
+        )
