@@ -316,7 +316,11 @@ def optimise_grasps(
         loss = loss + 1e5 * torch.relu(reach - 0.975).pow(2).sum(-1)
         # Pelvis stays above the feet's support and at a plausible height.
         loss = loss + 5.0 * (pelvis[:, :2] - ankles[:, :, :2].mean(1)).pow(2).sum(-1)
-        d = sdf_all(mk)
+        # One SDF pass for the markers and (while closing) the finger-bone points.
+        n_mk = mk.shape[1]
+        query = torch.cat([mk, _hand_points(out.all_joints, hand_joints)], 1) if closing else mk
+        d_all = sdf_all(query)
+        d = d_all[:, :n_mk]
         d_table = _table_sdf(mk, table, body_yaw)
         loss = loss + 1e3 * torch.relu(0.04 - d[:, others]).pow(2).sum(-1)
         loss = loss + 1e3 * torch.relu(0.04 - d_table[:, others]).pow(2).sum(-1)
@@ -335,8 +339,7 @@ def optimise_grasps(
                 loss = loss + finger_w[name] * 3e2 * torch.relu(d[:, idx] - 0.003).pow(2).sum(-1)
             loss = loss + 3e5 * torch.relu(0.0015 - d[:, right_hand]).pow(2).sum(-1)
             # The finger capsules (between markers) must stay out of the object too.
-            caps = _hand_points(out.all_joints, hand_joints)
-            loss = loss + 3e5 * torch.relu(-sdf_all(caps)).pow(2).sum(-1)
+            loss = loss + 3e5 * torch.relu(-d_all[:, n_mk:]).pow(2).sum(-1)
         opt.zero_grad()
         loss.sum().backward()
         opt.step()
