@@ -10,6 +10,7 @@ import pytest
 import torch
 import trimesh
 
+from graspgen.body import body_forward
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.cache import GraspPoseCache, MotionCache
 from graspgen.data.synthetic import (
@@ -228,6 +229,14 @@ def test_approach_motion_plants_feet_and_starts_facing_the_object(body):
         assert abs(info["facing_error_deg"]) <= 30
         assert 0.5 <= info["distance"] <= 1.5  # from the object (the stance here is 0.5 m from it)
         assert info["walk"] > 0.1
+        # It starts at the start pose: standing there, both feet planted, facing the object ± 30°.
+        pelvis0 = m.joints[0, 0]
+        assert np.linalg.norm(pelvis0[:2] - obj) == pytest.approx(info["distance"], abs=1e-4)
+        assert m.planted[0].all() and m.planted[:3].all()
+        facing = body_forward(torch.from_numpy(m.joints[:1]))[0, :2].numpy()
+        to_obj = (obj - pelvis0[:2]) / np.linalg.norm(obj - pelvis0[:2])
+        angle = np.degrees(np.arctan2(facing[0] * to_obj[1] - facing[1] * to_obj[0], facing @ to_obj))
+        assert abs(angle) <= 30.5 and angle == pytest.approx(-info["facing_error_deg"], abs=2.0)
 
 
 def test_datamodules_read_the_synthetic_caches(synthetic_cache_dir):
