@@ -415,7 +415,7 @@ def evaluate_motion(
         from graspgen.pipeline.pipeline import GraspPipeline
 
         chain = GraspPipeline(pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device)).eval()
-        normals_table = torch.from_numpy(_object_normals(motion_dir, dm.object_names, dm._object_points))
+        normals_table = torch.from_numpy(_object_normals(motion_dir, dm.object_names, dataset.object_points))
         suffix = f" (K={k} sampled grasps, min-ADE)"
         rows["pipeline"] = _MotionRow(f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{' + LiftUp' if liftup is not None else ''}{suffix}", num_frames, fps, heels, marker_cols + joint_cols, k)
         rows["pipeline_linear"] = _MotionRow(f"linear interpolation to the sampled grasps{' + LiftUp' if liftup is not None else ''}{suffix}", num_frames, fps, heels, marker_cols + joint_cols, k)

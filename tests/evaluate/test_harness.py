@@ -200,3 +200,21 @@ def test_bad_inputs_give_clear_errors(tiny_checkpoints, synthetic_cache_dir, tmp
     with pytest.raises(EvaluationError, match="num_samples must be >= 1"):
         EvaluationSettings(num_samples=0)
     assert not (tmp_path / "o" / "results.json").exists()  # nothing written on failure
+
+
+def test_regressor_sources(synthetic_cache_dir, tmp_path):
+    from graspgen.data.regressor import fit_joint_regressor
+    from graspgen.evaluate import resolve_regressor
+
+    root = Path(synthetic_cache_dir)
+    fitted = fit_joint_regressor(root / "motion")
+    module, source = resolve_regressor(root, None)  # the tiny cache saves none: fitted, not written
+    assert source.startswith("fitted on") and not (root / "motion" / "joint_regressor.npy").exists()
+    assert torch.allclose(module.weights, torch.as_tensor(fitted.weights, dtype=torch.float32))
+    fitted.weights = fitted.weights[::-1].copy()  # a different map, saved elsewhere, is used as given
+    fitted.save(tmp_path)
+    module, source = resolve_regressor(root, tmp_path / "joint_regressor.npy")
+    assert source == str(tmp_path / "joint_regressor.npy")
+    assert torch.allclose(module.weights, torch.as_tensor(fitted.weights, dtype=torch.float32))
+    with pytest.raises(FileNotFoundError, match="--regressor .*no joint_regressor.npy"):
+        resolve_regressor(root, tmp_path / "missing")
