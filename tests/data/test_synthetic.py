@@ -281,7 +281,23 @@ def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_di
         build_synthetic(tmp_path, size="tiny", seed=0, parts=("motions",), progress=False)
     assert (tmp_path / "motion" / "progress.json").is_file()
     monkeypatch.setattr(builder, "generate_motion", real)
-    # … and a fresh full build give byte-identical arrays and records.
+    # … then a grasp build interrupted in the middle of writing its batch (some grasps appended,
+    # not committed) …
+    approaches = {"n": 0}
+    real_approach = builder.approach_motion
+
+    def crashing_approach(*args, **kwargs):
+        approaches["n"] += 1
+        if approaches["n"] == 3:
+            raise RuntimeError("simulated crash in grasps")
+        return real_approach(*args, **kwargs)
+
+    monkeypatch.setattr(builder, "approach_motion", crashing_approach)
+    with pytest.raises(RuntimeError, match="simulated crash in grasps"):
+        build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
+    assert (tmp_path / "motion" / "manifest.json").is_file() and not (tmp_path / "grasp_pose" / "manifest.json").exists()
+    monkeypatch.setattr(builder, "approach_motion", real_approach)
+    # … resumed to the end give byte-identical arrays and records.
     build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
     for sub in ("motion", "grasp_motion", "grasp_pose"):
         for f in sorted((ref / sub).glob("*.npy")):
