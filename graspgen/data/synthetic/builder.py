@@ -61,7 +61,7 @@ SIZES: dict[str, SynthSize] = {
     "tiny": SynthSize(instances_per_kind=1, motions=12, grasp_batches=1, attempts_per_batch=33, steps=(40, 60)),
     # Big batches: the optimiser's cost per attempt halves from 44 to 176 attempts per batch.
     "small": SynthSize(instances_per_kind=2, motions=120, grasp_batches=2, attempts_per_batch=176, steps=(60, 90)),
-    "medium": SynthSize(instances_per_kind=4, motions=1200, grasp_batches=18, attempts_per_batch=176, steps=(60, 90)),
+    "medium": SynthSize(instances_per_kind=4, motions=1200, grasp_batches=12, attempts_per_batch=176, steps=(60, 90)),
 }
 NUM_SUBJECTS = 10
 TEST_OBJECTS = ("mug", "wineglass", "binoculars")

@@ -32,13 +32,13 @@ def _axes3d(fig, pos, title):
     return ax
 
 
-def _equal(ax, pts, pad=0.02):
+def _equal(ax, pts, pad=0.02, zoom=1.0):
     lo, hi = pts.min(0) - pad, pts.max(0) + pad
     c, r = (lo + hi) / 2, (hi - lo).max() / 2
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_box_aspect((1, 1, 1), zoom=zoom)
 
 
 def _skin(ax, verts, faces, colour="#cccccc", alpha=0.25):
@@ -56,14 +56,14 @@ def plot_body(path: str | Path) -> None:
     v, f, m = out.vertices[0].numpy(), out.faces.numpy(), out.markers[0].numpy()
     parts = body.marker_set.part_ids.numpy()
     fig = plt.figure(figsize=(8, 5.2), dpi=90)
-    for k, (elev, azim, title) in enumerate(((5, -90, "front (facing −y view)"), (5, 0, "side"))):
+    for k, (elev, azim, title) in enumerate(((5, 90, "front"), (5, 0, "right side"))):
         ax = _axes3d(fig, (1, 2, k + 1), title)
         _skin(ax, v, f)
         for p in range(len(BODY_PARTS)):
             sel = parts == p
             ax.scatter(*m[sel].T, s=6, c=_PART_COLOURS[p], label=BODY_PARTS[p] if k == 0 else None, depthshade=False)
         ax.view_init(elev=elev, azim=azim)
-        _equal(ax, v)
+        _equal(ax, v, zoom=1.7)
     fig.legend(loc="lower center", ncol=5, fontsize=7, frameon=False)
     fig.suptitle("Procedural body: 143 markers of f15_p22 on a capsule skin", fontsize=10)
     fig.savefig(path, bbox_inches="tight")
