@@ -208,3 +208,19 @@ def test_interrupt_between_the_two_caches_resumes_identically(grab_root, grab_ca
             assert f.read_bytes() == (tmp_path / kind / f.name).read_bytes(), f"{kind}/{f.name}"
         for f in sorted((full / kind).glob("*s.json")):
             assert f.read_bytes() == (tmp_path / kind / f.name).read_bytes(), f"{kind}/{f.name}"
+
+
+def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model_dir, capsys):
+    from graspgen.cli.main import main as graspgen_main
+
+    src = tmp_path / "g"
+    write_grab_sequence(src, smplx_model_dir, "s1", "mug", intent="pass", num_frames=60, grasp_start=20, lift_start=60)  # never lifted
+    write_grab_sequence(src, smplx_model_dir, "s2", "box", intent="lift", num_frames=120, grasp_start=30, lift_start=30)  # grasp at 0.3 s
+    rc = graspgen_main(["preprocess", "grab", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "skipped: grab/s1/mug_pass_1.npz: no frame where the right hand holds the lifted object" in out
+    assert "too early for a 2 s clip" in out
+    pose = GraspPoseCache.open(tmp_path / "out" / "grasp_pose")
+    assert {g["sequence"] for g in pose.grasps} == {"s2/box_lift_1"} and pose.num_grasps == len(range(35, 120, 4))
+    assert not (tmp_path / "out" / "grasp_motion" / "manifest.json").exists()  # no clip at all: not finished
