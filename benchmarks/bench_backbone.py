@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import torch
@@ -55,18 +54,14 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize()
 
 
-def time_fwd_bwd(model: nn.Module, x: Tensor, repeats: int) -> float:
-    """Median seconds of one forward + backward."""
-    times = []
-    for i in range(repeats + 1):
-        model.zero_grad(set_to_none=True)
-        _sync(x.device)
-        start = time.perf_counter()
-        model(x).square().mean().backward()
-        _sync(x.device)
-        if i > 0:  # the first call warms up
-            times.append(time.perf_counter() - start)
-    return statistics.median(times)
+def fwd_bwd_seconds(model: nn.Module, x: Tensor) -> float:
+    """Seconds of one forward + backward."""
+    model.zero_grad(set_to_none=True)
+    _sync(x.device)
+    start = time.perf_counter()
+    model(x).square().mean().backward()
+    _sync(x.device)
+    return time.perf_counter() - start
 
 
 def bench_attention(batch: int, repeats: int, device: torch.device) -> None:
@@ -75,12 +70,16 @@ def bench_attention(batch: int, repeats: int, device: torch.device) -> None:
     full = all_token_model(factorised, 8).to(device)
     x = torch.randn(batch, 61, 23, 3, device=device)
     with torch.no_grad():
-        same_shape = factorised(x).shape == full(x).shape
-    assert same_shape
-    t_fact = time_fwd_bwd(factorised, x, repeats)
-    t_full = time_fwd_bwd(full, x, repeats)
+        assert factorised(x).shape == full(x).shape
+    fwd_bwd_seconds(factorised, x), fwd_bwd_seconds(full, x)  # warm-up
+    # interleaved and best-of, so that load from other processes hits both alike
+    t_fact, t_full = [], []
+    for _ in range(repeats):
+        t_fact.append(fwd_bwd_seconds(factorised, x))
+        t_full.append(fwd_bwd_seconds(full, x))
+    t_fact, t_full = min(t_fact), min(t_full)
     params = sum(p.numel() for p in factorised.parameters())
-    print(f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} ({params / 1e6:.2f} M params, {device.type})")
+    print(f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} ({params / 1e6:.2f} M params, {device.type}, best of {repeats})")
     print(f"  factorised (spatial J + temporal T) : {t_fact * 1e3:9.1f} ms/iter")
     print(f"  all T*J tokens (reference)          : {t_full * 1e3:9.1f} ms/iter")
     print(f"  speed-up                            : {t_full / t_fact:9.2f}x  (target >= 3x)")
@@ -97,7 +96,7 @@ def _clips(b: int, device) -> dict[str, Tensor]:
 
 
 def bench_tasks(repeats: int, device: torch.device, frame_batch: int, clip_batch: int) -> None:
-    print(f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading)")
+    print(f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading, best of {repeats})")
     tasks = [
         ("MaskedMarkerPretraining (E=64, 6 layers)", MaskedMarkerPretraining(), _frames, frame_batch, "frames"),
         ("LiftUpPretraining (E=64, 6+2 layers)", LiftUpPretraining(), _frames, frame_batch, "frames"),
@@ -118,13 +117,13 @@ def bench_tasks(repeats: int, device: torch.device, frame_batch: int, clip_batch
             _sync(device)
             if i > 0:
                 times.append(time.perf_counter() - start)
-        t = statistics.median(times)
+        t = min(times)
         print(f"  {name:<46s} batch {batch_size:4d}: {batch_size / t:9.1f} {unit}/s  ({t * 1e3:.0f} ms/step)")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--batch", type=int, default=2, help="clips per forward in the attention comparison")
+    parser.add_argument("--batch", type=int, default=1, help="clips per forward in the attention comparison")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--frame-batch", type=int, default=64)
     parser.add_argument("--clip-batch", type=int, default=4)
