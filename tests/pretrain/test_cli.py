@@ -69,7 +69,7 @@ def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     metrics = sorted(tmp_path.rglob("metrics.csv"))
     header = metrics[-1].read_text().splitlines()[0].split(",")
     assert "val/loss" in header and "train/loss_step" in header
-    main(["test", *args, "--ckpt_path", str(last)])
+    main(["test", *args, "--checkpoint.dirpath", str(ckpt_dir), "--ckpt_path", str(last)])
     metrics = sorted(tmp_path.rglob("metrics.csv"), key=lambda p: p.stat().st_mtime)
     assert "test/loss" in metrics[-1].read_text().splitlines()[0].split(",")
 
