@@ -45,6 +45,17 @@ def test_configs_exist_and_name_their_classes(task, variant):
     assert config["model"]["init_args"]["backbone"]["class_path"].startswith("graspgen.nn.")
 
 
+@pytest.mark.parametrize("variant", ["synthetic", "amass"])
+@pytest.mark.parametrize("task", TASKS)
+def test_configs_parse_with_the_cli(task, variant, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["fit", "--config", str(CONFIGS / f"pretrain_{task}_{variant}.yaml"), "--print_config"])
+    assert exit_info.value.code in (0, None)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    assert printed["model"]["init_args"]["backbone"]["class_path"].startswith("graspgen.nn.")
+    assert printed["checkpoint"]["monitor"] == "val/loss" and printed["checkpoint"]["save_last"] is True
+
+
 @pytest.mark.parametrize("task", TASKS)
 def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     config = CONFIGS / f"pretrain_{task}_synthetic.yaml"
