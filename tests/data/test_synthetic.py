@@ -297,7 +297,18 @@ def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_di
         build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
     assert (tmp_path / "motion" / "manifest.json").is_file() and not (tmp_path / "grasp_pose" / "manifest.json").exists()
     monkeypatch.setattr(builder, "approach_motion", real_approach)
-    # … resumed to the end give byte-identical arrays and records.
+    # … resumed, crashing again after every batch is committed (statistics then come from the
+    # commit notes) …
+    real_finish = builder.GraspPoseCacheWriter.finish
+
+    def crashing_finish(self, *args, **kwargs):
+        raise RuntimeError("simulated crash in finish")
+
+    monkeypatch.setattr(builder.GraspPoseCacheWriter, "finish", crashing_finish)
+    with pytest.raises(RuntimeError, match="simulated crash in finish"):
+        build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
+    monkeypatch.setattr(builder.GraspPoseCacheWriter, "finish", real_finish)
+    # … and resumed to the end give byte-identical arrays and records.
     build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
     for sub in ("motion", "grasp_motion", "grasp_pose"):
         for f in sorted((ref / sub).glob("*.npy")):
@@ -307,6 +318,12 @@ def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_di
                 assert f.read_text() == (tmp_path / sub / f.name).read_text(), f"{sub}/{f.name}"
     for f in sorted((ref / "objects").glob("*.ply")):
         assert f.read_bytes() == (tmp_path / "objects" / f.name).read_bytes()
+    # The resumed build's statistics match the uninterrupted one's.
+    for sub in ("grasp_pose", "motion"):
+        a = json.loads((ref / sub / "manifest.json").read_text())["extra"]
+        b = json.loads((tmp_path / sub / "manifest.json").read_text())["extra"]
+        for key in ("attempts", "accepted", "per_kind_attempts_accepted", "mean_penetration_mm", "frames", "sequences"):
+            assert a.get(key) == b.get(key), (sub, key)
     # A finished build is kept, not redone.
     stats = build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
     assert stats["motions"] == {"skipped": "already built"} and stats["grasps"] == {"skipped": "already built"}

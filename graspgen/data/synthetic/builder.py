@@ -18,6 +18,7 @@ wineglass, binoculars; val: camera; the rest train), like GRAB's held-out object
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass
@@ -208,8 +209,11 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
         normals.append(n)
     t_objects = time.perf_counter() - t0
 
-    gp = GraspPoseCacheWriter(gp_dir, source="synthetic", resume=True, overwrite=overwrite)
-    gm = MotionCacheWriter(gm_dir, source="synthetic", grasp_motion=True, resume=True, overwrite=overwrite)
+    # A crash between the two finish() calls leaves one cache finished: rebuild that one (same seed,
+    # same content) while the other resumes.
+    gp_done, gm_done = _finished(gp_dir, overwrite), _finished(gm_dir, overwrite)
+    gp = GraspPoseCacheWriter(gp_dir, source="synthetic", resume=True, overwrite=overwrite or gp_done)
+    gm = MotionCacheWriter(gm_dir, source="synthetic", grasp_motion=True, resume=True, overwrite=overwrite or gm_done)
     if not gp.is_done("objects"):
         for obj, p, n in zip(objects, points, normals, strict=True):
             gp.add_object(obj.name, p, n, f"../objects/{obj.name}.ply", object_split(obj.kind), kind=obj.kind, params=obj.params)
@@ -221,12 +225,20 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
         for k in range(cfg.grasp_batches):
             key = f"grasps/{k:04d}"
             if gp.is_done(key) and gm.is_done(key):
-                note = gp.done_status(key).get("note") or ""
-                a, acc = (int(x) for x in note.split("/")) if "/" in note else (0, 0)
-                attempts += a
-                accepted += acc
+                # A batch finished by an interrupted run: its statistics are in the commit note.
+                done = json.loads(gp.done_status(key).get("note") or "{}")
+                attempts += done.get("attempts", 0)
+                accepted += done.get("accepted", 0)
+                for kind, (a, acc) in done.get("per_kind", {}).items():
+                    per_kind[kind][0] += a
+                    per_kind[kind][1] += acc
+                penetration += done.get("penetration", [])
+                contact_counts += done.get("fingers", [])
                 bar.update(1)
                 continue
+            batch_kind: dict[str, list[int]] = {}
+            batch_pen: list[float] = []
+            batch_fingers: list[int] = []
             rng = np.random.default_rng([seed, _PART_GRASPS, k])
             scenes, subjects = [], []
             tries = 0
@@ -260,15 +272,16 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
             n_acc = 0
             for i, s in enumerate(scenes):
                 obj = objects[s.object_index]
-                per_kind[obj.kind][0] += 1
+                counts = batch_kind.setdefault(obj.kind, [0, 0])
+                counts[0] += 1
                 if not ok[i]:
                     continue
-                per_kind[obj.kind][1] += 1
+                counts[1] += 1
                 n_acc += 1
                 subject = subjects[i]
                 name = f"synth_s{subject}/{obj.name}_grasp_{k:04d}_{i:03d}"
-                penetration.append(float(ev["penetration"][i]))
-                contact_counts.append(int(ev["fingers_in_contact"][i].sum()))
+                batch_pen.append(round(float(ev["penetration"][i]), 6))
+                batch_fingers.append(int(ev["fingers_in_contact"][i].sum()))
                 if not gp.is_done(key):
                     gp.add_grasp(
                         markers[i], joints[i], ev["marker_contact"][i], obj.name, transl[i], rot[i], ev["object_contact"][i],
@@ -283,9 +296,14 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                         source="synthetic/approach", subject=f"synth_s{subject}", gender="neutral",
                         split=subject_split(subject), object=obj.name, grasp_frame=len(motion.joints) - 1, **info,
                     )  # fmt: skip
-            note = f"{len(scenes)}/{n_acc}"
+            note = json.dumps({"attempts": len(scenes), "accepted": n_acc, "per_kind": batch_kind, "penetration": batch_pen, "fingers": batch_fingers})
             attempts += len(scenes)
             accepted += n_acc
+            for kind, (a, acc) in batch_kind.items():
+                per_kind[kind][0] += a
+                per_kind[kind][1] += acc
+            penetration += batch_pen
+            contact_counts += batch_fingers
             if not gp.is_done(key):
                 gp.commit(key, note=note)
             if not gm.is_done(key):
