@@ -49,10 +49,11 @@ def run_lightning_cli(args: Sequence[str]) -> None:
 
     for package in REGISTERED_PACKAGES:
         importlib.import_module(package)
-    # LightningCLI warns when it is given args while sys.argv also has some; ours come from sys.argv.
-    saved, sys.argv = sys.argv, sys.argv[:1]
+    # LightningCLI parses sys.argv, and DDP re-launches the other ranks from it: it must hold the
+    # LightningCLI arguments (also when main() is called from Python).
+    saved, sys.argv = sys.argv, [sys.argv[0], *args]
     try:
-        GraspgenLightningCLI(args=list(args))
+        GraspgenLightningCLI()
     finally:
         sys.argv = saved
 
