@@ -65,3 +65,13 @@ def test_every_tool_has_help(tool):
     result = run_cli(tool, "--help")
     assert result.returncode == 0, result.stderr
     assert f"graspgen {tool}" in result.stdout
+
+
+def test_single_command_ddp_launches_both_ranks(tmp_path):
+    # Lightning re-runs sys.argv for rank 1: the CLI must leave its arguments there.
+    result = run_cli(
+        "fit", *TOY, *FAST, "--trainer.strategy", "ddp", "--trainer.devices", "2",
+        "--trainer.default_root_dir", str(tmp_path), "--checkpoint.dirpath", str(tmp_path / "ckpt"),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (tmp_path / "ckpt" / "last.ckpt").is_file()
