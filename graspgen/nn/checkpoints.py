@@ -1,39 +1,169 @@
-"""Load a sub-module's weights (e.g. a pretrained ``backbone``) from a Lightning checkpoint."""
+"""Loading a pretrained sub-module (the ``backbone``) from a checkpoint file, strictly.
+
+A pretraining LightningModule (``graspgen.pretrain``) keeps its transferable network in a
+``backbone`` attribute, so its checkpoint's ``state_dict`` holds the backbone weights under the
+``backbone.`` prefix. A stage builds a backbone of the same class and sizes and loads those keys
+with :func:`load_backbone` — from the checkpoint *file*, never by importing the pretraining module
+(DESIGN.md §1). Files are read with ``torch.load(..., weights_only=True)``.
+
+Loading is strict: the checkpoint must hold exactly the backbone's keys with the same shapes, so
+a checkpoint of the wrong task, of other sizes or of another marker set fails loudly with a
+:class:`BackboneCheckpointError` that names the file and the offending keys.
+"""
 
 from __future__ import annotations
 
 import os
+import pickle
+from collections.abc import Mapping
 
 import torch
 from torch import Tensor, nn
 
-__all__ = ["load_prefixed_state_dict", "load_backbone"]
+__all__ = [
+    "BACKBONE_PREFIX",
+    "BackboneCheckpointError",
+    "read_backbone_state",
+    "saved_backbone_config",
+    "load_backbone",
+]
+
+BACKBONE_PREFIX = "backbone."
+_LISTED = 8  # key names quoted per category in an error message
+_FREE_SETTINGS = frozenset({"dropout"})  # constructor arguments a fine-tune may change
 
 
-def load_prefixed_state_dict(checkpoint_path: str | os.PathLike, prefix: str = "backbone.") -> dict[str, Tensor]:
-    """The entries of a checkpoint's ``state_dict`` under ``prefix``, with the prefix removed.
+class BackboneCheckpointError(ValueError):
+    """A pretraining checkpoint does not fit the backbone it should initialise.
 
-    Loads with ``torch.load(..., weights_only=True)`` (no unpickling of arbitrary objects).
+    The message names the checkpoint path and the missing, unexpected or mis-shaped keys.
+    """
+
+
+def _quote(keys: list[str]) -> str:
+    shown = ", ".join(keys[:_LISTED])
+    return shown + (f", ... ({len(keys) - _LISTED} more)" if len(keys) > _LISTED else "")
+
+
+def _read_checkpoint(path: str) -> Mapping:
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"backbone checkpoint not found: {path}")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        raise BackboneCheckpointError(
+            f"cannot read backbone checkpoint {path} with torch.load(weights_only=True): {error}"
+        ) from error
+    if not isinstance(checkpoint, Mapping):
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} holds a {type(checkpoint).__name__}, expected a state dict "
+            "or a Lightning checkpoint with a 'state_dict' entry"
+        )
+    return checkpoint
+
+
+def _prefixed(checkpoint: Mapping, path: str, prefix: str) -> dict[str, Tensor]:
+    state = checkpoint["state_dict"] if isinstance(checkpoint.get("state_dict"), Mapping) else checkpoint
+    found = {k[len(prefix) :]: v for k, v in state.items() if isinstance(k, str) and k.startswith(prefix)}
+    if not found:
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} has no '{prefix}*' keys (it has e.g. {_quote(sorted(map(str, state))[:_LISTED])}); "
+            "pass the checkpoint of the matching graspgen.pretrain task"
+        )
+    return found
+
+
+def read_backbone_state(path: str | os.PathLike, prefix: str = BACKBONE_PREFIX) -> dict[str, Tensor]:
+    """Read the ``prefix``-ed tensors of a checkpoint, with the prefix removed.
+
+    Accepts a Lightning checkpoint (``{"state_dict": {...}, ...}``) or a plain state dict.
+    Loads with ``torch.load(..., weights_only=True)``: nothing but tensors and plain containers
+    is unpickled.
+
+    Args:
+        path: checkpoint file.
+        prefix: key prefix of the backbone (``"backbone."``).
+
+    Returns:
+        ``{name: tensor}`` with ``prefix`` stripped.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        BackboneCheckpointError: the file cannot be read safely or holds no ``prefix`` keys.
+    """
+    path = os.fspath(path)
+    return _prefixed(_read_checkpoint(path), path, prefix)
+
+
+def saved_backbone_config(checkpoint: Mapping) -> dict | None:
+    """The backbone's constructor arguments a ``graspgen.pretrain`` checkpoint saved
+    (``hyper_parameters["backbone"]["init_args"]``), or None."""
+    hparams = checkpoint.get("hyper_parameters")
+    backbone = hparams.get("backbone") if isinstance(hparams, Mapping) else None
+    init_args = backbone.get("init_args") if isinstance(backbone, Mapping) else None
+    return dict(init_args) if isinstance(init_args, Mapping) else None
+
+
+def load_backbone(backbone: nn.Module, path: str | os.PathLike, prefix: str = BACKBONE_PREFIX) -> None:
+    """Copy the ``prefix``-ed weights of checkpoint ``path`` into ``backbone``, strictly.
+
+    Every parameter and persistent buffer of ``backbone`` must be in the checkpoint with the same
+    shape, and the checkpoint must hold no other ``prefix`` keys. When the checkpoint records the
+    backbone's constructor arguments (pretraining checkpoints do) and the backbone has a
+    ``config`` dict, the settings that no weight shape reveals must agree too (e.g.
+    ``residual``, ``center_on_pelvis``); only ``dropout`` may differ.
+
+    Args:
+        backbone: the module to initialise (in place).
+        path: pretraining checkpoint (see :func:`read_backbone_state`).
+        prefix: key prefix (``"backbone."``).
 
     Raises:
         FileNotFoundError: no such file.
-        KeyError: the file has no ``state_dict`` or no key starts with ``prefix``.
+        BackboneCheckpointError: missing / unexpected / mis-shaped keys or disagreeing settings
+            (all named, with the path).
     """
-    path = os.fspath(checkpoint_path)
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"checkpoint {path!r} does not exist")
-    checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    state = checkpoint.get("state_dict", checkpoint) if isinstance(checkpoint, dict) else None
-    if not isinstance(state, dict):
-        raise KeyError(f"checkpoint {path!r} holds no state_dict")
-    selected = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
-    if not selected:
-        heads = sorted({k.split(".")[0] for k in state})
-        raise KeyError(f"checkpoint {path!r} has no keys starting with {prefix!r}; top-level names: {heads}")
-    return selected
+    path = os.fspath(path)
+    checkpoint = _read_checkpoint(path)
+    state = _prefixed(checkpoint, path, prefix)
+    expected = backbone.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    mismatched = sorted(
+        f"{k} (checkpoint {tuple(state[k].shape)}, model {tuple(expected[k].shape)})"
+        for k in set(state) & set(expected)
+        if tuple(state[k].shape) != tuple(expected[k].shape)
+    )
+    saved = saved_backbone_config(checkpoint)
+    ours = getattr(backbone, "config", None)
+    settings = []
+    if saved is not None and isinstance(ours, Mapping):
+        settings = sorted(
+            f"{k} (checkpoint {saved[k]!r}, model {ours[k]!r})"
+            for k in set(saved) & set(ours) - _FREE_SETTINGS
+            if _normalised(saved[k]) != _normalised(ours[k])
+        )
+    if missing or unexpected or mismatched or settings:
+        parts = []
+        if missing:
+            parts.append(f"missing keys: {_quote([prefix + k for k in missing])}")
+        if unexpected:
+            parts.append(f"unexpected keys: {_quote([prefix + k for k in unexpected])}")
+        if mismatched:
+            parts.append(f"shape mismatches: {_quote([prefix + k for k in mismatched])}")
+        if settings:
+            parts.append(f"setting mismatches: {_quote(settings)}")
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} does not fit {type(backbone).__name__}: "
+            + "; ".join(parts)
+            + ". Build the stage with the same backbone sizes and settings as the pretraining run."
+        )
+    backbone.load_state_dict(state, strict=True)
 
 
-def load_backbone(module: nn.Module, checkpoint_path: str | os.PathLike, prefix: str = "backbone.", strict: bool = True):
-    """Copy the ``prefix`` weights of a checkpoint into ``module``; returns ``load_state_dict``'s
-    result (missing / unexpected keys)."""
-    return module.load_state_dict(load_prefixed_state_dict(checkpoint_path, prefix), strict=strict)
+def _normalised(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _normalised(value):
+    return list(value) if isinstance(value, tuple) else value

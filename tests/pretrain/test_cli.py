@@ -7,7 +7,7 @@ import torch
 import yaml
 
 from graspgen.cli.main import main
-from graspgen.nn.checkpoints import load_prefixed_state_dict
+from graspgen.nn.checkpoints import read_backbone_state
 
 CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
 TASKS = ("masked_marker", "motion_denoising", "liftup")
@@ -68,7 +68,7 @@ def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     assert list(ckpt_dir.glob("best-*.ckpt")), sorted(p.name for p in ckpt_dir.iterdir())
     checkpoint = torch.load(last, map_location="cpu", weights_only=True)
     assert 0 < checkpoint["global_step"] <= 3  # limit_train_batches 3 (fewer if the cache is tinier)
-    assert load_prefixed_state_dict(last, "backbone.")
+    assert read_backbone_state(last, "backbone.")
     # the checkpoint alone rebuilds the tiny model (backbone sizes are in its hyper-parameters)
     import importlib
 

@@ -5,7 +5,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from graspgen.geometry.frames import to_pelvis_tokens
 from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
-from graspgen.nn.checkpoints import load_backbone, load_prefixed_state_dict
+from graspgen.nn.checkpoints import BackboneCheckpointError, load_backbone, read_backbone_state
 from graspgen.nn.losses import infilling_loss, pelvis_token_weights
 from graspgen.pretrain import (
     LiftUpPretraining,
@@ -160,8 +160,8 @@ def test_trainer_logs_every_term_and_backbone_reloads(tmp_path, make_task, make_
     load_backbone(fresh, ckpt.best_model_path)
     for (k, v), (k2, v2) in zip(task.backbone.state_dict().items(), fresh.state_dict().items()):
         assert k == k2 and torch.equal(v, v2)
-    with pytest.raises(KeyError, match="no keys starting with 'decoder.'"):
-        load_prefixed_state_dict(ckpt.best_model_path, "decoder.")
+    with pytest.raises(BackboneCheckpointError, match=r"no 'decoder\.\*' keys"):
+        read_backbone_state(ckpt.best_model_path, "decoder.")
 
 
 def test_validation_masks_are_the_same_every_epoch():
