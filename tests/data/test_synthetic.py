@@ -196,8 +196,8 @@ def test_approach_clips_end_exactly_at_their_grasp(synthetic_cache_dir):
     for s in gm.sequences:
         assert s["length"] == CLIP_FRAMES and s["grasp_frame"] == CLIP_FRAMES - 1
         rows = _sequence_rows(gm, s["name"])
-        joints = np.asarray(gm.joints[rows])
-        markers = np.asarray(gm.markers[rows])
+        joints = np.array(gm.joints[rows])
+        markers = np.array(gm.markers[rows])
         g = by_name[s["name"]]
         np.testing.assert_array_equal(markers[-1], np.asarray(gp.markers[g]))
         np.testing.assert_array_equal(joints[-1], np.asarray(gp.joints[g]))
