@@ -172,6 +172,16 @@ def test_accepted_grasps_have_consistent_contacts(synthetic_cache_dir, body):
         pts = np.asarray(gp.object_points[oid], np.float64)[oc] @ r.T + t
         nearest = np.linalg.norm(pts[:, None] - markers[right][None], axis=-1).min(1)
         assert nearest.max() < 0.04
+    # Feet flat on the floor, the object on a table 0.6–1.2 m high.
+    ms = body.marker_set
+    feet = np.asarray(gp.markers)[:, [ms.index(n) for n in FOOT_MARKERS]].reshape(-1, 2, 2, 3)
+    rest = body.forward_angles(torch.zeros(1, 52, 3)).markers[0, [ms.index("LHEL"), ms.index("LTOE")], 2].numpy()
+    # Toe marker above heel marker by the rest-pose offset (±4 mm for body shape): flat feet.
+    assert np.abs((feet[..., 1, 2] - feet[..., 0, 2]) - (rest[1] - rest[0])).max() < 0.004
+    assert np.abs(feet[:, 0, :, 2] - feet[:, 1, :, 2]).max() < 1e-4  # both feet at the same height
+    assert 0.015 < feet[..., 2].min() and feet[..., 2].max() < 0.07
+    heights = np.asarray(gp.object_transl)[:, 2]
+    assert heights.min() >= 0.6 and heights.max() <= 1.2
     # Against the saved mesh (exact, trimesh) for the first grasps' right-hand markers: labels
     # agree except within the mesh's discretisation band around the threshold.
     for g in range(min(2, len(gp.grasps))):
