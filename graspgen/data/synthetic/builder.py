@@ -221,7 +221,8 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
     attempts = accepted = 0
     per_kind: dict[str, list[int]] = {k: [0, 0] for k in OBJECT_KINDS}
     penetration, contact_counts = [], []
-    with gp, gm, _progress(cfg.grasp_batches, progress, "synthetic grasps") as bar:
+    steps_per_batch = sum(cfg.steps)
+    with gp, gm, _progress(cfg.grasp_batches * steps_per_batch, progress, "synthetic grasps (optimiser steps)") as bar:
         for k in range(cfg.grasp_batches):
             key = f"grasps/{k:04d}"
             if gp.is_done(key) and gm.is_done(key):
@@ -234,7 +235,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                     per_kind[kind][1] += acc
                 penetration += done.get("penetration", [])
                 contact_counts += done.get("fingers", [])
-                bar.update(1)
+                bar.update(steps_per_batch)
                 continue
             batch_kind: dict[str, list[int]] = {}
             batch_pen: list[float] = []
@@ -250,7 +251,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                 if scene is not None:
                     scenes.append(scene)
                     subjects.append(subject)
-            res = optimise_grasps(body, objects, scenes, steps=cfg.steps)
+            res = optimise_grasps(body, objects, scenes, steps=cfg.steps, on_step=lambda: bar.update(1))
             poses = [GraspPose(res.angles[i], res.pelvis[i], res.ankles[i], res.foot_yaw[i], s.betas) for i, s in enumerate(scenes)]
             rendered = [render_grasp_pose(body, g) for g in poses]
             markers = np.stack([r.markers[0] for r in rendered])
@@ -308,7 +309,6 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                 gp.commit(key, note=note)
             if not gm.is_done(key):
                 gm.commit(key, note=note)
-            bar.update(1)
         stats = {
             "objects": len(objects),
             "attempts": attempts,

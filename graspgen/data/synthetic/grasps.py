@@ -223,6 +223,7 @@ def optimise_grasps(
     scenes: list[GraspScene],
     steps: tuple[int, int] = (60, 90),
     lr: float = 0.05,
+    on_step=None,
 ) -> GraspResult:
     """Optimise a batch of grasp attempts (any mix of objects) together.
 
@@ -230,6 +231,7 @@ def optimise_grasps(
         objects: the object list that ``scene.object_index`` points into.
         scenes: B attempts from :func:`sample_scene`.
         steps: Adam steps of the reach and close phases.
+        on_step: called with no argument after every step (progress bars).
 
     Returns:
         :class:`GraspResult` of all attempts (accept them with :func:`evaluate_contacts`).
@@ -343,6 +345,8 @@ def optimise_grasps(
         opt.zero_grad()
         loss.sum().backward()
         opt.step()
+        if on_step is not None:
+            on_step()
 
     with torch.no_grad():
         angles = body.angles_from_unconstrained(u)
