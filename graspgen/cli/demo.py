@@ -17,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--liftup-steps", type=int, default=d.liftup_steps)
     parser.add_argument("--batch-size", type=int, default=d.batch_size)
     parser.add_argument("--num-samples", type=int, default=d.num_samples, help="motions per test clip (K)")
-    parser.add_argument("--num-clips", type=int, default=d.num_clips, help="test clips to generate for")
+    parser.add_argument("--num-clips", type=int, default=d.num_clips, help="test clips to generate and render for")
+    parser.add_argument("--eval-limit", type=int, default=d.eval_limit, help="test items per evaluation table (0: all)")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -33,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         num_samples=args.num_samples,
         num_clips=args.num_clips,
+        eval_limit=args.eval_limit or None,
         video=not args.no_video,
     )
     run_demo(out=args.out, seed=args.seed, settings=settings, progress=not args.no_progress)

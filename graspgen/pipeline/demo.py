@@ -5,8 +5,8 @@
 3. trains the three stages briefly on the CPU (or GPU) — GraspPoseVAE, TemporalInfilling, LiftUp;
 4. chains them in a :class:`GraspPipeline` and generates K grasping motions towards held-out
    test objects from the start poses of test clips;
-5. measures them (contact, penetration, diversity; motion error against the ground-truth clip
-   next to linear interpolation) and renders pictures and a video.
+5. renders pictures and a video of them, and runs the evaluation harness (``graspgen evaluate``)
+   on the test split: the paper's grasp-pose and motion tables with their baseline rows.
 
 Every step keeps its result under ``out/`` and is skipped when it is already there, so an
 interrupted demo resumes where it stopped.
@@ -37,7 +37,8 @@ class DemoSettings:
         pose_steps, infill_steps, liftup_steps: optimiser steps per stage.
         batch_size: training batch size.
         num_samples: K motions generated per test clip.
-        num_clips: test clips (objects) to generate for.
+        num_clips: test clips (objects) to generate and render motions for.
+        eval_limit: test items per table in the evaluation (``None``: the whole test split).
         video: also write an MP4 of the first motion.
     """
 
@@ -48,11 +49,16 @@ class DemoSettings:
     batch_size: int = 32
     num_samples: int = 4
     num_clips: int = 2
+    eval_limit: int | None = 6
     video: bool = True
 
 
 def _accelerator() -> str:
     return "gpu" if torch.cuda.is_available() else "cpu"
+
+
+def _device() -> str:
+    return "cuda" if torch.cuda.is_available() else "cpu"
 
 
 def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, ckpt_dir: Path, log_dir: Path, progress: bool):
@@ -98,6 +104,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     from graspgen.data.cache import GraspPoseCache, MotionCache, atomic_write_json
     from graspgen.data.regressor import JointRegressor, MarkerToJoints, fit_and_save_regressor
     from graspgen.data.synthetic import build_synthetic
+    from graspgen.evaluate import EvaluationInputs, EvaluationSettings, run_evaluation
     from graspgen.pipeline.pipeline import GraspPipeline
     from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
@@ -140,40 +147,47 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     )  # fmt: skip
     pipeline = GraspPipeline(pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights)).eval()
 
-    print(f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips")
-    results = _generate_and_measure(pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out)
+    print(f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips -> {out}")
+    rendered = _generate_and_render(pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out)
 
-    print("[5/5] summary")
+    print(f"[5/5] evaluation on the test split (first {s.eval_limit or 'all'} items per table) -> {out / 'eval'}")
+    results = run_evaluation(
+        EvaluationInputs(
+            data=str(data), out=str(out / "eval"),
+            pose_ckpt=str(ckpts / "grasp_pose.ckpt"), infill_ckpt=str(ckpts / "infilling.ckpt"), liftup_ckpt=str(ckpts / "liftup.ckpt"),
+            settings=EvaluationSettings(num_samples=s.num_samples, seed=seed, limit=s.eval_limit, device=_device(), progress=progress),
+        )
+    )  # fmt: skip
+    print((out / "eval" / "results.md").read_text())
     summary = {
         "out": str(out),
         "seconds": round(time.perf_counter() - t0, 1),
         "settings": s.__dict__,
         "regressor_errors_m": regressor.errors,
         "synthetic": stats,
-        "clips": results,
+        "rendered": rendered,
+        "evaluation": {"grasp_pose": results["grasp_pose"], "motion": results["motion"]},
     }
     atomic_write_json(out / "summary.json", summary)
-    _print_table(results)
-    print(f"wrote {out / 'summary.json'} and pictures in {out}")
+    print(f"done in {summary['seconds']:.0f} s: {out / 'summary.json'}, {out / 'eval' / 'results.md'}, pictures: "
+          + ", ".join(rendered))  # fmt: skip
     return summary
 
 
-def _generate_and_measure(pipeline, clips, poses, s: DemoSettings, seed: int, out: Path) -> list[dict]:
+def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out: Path) -> list[str]:
+    """Generate ``s.num_samples`` motions from the start pose of each of the first test clips
+    towards its object (posed as at the clip's grasp) and render them; returns the file names."""
     import trimesh
 
-    from graspgen.body import FOOT_JOINTS, load_marker_set
-    from graspgen.geometry import linear_interpolation
-    from graspgen.geometry.sdf import MeshSDF
-    from graspgen.metrics import functional as F
     from graspgen.viz import render_grid, render_motion_strip, render_motion_video
 
-    markers = load_marker_set("f15_p22")
     names = [o["name"] for o in poses.objects]
     test = [q for q in clips.sequences if q["split"] == "test" and q.get("object") in names]
     if not test:
         raise RuntimeError(f"{clips.path}: no test clips with a known object")
-    results = []
+    pipeline = pipeline.to(_device())
     generator = torch.Generator().manual_seed(seed)
+    written: list[str] = []
     for i, clip in enumerate(test[: s.num_clips]):
         rows = slice(clip["start"], clip["start"] + clip["length"])
         gt_joints = torch.from_numpy(np.array(clips.joints[rows]))
@@ -184,57 +198,22 @@ def _generate_and_measure(pipeline, clips, poses, s: DemoSettings, seed: int, ou
         points = torch.from_numpy(np.array(poses.object_points[oid])) @ r.T + t
         normals = torch.from_numpy(np.array(poses.object_normals[oid])) @ r.T
         mesh = trimesh.load(poses.path / poses.objects[oid]["mesh"], process=False)
-        mesh.vertices = mesh.vertices @ r.numpy().T.astype(np.float64) + t.numpy()
-        sdf = MeshSDF.from_trimesh(mesh)
+        vertices = mesh.vertices @ r.numpy().T.astype(np.float64) + t.numpy()
 
-        motion = pipeline.generate(points, normals, gt_joints[0], num_samples=s.num_samples, generator=generator)
-        hand = motion.grasp_markers[:, markers.right_hand]
-        # The same stages on the ground-truth end pose, next to linear interpolation.
-        with torch.no_grad():
-            refined = pipeline.infill.infill(gt_joints[:1], gt_joints[-1:])
-        linear = linear_interpolation(gt_joints[:1], gt_joints[-1:], gt_joints.shape[0])
-        feet = list(FOOT_JOINTS[:2])  # ankles
-        res = {
-            "object": clip["object"],
-            "clip": clip["name"],
-            "contact_ratio_pct": float(F.contact_ratio(hand, sdf)) * 100,
-            "penetration_cm": float(F.penetration_depth(hand, sdf)) * 100,
-            "apd": float(F.apd(motion.grasp_markers)),
-            "ade_infill_m": float(F.ade(refined, gt_joints[None])),
-            "ade_linear_m": float(F.ade(linear, gt_joints[None])),
-            "skating_infill": float(F.foot_skating(refined[:, :, feet])),
-            "skating_linear": float(F.foot_skating(linear[:, :, feet])),
-            "skating_gt": float(F.foot_skating(gt_joints[None][:, :, feet])),
-        }
-        results.append(res)
+        motion = pipeline.generate(points, normals, gt_joints[0], num_samples=s.num_samples, generator=generator).to("cpu")
         stem = f"clip{i}_{clip['object']}"
+        files = [f"{stem}_grasps.png", f"{stem}_motion.png", f"{stem}_ground_truth.png"]
         render_grid(
-            out / f"{stem}_grasps.png",
-            [{"markers": motion.grasp_markers[k], "object_vertices": mesh.vertices, "object_faces": mesh.faces,
-              "title": f"sample {k}: contact {res['contact_ratio_pct']:.0f}%"} for k in range(motion.num_samples)],
+            out / files[0],
+            [{"markers": motion.grasp_markers[k], "object_vertices": vertices, "object_faces": mesh.faces, "title": f"grasp sample {k}"}
+             for k in range(motion.num_samples)],
             columns=min(4, motion.num_samples),
         )  # fmt: skip
-        render_motion_strip(out / f"{stem}_motion.png", motion.joints[0], motion.markers[0], mesh.vertices, mesh.faces,
-                            title=f"generated approach and grasp: {clip['object']}")  # fmt: skip
-        render_motion_strip(out / f"{stem}_ground_truth.png", gt_joints, gt_markers, mesh.vertices, mesh.faces,
-                            title=f"ground-truth clip: {clip['object']}")  # fmt: skip
+        render_motion_strip(out / files[1], motion.joints[0], motion.markers[0], vertices, mesh.faces,
+                            title=f"generated approach and grasp (sample 0): {clip['object']}")  # fmt: skip
+        render_motion_strip(out / files[2], gt_joints, gt_markers, vertices, mesh.faces, title=f"ground-truth clip: {clip['object']}")
         if s.video and i == 0:
-            render_motion_video(out / f"{stem}_motion.mp4", motion.joints[0], motion.markers[0], mesh.vertices, mesh.faces,
-                                progress=False)  # fmt: skip
-    return results
-
-
-def _print_table(results: list[dict]) -> None:
-    cols = [
-        ("object", "object", "{}"),
-        ("contact_ratio_pct", "contact %", "{:.1f}"),
-        ("penetration_cm", "penetr. cm", "{:.2f}"),
-        ("apd", "APD", "{:.3f}"),
-        ("ade_infill_m", "ADE infill", "{:.3f}"),
-        ("ade_linear_m", "ADE linear", "{:.3f}"),
-        ("skating_infill", "skate infill", "{:.3f}"),
-        ("skating_linear", "skate linear", "{:.3f}"),
-    ]
-    print("  " + " | ".join(h for _, h, _ in cols))
-    for r in results:
-        print("  " + " | ".join(fmt.format(r[k]).rjust(len(h)) for k, h, fmt in cols))
+            files.append(f"{stem}_motion.mp4")
+            render_motion_video(out / files[-1], motion.joints[0], motion.markers[0], vertices, mesh.faces, progress=False)
+        written += files
+    return written
