@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -77,6 +80,35 @@ class GraspPipeline(nn.Module):
         self.infill = infill
         self.liftup = liftup
         self.marker_to_joints = marker_to_joints
+
+    @classmethod
+    def from_checkpoints(
+        cls,
+        pose_ckpt: str | os.PathLike,
+        infill_ckpt: str | os.PathLike,
+        liftup_ckpt: str | os.PathLike,
+        regressor: str | os.PathLike,
+        map_location: str | torch.device = "cpu",
+    ) -> GraspPipeline:
+        """Load the three stages from their checkpoints (``weights_only=True``) and the regressor.
+
+        Args:
+            pose_ckpt, infill_ckpt, liftup_ckpt: checkpoints of :class:`GraspPoseVAE`,
+                :class:`TemporalInfilling` and :class:`LiftUp` (``graspgen fit`` or the demo).
+            regressor: a cache folder holding ``joint_regressor.npy`` (every preprocessed or
+                synthetic cache) or that ``.npy`` file itself.
+        """
+        from graspgen.data.regressor import JointRegressor, MarkerToJoints
+        from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
+
+        stages = []
+        for stage_cls, path in ((GraspPoseVAE, pose_ckpt), (TemporalInfilling, infill_ckpt), (LiftUp, liftup_ckpt)):
+            if not Path(path).is_file():
+                raise FileNotFoundError(f"{stage_cls.__name__} checkpoint not found: {path}")
+            stages.append(stage_cls.load_from_checkpoint(path, map_location=map_location, weights_only=True).eval())
+        regressor = Path(regressor)
+        weights = np.load(regressor, allow_pickle=False) if regressor.suffix == ".npy" else JointRegressor.load(regressor).weights
+        return cls(*stages, MarkerToJoints(weights)).to(map_location).eval()
 
     @torch.no_grad()
     def generate(
