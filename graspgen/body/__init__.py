@@ -1,10 +1,11 @@
 """Body models, marker sets and the 22-joint skeleton.
 
 Backends share :class:`BodyModel`/:class:`BodyOutput`: :class:`SMPLXBody` reads the user's
-SMPL-X model files.
+SMPL-X model files, :class:`MarkerSMPLX` is its marker-only fast path (same markers and joints,
+~40× less work), and :class:`ProceduralBody` is the built-in body of the synthetic data.
 """
 
-from graspgen.body.fast_markers import MarkerSMPLX as MarkerSMPLX
+from graspgen.body.fast_markers import MarkerSMPLX
 from graspgen.body.joints import (
     FOOT_JOINTS,
     JOINT_NAMES,
@@ -16,8 +17,13 @@ from graspgen.body.joints import (
 )
 from graspgen.body.markers import BODY_PARTS, MARKER_SETS, MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
-from graspgen.body.procedural import ProceduralBody as ProceduralBody, ProceduralOutput as ProceduralOutput
-from graspgen.body.smplx_body import SMPLX_ENV_VAR, SMPLXBody, SMPLXModelNotFoundError, find_smplx_file
+from graspgen.body.procedural import ProceduralBody, ProceduralOutput
+from graspgen.body.smplx_body import (
+    SMPLX_ENV_VAR,
+    SMPLXBody,
+    SMPLXModelNotFoundError,
+    find_smplx_file,
+)
 
 __all__ = [
     "BODY_PARTS",
@@ -28,8 +34,11 @@ __all__ = [
     "JOINT_PARENTS",
     "LEG_JOINTS",
     "MARKER_SETS",
+    "MarkerSMPLX",
     "MarkerSet",
     "NUM_JOINTS",
+    "ProceduralBody",
+    "ProceduralOutput",
     "SMPLXBody",
     "SMPLXModelNotFoundError",
     "SMPLX_ENV_VAR",
