@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,10 +44,10 @@ class DemoSettings:
     """
 
     size: str = "small"
-    pose_steps: int = 400
-    infill_steps: int = 300
+    pose_steps: int = 150
+    infill_steps: int = 150
     liftup_steps: int = 300
-    batch_size: int = 32
+    batch_size: int = 16
     num_samples: int = 4
     num_clips: int = 2
     eval_limit: int | None = 6
@@ -72,21 +73,14 @@ def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, c
         return module_cls.load_from_checkpoint(ckpt, map_location="cpu", weights_only=True)
     module = make_module()
     start = time.perf_counter()
+    common = dict(accelerator=_accelerator(), devices=1, enable_progress_bar=progress, enable_model_summary=False)
+    # No validation during the short fit (it would dominate its time); one pass at the end.
     trainer = L.Trainer(
-        max_steps=steps,
-        accelerator=_accelerator(),
-        devices=1,
-        logger=CSVLogger(str(log_dir), name=name),
-        enable_checkpointing=False,
-        enable_progress_bar=progress,
-        enable_model_summary=False,
-        limit_val_batches=2,
-        num_sanity_val_steps=0,
-        log_every_n_steps=10,
-        gradient_clip_val=1.0,
-    )
+        max_steps=steps, logger=CSVLogger(str(log_dir), name=name), enable_checkpointing=False,
+        limit_val_batches=0, num_sanity_val_steps=0, log_every_n_steps=5, gradient_clip_val=1.0, **common,
+    )  # fmt: skip
     trainer.fit(module, datamodule=datamodule)
-    val = trainer.validate(module, datamodule=datamodule, verbose=False)
+    val = L.Trainer(logger=False, limit_val_batches=4, **common).validate(module, datamodule=datamodule, verbose=False)
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     tmp = ckpt.with_name(ckpt.name + ".tmp")
     trainer.save_checkpoint(tmp)
@@ -113,6 +107,8 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     data, ckpts, logs = out / "data", out / "checkpoints", out / "logs"
     out.mkdir(parents=True, exist_ok=True)
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
+    for message in (".*LeafSpec.*", ".*smaller than the logging interval.*", ".*does not have many workers.*"):
+        warnings.filterwarnings("ignore", message=message)
     L.seed_everything(seed, verbose=False)
     t0 = time.perf_counter()
 
@@ -132,12 +128,13 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     print(f"[3/5] training the three stages ({_accelerator()})")
     pose = _train_or_load(
         "grasp_pose", GraspPoseVAE,
-        lambda: GraspPoseVAE(encoder_depth=2, decoder_depth=2, refiner_depth=3, object_centers=(256, 64), kl_anneal_epochs=10, lr_milestones=(1000,)),
+        lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(128, 32),
+                             object_neighbors=16, kl_anneal_epochs=10, lr_milestones=(1000,), lr=1e-3),
         GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress,
     )  # fmt: skip
     infill = _train_or_load(
         "infilling", TemporalInfilling,
-        lambda: TemporalInfilling(dim=64, depth=3, num_heads=4, lr=1e-3),
+        lambda: TemporalInfilling(dim=32, depth=2, num_heads=4, lr=1e-3),
         GraspMotionDataModule(str(data), batch_size=s.batch_size), s.infill_steps, ckpts, logs, progress,
     )  # fmt: skip
     liftup = _train_or_load(
