@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from graspgen.pipeline.demo import DemoSettings
+from graspgen.demo import DemoSettings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from graspgen.pipeline.demo import run_demo
+    from graspgen.demo import run_demo
 
     settings = DemoSettings(
         size=args.size,

@@ -1,4 +1,4 @@
-"""The three stages chained: :class:`GraspPipeline` → :class:`GraspMotion`; and the demo."""
+"""The three stages chained: :class:`GraspPipeline` → :class:`GraspMotion`."""
 
 from graspgen.pipeline.pipeline import GraspMotion, GraspPipeline
 

@@ -1,6 +1,6 @@
 import json
 
-from graspgen.pipeline.demo import DemoSettings, run_demo
+from graspgen.demo import DemoSettings, run_demo
 
 
 def test_demo_end_to_end_on_tiny_data_and_resumes(tmp_path, capsys):
