@@ -31,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     grab.add_argument("--grasp-stride", type=int, default=4, help="keep every n-th 120 fps grasp frame (default: %(default)s)")
     grab.add_argument("--lift-threshold", type=float, default=0.005, help="metres the object must rise to count as lifted (default: %(default)s)")
     grab.add_argument("--test-subjects", nargs="*", default=list(GRAB_MOTION_TEST_SUBJECTS), help="motion test subjects (default: %(default)s)")
+    grab.add_argument("--val-subjects", nargs="*", default=[], help="motion val subjects held out of training, e.g. s8 (default: none, as in the paper; validation then uses the test subjects)")
     grab.add_argument("--test-objects", nargs="*", default=list(GRAB_TEST_OBJECTS), help="grasp-pose test objects (default: %(default)s)")
     grab.add_argument("--val-objects", nargs="*", default=list(GRAB_VAL_OBJECTS), help="grasp-pose val objects (default: %(default)s)")
 
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         summary = preprocess_grab(
             args.src, args.smplx_dir, args.out, grasp_stride=args.grasp_stride, lift_threshold=args.lift_threshold,
-            test_subjects=tuple(args.test_subjects), test_objects=tuple(args.test_objects), val_objects=tuple(args.val_objects), **common,
+            test_subjects=tuple(args.test_subjects), val_subjects=tuple(args.val_subjects), test_objects=tuple(args.test_objects), val_objects=tuple(args.val_objects), **common,
         )  # fmt: skip
     print(summary.text())
     if not summary.usable:

@@ -323,7 +323,13 @@ class _CacheDataModule(LightningDataModule):
         self.datasets["train"] = self._dataset(self.train_splits, train=True)
         val = self._dataset(self.val_splits, train=False)
         if len(val) == 0 and self.val_splits != self.test_splits:
-            _log.info("%s: no samples in val splits %s; validating on %s", self.cache_path, self.val_splits, self.test_splits)
+            # GRAB motion has no val subjects in the paper's protocol; say loudly that validation
+            # (and so the best-checkpoint choice) then sees the test split.
+            _log.warning(
+                "%s: no samples in val splits %s; validating on %s, so the best checkpoint is chosen on "
+                "test data (hold out val subjects with `graspgen preprocess grab --val-subjects s8`)",
+                self.cache_path, self.val_splits, self.test_splits,
+            )  # fmt: skip
             val = self._dataset(self.test_splits, train=False)
         self.datasets["val"] = val
         self.datasets["test"] = self._dataset(self.test_splits, train=False)

@@ -218,6 +218,7 @@ def _process_grab(
     test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
     test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
     val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
+    val_subjects: tuple[str, ...] = (),
     num_points: int = 2048,
 ) -> FileResult:
     """One GRAB sequence → a grasp_motion clip and grasp-pose frames.
@@ -268,7 +269,7 @@ def _process_grab(
         rotation = Rotation.from_rotvec(_slerp_axis_angle(rotvec, i0, i1, w)).as_matrix()
         transl = (1 - w)[:, None] * seq.object_transl[i0] + w[:, None] * seq.object_transl[i1]
         arrays = {"markers": markers, "joints": joints, "object_transl": transl.astype(np.float32), "object_rotation": rotation.astype(np.float32)}
-        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
+        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects, val_subjects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
         result.sequences.append((arrays, record))
     else:
         result.note = f"grasp at {end_time:.2f} s, too early for a {(CLIP_LENGTH - 1) / TARGET_FPS:.0f} s clip: no grasp_motion clip"
@@ -436,6 +437,7 @@ def preprocess_grab(
     test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
     test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
     val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
+    val_subjects: tuple[str, ...] = (),
     fit_regressor: bool = True,
     log: Callable[[str], None] = print,
 ) -> PreprocessSummary:
@@ -446,7 +448,9 @@ def preprocess_grab(
             under ``tools/`` as the files name them.
         grasp_stride: keep every n-th grasp frame (120 fps source; 4 → 30 fps).
         lift_threshold: metres the object must have risen to count as lifted.
-        test_subjects: motion split; test_objects / val_objects: grasp-pose split.
+        test_subjects, val_subjects: motion split (no val subjects by default, as in the paper:
+            then validation falls back to the test subjects, see the DataModules);
+            test_objects / val_objects: grasp-pose split.
     """
     src, out = Path(src), Path(out)
     summary = PreprocessSummary()
@@ -466,6 +470,7 @@ def preprocess_grab(
         "test_subjects": tuple(test_subjects),
         "test_objects": tuple(test_objects),
         "val_objects": tuple(val_objects),
+        "val_subjects": tuple(val_subjects),
     }
 
     def done(k: str) -> bool:
@@ -502,7 +507,7 @@ def preprocess_grab(
                 elif res.note:
                     bar.write(f"note: {res.key}: {res.note}")
                 bar.update(1)
-        extra = {"grasp_stride": grasp_stride, "lift_threshold": lift_threshold, "test_subjects": list(test_subjects)}
+        extra = {"grasp_stride": grasp_stride, "lift_threshold": lift_threshold, "test_subjects": list(test_subjects), "val_subjects": list(val_subjects)}
         if motion is not None:
             _finish(motion, summary, "grasp_motion", extra, fit_regressor, log)
         if pose is not None:

@@ -224,3 +224,22 @@ def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model
     pose = GraspPoseCache.open(tmp_path / "out" / "grasp_pose")
     assert {g["sequence"] for g in pose.grasps} == {"s2/box_lift_1"} and pose.num_grasps == len(range(35, 120, 4))
     assert not (tmp_path / "out" / "grasp_motion" / "manifest.json").exists()  # no clip at all: not finished
+
+
+def test_motion_splits_by_subject_and_warns_when_validating_on_test(grab_root, grab_cache, smplx_model_dir, tmp_path, caplog):
+    out, _ = grab_cache
+    splits = {s["subject"]: s["split"] for s in MotionCache.open(out / "grasp_motion").sequences}
+    assert splits == {"s1": "train", "s2": "train", "s9": "test"}  # the paper's protocol: no val subjects
+    motion = GraspMotionDataModule(str(out), batch_size=2)
+    with caplog.at_level("WARNING", logger="graspgen.data.datamodules"):
+        motion.setup()
+    assert "best checkpoint is chosen on test data" in caplog.text
+    assert len(motion.datasets["val"]) == len(motion.datasets["test"]) == 1
+
+    held_out = tmp_path / "with_val"
+    preprocess_grab(grab_root, smplx_model_dir, held_out, val_subjects=("s2",), progress=False, log=lambda s: None)
+    splits = {s["subject"]: s["split"] for s in MotionCache.open(held_out / "grasp_motion").sequences}
+    assert splits == {"s1": "train", "s2": "val", "s9": "test"}
+    motion = GraspMotionDataModule(str(held_out), batch_size=2)
+    motion.setup()
+    assert len(motion.datasets["train"]) == 1 and len(motion.datasets["val"]) == 1
