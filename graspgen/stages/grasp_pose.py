@@ -489,7 +489,7 @@ class GraspPoseVAE(StageModule):
             "object_contact_bce": object_bce.detach(),
             "marker_contact_bce": marker_bce.detach(),
             "kl": kl.detach(),
-            "kl_weight": torch.tensor(kl_w),
+            "kl_weight": torch.tensor(kl_w, device=loss.device),  # on the loss device: NCCL syncs only GPU tensors
             "consistency_marker": consistency_marker.detach(),
             "consistency_object": consistency_object.detach(),
             "_markers": out.markers.detach(),
