@@ -51,10 +51,25 @@ GRAB_MOTION_TEST_SUBJECTS = ("s9", "s10")
 RIGHT_HAND_CONTACT_IDS = (22, *range(41, 56))
 
 
+class _NdarrayType:
+    """Stands for ``numpy.ndarray`` inside a pickle: an argument of the array reconstructor only.
+
+    Handing the pickle the real class would let it *call* ``ndarray(shape, dtype=object,
+    buffer=<bytes>)`` — an object array whose pointers are bytes from the file, which crashes
+    (or worse) on first use.
+    """
+
+    def __call__(self, *args, **kwargs):
+        raise pickle.UnpicklingError("refusing to call numpy.ndarray directly")
+
+
+_NDARRAY = _NdarrayType()
+
+
 def _checked_reconstruct(cls, shape, typecode):
-    """``numpy`` array reconstruction restricted to plain ``ndarray``."""
-    if cls is not np.ndarray:
-        raise pickle.UnpicklingError(f"refusing to reconstruct {cls!r}")
+    """``numpy`` array reconstruction (``_reconstruct(ndarray, (0,), b'b')``, then its state)."""
+    if cls is not _NDARRAY or not isinstance(shape, tuple) or not isinstance(typecode, bytes):
+        raise pickle.UnpicklingError(f"refusing to reconstruct {cls!r} {shape!r} {typecode!r}")
     return np.ndarray.__new__(np.ndarray, shape, typecode)
 
 
@@ -84,7 +99,7 @@ class RestrictedUnpickler(pickle.Unpickler):
     _ALLOWED = {
         ("numpy.core.multiarray", "_reconstruct"): _checked_reconstruct,
         ("numpy._core.multiarray", "_reconstruct"): _checked_reconstruct,
-        ("numpy", "ndarray"): np.ndarray,
+        ("numpy", "ndarray"): _NDARRAY,
         ("numpy", "dtype"): _checked_dtype,
         ("numpy.core.multiarray", "scalar"): _checked_scalar,
         ("numpy._core.multiarray", "scalar"): _checked_scalar,

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import io
+import pickle
+import zipfile
+
 import numpy as np
 import pytest
 import smplx
@@ -55,6 +59,26 @@ def test_pickle_that_runs_code_is_refused_and_never_runs(tmp_path, smplx_model_d
     # Control: the payload is real — numpy's own loader with pickles allowed would run it.
     np.load(path, allow_pickle=True)["body"].item()
     assert marker.exists()
+
+
+class _ObjectArrayFromBytes:
+    """Unpickles to ``ndarray((), dtype=object, buffer=...)``: an object array whose "pointers"
+    are bytes from the file (reading it would crash the process)."""
+
+    def __reduce__(self):
+        return (np.ndarray, ((), np.dtype("O"), b"\x41" * 8))
+
+
+def test_direct_ndarray_call_with_object_buffer_is_refused(tmp_path):
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "|O", "fortran_order": False, "shape": ()})
+    buf.write(pickle.dumps(_ObjectArrayFromBytes(), protocol=4))
+    path = tmp_path / "crafted.npz"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("gender.npy", buf.getvalue())
+    with pytest.raises(SourceFileError, match="refusing to call numpy.ndarray directly") as info:
+        load_grab_npz(path)
+    assert str(path) in str(info.value) and "key 'gender'" in str(info.value)
 
 
 def _smplx_grab(model_dir, root, path, frames):
