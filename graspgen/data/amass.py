@@ -279,13 +279,17 @@ def pose_markers(model, params: SMPLXParams, chunk: int = 1024) -> tuple[np.ndar
 
 
 def amass_split(relative_path: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> str | None:
-    """Split of an AMASS file from its path relative to the AMASS root (``<dataset>/<subject>/...``).
+    """Split of an AMASS file from its path relative to the folder given as ``--src``.
 
-    Returns ``"val"`` for the ``val_datasets``, ``None`` (excluded) for AMASS's copy of GRAB's test
-    subjects, ``"train"`` otherwise.
+    The sub-dataset is found among the path's folders, not only the first one, so a root one
+    level up (``SMPL-X N/KIT/...``) still splits right. Returns ``None`` (excluded) for AMASS's
+    copy of GRAB's test subjects (``.../GRAB/s9/...``), ``"val"`` for the ``val_datasets``
+    (case-insensitive), ``"train"`` otherwise.
     """
-    parts = Path(relative_path).parts
-    dataset = parts[0] if parts else ""
-    if dataset.upper() == "GRAB" and len(parts) > 1 and parts[1].lower() in exclude_grab_subjects:
-        return None
-    return "val" if dataset in val_datasets else "train"
+    folders = [p.lower() for p in Path(relative_path).parts[:-1]]
+    excluded = {s.lower() for s in exclude_grab_subjects}
+    for i, folder in enumerate(folders[:-1]):
+        if folder == "grab" and folders[i + 1] in excluded:
+            return None
+    val = {d.lower() for d in val_datasets}
+    return "val" if any(f in val for f in folders) else "train"

@@ -12,7 +12,13 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from graspgen.body.markers import load_marker_set
 from graspgen.cli.main import main as graspgen_main
-from graspgen.data.amass import SourceFileError, read_amass, resample_indices, resample_params
+from graspgen.data.amass import (
+    SourceFileError,
+    amass_split,
+    read_amass,
+    resample_indices,
+    resample_params,
+)
 from graspgen.data.cache import MotionCache, MotionCacheWriter
 from graspgen.data.preprocess import preprocess_amass
 from tests.data.real_formats import write_amass_smplh, write_amass_smplx
@@ -205,3 +211,22 @@ def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_mod
     preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
     for name in ("markers", "joints", "foot_contact"):
         assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
+
+
+@pytest.mark.parametrize(
+    "path,expected",
+    [
+        ("CMU/01/01_01_poses.npz", "train"),
+        ("KIT/3/walk_01.npz", "val"),
+        ("HUMAN4D/s1/a.npz", "val"),
+        ("GRAB/s9/mug_lift.npz", None),
+        ("GRAB/s1/mug_lift.npz", "train"),
+        # a --src one level above the sub-datasets still splits by sub-dataset
+        ("SMPL-X N/GRAB/s10/mug_lift.npz", None),
+        ("amass_smplx/KIT/1/a.npz", "val"),
+        ("amass/kit/1/a.npz", "val"),
+        ("CMU/GRAB_like/s9.npz", "train"),  # a file name is not a subject folder
+    ],
+)
+def test_amass_split_finds_the_sub_dataset_in_any_folder(path, expected):
+    assert amass_split(path) == expected
