@@ -56,6 +56,10 @@ def sample_surface(mesh: trimesh.Trimesh, num_points: int = 2048, seed: int = 0)
 def signed_distance(mesh: trimesh.Trimesh, points: np.ndarray | Tensor) -> np.ndarray | Tensor:
     """Exact signed distance from points to a mesh, negative inside (reference path, trimesh).
 
+    Zero-area faces are dropped first: they do not change the surface, but trimesh's closest-point
+    query returns 0 for points far from them. :class:`graspgen.geometry.sdf.MeshSDF` is the fast,
+    differentiable path.
+
     Args:
         mesh: a watertight triangle mesh.
         points: ``(..., 3)`` numpy array or tensor.
@@ -66,6 +70,9 @@ def signed_distance(mesh: trimesh.Trimesh, points: np.ndarray | Tensor) -> np.nd
     is_tensor = isinstance(points, Tensor)
     arr = points.detach().cpu().numpy() if is_tensor else np.asarray(points)
     flat = arr.reshape(-1, 3).astype(np.float64)
+    keep = mesh.nondegenerate_faces()
+    if not keep.all():
+        mesh = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces[keep], process=False)
     d = -trimesh.proximity.signed_distance(mesh, flat)
     d = d.reshape(arr.shape[:-1])
     if is_tensor:

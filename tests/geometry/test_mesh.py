@@ -43,3 +43,13 @@ def test_sample_surface_is_seeded_on_surface_and_area_weighted():
     assert big_faces.mean() > 0.95
     # normals point outward: moving along them leaves the box
     assert (signed_distance(box, p1 + 0.001 * n1) > 0).all()
+
+
+def test_zero_area_faces_do_not_change_the_distance():
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2))
+    vertices = np.vstack([box.vertices, [[0.1, 0.1, 0.0], [0.1, 0.1, 0.05]]])
+    faces = np.vstack([box.faces, [[8, 9, 9], [8, 8, 9], [0, 1, 1]]])  # zero-area slivers on the surface
+    with_slivers = trimesh.Trimesh(vertices, faces, process=False)
+    assert not with_slivers.nondegenerate_faces().all()
+    pts = np.random.default_rng(0).uniform(-0.3, 0.3, (200, 3))
+    np.testing.assert_allclose(signed_distance(with_slivers, pts), signed_distance(box, pts), atol=1e-9)
