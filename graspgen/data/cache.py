@@ -229,11 +229,15 @@ def foot_contact_labels(
     speed_threshold: float = 0.22,
     height_margin: float = 0.10,
     marker_set: str = "f15_p22",
+    clip_length: int = 61,
 ) -> np.ndarray:
     """Foot-contact labels of one sequence (DESIGN.md §3).
 
     A foot point is in contact when its speed is below ``speed_threshold`` (m/s) and its height
-    is below the sequence's lowest foot-point height plus ``height_margin`` (m). Speed at frame t
+    is below the lowest foot-point height of its clip plus ``height_margin`` (m). A sequence of at
+    most ``clip_length`` frames is one clip (GRAB's 2-s clips); in a longer one (AMASS) each
+    frame's clip is the ``clip_length`` frames centred on it, so stairs and slopes keep their
+    contacts. Speed at frame t
     is ``|x[t+1] − x[t]| · fps`` (the last frame repeats the previous one; a one-frame sequence has
     speed 0). The four points are the markers LHEL, RHEL, LTOE, RTOE, standing for joints 7, 8, 10,
     11 (left ankle, right ankle, left foot, right foot).
@@ -257,7 +261,14 @@ def foot_contact_labels(
     else:
         speed = np.zeros((t, 4))
     height = feet[..., 2]
-    return (speed < speed_threshold) & (height < height.min() + height_margin)
+    lowest = height.min(axis=1)  # (T,) over the four points
+    if t <= clip_length:
+        floor = np.full(t, lowest.min())
+    else:
+        from scipy.ndimage import minimum_filter1d
+
+        floor = minimum_filter1d(lowest, size=clip_length, mode="nearest")
+    return (speed < speed_threshold) & (height < floor[:, None] + height_margin)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -164,3 +164,21 @@ def test_foot_contact_labels():
     assert labels.shape == (t, 4) and labels.dtype == bool
     assert labels[:5, 0].all() and not labels[5:, 0].any()
     assert labels[:, 1:].all()
+
+
+def test_foot_contact_height_is_relative_to_the_clip_around_each_frame():
+    # Climbing stairs over 8 s: standing still on a step 0.6 m up is still contact, because the
+    # height threshold follows the lowest foot point of the 61 frames around each frame.
+    t = 240
+    markers = np.zeros((t, 143, 3))
+    markers[:, :, 2] = np.repeat([0.0, 0.2, 0.4, 0.6], t // 4)[:, None]  # four steps, 60 frames each
+    labels = foot_contact_labels(markers, fps=30.0)
+    steps = np.arange(t) % 60
+    calm = (steps > 30) & (steps < 50)  # the middle of each step, far from the jumps
+    assert labels[calm].all()
+    whole_sequence = foot_contact_labels(markers, fps=30.0, clip_length=t)  # the old rule
+    assert not whole_sequence[-20:].any()
+    # A clip of at most 61 frames is its own clip (GRAB): the same as the whole-sequence minimum.
+    clip = markers[40:101]  # spans a step
+    np.testing.assert_array_equal(foot_contact_labels(clip), foot_contact_labels(clip, clip_length=10**6))
+    assert foot_contact_labels(clip)[:, 0].any()
