@@ -3,9 +3,9 @@ import pytest
 import torch
 import trimesh
 
+from graspgen import GraspMotion, GraspPipeline
 from graspgen.data.regressor import MarkerToJoints
 from graspgen.geometry import sample_surface
-from graspgen.pipeline import GraspMotion, GraspPipeline
 from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 from tests.fixtures.stages import TINY_INFILLING, TINY_LIFTUP, TINY_VAE, train_tiny_checkpoints
 
