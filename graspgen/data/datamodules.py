@@ -17,6 +17,7 @@ and logs that it does.
 
 from __future__ import annotations
 
+import abc
 import logging
 import math
 import os
@@ -103,7 +104,7 @@ def _t(a: np.ndarray) -> Tensor:
     return torch.from_numpy(np.ascontiguousarray(a))
 
 
-class _BatchedDataset(Dataset):
+class _BatchedDataset(Dataset, abc.ABC):
     """Map-style dataset over index rows of a cache, fetched a batch at a time.
 
     The memory maps are opened lazily in each process (they are not pickled to workers).
@@ -115,8 +116,9 @@ class _BatchedDataset(Dataset):
         self.train = train
         self._cache = None
 
+    @abc.abstractmethod
     def _open(self):
-        raise NotImplementedError
+        """The opened cache this dataset reads."""
 
     @property
     def cache(self):
@@ -138,8 +140,9 @@ class _BatchedDataset(Dataset):
     def __getitem__(self, i: int) -> dict[str, Tensor]:
         return {k: v[0] for k, v in self.fetch(self.index[[int(i)]]).items()}
 
+    @abc.abstractmethod
     def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
-        raise NotImplementedError
+        """The batch of cache rows ``rows (B,)``."""
 
 
 class FramesDataset(_BatchedDataset):
@@ -287,7 +290,7 @@ class GraspPoseDataset(_BatchedDataset):
 # DataModules
 
 
-class _CacheDataModule(LightningDataModule):
+class _CacheDataModule(LightningDataModule, abc.ABC):
     kinds: tuple[str, ...] = ()
 
     def __init__(
@@ -314,8 +317,9 @@ class _CacheDataModule(LightningDataModule):
     def cache_path(self) -> Path:
         return resolve_cache_dir(self.cache_dir, self.kinds)
 
+    @abc.abstractmethod
     def _dataset(self, splits: tuple[str, ...], train: bool) -> Dataset:
-        raise NotImplementedError
+        """The dataset of the sequences/grasps whose ``split`` is in ``splits``."""
 
     def setup(self, stage: str | None = None) -> None:
         if self.datasets:

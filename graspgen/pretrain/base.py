@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import abc
 import importlib
 import inspect
 from collections.abc import Callable
@@ -60,7 +61,7 @@ def random_mask(
     return ranks < count
 
 
-class PretrainingModule(LightningModule):
+class PretrainingModule(LightningModule, abc.ABC):
     """Base of the pretraining tasks. Subclasses set ``self.backbone`` and implement
     :meth:`compute_losses` returning ``{"loss": total, <term>: value, ...}``.
 
@@ -82,8 +83,9 @@ class PretrainingModule(LightningModule):
         self.warmup_steps = warmup_steps
         self.eval_seed = eval_seed
 
+    @abc.abstractmethod
     def compute_losses(self, batch: dict[str, Tensor], generator: torch.Generator | None) -> dict[str, Tensor]:
-        raise NotImplementedError
+        """The loss terms of one batch: ``{"loss": ..., <term>: ...}`` (scalars)."""
 
     def _set_backbone(self, backbone: nn.Module | dict | None, default: Callable[[], nn.Module]) -> None:
         """Build ``self.backbone`` and save every init argument as a hyper-parameter, the backbone
