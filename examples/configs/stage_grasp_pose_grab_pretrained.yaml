@@ -49,6 +49,8 @@ model:
     # diversity (val/apd, test/apd): K grasps from the prior per object, seeded
     eval_num_samples: 4
     eval_seed: 0
+    # the frame of the training grasps; must equal data.init_args.frame
+    grasp_frame: approach
     backbone_ckpt: runs/pretrain_masked_marker_amass/checkpoints/last.ckpt
     freeze_backbone: false
 data:
@@ -57,4 +59,7 @@ data:
     cache_dir: cache/grab
     batch_size: 64
     num_workers: 4
+    # approach: body centroid -> object along +y (jittered); object: random yaw (yaw_augmentation)
+    frame: approach
+    approach_jitter: 10.0
     yaw_augmentation: true

@@ -38,6 +38,7 @@ from graspgen.data.cache import (
 )
 from graspgen.geometry.frames import (
     FloorTransform,
+    approach_frame,
     canonicalize_motion,
     object_frame,
     to_pelvis_tokens,
@@ -245,24 +246,64 @@ class GraspMotionDataset(MotionClipsDataset):
         return batch
 
 
-class GraspPoseDataset(_BatchedDataset):
-    """Grasps of a grasp_pose cache in the object frame (DESIGN.md §2).
+GRASP_FRAMES = ("approach", "object")
 
-    The object's points are posed with the grasp's object pose; the frame puts the posed points'
-    centroid at x = y = 0 (z kept) and, when ``yaw_augmentation`` and training, rotates markers,
-    points and normals about the vertical axis through the centroid by a uniform random yaw.
+
+class GraspPoseDataset(_BatchedDataset):
+    """Grasps of a grasp_pose cache in the grasp frame the model learns in.
+
+    The object's points are posed with the grasp's object pose. Two frames, both with the posed
+    points' centroid at x = y = 0 (z kept):
+
+    - ``"approach"`` (default): turned about the vertical so that the body centroid → object
+      centroid direction is +y (:func:`graspgen.geometry.approach_frame`); the body always
+      stands at −y. In training the turn is jittered by a uniform ``±approach_jitter`` degrees.
+      A pipeline turns the object into the approach frame of its *start pose* before sampling,
+      so the sampled body stands on the side of the object that faces the start.
+    - ``"object"``: the world orientation kept; with ``yaw_augmentation`` a uniform random yaw
+      in training (the paper's protocol; a VAE whose latent does not carry the yaw then decodes
+      the yaw-average of a body, docs/stages.md).
 
     Batch: ``markers (B, 143, 3)``, ``marker_contact (B, 143)`` float, ``object_points (B, P, 3)``,
     ``object_normals (B, P, 3)``, ``object_contact (B, P)`` float, ``object_height (B,)`` (centroid z),
-    ``object_id (B,)`` int64.
+    ``object_id (B,)`` int64, ``frame_yaw (B,)`` and ``frame_translation (B, 3)`` (the
+    :class:`~graspgen.geometry.FloorTransform` from world to this frame).
     """
 
-    def __init__(self, cache_path: Path, index: np.ndarray, train: bool = False, yaw_augmentation: bool = True) -> None:
+    def __init__(
+        self,
+        cache_path: Path,
+        index: np.ndarray,
+        train: bool = False,
+        yaw_augmentation: bool = True,
+        frame: str = "approach",
+        approach_jitter: float = 10.0,
+    ) -> None:
         super().__init__(cache_path, index, train)
+        if frame not in GRASP_FRAMES:
+            raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         self.yaw_augmentation = yaw_augmentation
+        self.frame = frame
+        self.approach_jitter = float(approach_jitter)
 
     def _open(self) -> GraspPoseCache:
         return GraspPoseCache.open(self.cache_path)
+
+    def grasp_frame(self, points: Tensor, markers: Tensor) -> FloorTransform:
+        """World → this dataset's grasp frame for posed object ``points (B, P, 3)`` and grasp
+        ``markers (B, 143, 3)`` (world)."""
+        b = len(points)
+        if self.frame == "approach":
+            frame = approach_frame(points, markers.mean(dim=1))
+            if self.train and self.approach_jitter > 0:
+                jitter = (torch.rand(b, dtype=points.dtype) * 2 - 1) * math.radians(self.approach_jitter)
+                frame = FloorTransform.from_yaw_translation(frame.yaw + jitter, frame.translation)
+            return frame
+        frame = object_frame(points)
+        if self.train and self.yaw_augmentation:
+            yaw = torch.rand(b, dtype=points.dtype) * (2 * math.pi)
+            frame = FloorTransform.from_yaw_translation(yaw, frame.translation)
+        return frame
 
     def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
         c = self.cache
@@ -271,18 +312,18 @@ class GraspPoseDataset(_BatchedDataset):
         transl = _t(c.object_transl[rows])
         points = _t(c.object_points[oid]) @ rot.transpose(1, 2) + transl[:, None]
         normals = _t(c.object_normals[oid]) @ rot.transpose(1, 2)
-        frame = object_frame(points)
-        if self.train and self.yaw_augmentation:
-            yaw = torch.rand(len(rows), dtype=points.dtype) * (2 * math.pi)
-            frame = FloorTransform.from_yaw_translation(yaw, frame.translation)
+        markers = _t(c.markers[rows])
+        frame = self.grasp_frame(points, markers)
         return {
-            "markers": frame.apply(_t(c.markers[rows])),
+            "markers": frame.apply(markers),
             "marker_contact": _t(c.marker_contact[rows]).float(),
             "object_points": frame.apply(points),
             "object_normals": normals @ frame.rotation.transpose(1, 2),
             "object_contact": _t(c.object_contact[rows]).float(),
             "object_height": points.mean(dim=1)[:, 2],
             "object_id": _t(oid),
+            "frame_yaw": frame.yaw,
+            "frame_translation": frame.translation,
         }
 
 
@@ -450,7 +491,12 @@ class GraspPoseDataModule(_CacheDataModule):
 
     Args:
         cache_dir: a ``grasp_pose`` cache folder or a cache root.
-        yaw_augmentation: random yaw about the object's vertical axis in training batches.
+        frame: ``"approach"`` (body centroid → object along +y; the default) or ``"object"``
+            (world orientation); see :class:`GraspPoseDataset`. The GraspPoseVAE's
+            ``grasp_frame`` must be the same (checked when training starts).
+        yaw_augmentation: random yaw about the object's vertical axis in training batches
+            (``frame="object"`` only).
+        approach_jitter: degrees of uniform yaw jitter of the approach frame in training.
     """
 
     kinds = ("grasp_pose",)
@@ -460,14 +506,20 @@ class GraspPoseDataModule(_CacheDataModule):
         cache_dir: str,
         batch_size: int = 64,
         num_workers: int = 0,
+        frame: str = "approach",
         yaw_augmentation: bool = True,
+        approach_jitter: float = 10.0,
         train_splits: tuple[str, ...] = ("train",),
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
     ) -> None:
         super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        if frame not in GRASP_FRAMES:
+            raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
+        self.frame = frame
         self.yaw_augmentation = yaw_augmentation
+        self.approach_jitter = approach_jitter
         self.save_hyperparameters()
 
     def _dataset(self, splits, train):
@@ -475,7 +527,7 @@ class GraspPoseDataModule(_CacheDataModule):
         cache = GraspPoseCache.open(path)
         split_of_grasp = np.array([g["split"] for g in cache.grasps])
         index = np.flatnonzero(np.isin(split_of_grasp, list(splits))) if len(split_of_grasp) else np.zeros(0, np.int64)
-        return GraspPoseDataset(path, index, train=train, yaw_augmentation=self.yaw_augmentation)
+        return GraspPoseDataset(path, index, train=train, yaw_augmentation=self.yaw_augmentation, frame=self.frame, approach_jitter=self.approach_jitter)
 
 
 def load_object_table(cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048) -> tuple[list[str], np.ndarray]:

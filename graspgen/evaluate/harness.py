@@ -177,7 +177,7 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
     """
     from graspgen.data.cache import GraspPoseCache
     from graspgen.data.datamodules import GraspPoseDataset
-    from graspgen.geometry.frames import object_frame
+    from graspgen.geometry.frames import FloorTransform
 
     pose_dir = Path(pose_dir)
     cache = GraspPoseCache.open(pose_dir)
@@ -187,7 +187,7 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
         raise EvaluationError(f"{pose_dir / 'grasps.json'}: no grasps in the test split")
     object_ids = np.asarray(cache.object_id)
     rows = sorted(rows, key=lambda r: (int(object_ids[r]), r))  # one object per batch: one SDF
-    dataset = GraspPoseDataset(pose_dir, np.asarray(rows, np.int64), train=False)
+    dataset = GraspPoseDataset(pose_dir, np.asarray(rows, np.int64), train=False, frame=getattr(vae, "grasp_frame", "object"))
     hand = load_marker_set(cache.manifest["marker_set"]).right_hand
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
@@ -207,7 +207,7 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
         batch = dataset.fetch(batch_rows)
         rot = torch.from_numpy(np.array(cache.object_rotation[batch_rows]))  # (B, 3, 3)
         transl = torch.from_numpy(np.array(cache.object_transl[batch_rows]))  # (B, 3)
-        frame = object_frame(torch.from_numpy(np.array(cache.object_points[oid]))[None] @ rot.transpose(1, 2) + transl[:, None])
+        frame = FloorTransform.from_yaw_translation(batch["frame_yaw"], batch["frame_translation"])
         if oid not in sdfs:
             sdfs[oid] = _mesh_sdf(pose_dir, cache.objects[oid], device)
 

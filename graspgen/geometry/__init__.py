@@ -5,6 +5,7 @@ The lowest layer of graspgen: it imports nothing else from the package.
 
 from graspgen.geometry.frames import (
     FloorTransform,
+    approach_frame,
     canonicalize_motion,
     forward_direction,
     from_pelvis_tokens,
@@ -33,6 +34,7 @@ __all__ = [
     "linear_interpolation",
     "matrix_to_axis_angle",
     "matrix_to_rot6d",
+    "approach_frame",
     "object_frame",
     "rot6d_to_matrix",
     "rotation_about_z",

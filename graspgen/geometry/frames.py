@@ -19,6 +19,7 @@ __all__ = [
     "forward_direction",
     "canonicalize_motion",
     "object_frame",
+    "approach_frame",
     "to_pelvis_tokens",
     "from_pelvis_tokens",
     "LEFT_HIP",
@@ -124,6 +125,28 @@ def object_frame(object_points: Tensor) -> FloorTransform:
     centroid = object_points.mean(dim=1)
     zero_yaw = torch.zeros(object_points.shape[0], dtype=object_points.dtype, device=object_points.device)
     return FloorTransform.from_yaw_translation(zero_yaw, centroid)
+
+
+def approach_frame(object_points: Tensor, toward: Tensor) -> FloorTransform:
+    """The approach frame: the object frame turned so that the body approaches along +y.
+
+    The object centroid goes to x = y = 0 (z unchanged) and the horizontal direction from
+    ``toward`` (a body's centroid, or the pelvis of the pose the body starts from) to the object
+    centroid becomes +y: the body stands at −y, facing the object. Where ``toward`` lies
+    (almost) above the centroid, the yaw is 0 (the plain :func:`object_frame`).
+
+    Args:
+        object_points: ``(B, P, 3)`` object surface points, world.
+        toward: ``(B, 3)`` the point the body is at, world.
+
+    Returns:
+        A :class:`FloorTransform`; its ``apply`` maps world to the approach frame.
+    """
+    centroid = object_points.mean(dim=1)
+    d = centroid[:, :2] - toward[:, :2]
+    heading = torch.atan2(d[:, 1], d[:, 0])
+    yaw = torch.where(d.norm(dim=-1) > 1e-6, torch.pi / 2 - heading, torch.zeros_like(heading))
+    return FloorTransform.from_yaw_translation(yaw, centroid)
 
 
 def to_pelvis_tokens(joints: Tensor) -> Tensor:

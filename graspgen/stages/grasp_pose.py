@@ -199,6 +199,10 @@ class GraspPoseVAE(StageModule):
         eval_num_samples: grasps drawn from the prior per validation/test object for the
             diversity metric ``apd`` (metres; 0 or 1 turns it off).
         eval_seed: seed of those draws (the same every epoch, so ``val/apd`` curves compare).
+        grasp_frame: the frame of the training grasps, ``"approach"`` (the body approaches the
+            object along +y; the default) or ``"object"`` (random yaw); it must equal the
+            ``GraspPoseDataModule(frame=...)`` it trains on, and tells
+            :class:`graspgen.GraspPipeline` how to present an object for sampling.
         backbone_ckpt: a ``MaskedMarkerPretraining`` checkpoint (``backbone.*`` keys, strict; not
             saved as a hyperparameter).
         freeze_backbone: keep the refiner fixed.
@@ -237,11 +241,15 @@ class GraspPoseVAE(StageModule):
         lr_gamma: float = 0.5,
         eval_num_samples: int = 4,
         eval_seed: int = 0,
+        grasp_frame: str = "approach",
         backbone_ckpt: str | None = None,
         freeze_backbone: bool = False,
     ) -> None:
         super().__init__()
+        if grasp_frame not in ("approach", "object"):
+            raise ValueError(f"grasp_frame must be 'approach' or 'object', got {grasp_frame!r}")
         self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.grasp_frame = grasp_frame
         markers = load_marker_set(marker_set)
         self.num_markers = n = len(markers)
         self.latent_dim = latent_dim
@@ -442,6 +450,14 @@ class GraspPoseVAE(StageModule):
             marker_contact=torch.sigmoid(out.marker_contact_logits).view(b, num_samples, self.num_markers),
             object_contact=torch.sigmoid(out.object_contact_logits).view(b, num_samples, p),
         )
+
+    def on_fit_start(self) -> None:
+        frame = getattr(getattr(self.trainer, "datamodule", None), "frame", None)
+        if frame is not None and frame != self.grasp_frame:
+            raise ValueError(
+                f"GraspPoseVAE(grasp_frame={self.grasp_frame!r}) is trained on GraspPoseDataModule(frame={frame!r}); "
+                "set both to the same frame"
+            )
 
     # ---- losses ---------------------------------------------------------------------------
     def kl_weight(self) -> float:

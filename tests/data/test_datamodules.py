@@ -91,7 +91,7 @@ def test_val_falls_back_to_test(tiny_cache_root, caplog):
 
 
 def test_grasp_pose_datamodule(tiny_cache_root):
-    dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, yaw_augmentation=False)
+    dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, frame="object", yaw_augmentation=False)
     dm.setup("fit")
     batch = next(iter(dm.train_dataloader()))
     assert batch["markers"].shape == (2, 143, 3) and batch["marker_contact"].shape == (2, 143)
@@ -116,8 +116,8 @@ def test_grasp_pose_datamodule(tiny_cache_root):
 
 
 def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
-    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, yaw_augmentation=False)
-    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, yaw_augmentation=True)
+    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False)
+    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=True)
     plain.setup(), aug.setup()
     a, b = plain.datasets["train"].__getitems__([0, 1, 2]), aug.datasets["train"].__getitems__([0, 1, 2])
     assert not torch.allclose(a["markers"], b["markers"], atol=1e-3)
@@ -127,6 +127,31 @@ def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
     torch.testing.assert_close(a["object_contact"], b["object_contact"])
     # Validation batches are not augmented.
     torch.testing.assert_close(plain.datasets["test"][0]["markers"], aug.datasets["test"][0]["markers"])
+
+
+@pytest.mark.parametrize("jitter", [0.0, 10.0])
+def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
+    """The approach frame is the object frame turned so that the body centroid lies on −y."""
+    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False)
+    approach = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, approach_jitter=jitter)
+    assert approach.frame == "approach"  # the default
+    plain.setup(), approach.setup()
+    rows = [0, 1, 2]
+    a, b = plain.datasets["train"].__getitems__(rows), approach.datasets["train"].__getitems__(rows)
+    centroid = b["markers"].mean(1)
+    angle = torch.rad2deg(torch.atan2(centroid[:, 0], -centroid[:, 1]))  # 0 when the body is at −y
+    assert (centroid[:, 1] < 0).all() and (angle.abs() <= jitter + 1e-3).all()
+    # a rotation about the vertical through the object centroid: heights and radii kept
+    torch.testing.assert_close(a["markers"][..., 2], b["markers"][..., 2])
+    torch.testing.assert_close(a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(b["object_points"].mean(1)[:, :2], torch.zeros(3, 2), atol=1e-5, rtol=0)
+    # the returned transform maps world to the frame
+    frame = FloorTransform.from_yaw_translation(b["frame_yaw"], b["frame_translation"])
+    cache = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    world = torch.from_numpy(np.asarray(cache.markers[approach.datasets["train"].index[rows]]))
+    torch.testing.assert_close(frame.apply(world), b["markers"], atol=1e-5, rtol=0)
+    # evaluation batches are never jittered
+    torch.testing.assert_close(approach.datasets["test"][0]["markers"][..., :2].mean(0)[0], torch.tensor(0.0), atol=1e-5, rtol=0)
 
 
 def test_grasp_motion_datamodule(tiny_cache_root):
