@@ -7,12 +7,12 @@ sub-packages show the architecture (docs/architecture.md).
 from __future__ import annotations
 
 __version__ = "0.1.0"
-__all__ = ["GraspMotion", "GraspPipeline", "__version__"]
+__all__ = ["GraspMotion", "GraspObject", "GraspPipeline", "__version__"]
 
 
 def __getattr__(name: str):
     # Imported on first use so that `import graspgen` (and `graspgen --help`) stays light.
-    if name in ("GraspPipeline", "GraspMotion"):
+    if name in ("GraspPipeline", "GraspMotion", "GraspObject"):
         from graspgen import pipeline
 
         return getattr(pipeline, name)

@@ -1,86 +1,98 @@
-"""``GraspPipeline``: the three stages chained into whole-body grasping motions."""
+"""``GraspPipeline``: the three stages chained into whole-body grasping motions (docs/pipeline.md)."""
 
 from __future__ import annotations
 
+import math
 import os
-from dataclasses import dataclass, field
+import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import Tensor, nn
 
-from graspgen.geometry.frames import object_frame
+from graspgen.body.joints import NUM_JOINTS
+from graspgen.body.markers import load_marker_set
+from graspgen.geometry.frames import approach_frame, object_frame
+from graspgen.metrics.plausibility import BodyReference, PlausibilityThresholds, check_motion
+from graspgen.pipeline.motion import GraspMotion
+from graspgen.pipeline.objects import GraspObject, as_tensor
+from graspgen.pipeline.placement import RankingWeights, blend_into, grasp_scores, turn_to_face
 
-__all__ = ["GraspMotion", "GraspPipeline"]
+__all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS"]
+
+NUM_MARKERS = 143
+PLACEMENTS = ("facing", "sampled")
 
 
-@dataclass
-class GraspMotion:
-    """K generated grasping motions for one object and one start pose (world coordinates).
-
-    Attributes:
-        markers: ``(K, T, 143, 3)`` the lifted markers of every frame.
-        joints: ``(K, T, 22, 3)`` the infilled joints.
-        grasp_markers: ``(K, 143, 3)`` the grasp poses the motions end at (GraspPoseVAE output).
-        grasp_joints: ``(K, 22, 3)`` their joints (marker→joint regressor).
-        marker_contact: ``(K, 143)`` predicted marker contact probabilities at the grasp.
-        object_contact: ``(K, P)`` predicted object-point contact probabilities.
-        object_points: ``(P, 3)`` the object points the poses were generated for.
-        start_joints: ``(22, 3)``.
-        fps: frame rate of ``markers``/``joints``.
-    """
-
-    markers: Tensor
-    joints: Tensor
-    grasp_markers: Tensor
-    grasp_joints: Tensor
-    marker_contact: Tensor
-    object_contact: Tensor
-    object_points: Tensor
-    start_joints: Tensor
-    fps: float = 30.0
-    metadata: dict = field(default_factory=dict)
-
-    @property
-    def num_samples(self) -> int:
-        return self.markers.shape[0]
-
-    @property
-    def num_frames(self) -> int:
-        return self.markers.shape[1]
-
-    def to(self, *args, **kwargs) -> GraspMotion:
-        moved = {k: v.to(*args, **kwargs) if isinstance(v, Tensor) else v for k, v in self.__dict__.items()}
-        return GraspMotion(**moved)
+class PlausibilityWarning(UserWarning):
+    """A generated sample, or the scene it was asked for, looks physically off."""
 
 
 class GraspPipeline(nn.Module):
     """Object + start pose → K whole-body grasping motions.
 
-    1. ``pose.sample`` draws K grasp poses (143 markers) in the object frame (centroid at
-       x = y = 0), which go back to the world;
-    2. ``marker_to_joints`` turns them into 22 joints;
-    3. ``infill.infill`` generates the T-frame joint motion from the start joints to each grasp;
-    4. ``liftup.lift`` lifts every frame back to 143 markers.
+    1. the object is presented to the grasp sampler in its grasp frame — for an
+       ``"approach"``-frame GraspPoseVAE turned so that the start pose lies at −y — and
+       ``oversample × K`` grasp poses (143 markers) are drawn and put back in the world;
+    2. **placement** (``"facing"``): each grasp is turned about the vertical axis through the
+       object's centroid so that its body stands on the side of the object that faces the start;
+    3. **ranking**: the ``K`` grasps with the best physical score are kept
+       (:func:`graspgen.pipeline.placement.grasp_scores`), best first;
+    4. ``marker_to_joints`` gives their 22 joints; ``infill.infill`` generates the T-frame joint
+       motion from the start joints to each grasp; ``liftup.lift`` lifts every frame to 143
+       markers, and the last ``blend_frames`` frames are blended into the grasp markers so that
+       the motion ends exactly in the generated grasp (and, when the start is given as markers,
+       starts exactly in it);
+    5. **plausibility checks** of every motion go to ``metadata`` and warn
+       (:class:`PlausibilityWarning`) when a sample fails one.
 
-    Any stage may be replaced by a module with the same method (``sample``, ``infill``, ``lift``,
-    and a callable ``(B, 143, 3) → (B, 22, 3)`` for the regressor).
+    Any stage may be replaced by an object with the same method
+    (:mod:`graspgen.pipeline.protocols`: ``sample``, ``infill``, ``lift``, and a callable
+    ``(B, 143, 3) → (B, 22, 3)`` for the regressor).
 
     Args:
-        pose: a :class:`graspgen.stages.GraspPoseVAE` (or compatible).
-        infill: a :class:`graspgen.stages.TemporalInfilling` (or compatible).
-        liftup: a :class:`graspgen.stages.LiftUp` (or compatible).
-        marker_to_joints: the marker→joint regressor.
+        pose: a :class:`graspgen.stages.GraspPoseVAE` (or a ``GraspSampler``).
+        infill: a :class:`graspgen.stages.TemporalInfilling` (or a ``MotionInfiller``).
+        liftup: a :class:`graspgen.stages.LiftUp` (or a ``MarkerLifter``).
+        marker_to_joints: the marker→joint regressor (``MarkerRegressor``).
+        reference: the training data's body proportions and ranges for the checks and the
+            ranking (:meth:`BodyReference.from_motion_cache`); ``None``: the start pose's own.
+        standing_body: canonical ``(joints (22, 3), markers (143, 3))`` of a standing body of
+            the training data, for :meth:`standing_start`; ``None``: the built-in body's.
+        blend_frames: frames over which LiftUp's output is blended into the grasp (10).
+        ranking: the weights of the grasp ranking.
+        thresholds: the plausibility thresholds.
+        fps: frame rate of the motions.
     """
 
-    def __init__(self, pose: nn.Module, infill: nn.Module, liftup: nn.Module, marker_to_joints: nn.Module) -> None:
+    def __init__(
+        self,
+        pose: nn.Module,
+        infill: nn.Module,
+        liftup: nn.Module,
+        marker_to_joints: nn.Module,
+        reference: BodyReference | None = None,
+        standing_body: tuple[Tensor, Tensor] | None = None,
+        blend_frames: int = 10,
+        ranking: RankingWeights | None = None,
+        thresholds: PlausibilityThresholds | None = None,
+        fps: float = 30.0,
+    ) -> None:
         super().__init__()
         self.pose = pose
         self.infill = infill
         self.liftup = liftup
         self.marker_to_joints = marker_to_joints
+        self.reference = reference
+        self.standing_body = standing_body
+        self.blend_frames = blend_frames
+        self.ranking = ranking or RankingWeights()
+        self.thresholds = thresholds or PlausibilityThresholds()
+        self.fps = fps
+        self.info: dict = {}  # what the pipeline was loaded from (checkpoints, manifest)
 
+    # ---- construction ---------------------------------------------------------------------
     @classmethod
     def from_checkpoints(
         cls,
@@ -89,74 +101,283 @@ class GraspPipeline(nn.Module):
         liftup_ckpt: str | os.PathLike,
         regressor: str | os.PathLike,
         map_location: str | torch.device = "cpu",
+        **kwargs,
     ) -> GraspPipeline:
         """Load the three stages from their checkpoints (``weights_only=True``) and the regressor.
 
         Args:
             pose_ckpt, infill_ckpt, liftup_ckpt: checkpoints of :class:`GraspPoseVAE`,
                 :class:`TemporalInfilling` and :class:`LiftUp` (``graspgen fit`` or the demo).
-            regressor: a cache folder holding ``joint_regressor.npy`` (every preprocessed or
-                synthetic cache) or that ``.npy`` file itself.
+            regressor: a cache folder holding ``joint_regressor.npy`` or that ``.npy`` file.
+            kwargs: the other constructor arguments (``reference``, ``blend_frames``, ...).
+
+        Raises:
+            FileNotFoundError: a missing file.
+            graspgen.stages.StageCheckpointError: a checkpoint of the wrong stage.
         """
-        from graspgen.data.regressor import JointRegressor, MarkerToJoints
-        from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
+        from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling, load_stage_checkpoint
 
-        stages = []
-        for stage_cls, path in ((GraspPoseVAE, pose_ckpt), (TemporalInfilling, infill_ckpt), (LiftUp, liftup_ckpt)):
-            if not Path(path).is_file():
-                raise FileNotFoundError(f"{stage_cls.__name__} checkpoint not found: {path}")
-            stages.append(stage_cls.load_from_checkpoint(path, map_location=map_location, weights_only=True).eval())
-        regressor = Path(regressor)
-        weights = np.load(regressor, allow_pickle=False) if regressor.suffix == ".npy" else JointRegressor.load(regressor).weights
-        return cls(*stages, MarkerToJoints(weights)).to(map_location).eval()
+        stages = [
+            load_stage_checkpoint(stage_cls, path, map_location)
+            for stage_cls, path in ((GraspPoseVAE, pose_ckpt), (TemporalInfilling, infill_ckpt), (LiftUp, liftup_ckpt))
+        ]
+        pipe = cls(*stages, load_regressor(regressor), **kwargs).to(map_location).eval()
+        pipe.info = {"checkpoints": {"pose": str(pose_ckpt), "infill": str(infill_ckpt), "liftup": str(liftup_ckpt)}, "regressor": str(regressor)}
+        return pipe
 
+    def save(self, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None) -> Path:
+        """Write the pipeline as one bundle folder (see :mod:`graspgen.pipeline.bundle`)."""
+        from graspgen.pipeline.bundle import save_bundle
+
+        return save_bundle(self, directory, training_data=training_data, settings=settings)
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> GraspPipeline:
+        """Read a bundle written by :meth:`save` (or a folder holding ``grasp_pose.ckpt``,
+        ``infilling.ckpt``, ``liftup.ckpt`` and ``joint_regressor.npy``)."""
+        from graspgen.pipeline.bundle import load_bundle
+
+        return load_bundle(directory, map_location=map_location)
+
+    @property
+    def device(self) -> torch.device:
+        for module in (self.pose, self.infill, self.liftup, self.marker_to_joints):
+            if isinstance(module, nn.Module):
+                for p in module.parameters():
+                    return p.device
+                for b in module.buffers():
+                    return b.device
+        return torch.device("cpu")
+
+    # ---- inputs ---------------------------------------------------------------------------
+    def start_from(self, start_pose, body_model: nn.Module | None = None) -> tuple[Tensor, Tensor | None]:
+        """A start pose in any accepted form → ``(joints (S, 22, 3), markers (S, 143, 3) | None)``.
+
+        Accepted: joints ``(22, 3)`` / ``(S, 22, 3)``, markers ``(143, 3)`` / ``(S, 143, 3)``
+        (joints through the regressor), numpy or torch; or a dict of SMPL-X parameters
+        (``global_orient``, ``body_pose``, ``transl``, ``betas``, ...) with ``body_model``
+        (e.g. :class:`graspgen.body.SMPLXBody`).
+        """
+        if isinstance(start_pose, dict):
+            if body_model is None:
+                raise ValueError("start_pose given as body-model parameters: pass body_model= (e.g. graspgen.body.SMPLXBody(model_dir))")
+            params = {k: as_tensor(v, f"start_pose[{k!r}]") for k, v in start_pose.items()}
+            params = {k: v[None] if v.dim() == 1 else v for k, v in params.items()}
+            with torch.no_grad():
+                out = body_model(**params)
+            return self._check_start(out.joints, "start_pose joints"), self._check_start(out.markers, "start_pose markers")
+        x = as_tensor(start_pose, "start_pose")
+        if x.dim() == 2:
+            x = x[None]
+        if x.dim() != 3 or x.shape[-1] != 3 or x.shape[1] not in (NUM_JOINTS, NUM_MARKERS):
+            raise ValueError(
+                f"start_pose must be joints ({NUM_JOINTS}, 3) or markers ({NUM_MARKERS}, 3), optionally with a "
+                f"leading batch dimension, got shape {tuple(x.shape)}"
+            )
+        x = self._check_start(x, "start_pose")
+        if x.shape[1] == NUM_MARKERS:
+            with torch.no_grad():
+                joints = self.marker_to_joints(x.to(self.device)).to(x)
+            return joints, x
+        return x, None
+
+    @staticmethod
+    def _check_start(x: Tensor, name: str) -> Tensor:
+        if not torch.isfinite(x).all():
+            raise ValueError(f"{name} contains NaN or inf values")
+        return x.float()
+
+    def standing_start(self, obj: GraspObject, distance: float = 1.0, angle_deg: float = 0.0) -> tuple[Tensor, Tensor]:
+        """A standing start pose ``distance`` m from the object's centroid at ``angle_deg``
+        (counter-clockwise from +x), facing it: ``(joints (22, 3), markers (143, 3))``."""
+        from graspgen.pipeline.placement import standing_pose
+
+        return standing_pose(obj.centroid, distance, angle_deg, self.standing_body)
+
+    def _reference(self, start_joints: Tensor, start_markers: Tensor | None) -> BodyReference:
+        if self.reference is not None:
+            return self.reference
+        markers = start_markers[0] if start_markers is not None else None
+        if markers is None:
+            with torch.no_grad():
+                markers = self.liftup.lift(start_joints[:1].to(self.device)).to(start_joints)[0]
+        return BodyReference.from_pose(start_joints[0], markers)
+
+    def _check_scene(self, obj: GraspObject, start_joints: Tensor, reference: BodyReference) -> list[str]:
+        """Errors for impossible scenes, warnings (returned and issued) for unusual ones."""
+        notes = []
+        lowest = float(obj.points[:, 2].min())
+        if lowest < -0.02:
+            raise ValueError(f"the object lies below the floor (lowest surface point z = {lowest:.3f} m; the floor is z = 0, z-up)")
+        height = float(obj.centroid[2])
+        low, high = reference.object_height_range
+        if not (low - 0.15 <= height <= high + 0.15):
+            notes.append(f"object centroid height {height:.2f} m is outside what the training grasps reach ({low:.2f}–{high:.2f} m): out of reach")
+        dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
+        if float(dist.max()) > reference.max_start_distance + 0.25:
+            notes.append(
+                f"start pose {float(dist.max()):.2f} m from the object: farther than the training clips cover in "
+                f"2 s ({reference.max_start_distance:.2f} m); the motion will have to hurry"
+            )
+        if float(dist.min()) < 0.15:
+            notes.append(f"start pelvis only {float(dist.min()):.2f} m from the object centroid (standing in it?)")
+        feet = start_joints[:, [7, 8, 10, 11], 2].amin(dim=-1)
+        if float(feet.min()) < -0.05 or float(feet.max()) > 0.25:
+            notes.append(f"the start pose is not standing on the floor (lowest foot joint z = {float(feet.min()):.3f} m)")
+        for note in notes:
+            warnings.warn(note, PlausibilityWarning, stacklevel=3)
+        return notes
+
+    # ---- generation -----------------------------------------------------------------------
     @torch.no_grad()
     def generate(
         self,
-        object_points: Tensor,
-        object_normals: Tensor,
-        start_joints: Tensor,
+        object,
+        start_pose,
         num_samples: int = 4,
+        *,
+        object_normals=None,
+        object_pose=None,
+        placement: str = "facing",
+        oversample: int = 4,
         generator: torch.Generator | None = None,
+        body_model: nn.Module | None = None,
+        warn: bool = True,
     ) -> GraspMotion:
-        """Generate ``num_samples`` grasping motions.
+        """Generate ``num_samples`` grasping motions towards an object.
 
         Args:
-            object_points: ``(P, 3)`` object surface points, world (P = 2048 for the default models).
-            object_normals: ``(P, 3)`` unit normals.
-            start_joints: ``(22, 3)`` the start pose's joints, world, standing on the floor.
+            object: a mesh path or :class:`trimesh.Trimesh` (world, metres, z-up), a
+                ``(points (P, 3), normals (P, 3))`` pair, points with ``object_normals``, or a
+                :class:`GraspObject`; numpy or torch.
+            start_pose: joints ``(22, 3)``, markers ``(143, 3)`` or SMPL-X parameters (with
+                ``body_model``); a leading batch of 1 or ``K`` (one start per motion).
             num_samples: K.
+            object_pose: ``(4, 4)`` or ``(R, t)`` applied to the object first.
+            placement: ``"facing"`` (each grasp turned about the object's vertical axis so that
+                its body stands on the side facing the start pose) or ``"sampled"`` (as sampled).
+            oversample: grasps drawn per kept grasp; the best ``K`` by physical score are kept.
             generator: for reproducible samples.
+            warn: issue :class:`PlausibilityWarning` for unusual scenes and failing samples.
 
         Returns:
-            :class:`GraspMotion`.
+            :class:`GraspMotion`; ``metadata`` holds the settings, per-sample ``scores`` and
+            ``plausibility``, and the scene ``warnings``.
         """
-        if object_points.dim() != 2 or object_points.shape[-1] != 3:
-            raise ValueError(f"object_points must be (P, 3), got {tuple(object_points.shape)}")
-        if object_normals.shape != object_points.shape:
-            raise ValueError(f"object_normals must be {tuple(object_points.shape)} like object_points, got {tuple(object_normals.shape)}")
-        if start_joints.shape != (22, 3):
-            raise ValueError(f"start_joints must be (22, 3), got {tuple(start_joints.shape)}")
-        device = next(self.parameters()).device
-        points, normals, start = (x.to(device=device, dtype=torch.float32) for x in (object_points, object_normals, start_joints))
-        k = num_samples
+        if placement not in PLACEMENTS:
+            raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+        if num_samples < 1 or oversample < 1:
+            raise ValueError(f"num_samples and oversample must be >= 1, got {num_samples} and {oversample}")
+        obj = GraspObject.coerce(object, normals=object_normals, pose=object_pose)
+        start_joints, start_markers = self.start_from(start_pose, body_model)
+        k, s = num_samples, len(start_joints)
+        if s not in (1, k):
+            raise ValueError(f"start_pose has a batch of {s}: give one start pose or one per motion (num_samples = {k})")
+        reference = self._reference(start_joints, start_markers)
+        with warnings.catch_warnings():
+            if not warn:
+                warnings.simplefilter("ignore", PlausibilityWarning)
+            notes = self._check_scene(obj, start_joints, reference)
 
-        frame = object_frame(points[None])
-        local_points = frame.apply(points[None])
-        height = points.mean(0)[2:3]
-        grasp = self.pose.sample(local_points, normals[None], height, num_samples=k, generator=generator)
-        grasp_markers = frame.invert(grasp.markers.reshape(1, -1, 3)).reshape(k, -1, 3)
-        grasp_joints = self.marker_to_joints(grasp_markers)
+        device = self.device
+        dev_obj = obj.to(device)
+        start_j = start_joints.to(device)
+        per_start = k // s  # kept grasps per start pose
+        drawn = per_start * oversample
+        grasp, contact_m, contact_o, scores = self._sample_grasps(dev_obj, start_j, drawn, per_start, placement, reference, generator)
+        starts = start_j.expand(k, -1, -1) if s == 1 else start_j
+        grasp_joints = self.marker_to_joints(grasp)
+        joints = self.infill.infill(starts, grasp_joints)
+        markers = blend_into(self.liftup.lift(joints), grasp, self.blend_frames, at="end")
+        if start_markers is not None:
+            markers = blend_into(markers, start_markers.to(device).expand(k, -1, -1), self.blend_frames, at="start")
 
-        joints = self.infill.infill(start.expand(k, -1, -1), grasp_joints)
-        markers = self.liftup.lift(joints)
+        plausibility = check_motion(joints, markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps)
+        failing = [(i, r["failed"]) for i, r in enumerate(plausibility) if r["failed"]]
+        if warn and failing:
+            text = "; ".join(f"sample {i}: {', '.join(f)}" for i, f in failing)
+            warnings.warn(f"{len(failing)} of {k} generated motions fail plausibility checks ({text})", PlausibilityWarning, stacklevel=2)
+        metadata = {
+            **self.info,
+            "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "blend_frames": self.blend_frames,
+                         "grasp_frame": getattr(self.pose, "grasp_frame", "object"), "seed": generator.initial_seed() if generator is not None else None},
+            "object": obj.name,
+            "reference": reference.to_dict(),
+            "scores": scores,
+            "plausibility": plausibility,
+            "warnings": notes,
+        }  # fmt: skip
         return GraspMotion(
             markers=markers,
             joints=joints,
-            grasp_markers=grasp_markers,
+            grasp_markers=grasp,
             grasp_joints=grasp_joints,
-            marker_contact=grasp.marker_contact.reshape(k, -1),
-            object_contact=grasp.object_contact.reshape(k, -1),
-            object_points=points,
-            start_joints=start,
+            marker_contact=contact_m,
+            object_contact=contact_o,
+            object_points=dev_obj.points,
+            start_joints=start_j[0] if s == 1 else start_j,
+            object_vertices=dev_obj.vertices,
+            object_faces=dev_obj.faces,
+            fps=self.fps,
+            metadata=metadata,
         )
+
+    def _sample_grasps(self, obj: GraspObject, start_joints: Tensor, drawn: int, keep: int, placement: str, reference: BodyReference, generator):
+        """``drawn`` grasps per start pose, placed and ranked; the best ``keep`` of each.
+
+        Returns ``(markers (S·keep, 143, 3), marker contact (S·keep, 143), object contact
+        (S·keep, P), scores: a list of dicts)``, world.
+        """
+        s = len(start_joints)
+        points = obj.points.expand(s, -1, -1)
+        pelvis = start_joints[:, 0]
+        if getattr(self.pose, "grasp_frame", "object") == "approach":
+            frame = approach_frame(points, pelvis)
+        else:
+            frame = object_frame(points)
+        local = frame.apply(points)
+        normals = obj.normals.expand(s, -1, -1) @ frame.rotation.transpose(1, 2)
+        out = self.pose.sample(local, normals, points.mean(dim=1)[:, 2], num_samples=drawn, generator=generator)
+        markers = frame.invert(out.markers.reshape(s, drawn * NUM_MARKERS, 3)).reshape(s * drawn, NUM_MARKERS, 3)
+        targets = pelvis.repeat_interleave(drawn, dim=0)
+        yaw = torch.zeros(len(markers), device=markers.device)
+        if placement == "facing":
+            markers, yaw = turn_to_face(markers, self.marker_to_joints(markers)[:, 0], obj.centroid, targets)
+        terms = grasp_scores(markers, self.marker_to_joints(markers), obj.points, obj.normals, reference, self.ranking)
+        score = terms["score"].view(s, drawn)
+        best = score.argsort(dim=1, stable=True)[:, :keep]  # (S, keep)
+        rows = (best + torch.arange(s, device=best.device)[:, None] * drawn).reshape(-1)
+        scores = [
+            {**{name: float(v[r]) for name, v in terms.items()}, "placement_turn_deg": math.degrees(float(yaw[r])), "rank_of": drawn}
+            for r in rows.tolist()
+        ]
+        return (
+            markers[rows],
+            out.marker_contact.reshape(s * drawn, -1)[rows],
+            out.object_contact.reshape(s * drawn, -1)[rows],
+            scores,
+        )
+
+
+def load_regressor(regressor) -> nn.Module:
+    """A :class:`~graspgen.data.regressor.MarkerToJoints` from a ``joint_regressor.npy`` file or a
+    folder holding one (a cache or a bundle), or an ``(22, 143)`` array."""
+    from graspgen.data.regressor import REGRESSOR_FILE, MarkerToJoints
+
+    if isinstance(regressor, nn.Module):
+        return regressor
+    if isinstance(regressor, np.ndarray | Tensor):
+        weights = np.asarray(regressor.detach().cpu() if isinstance(regressor, Tensor) else regressor)
+        source = "array"
+    else:
+        path = Path(regressor)
+        path = path / REGRESSOR_FILE if path.is_dir() else path
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"marker→joint regressor not found: {path} (fit one with graspgen.data.regressor.fit_and_save_regressor(<cache>))"
+            )
+        weights = np.load(path, allow_pickle=False)
+        source = str(path)
+    if weights.shape != (NUM_JOINTS, len(load_marker_set())):
+        raise ValueError(f"{source}: a marker→joint regressor must be ({NUM_JOINTS}, {len(load_marker_set())}), got {weights.shape}")
+    return MarkerToJoints(weights)

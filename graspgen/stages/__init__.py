@@ -14,6 +14,11 @@ from graspgen.stages.backbone import (
     load_backbone,
     read_backbone_state,
 )
+from graspgen.stages.checkpoints import (
+    StageCheckpointError,
+    load_stage_checkpoint,
+    save_stage_checkpoint,
+)
 from graspgen.stages.grasp_pose import GraspPoseOutput, GraspPoseVAE
 from graspgen.stages.infilling import TemporalInfilling
 from graspgen.stages.liftup import LiftUp
@@ -23,8 +28,11 @@ __all__ = [
     "GraspPoseOutput",
     "GraspPoseVAE",
     "LiftUp",
+    "StageCheckpointError",
     "TemporalInfilling",
     "freeze_module",
     "load_backbone",
+    "load_stage_checkpoint",
     "read_backbone_state",
+    "save_stage_checkpoint",
 ]

@@ -25,7 +25,8 @@ Losses (SAGA): hand-weighted L1 on markers (finger and palm markers ×3), BCE on
 predicted and GT signed distances marker → object and object → marker, gated by the predicted
 contact probabilities (gates detached, so the model cannot lower the term by predicting no
 contact). Signed distances use the nearest object point and its normal (exact enough near the
-surface, differentiable in the marker positions; see :func:`marker_to_object_distance`).
+surface, differentiable in the marker positions; see
+:func:`graspgen.geometry.surface.marker_to_object_distance`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set
+from graspgen.geometry.surface import marker_to_object_distance, object_to_marker_distance
 from graspgen.metrics import APD
 from graspgen.nn.backbones import MaskedMarkerTransformer
 from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
@@ -114,53 +116,6 @@ class ObjectContext:
     def repeat_interleave(self, k: int) -> ObjectContext:
         """Each sample repeated ``k`` times along the batch: ``B → B·k``."""
         return ObjectContext(*(t.repeat_interleave(k, dim=0) for t in vars(self).values()))
-
-
-def _safe_norm(x: Tensor, eps: float = 1e-12) -> Tensor:
-    return (x.pow(2).sum(-1) + eps).sqrt()  # finite gradient at 0
-
-
-def _sign(x: Tensor) -> Tensor:
-    return torch.where(x < 0, -torch.ones_like(x), torch.ones_like(x))
-
-
-def marker_to_object_distance(markers: Tensor, points: Tensor, normals: Tensor) -> Tensor:
-    """Signed distance of each marker to the object, from its nearest surface point.
-
-    ``d = ‖m − p‖ · sign((m − p)·n)`` with ``p, n`` the nearest object point and its outward
-    normal: negative inside. The nearest point is picked without gradient; ``d`` is
-    differentiable in ``m``.
-
-    Args:
-        markers: ``(B, N, 3)``.
-        points, normals: ``(B, P, 3)``.
-
-    Returns:
-        ``(B, N)``.
-    """
-    with torch.no_grad():
-        nearest = torch.cdist(markers, points).argmin(-1)  # (B, N)
-    diff = markers - gather_points(points, nearest)
-    return _safe_norm(diff) * _sign((diff * gather_points(normals, nearest)).sum(-1))
-
-
-def object_to_marker_distance(points: Tensor, normals: Tensor, markers: Tensor) -> Tensor:
-    """Signed distance from each object point to its nearest marker.
-
-    ``d = ‖m − p‖ · sign((m − p)·n_p)``: negative when the nearest marker lies behind the
-    point's tangent plane (inside the object). Differentiable in the markers.
-
-    Args:
-        points, normals: ``(B, P, 3)``.
-        markers: ``(B, N, 3)``.
-
-    Returns:
-        ``(B, P)``.
-    """
-    with torch.no_grad():
-        nearest = torch.cdist(points, markers).argmin(-1)  # (B, P)
-    diff = gather_points(markers, nearest) - points
-    return _safe_norm(diff) * _sign((diff * normals).sum(-1))
 
 
 def kl_annealing_weight(epoch: int, kl_max: float = 0.5, kl_anneal_epochs: int = 100) -> float:

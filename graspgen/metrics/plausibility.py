@@ -1,0 +1,249 @@
+"""Plausibility checks of generated bodies and motions: do they look like the training data?
+
+The paper's metrics (ADE, skating, PSKL, contact, penetration) do not notice a body that
+shrinks, grows or floats: a body that rises 13 cm off the floor even scores *better* on foot
+skating. These checks compare each sample with a :class:`BodyReference` (the training data's
+proportions and ranges, or the start pose's) and flag what is off. Pure functions over tensors;
+:func:`check_motion` bundles them per sample. Definitions and thresholds: docs/metrics.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor
+
+from graspgen.body.joints import JOINT_PARENTS, NUM_JOINTS
+from graspgen.body.markers import load_marker_set
+from graspgen.geometry.surface import marker_to_object_distance
+
+__all__ = [
+    "BONES",
+    "BodyReference",
+    "PlausibilityThresholds",
+    "bone_lengths",
+    "shoulder_width",
+    "foot_height",
+    "pelvis_speed",
+    "hand_object_distance",
+    "body_markers_inside",
+    "check_motion",
+]
+
+#: ``(parent, child)`` of the 21 bones of the 22-joint skeleton.
+BONES: tuple[tuple[int, int], ...] = tuple((p, c) for c, p in enumerate(JOINT_PARENTS) if p >= 0)
+LEFT_SHOULDER, RIGHT_SHOULDER = 16, 17
+
+
+def bone_lengths(joints: Tensor) -> Tensor:
+    """``(..., 22, 3)`` joints → ``(..., 21)`` bone lengths (metres), in :data:`BONES` order."""
+    parents = torch.tensor([p for p, _ in BONES], device=joints.device)
+    children = torch.tensor([c for _, c in BONES], device=joints.device)
+    return (joints[..., children, :] - joints[..., parents, :]).norm(dim=-1)
+
+
+def shoulder_width(joints: Tensor) -> Tensor:
+    """``(..., 22, 3)`` → ``(...)``: distance between the shoulder joints (16, 17)."""
+    return (joints[..., LEFT_SHOULDER, :] - joints[..., RIGHT_SHOULDER, :]).norm(dim=-1)
+
+
+def foot_height(markers: Tensor, marker_set: str = "f15_p22") -> Tensor:
+    """``(..., 143, 3)`` → ``(...)``: height of the lowest foot marker (heels, toes, MT1/5)."""
+    return markers[..., load_marker_set(marker_set).feet, 2].amin(dim=-1)
+
+
+def pelvis_speed(joints: Tensor, fps: float = 30.0) -> Tensor:
+    """``(..., T, 22, 3)`` → ``(..., T − 1)``: pelvis speed in m/s between consecutive frames."""
+    return (joints[..., 1:, 0, :] - joints[..., :-1, 0, :]).norm(dim=-1) * fps
+
+
+def hand_object_distance(markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22") -> Tensor:
+    """``markers (B, 143, 3)`` and the object ``points, normals (P, 3)`` → ``(B,)``: the
+    smallest unsigned distance from a right-hand marker to the object surface (metres)."""
+    hand = markers[:, load_marker_set(marker_set).right_hand]
+    d = marker_to_object_distance(hand, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
+    return d.abs().amin(dim=-1)
+
+
+def body_markers_inside(markers: Tensor, points: Tensor, normals: Tensor, margin: float = 0.005, marker_set: str = "f15_p22") -> Tensor:
+    """``(B, 143, 3)`` → ``(B,)`` int: markers other than the hands' (fingers, palm, hand
+    groups) that lie more than ``margin`` inside the object."""
+    ms = load_marker_set(marker_set)
+    hands = torch.cat([ms.groups["fingers"], ms.groups["palm"], ms.groups["hand"]])
+    keep = torch.ones(len(ms), dtype=torch.bool)
+    keep[hands] = False
+    body = markers[:, keep.to(markers.device)]
+    d = marker_to_object_distance(body, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
+    return (d < -margin).sum(dim=-1)
+
+
+@dataclass
+class BodyReference:
+    """What a plausible body looks like: proportions and ranges of the training data.
+
+    Attributes:
+        bone_lengths: ``(21,)`` mean bone lengths (metres, :data:`BONES` order).
+        shoulder_width: mean shoulder width (metres).
+        foot_height: height of the lowest foot marker of a body standing on the floor.
+        max_pelvis_speed: the fastest pelvis speed of the training clips (m/s).
+        max_start_distance: the farthest horizontal start-pelvis → object distance of the
+            training clips (metres).
+        object_height_range: ``(low, high)`` object centroid heights of the training grasps.
+        source: where the numbers come from.
+    """
+
+    bone_lengths: list[float]
+    shoulder_width: float
+    foot_height: float = 0.03
+    max_pelvis_speed: float = 2.0
+    max_start_distance: float = 2.5
+    object_height_range: tuple[float, float] = (0.3, 1.6)
+    source: str = "defaults"
+
+    @classmethod
+    def from_pose(cls, joints: Tensor, markers: Tensor | None = None, source: str = "start pose") -> BodyReference:
+        """Proportions of one body ``joints (22, 3)`` (and its foot height from ``markers``);
+        the ranges keep their defaults."""
+        joints = joints.detach().double().cpu()
+        kw = {}
+        if markers is not None:
+            kw["foot_height"] = float(foot_height(markers.detach().double().cpu()))
+        return cls(bone_lengths(joints).tolist(), float(shoulder_width(joints)), source=source, **kw)
+
+    @classmethod
+    def from_motion_cache(cls, cache_dir, grasp_motion_dir=None, grasp_pose_dir=None, max_frames: int = 20000) -> BodyReference:
+        """Statistics of a motion cache (train split), with the clip ranges of a grasp_motion
+        cache and the object heights of a grasp_pose cache when given."""
+        import numpy as np
+
+        from graspgen.data.cache import GraspPoseCache, MotionCache
+
+        cache = MotionCache.open(cache_dir, kinds=("motion", "grasp_motion"))
+        starts, lengths = cache.starts_lengths(("train",))
+        rows = np.concatenate([np.arange(s, s + n) for s, n in zip(starts, lengths)]) if len(starts) else np.arange(cache.num_frames)
+        rows = rows[:: max(1, len(rows) // max_frames)]
+        joints = torch.from_numpy(np.asarray(cache.joints[rows])).double()
+        markers = torch.from_numpy(np.asarray(cache.markers[rows])).double()
+        ref = cls(
+            bone_lengths(joints).mean(0).tolist(),
+            float(shoulder_width(joints).mean()),
+            foot_height=float(foot_height(markers).median()),
+            source=f"train split of {cache_dir}",
+        )
+        if grasp_motion_dir is not None:
+            clips = MotionCache.open(grasp_motion_dir, kinds=("grasp_motion",))
+            speeds, distances = [], []
+            for q in clips.sequences:
+                if q["split"] != "train":
+                    continue
+                j = torch.from_numpy(np.asarray(clips.joints[q["start"] : q["start"] + q["length"]])).double()
+                speeds.append(float(pelvis_speed(j, clips.fps).max()))
+                end = q["start"] + int(q.get("grasp_frame", q["length"] - 1))
+                obj = np.asarray(clips.object_transl[end])[:2]
+                distances.append(float(np.linalg.norm(obj - np.asarray(j[0, 0, :2]))))
+            if speeds:
+                ref.max_pelvis_speed, ref.max_start_distance = max(speeds), max(distances)
+        if grasp_pose_dir is not None:
+            poses = GraspPoseCache.open(grasp_pose_dir)
+            z = np.asarray(poses.object_transl)[:, 2]
+            if len(z):
+                ref.object_height_range = (float(z.min()), float(z.max()))
+        return ref
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> BodyReference:
+        d = dict(d)
+        if "object_height_range" in d:
+            d["object_height_range"] = tuple(d["object_height_range"])
+        return cls(**d)
+
+
+@dataclass
+class PlausibilityThresholds:
+    """When a sample fails a check (metres, m/s, fractions).
+
+    Attributes:
+        bone_tolerance: largest relative bone-length / shoulder-width deviation (10 %).
+        floating, sinking: lowest foot marker above / below the reference foot height by more.
+        speed_factor: peak pelvis speed above ``speed_factor × reference.max_pelvis_speed``.
+        hand_distance: final closest right-hand marker farther from the object than this.
+        body_inside: more non-hand markers inside the object than this.
+    """
+
+    bone_tolerance: float = 0.10
+    floating: float = 0.05
+    sinking: float = 0.03
+    speed_factor: float = 1.5
+    hand_distance: float = 0.02
+    body_inside: int = 0
+
+
+def check_motion(
+    joints: Tensor,
+    markers: Tensor,
+    object_points: Tensor,
+    object_normals: Tensor,
+    reference: BodyReference,
+    thresholds: PlausibilityThresholds | None = None,
+    fps: float = 30.0,
+) -> list[dict]:
+    """Per-sample plausibility of ``K`` motions.
+
+    Args:
+        joints: ``(K, T, 22, 3)`` world; markers: ``(K, T, 143, 3)`` world (frame T−1 is the grasp).
+        object_points, object_normals: ``(P, 3)`` world.
+        reference: the body and ranges to compare with.
+
+    Returns:
+        ``K`` dicts: ``bone_length_error`` (largest relative deviation of any bone in any frame),
+        ``shoulder_width_error`` (at the grasp), ``foot_height_start``, ``foot_height_end`` (m),
+        ``peak_pelvis_speed`` (m/s), ``final_hand_distance`` (m), ``body_markers_inside``
+        (grasp frame), and ``failed``: the names of the checks the sample fails.
+    """
+    t = thresholds or PlausibilityThresholds()
+    if joints.dim() != 4 or joints.shape[-2:] != (NUM_JOINTS, 3):
+        raise ValueError(f"joints must be (K, T, {NUM_JOINTS}, 3), got {tuple(joints.shape)}")
+    dtype = joints.dtype
+    ref_bones = torch.tensor(reference.bone_lengths, dtype=dtype, device=joints.device)
+    bones = (bone_lengths(joints) / ref_bones - 1).abs().amax(dim=(-1, -2))  # (K,)
+    shoulders = (shoulder_width(joints[:, -1]) / reference.shoulder_width - 1).abs()
+    feet_start, feet_end = foot_height(markers[:, 0]), foot_height(markers[:, -1])
+    speed = pelvis_speed(joints, fps).amax(dim=-1) if joints.shape[1] > 1 else torch.zeros(len(joints))
+    points, normals = object_points.to(markers), object_normals.to(markers)
+    hand = hand_object_distance(markers[:, -1], points, normals)
+    inside = body_markers_inside(markers[:, -1], points, normals)
+    reports = []
+    for k in range(len(joints)):
+        failed = []
+        if bones[k] > t.bone_tolerance:
+            failed.append("bone_lengths")
+        if shoulders[k] > t.bone_tolerance:
+            failed.append("shoulder_width")
+        for name, h in (("start", feet_start[k]), ("end", feet_end[k])):
+            if h > reference.foot_height + t.floating:
+                failed.append(f"floating_{name}")
+            elif h < reference.foot_height - t.sinking:
+                failed.append(f"sinking_{name}")
+        if speed[k] > t.speed_factor * reference.max_pelvis_speed:
+            failed.append("pelvis_speed")
+        if hand[k] > t.hand_distance:
+            failed.append("hand_object_distance")
+        if inside[k] > t.body_inside:
+            failed.append("body_inside_object")
+        reports.append(
+            {
+                "bone_length_error": float(bones[k]),
+                "shoulder_width_error": float(shoulders[k]),
+                "foot_height_start": float(feet_start[k]),
+                "foot_height_end": float(feet_end[k]),
+                "peak_pelvis_speed": float(speed[k]),
+                "final_hand_distance": float(hand[k]),
+                "body_markers_inside": int(inside[k]),
+                "failed": failed,
+            }
+        )
+    return reports

@@ -1,0 +1,133 @@
+"""One folder that holds a whole pipeline: ``GraspPipeline.save(dir)`` / ``GraspPipeline.load(dir)``.
+
+Layout (``graspgen-pipeline/1``)::
+
+    dir/grasp_pose.ckpt      GraspPoseVAE      (weights + constructor arguments, weights_only)
+    dir/infilling.ckpt       TemporalInfilling
+    dir/liftup.ckpt          LiftUp
+    dir/joint_regressor.npy  (22, 143) float32 marker → joint map
+    dir/manifest.json        format, versions, stage classes, training data, settings, the body
+                             reference of the plausibility checks, a standing body
+
+The manifest is written last: a folder whose manifest is missing is not a finished bundle. A
+folder with only the three checkpoints and the regressor (what ``graspgen demo`` wrote before
+bundles existed) also loads.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+__all__ = ["BUNDLE_FORMAT", "STAGE_FILES", "BundleError", "save_bundle", "load_bundle"]
+
+BUNDLE_FORMAT = "graspgen-pipeline/1"
+STAGE_FILES = {"pose": "grasp_pose.ckpt", "infill": "infilling.ckpt", "liftup": "liftup.ckpt"}
+REGRESSOR = "joint_regressor.npy"
+
+
+class BundleError(ValueError):
+    """A folder that is not a readable pipeline bundle."""
+
+
+def _atomic_npy(path: Path, array: np.ndarray) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        np.save(f, array)
+    os.replace(tmp, path)
+
+
+def save_bundle(pipeline, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None) -> Path:
+    """Write ``pipeline`` into ``directory`` (created; files replaced atomically, manifest last).
+
+    Args:
+        training_data: what the stages were trained on (free-form, e.g. cache paths).
+        settings: anything else worth keeping (training steps, seeds).
+
+    Raises:
+        TypeError: a stage is not a graspgen stage (nothing to rebuild it from).
+    """
+    import lightning
+
+    import graspgen
+    from graspgen.stages import save_stage_checkpoint
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "manifest.json").unlink(missing_ok=True)  # unfinished until the new manifest lands
+    stages = {}
+    for role, name in STAGE_FILES.items():
+        module = getattr(pipeline, role)
+        save_stage_checkpoint(module, d / name)
+        stages[role] = {"class": f"{type(module).__module__}.{type(module).__qualname__}", "file": name}
+    weights = getattr(pipeline.marker_to_joints, "weights", None)
+    if weights is None:
+        raise TypeError(f"cannot save a marker→joint regressor of type {type(pipeline.marker_to_joints).__name__} (no .weights)")
+    _atomic_npy(d / REGRESSOR, weights.detach().cpu().float().numpy())
+    if pipeline.standing_body is not None:
+        standing = {"joints": pipeline.standing_body[0].tolist(), "markers": pipeline.standing_body[1].tolist()}
+    else:
+        standing = None
+    manifest = {
+        "format": BUNDLE_FORMAT,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "versions": {"graspgen": graspgen.__version__, "torch": torch.__version__, "lightning": lightning.__version__, "python": platform.python_version()},
+        "stages": stages,
+        "regressor": REGRESSOR,
+        "training_data": training_data or {},
+        "settings": {"blend_frames": pipeline.blend_frames, "fps": pipeline.fps, **(settings or {})},
+        "reference": pipeline.reference.to_dict() if pipeline.reference is not None else None,
+        "standing_body": standing,
+    }
+    tmp = d / ".manifest.json.tmp"
+    tmp.write_text(json.dumps(manifest, indent=1))
+    os.replace(tmp, d / "manifest.json")
+    return d
+
+
+def load_bundle(directory: str | os.PathLike, map_location: str | torch.device = "cpu"):
+    """Read a bundle (see the module docstring) into a :class:`graspgen.GraspPipeline`.
+
+    Raises:
+        FileNotFoundError: no such folder, or a file of the bundle is missing.
+        BundleError: a manifest of another format.
+        graspgen.stages.StageCheckpointError: a checkpoint of the wrong stage.
+    """
+    from graspgen.metrics.plausibility import BodyReference
+    from graspgen.pipeline.pipeline import GraspPipeline
+
+    d = Path(directory)
+    if not d.is_dir():
+        raise FileNotFoundError(f"pipeline bundle {d}: no such folder")
+    manifest = {}
+    if (d / "manifest.json").is_file():
+        try:
+            manifest = json.loads((d / "manifest.json").read_text())
+        except json.JSONDecodeError as e:
+            raise BundleError(f"{d / 'manifest.json'}: not JSON ({e})") from e
+        if manifest.get("format") != BUNDLE_FORMAT:
+            raise BundleError(f"{d / 'manifest.json'}: key 'format' is {manifest.get('format')!r}, expected {BUNDLE_FORMAT!r}")
+    missing = [n for n in (*STAGE_FILES.values(), REGRESSOR) if not (d / n).is_file()]
+    if missing:
+        raise FileNotFoundError(f"pipeline bundle {d}: missing {', '.join(missing)} (a bundle holds {', '.join([*STAGE_FILES.values(), REGRESSOR])})")
+    reference = BodyReference.from_dict(manifest["reference"]) if manifest.get("reference") else None
+    standing = manifest.get("standing_body")
+    standing_body = (torch.tensor(standing["joints"]), torch.tensor(standing["markers"])) if standing else None
+    settings = manifest.get("settings", {})
+    pipe = GraspPipeline.from_checkpoints(
+        *(d / n for n in STAGE_FILES.values()),
+        d / REGRESSOR,
+        map_location=map_location,
+        reference=reference,
+        standing_body=standing_body,
+        blend_frames=int(settings.get("blend_frames", 10)),
+        fps=float(settings.get("fps", 30.0)),
+    )
+    pipe.info = {"bundle": str(d), "versions": manifest.get("versions", {}), "training_data": manifest.get("training_data", {})}
+    return pipe

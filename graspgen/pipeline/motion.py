@@ -1,0 +1,176 @@
+"""``GraspMotion``: K generated grasping motions, and their file format (``graspgen-motion/1``).
+
+One ``.npz`` of numeric and string arrays only, read with ``allow_pickle=False`` (a file holding
+pickled objects is refused); docs/pipeline.md lists the keys.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__ = ["GraspMotion", "MotionFileError", "MOTION_FORMAT"]
+
+MOTION_FORMAT = "graspgen-motion/1"
+
+
+class MotionFileError(ValueError):
+    """A motion file that is not a readable ``graspgen-motion/1`` file."""
+
+
+@dataclass
+class GraspMotion:
+    """K generated grasping motions for one object (world coordinates, metres, z-up).
+
+    Attributes:
+        markers: ``(K, T, 143, 3)`` markers of every frame; frame T−1 equals ``grasp_markers``.
+        joints: ``(K, T, 22, 3)`` the infilled joints; frame 0 is the start pose, frame T−1
+            ``grasp_joints``.
+        grasp_markers: ``(K, 143, 3)`` the grasp poses the motions end in (GraspPoseVAE output,
+            placed for the start pose).
+        grasp_joints: ``(K, 22, 3)`` their joints (marker→joint regressor).
+        marker_contact: ``(K, 143)`` predicted marker contact probabilities at the grasp.
+        object_contact: ``(K, P)`` predicted object-point contact probabilities.
+        object_points: ``(P, 3)`` the object points the grasps were generated for.
+        start_joints: ``(22, 3)``, or ``(K, 22, 3)`` when every motion has its own start.
+        object_vertices, object_faces: ``(V, 3)``, ``(F, 3)`` the object mesh, when one was given.
+        fps: frame rate of ``markers``/``joints``.
+        metadata: settings, seed, checkpoints, per-sample ``plausibility`` and ``scores``, ...
+            (JSON-serialisable).
+    """
+
+    markers: Tensor
+    joints: Tensor
+    grasp_markers: Tensor
+    grasp_joints: Tensor
+    marker_contact: Tensor
+    object_contact: Tensor
+    object_points: Tensor
+    start_joints: Tensor
+    object_vertices: Tensor | None = None
+    object_faces: Tensor | None = None
+    fps: float = 30.0
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def num_samples(self) -> int:
+        return self.markers.shape[0]
+
+    @property
+    def num_frames(self) -> int:
+        return self.markers.shape[1]
+
+    def to(self, *args, **kwargs) -> GraspMotion:
+        moved = {}
+        for k, v in self.__dict__.items():
+            if isinstance(v, Tensor):
+                moved[k] = v.to(device=v.to(*args, **kwargs).device) if k == "object_faces" else v.to(*args, **kwargs)
+            else:
+                moved[k] = v
+        return GraspMotion(**moved)
+
+    def sample(self, k: int) -> dict[str, np.ndarray]:
+        """Arrays of motion ``k`` (numpy, for pictures and exports): ``joints (T, 22, 3)``,
+        ``markers (T, 143, 3)``, ``grasp_markers (143, 3)``, ``marker_contact (143,)``."""
+        if not 0 <= k < self.num_samples:
+            raise IndexError(f"sample {k} out of range: the motion file has {self.num_samples} samples")
+        return {
+            "joints": self.joints[k].detach().cpu().numpy(),
+            "markers": self.markers[k].detach().cpu().numpy(),
+            "grasp_markers": self.grasp_markers[k].detach().cpu().numpy(),
+            "marker_contact": self.marker_contact[k].detach().cpu().numpy(),
+        }
+
+    # ---- file format ----------------------------------------------------------------------
+    _ARRAYS = ("markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points", "start_joints")
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write one ``.npz`` (compressed) atomically; returns the path.
+
+        Keys: the tensors of this class as float32 arrays (``object_faces`` int64; the mesh
+        keys only when there is a mesh), ``fps``, ``format`` = ``"graspgen-motion/1"`` and
+        ``metadata`` (a JSON string).
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise ValueError(f"{path}: a motion file ends in .npz")
+        arrays = {k: getattr(self, k).detach().cpu().float().numpy() for k in self._ARRAYS}
+        if self.object_vertices is not None and self.object_faces is not None:
+            arrays["object_vertices"] = self.object_vertices.detach().cpu().float().numpy()
+            arrays["object_faces"] = self.object_faces.detach().cpu().long().numpy()
+        arrays["fps"] = np.asarray(float(self.fps))
+        arrays["format"] = np.asarray(MOTION_FORMAT)
+        arrays["metadata"] = np.asarray(json.dumps(self.metadata, default=_json_default))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> GraspMotion:
+        """Read a file written by :meth:`save` (never unpickles anything).
+
+        Raises:
+            FileNotFoundError: no such file.
+            MotionFileError: not an ``.npz`` of this format, pickled contents, missing keys or
+                inconsistent shapes (the message names the file and key).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such motion file")
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                data = {k: f[k] for k in f.files}
+        except ValueError as e:  # object arrays need pickle, which is never allowed here
+            raise MotionFileError(f"{path}: refusing to read pickled data ({e}); a graspgen motion file holds numeric and string arrays only") from e
+        except Exception as e:
+            raise MotionFileError(f"{path}: not a readable .npz file ({type(e).__name__}: {e})") from e
+        fmt = str(data.get("format", ""))
+        if fmt != MOTION_FORMAT:
+            raise MotionFileError(f"{path}: key 'format' is {fmt!r}, expected {MOTION_FORMAT!r}")
+        missing = [k for k in (*cls._ARRAYS, "fps", "metadata") if k not in data]
+        if missing:
+            raise MotionFileError(f"{path}: missing keys {missing}")
+        t = {k: torch.from_numpy(np.asarray(data[k])) for k in cls._ARRAYS}
+        k_, frames = t["markers"].shape[:2] if t["markers"].dim() == 4 else (None, None)
+        expected = {
+            "markers": (k_, frames, 143, 3) if k_ else None,
+            "joints": (k_, frames, 22, 3),
+            "grasp_markers": (k_, 143, 3),
+            "grasp_joints": (k_, 22, 3),
+            "marker_contact": (k_, 143),
+        }
+        for key, shape in expected.items():
+            if shape is None or tuple(t[key].shape) != shape:
+                raise MotionFileError(f"{path}: key {key!r} has shape {tuple(t[key].shape)}, expected {shape or '(K, T, 143, 3)'}")
+        try:
+            metadata = json.loads(str(data["metadata"]))
+        except json.JSONDecodeError as e:
+            raise MotionFileError(f"{path}: key 'metadata' is not JSON ({e})") from e
+        mesh = {}
+        if "object_vertices" in data and "object_faces" in data:
+            mesh = {"object_vertices": torch.from_numpy(data["object_vertices"]), "object_faces": torch.from_numpy(data["object_faces"]).long()}
+        return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
+
+
+def _json_default(x):
+    if isinstance(x, Tensor):
+        return x.tolist()
+    if isinstance(x, np.ndarray | np.generic):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"metadata value of type {type(x).__name__} is not JSON-serialisable")

@@ -1,0 +1,165 @@
+"""The object a body grasps, in world coordinates, from whatever a user has at hand."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__ = ["GraspObject", "as_tensor"]
+
+
+def as_tensor(x, name: str, dtype=torch.float32) -> Tensor:
+    """numpy / torch / nested lists → a float tensor (no copy for tensors of that dtype)."""
+    if isinstance(x, Tensor):
+        return x.detach().to(dtype)
+    try:
+        return torch.as_tensor(np.asarray(x), dtype=dtype)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{name} must be a numpy array or a tensor, got {type(x).__name__}") from e
+
+
+def _pose_matrix(pose) -> Tensor:
+    """A ``(4, 4)`` rigid transform, or ``(R (3, 3), t (3,))``, → ``(4, 4)`` float64."""
+    if isinstance(pose, tuple | list) and len(pose) == 2:
+        m = torch.eye(4, dtype=torch.float64)
+        m[:3, :3] = as_tensor(pose[0], "object_pose rotation", torch.float64)
+        m[:3, 3] = as_tensor(pose[1], "object_pose translation", torch.float64)
+        return m
+    m = as_tensor(pose, "object_pose", torch.float64)
+    if m.shape != (4, 4):
+        raise ValueError(f"object_pose must be a (4, 4) matrix or (R (3, 3), t (3,)), got shape {tuple(m.shape)}")
+    return m
+
+
+@dataclass
+class GraspObject:
+    """An object in the world: surface points with normals, and its mesh when there is one.
+
+    World is z-up with the floor at z = 0, metres.
+
+    Attributes:
+        points: ``(P, 3)`` surface samples (P = 2048 for the default models).
+        normals: ``(P, 3)`` unit outward normals.
+        vertices: ``(V, 3)`` mesh vertices, or ``None``.
+        faces: ``(F, 3)`` int64 triangle indices, or ``None``.
+        name: a label for files and pictures.
+    """
+
+    points: Tensor
+    normals: Tensor
+    vertices: Tensor | None = None
+    faces: Tensor | None = None
+    name: str = "object"
+
+    def __post_init__(self) -> None:
+        if self.points.dim() != 2 or self.points.shape[-1] != 3 or len(self.points) == 0:
+            raise ValueError(f"object points must be (P, 3) with P > 0, got {tuple(self.points.shape)}")
+        if self.normals.shape != self.points.shape:
+            raise ValueError(f"object normals must be {tuple(self.points.shape)} like the points, got {tuple(self.normals.shape)}")
+        if not (torch.isfinite(self.points).all() and torch.isfinite(self.normals).all()):
+            raise ValueError("object points/normals contain NaN or inf")
+
+    @property
+    def centroid(self) -> Tensor:
+        """``(3,)`` the mean of the surface points."""
+        return self.points.mean(0)
+
+    @classmethod
+    def from_points(cls, points, normals, pose=None, name: str = "object") -> GraspObject:
+        """From ``points (P, 3)`` and ``normals (P, 3)`` (numpy or torch, optionally ``(1, P, 3)``),
+        moved by ``pose`` (``(4, 4)`` or ``(R, t)``: ``x_world = R x + t``) when given."""
+        p, n = as_tensor(points, "object points"), as_tensor(normals, "object normals")
+        if p.dim() == 3 and p.shape[0] == 1:
+            p = p[0]
+        if n.dim() == 3 and n.shape[0] == 1:
+            n = n[0]
+        if pose is not None:
+            m = _pose_matrix(pose).to(p.dtype)
+            p, n = p @ m[:3, :3].T + m[:3, 3], n @ m[:3, :3].T
+        return cls(p, torch.nn.functional.normalize(n, dim=-1), name=name)
+
+    @classmethod
+    def from_mesh(
+        cls,
+        mesh,
+        num_points: int = 2048,
+        seed: int = 0,
+        pose=None,
+        position=None,
+        name: str | None = None,
+    ) -> GraspObject:
+        """From a mesh file (anything trimesh reads) or a :class:`trimesh.Trimesh`.
+
+        Args:
+            mesh: path or mesh, in world coordinates (metres, z-up) unless ``pose``/``position``
+                move it.
+            num_points: surface samples P (area-weighted, seeded: the same mesh and seed give
+                the same points).
+            pose: ``(4, 4)`` or ``(R, t)`` applied to the mesh first.
+            position: ``(3,)`` where the bottom centre of the (posed) mesh's bounding box goes,
+                e.g. ``(0, 0, 0.8)`` stands it on a 0.8 m table at x = y = 0.
+        """
+        import trimesh
+
+        from graspgen.geometry.mesh import sample_surface
+
+        label = name
+        if isinstance(mesh, str | os.PathLike):
+            path = Path(mesh)
+            if not path.is_file():
+                raise FileNotFoundError(f"object mesh {path}: no such file")
+            try:
+                loaded = trimesh.load(path, force="mesh", process=False)
+            except Exception as e:
+                raise ValueError(f"object mesh {path}: trimesh cannot read it ({type(e).__name__}: {e})") from e
+            label = label or path.stem
+            mesh = loaded
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise TypeError(f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}")
+        if len(mesh.faces) == 0 or mesh.area <= 0:
+            where = f" {label}" if label else ""
+            raise ValueError(f"object mesh{where}: it has no faces or zero area (an empty mesh)")
+        mesh = mesh.copy()
+        if pose is not None:
+            mesh.apply_transform(_pose_matrix(pose).numpy())
+        if position is not None:
+            target = as_tensor(position, "object position", torch.float64).numpy()
+            if target.shape != (3,):
+                raise ValueError(f"object position must be (3,) x y z, got shape {target.shape}")
+            lo, hi = mesh.bounds
+            mesh.apply_translation(target - np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]))
+        points, normals = sample_surface(mesh, num_points, seed=seed)
+        return cls(
+            torch.from_numpy(points),
+            torch.from_numpy(normals),
+            torch.from_numpy(np.asarray(mesh.vertices, dtype=np.float32)),
+            torch.from_numpy(np.asarray(mesh.faces, dtype=np.int64)),
+            name=label or "object",
+        )
+
+    @classmethod
+    def coerce(cls, obj, normals=None, pose=None, num_points: int = 2048) -> GraspObject:
+        """Whatever :meth:`graspgen.GraspPipeline.generate` accepts as ``object`` → :class:`GraspObject`:
+        a :class:`GraspObject`, a mesh path, a :class:`trimesh.Trimesh`, a ``(points, normals)``
+        pair, or points with ``normals`` given separately."""
+        if isinstance(obj, GraspObject):
+            if pose is not None:
+                raise ValueError("object_pose cannot be combined with a GraspObject (it is already posed)")
+            return obj
+        if isinstance(obj, tuple | list) and len(obj) == 2 and normals is None:
+            return cls.from_points(obj[0], obj[1], pose=pose)
+        if isinstance(obj, Tensor | np.ndarray):
+            if normals is None:
+                raise ValueError("object given as points: pass object_normals too (or a mesh)")
+            return cls.from_points(obj, normals, pose=pose)
+        return cls.from_mesh(obj, num_points=num_points, pose=pose)
+
+    def to(self, *args, **kwargs) -> GraspObject:
+        move = lambda t: None if t is None else t.to(*args, **kwargs)  # noqa: E731
+        faces = None if self.faces is None else self.faces.to(device=self.points.to(*args, **kwargs).device)
+        return GraspObject(move(self.points), move(self.normals), move(self.vertices), faces, self.name)

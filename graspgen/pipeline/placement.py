@@ -1,0 +1,178 @@
+"""Where a grasp goes and which grasps to keep: placement for the start pose, physical ranking,
+and the blend that makes a motion end exactly in its grasp (docs/pipeline.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from graspgen.body.markers import load_marker_set
+from graspgen.geometry.rotations import rotation_about_z
+from graspgen.geometry.surface import marker_to_object_distance
+from graspgen.metrics.plausibility import BodyReference, bone_lengths, foot_height, shoulder_width
+
+__all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "standing_pose"]
+
+
+def turn_to_face(markers: Tensor, pelvis: Tensor, centre: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
+    """Turn grasps about the vertical axis through ``centre`` so that each body stands on the
+    side that faces ``target``: afterwards the horizontal direction centre → pelvis points at
+    the target.
+
+    Args:
+        markers: ``(M, N, 3)`` world.
+        pelvis: ``(M, 3)`` their pelvis positions (world).
+        centre: ``(3,)`` the object centroid.
+        target: ``(M, 3)`` the start pelvis of each grasp's motion.
+
+    Returns:
+        ``(turned markers (M, N, 3), yaw (M,) radians)``.
+    """
+    have = pelvis[:, :2] - centre[:2]
+    want = target[:, :2] - centre[:2]
+    yaw = torch.atan2(want[:, 1], want[:, 0]) - torch.atan2(have[:, 1], have[:, 0])
+    yaw = torch.where((have.norm(dim=-1) > 1e-6) & (want.norm(dim=-1) > 1e-6), yaw, torch.zeros_like(yaw))
+    rot = rotation_about_z(yaw).to(markers)  # (M, 3, 3)
+    pivot = centre.to(markers) * torch.tensor([1.0, 1.0, 0.0], dtype=markers.dtype, device=markers.device)
+    turned = (markers - pivot) @ rot.transpose(1, 2) + pivot
+    return turned, torch.remainder(yaw + math.pi, 2 * math.pi) - math.pi
+
+
+@dataclass
+class RankingWeights:
+    """The physical score of a grasp is ``Σ term / scale`` (lower is better); ``scale`` is the
+    size of a violation that costs 1.
+
+    Attributes:
+        hand_gap: metres; the mean unsigned distance of the 3 right-hand markers closest to
+            the object surface (0 when the hand touches it).
+        penetration: metres; the sum over all markers of how deep they are inside the object.
+        body_inside: per non-hand marker more than 5 mm inside the object.
+        foot_gap: metres; |lowest foot marker − the reference's standing foot height|.
+        below_floor: per marker below z = −1 cm.
+        proportions: the largest relative bone-length or shoulder-width deviation from the
+            reference body.
+    """
+
+    hand_gap: float = 0.01
+    penetration: float = 0.01
+    body_inside: float = 1.0
+    foot_gap: float = 0.02
+    below_floor: float = 1.0
+    proportions: float = 0.10
+
+
+def grasp_scores(
+    markers: Tensor,
+    joints: Tensor,
+    object_points: Tensor,
+    object_normals: Tensor,
+    reference: BodyReference,
+    weights: RankingWeights | None = None,
+    marker_set: str = "f15_p22",
+) -> dict[str, Tensor]:
+    """Physical terms and the total ranking score of ``M`` grasps (see :class:`RankingWeights`).
+
+    Args:
+        markers: ``(M, 143, 3)`` world; joints: ``(M, 22, 3)`` their regressed joints.
+        object_points, object_normals: ``(P, 3)`` world.
+        reference: proportions and foot height to compare with.
+
+    Returns:
+        ``{"score", "hand_gap", "penetration", "body_inside", "foot_gap", "below_floor",
+        "proportions"}``, each ``(M,)``.
+    """
+    w = weights or RankingWeights()
+    ms = load_marker_set(marker_set)
+    m = len(markers)
+    d = marker_to_object_distance(markers, object_points.to(markers).expand(m, -1, -1), object_normals.to(markers).expand(m, -1, -1))
+    hand = d[:, ms.right_hand].abs()
+    hand_gap = hand.topk(min(3, hand.shape[1]), dim=1, largest=False).values.mean(dim=1)
+    penetration = (-d).clamp_min(0).sum(dim=1)
+    non_hand = torch.ones(len(ms), dtype=torch.bool)
+    non_hand[torch.cat([ms.groups["fingers"], ms.groups["palm"], ms.groups["hand"]])] = False
+    body_inside = (d[:, non_hand.to(d.device)] < -0.005).sum(dim=1).to(markers.dtype)
+    foot_gap = (foot_height(markers, marker_set) - reference.foot_height).abs()
+    below_floor = (markers[..., 2] < -0.01).sum(dim=1).to(markers.dtype)
+    ref_bones = torch.tensor(reference.bone_lengths, dtype=joints.dtype, device=joints.device)
+    proportions = torch.maximum(
+        (bone_lengths(joints) / ref_bones - 1).abs().amax(dim=-1),
+        (shoulder_width(joints) / reference.shoulder_width - 1).abs(),
+    )
+    terms = {
+        "hand_gap": hand_gap,
+        "penetration": penetration,
+        "body_inside": body_inside,
+        "foot_gap": foot_gap,
+        "below_floor": below_floor,
+        "proportions": proportions,
+    }
+    terms["score"] = sum(v / getattr(w, k) for k, v in terms.items())
+    return terms
+
+
+def blend_into(markers: Tensor, target: Tensor, frames: int, at: str = "end") -> Tensor:
+    """Move a marker motion smoothly onto a given pose at its last (or first) frame.
+
+    The offset ``target − markers[:, -1]`` is added with the smoothstep weight
+    ``s(u) = 3u² − 2u³``, ``u`` rising from 0 to 1 over the last ``frames`` frames — the
+    motion's own frame-to-frame movement is kept and the final frame equals ``target``
+    exactly, with no jump. ``at="start"`` does the same at frame 0.
+
+    Args:
+        markers: ``(K, T, N, 3)``.
+        target: ``(K, N, 3)``.
+        frames: blend length (≥ 1; clipped to ``T − 1``).
+
+    Returns:
+        ``(K, T, N, 3)``.
+    """
+    if at not in ("end", "start"):
+        raise ValueError(f"at must be 'end' or 'start', got {at!r}")
+    t = markers.shape[1]
+    frames = max(1, min(int(frames), t - 1))
+    u = ((torch.arange(t, dtype=markers.dtype, device=markers.device) - (t - 1 - frames)) / frames).clamp(0, 1)
+    if at == "start":
+        u = u.flip(0)
+    s = u * u * (3 - 2 * u)
+    edge = markers[:, -1] if at == "end" else markers[:, 0]
+    out = markers + s[None, :, None, None] * (target - edge)[:, None]
+    # exact at the edge frame (no float round-off)
+    if at == "end":
+        return torch.cat([out[:, :-1], target[:, None]], dim=1)
+    return torch.cat([target[:, None], out[:, 1:]], dim=1)
+
+
+def standing_pose(centre: Tensor, distance: float = 1.0, angle_deg: float = 0.0, body: tuple[Tensor, Tensor] | None = None) -> tuple[Tensor, Tensor]:
+    """A standing body placed ``distance`` metres (horizontally) from ``centre`` at the angle
+    ``angle_deg`` (counter-clockwise from +x), facing it.
+
+    Args:
+        centre: ``(3,)`` the object centroid (world).
+        body: canonical ``(joints (22, 3), markers (143, 3))`` of a standing body (pelvis at
+            x = y = 0, facing +y, feet on the floor); the built-in procedural body's neutral
+            pose when omitted.
+
+    Returns:
+        ``(joints (22, 3), markers (143, 3))`` world.
+    """
+    if distance <= 0:
+        raise ValueError(f"start distance must be > 0 metres, got {distance}")
+    if body is None:
+        from graspgen.body.procedural import ProceduralBody
+
+        procedural = ProceduralBody()
+        out = procedural.forward_angles(procedural.neutral_angles(1))
+        joints, markers = out.joints[0], out.markers[0]
+        shift = joints[0] * torch.tensor([1.0, 1.0, 0.0])
+        body = (joints - shift, markers - shift)
+    joints, markers = body
+    a = math.radians(angle_deg)
+    place = torch.tensor([math.cos(a), math.sin(a)], dtype=torch.float32) * distance
+    heading = math.atan2(-place[1].item(), -place[0].item())  # towards the object
+    rot = rotation_about_z(torch.tensor([heading - math.pi / 2]))[0].to(joints)
+    offset = torch.cat([centre[:2].to(joints) + place.to(joints), torch.zeros(1, dtype=joints.dtype)])
+    return joints @ rot.T + offset, markers @ rot.T + offset
