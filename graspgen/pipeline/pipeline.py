@@ -167,12 +167,13 @@ class GraspPipeline(nn.Module):
                 out = body_model(**params)
             return self._check_start(out.joints, "start_pose joints"), self._check_start(out.markers, "start_pose markers")
         x = as_tensor(start_pose, "start_pose")
+        given = tuple(x.shape)
         if x.dim() == 2:
             x = x[None]
         if x.dim() != 3 or x.shape[-1] != 3 or x.shape[1] not in (NUM_JOINTS, NUM_MARKERS):
             raise ValueError(
                 f"start_pose must be joints ({NUM_JOINTS}, 3) or markers ({NUM_MARKERS}, 3), optionally with a "
-                f"leading batch dimension, got shape {tuple(x.shape)}"
+                f"leading batch dimension, got shape {given}"
             )
         x = self._check_start(x, "start_pose")
         if x.shape[1] == NUM_MARKERS:
@@ -288,6 +289,8 @@ class GraspPipeline(nn.Module):
         starts = start_j.expand(k, -1, -1) if s == 1 else start_j
         grasp_joints = self.marker_to_joints(grasp)
         joints = self.infill.infill(starts, grasp_joints)
+        # the ends are the given poses whatever the infiller's round-off
+        joints = torch.cat([starts[:, None], joints[:, 1:-1], grasp_joints[:, None]], dim=1)
         markers = blend_into(self.liftup.lift(joints), grasp, self.blend_frames, at="end")
         if start_markers is not None:
             markers = blend_into(markers, start_markers.to(device).expand(k, -1, -1), self.blend_frames, at="start")

@@ -1,12 +1,17 @@
+import math
+import warnings
+
 import numpy as np
 import pytest
 import torch
 import trimesh
 
-from graspgen import GraspMotion, GraspPipeline
+from graspgen import GraspMotion, GraspObject, GraspPipeline
+from graspgen.body.procedural import ProceduralBody
 from graspgen.data.regressor import MarkerToJoints
-from graspgen.geometry import sample_surface
-from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
+from graspgen.pipeline import MotionFileError, PlausibilityWarning
+from graspgen.pipeline.placement import blend_into, grasp_scores, turn_to_face
+from graspgen.stages import GraspPoseOutput, GraspPoseVAE, LiftUp, StageCheckpointError, TemporalInfilling
 from tests.fixtures.stages import TINY_INFILLING, TINY_LIFTUP, TINY_VAE, train_tiny_checkpoints
 
 
@@ -16,6 +21,10 @@ def averaging_regressor(seed: int = 0) -> MarkerToJoints:
     return MarkerToJoints(w / w.sum(1, keepdim=True))
 
 
+def mug(position=(1.0, 0.5, 0.8)) -> GraspObject:
+    return GraspObject.from_mesh(trimesh.creation.cylinder(radius=0.04, height=0.1), seed=1, position=position)
+
+
 @pytest.fixture(scope="module")
 def pipeline() -> GraspPipeline:
     torch.manual_seed(0)
@@ -23,60 +32,323 @@ def pipeline() -> GraspPipeline:
     return GraspPipeline(GraspPoseVAE(**TINY_VAE), infill, LiftUp(**TINY_LIFTUP), averaging_regressor()).eval()
 
 
-def scene(offset=(0.0, 0.0)):
-    mug = trimesh.creation.cylinder(radius=0.04, height=0.1)
-    points, normals = sample_surface(mug, 2048, seed=1)
-    points = torch.from_numpy(points) + torch.tensor([1.0 + offset[0], 0.5 + offset[1], 0.85])
-    start = torch.randn(22, 3, generator=torch.Generator().manual_seed(2)) * 0.2 + torch.tensor([0.0, -0.5, 0.9])
-    start[1], start[2] = torch.tensor([-0.1, -0.5, 0.9]), torch.tensor([0.1, -0.5, 0.9])  # hips: facing +y
-    return points, torch.from_numpy(normals), start
+# ---- a consistent little world: a rigid body whose markers are linear in its joints -------------
 
 
-def test_generate_shapes_and_endpoints(pipeline):
-    points, normals, start = scene()
-    motion = pipeline.generate(points, normals, start, num_samples=3, generator=torch.Generator().manual_seed(0))
+def _standing_body():
+    body = ProceduralBody()
+    out = body.forward_angles(body.neutral_angles(1))
+    joints, markers = out.joints[0], out.markers[0]
+    shift = joints[0] * torch.tensor([1.0, 1.0, 0.0])
+    return joints - shift, markers - shift
+
+
+class LinearLifter(torch.nn.Module):
+    """markers = A · joints with A (143, 22) rows summing to one (commutes with rigid motions)."""
+
+    def __init__(self, a: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("a", a)
+
+    def lift(self, joints):
+        return torch.einsum("nj,...jc->...nc", self.a, joints)
+
+
+class TemplateSampler(torch.nn.Module):
+    """Samples the standing body 0.45 m in front of the object (approach frame: the body at −y),
+    turned by a random yaw of up to ±yaw_deg about the object and with 5 mm marker noise."""
+
+    grasp_frame = "approach"
+
+    def __init__(self, markers: torch.Tensor, yaw_deg: float = 20.0) -> None:
+        super().__init__()
+        self.register_buffer("template", markers + torch.tensor([0.0, -0.45, 0.0]))
+        self.yaw_deg = yaw_deg
+
+    def sample(self, object_points, object_normals, object_height, num_samples=1, generator=None):
+        b, p = object_points.shape[:2]
+        yaw = (torch.rand(b, num_samples, generator=generator) * 2 - 1) * math.radians(self.yaw_deg)
+        c, s = yaw.cos(), yaw.sin()
+        rot = torch.zeros(b, num_samples, 3, 3)
+        rot[..., 0, 0], rot[..., 0, 1], rot[..., 1, 0], rot[..., 1, 1], rot[..., 2, 2] = c, -s, s, c, 1.0
+        noise = torch.randn(b, num_samples, *self.template.shape, generator=generator) * 0.005
+        markers = self.template @ rot.transpose(-1, -2) + noise
+        contact = torch.zeros(b, num_samples, self.template.shape[0])
+        return GraspPoseOutput(markers, contact, torch.zeros(b, num_samples, p))
+
+
+@pytest.fixture(scope="module")
+def rigid_world() -> GraspPipeline:
+    joints, markers = _standing_body()
+    a = torch.exp(-torch.cdist(markers, joints).pow(2) / 0.01)
+    a = a / a.sum(1, keepdim=True)
+    w = torch.linalg.pinv(a.double()).float()  # W·A = I, rows sum to one
+    infill = TemporalInfilling(**TINY_INFILLING)  # zero-initialised: the linear interpolation
+    return GraspPipeline(TemplateSampler(a @ joints), infill, LinearLifter(a), MarkerToJoints(w), standing_body=(joints, a @ joints)).eval()
+
+
+# ---- generation -------------------------------------------------------------------------------
+
+
+def test_generate_shapes_endpoints_and_metadata(pipeline):
+    obj = mug()
+    start, _ = pipeline.standing_start(obj, 1.0, -90.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlausibilityWarning)  # untrained stages: nothing is plausible
+        motion = pipeline.generate(obj, start, num_samples=3, generator=torch.Generator().manual_seed(0))
     assert isinstance(motion, GraspMotion)
     assert motion.markers.shape == (3, 61, 143, 3) and motion.joints.shape == (3, 61, 22, 3)
     assert motion.grasp_markers.shape == (3, 143, 3) and motion.grasp_joints.shape == (3, 22, 3)
     assert motion.marker_contact.shape == (3, 143) and motion.object_contact.shape == (3, 2048)
     assert ((motion.object_contact >= 0) & (motion.object_contact <= 1)).all()
-    # the motion starts at the start pose and ends at the regressed joints of the sampled grasp
+    # first frame = the start pose; last frame = the generated grasp, exactly
     torch.testing.assert_close(motion.joints[:, 0], start.expand(3, -1, -1), rtol=0, atol=0)
     torch.testing.assert_close(motion.joints[:, -1], pipeline.marker_to_joints(motion.grasp_markers), rtol=0, atol=0)
-    # markers are LiftUp of the joints, frame by frame
-    torch.testing.assert_close(motion.markers, pipeline.liftup.lift(motion.joints))
+    torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=0)
+    # before the blend the markers are LiftUp's
+    lifted = pipeline.liftup.lift(motion.joints)
+    torch.testing.assert_close(motion.markers[:, :-pipeline.blend_frames], lifted[:, :-pipeline.blend_frames])
+    meta = motion.metadata
+    assert len(meta["scores"]) == 3 and len(meta["plausibility"]) == 3
+    assert meta["settings"]["placement"] == "facing" and meta["settings"]["oversample"] == 4
+    assert {"bone_length_error", "foot_height_end", "final_hand_distance", "failed"} <= set(meta["plausibility"][0])
+    assert [s["score"] for s in meta["scores"]] == sorted(s["score"] for s in meta["scores"])
 
 
-def test_same_seed_same_motions_and_object_frame_equivariance(pipeline):
-    points, normals, start = scene()
-    a = pipeline.generate(points, normals, start, num_samples=2, generator=torch.Generator().manual_seed(5))
-    b = pipeline.generate(points, normals, start, num_samples=2, generator=torch.Generator().manual_seed(5))
+def test_same_seed_same_motions_and_moving_the_scene_moves_the_motion(pipeline):
+    obj = mug()
+    start, _ = pipeline.standing_start(obj, 1.2, 200.0)
+    kw = dict(num_samples=2, warn=False)
+    a = pipeline.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
+    b = pipeline.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
     torch.testing.assert_close(a.markers, b.markers, rtol=0, atol=0)
-    # grasps are generated in the object frame: moving the object on the floor moves them along
-    moved_points, _, _ = scene(offset=(0.7, -0.3))
-    c = pipeline.generate(moved_points, normals, start, num_samples=2, generator=torch.Generator().manual_seed(5))
+    # moving object and start pose together on the floor moves everything along
     shift = torch.tensor([0.7, -0.3, 0.0])
-    torch.testing.assert_close(c.grasp_markers, a.grasp_markers + shift, rtol=0, atol=1e-5)
+    c = pipeline.generate(mug(position=(1.7, 0.2, 0.8)), start + shift, generator=torch.Generator().manual_seed(5), **kw)
+    torch.testing.assert_close(c.grasp_markers, a.grasp_markers + shift, rtol=0, atol=2e-5)
+    torch.testing.assert_close(c.joints, a.joints + shift, rtol=0, atol=2e-5)
 
 
-def test_bad_inputs_are_named(pipeline):
-    points, normals, start = scene()
-    with pytest.raises(ValueError, match=r"object_points must be \(P, 3\)"):
-        pipeline.generate(points[None], normals, start)
+@pytest.mark.parametrize("angle", [0.0, 90.0, 180.0, 270.0])
+def test_placement_faces_the_start(pipeline, angle):
+    """The grasp body stands on the side of the object that faces the start pose, wherever it is."""
+    obj = mug()
+    start, _ = pipeline.standing_start(obj, 1.0, angle)
+    motion = pipeline.generate(obj, start, num_samples=4, generator=torch.Generator().manual_seed(1), warn=False)
+    centre = obj.centroid[:2]
+    to_grasp = motion.grasp_joints[:, 0, :2] - centre
+    to_start = start[0, :2] - centre
+    cos = torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1)
+    assert (cos > 1 - 1e-4).all()
+    # "sampled" keeps the sampler's yaw: the untrained VAE puts its bodies anywhere
+    sampled = pipeline.generate(obj, start, num_samples=4, placement="sampled", generator=torch.Generator().manual_seed(1), warn=False)
+    to_grasp = sampled.grasp_joints[:, 0, :2] - centre
+    assert (torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1) < 1 - 1e-3).any()
+
+
+def test_turn_to_face_rotates_about_the_object_axis():
+    g = torch.Generator().manual_seed(0)
+    markers = torch.randn(5, 143, 3, generator=g)
+    pelvis = markers[:, 0]
+    centre = torch.tensor([0.3, -0.2, 0.9])
+    target = torch.randn(5, 3, generator=g) * 2
+    turned, yaw = turn_to_face(markers, pelvis, centre, target)
+    # heights and horizontal distances to the axis are kept
+    torch.testing.assert_close(turned[..., 2], markers[..., 2])
+    torch.testing.assert_close((turned[..., :2] - centre[:2]).norm(dim=-1), (markers[..., :2] - centre[:2]).norm(dim=-1), atol=1e-5, rtol=0)
+    d = torch.nn.functional.cosine_similarity(turned[:, 0, :2] - centre[:2], target[:, :2] - centre[:2], dim=-1)
+    torch.testing.assert_close(d, torch.ones(5), atol=1e-5, rtol=0)
+    assert (yaw.abs() <= math.pi + 1e-6).all()
+
+
+def test_ranking_keeps_the_best_of_the_drawn_grasps(pipeline):
+    """K = 1 from 4 drawn is the best-scoring of the 4 grasps that K = 4, oversample = 1 draws
+    (same latents for the same seed)."""
+    obj = mug()
+    start, _ = pipeline.standing_start(obj, 1.0, 45.0)
+    all4 = pipeline.generate(obj, start, num_samples=4, oversample=1, generator=torch.Generator().manual_seed(3), warn=False)
+    best = pipeline.generate(obj, start, num_samples=1, oversample=4, generator=torch.Generator().manual_seed(3), warn=False)
+    ref = pipeline._reference(start[None], None)
+    scores = grasp_scores(all4.grasp_markers, all4.grasp_joints, obj.points, obj.normals, ref)["score"]
+    torch.testing.assert_close(best.grasp_markers[0], all4.grasp_markers[int(scores.argmin())])
+    assert best.metadata["scores"][0]["rank_of"] == 4
+
+
+def test_motion_ends_in_the_grasp_without_a_velocity_spike(rigid_world):
+    obj = mug(position=(0.0, 0.0, 0.8))
+    start, start_markers = rigid_world.standing_start(obj, 1.3, 120.0)
+    motion = rigid_world.generate(obj, start_markers, num_samples=4, generator=torch.Generator().manual_seed(0), warn=False)
+    torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=0)
+    torch.testing.assert_close(motion.markers[:, 0], start_markers.expand(4, -1, -1), rtol=0, atol=0)  # given as markers
+    speed = (motion.markers[:, 1:] - motion.markers[:, :-1]).norm(dim=-1).amax(dim=-1)  # (K, T-1) fastest marker
+    tail, rest = speed[:, -10:].amax(dim=1), speed[:, 10:-10].amax(dim=1)
+    assert (tail <= 1.25 * rest).all(), (tail, rest)
+    # ... where a hard switch from LiftUp's last frame to the grasp would jump by the residual
+    lifted = rigid_world.liftup.lift(motion.joints)
+    hard = torch.cat([lifted[:, :-1], motion.grasp_markers[:, None]], dim=1)
+    hard_tail = (hard[:, 1:] - hard[:, :-1]).norm(dim=-1).amax(dim=-1)[:, -10:].amax(dim=1)
+    assert (hard_tail > 1.5 * rest).all(), (hard_tail, rest)
+
+
+def test_blend_into_is_exact_smooth_and_local():
+    g = torch.Generator().manual_seed(0)
+    markers = torch.cumsum(torch.randn(2, 30, 5, 3, generator=g) * 0.01, dim=1)
+    target = markers[:, -1] + 0.1
+    out = blend_into(markers, target, frames=10)
+    torch.testing.assert_close(out[:, -1], target, rtol=0, atol=0)
+    torch.testing.assert_close(out[:, :19], markers[:, :19])  # untouched before the blend window
+    extra = (out - markers)[:, :, 0, 0]  # the added offset: monotone from 0 to 0.1
+    assert (extra[:, 1:] - extra[:, :-1] >= -1e-7).all()
+    start = blend_into(markers, markers[:, 0] - 0.1, frames=5, at="start")
+    torch.testing.assert_close(start[:, 0], markers[:, 0] - 0.1, rtol=0, atol=0)
+    torch.testing.assert_close(start[:, 6:], markers[:, 6:])
+
+
+# ---- inputs ---------------------------------------------------------------------------------
+
+
+def test_inputs_in_every_accepted_form(pipeline, tmp_path):
+    mesh = trimesh.creation.box(extents=(0.1, 0.06, 0.12))
+    mesh.apply_translation((0.0, 0.0, 0.86))
+    path = tmp_path / "box.ply"
+    mesh.export(path)
+    obj = GraspObject.from_mesh(path, seed=0)
+    assert obj.name == "box" and obj.vertices.shape == (8, 3) and obj.faces.shape == (12, 3)
+    start, start_markers = pipeline.standing_start(obj, 1.0, 0.0)
+    g = lambda: torch.Generator().manual_seed(2)  # noqa: E731
+    kw = dict(num_samples=2, warn=False)
+    ref = pipeline.generate(path, start, generator=g(), **kw)
+    # trimesh, points + normals (numpy, batched), joints with a leading batch, numpy joints
+    same = [
+        pipeline.generate(mesh, start, generator=g(), **kw),
+        pipeline.generate((obj.points.numpy()[None], obj.normals.numpy()[None]), start[None], generator=g(), **kw),
+        pipeline.generate(obj.points.numpy(), start.numpy(), object_normals=obj.normals, generator=g(), **kw),
+    ]
+    for m in same:
+        torch.testing.assert_close(m.grasp_markers, ref.grasp_markers)
+        torch.testing.assert_close(m.joints, ref.joints)
+    # a mesh at the origin with an object pose = the mesh moved there
+    origin = mesh.copy()
+    origin.apply_translation((-0.3, 0.0, -0.86))
+    pose = np.eye(4)
+    pose[:3, 3] = (0.3, 0.0, 0.86)
+    posed = pipeline.generate(origin, start, object_pose=pose, generator=g(), **kw)
+    torch.testing.assert_close(posed.grasp_markers, ref.grasp_markers, atol=1e-5, rtol=0)
+    # markers as the start pose go through the regressor; one start per motion
+    by_markers = pipeline.generate(obj, start_markers, generator=g(), **kw)
+    torch.testing.assert_close(by_markers.joints[:, 0], pipeline.marker_to_joints(start_markers).expand(2, -1, -1))
+    two = torch.stack([start, start + torch.tensor([0.2, 0.0, 0.0])])
+    per_motion = pipeline.generate(obj, two, generator=g(), **kw)
+    torch.testing.assert_close(per_motion.joints[:, 0], two, rtol=0, atol=0)
+    assert per_motion.start_joints.shape == (2, 22, 3)
+
+
+def test_bad_inputs_raise_clear_errors(pipeline, tmp_path):
+    obj = mug()
+    start, _ = pipeline.standing_start(obj)
+    empty = tmp_path / "empty.ply"
+    empty.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n")
+    with pytest.raises(ValueError, match="empty mesh|no faces"):
+        pipeline.generate(empty, start)
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        pipeline.generate(tmp_path / "missing.obj", start)
+    bad = start.clone()
+    bad[3, 1] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        pipeline.generate(obj, bad)
+    with pytest.raises(ValueError, match=r"joints \(22, 3\) or markers \(143, 3\).*\(140, 3\)"):
+        pipeline.generate(obj, torch.zeros(140, 3))
+    with pytest.raises(ValueError, match="one per motion"):
+        pipeline.generate(obj, start.expand(3, -1, -1), num_samples=2)
+    with pytest.raises(ValueError, match="placement"):
+        pipeline.generate(obj, start, placement="random")
     with pytest.raises(ValueError, match="object_normals"):
-        pipeline.generate(points, normals[:10], start)
-    with pytest.raises(ValueError, match=r"start_joints must be \(22, 3\)"):
-        pipeline.generate(points, normals, start[:21])
+        pipeline.generate(obj.points, start)
+    with pytest.raises(ValueError, match="below the floor"):
+        pipeline.generate(mug(position=(1.0, 0.5, -0.3)), start)
 
 
-def test_from_checkpoints(synthetic_cache_dir, tmp_path):
-    paths = train_tiny_checkpoints(synthetic_cache_dir, tmp_path, steps=1)
-    regressor = averaging_regressor()
-    np.save(tmp_path / "regressor.npy", regressor.weights.numpy())
+def test_unusual_scenes_warn(pipeline):
+    obj = mug()
+    far, _ = pipeline.standing_start(obj, 6.0, 0.0)
+    with pytest.warns(PlausibilityWarning, match="farther than the training clips"):
+        pipeline.generate(obj, far, num_samples=1)
+    high = mug(position=(1.0, 0.5, 2.6))
+    near, _ = pipeline.standing_start(high, 1.0, 0.0)
+    with pytest.warns(PlausibilityWarning, match="out of reach"):
+        pipeline.generate(high, near, num_samples=1)
+    floating, _ = pipeline.standing_start(obj, 1.0, 0.0)
+    with pytest.warns(PlausibilityWarning, match="not standing on the floor"):
+        pipeline.generate(obj, floating + torch.tensor([0.0, 0.0, 0.5]), num_samples=1)
+
+
+# ---- files ----------------------------------------------------------------------------------
+
+
+def test_motion_file_round_trip_and_pickles_refused(pipeline, tmp_path):
+    obj = mug()
+    start, _ = pipeline.standing_start(obj)
+    motion = pipeline.generate(obj, start, num_samples=2, generator=torch.Generator().manual_seed(0), warn=False)
+    path = motion.save(tmp_path / "motion.npz")
+    with np.load(path, allow_pickle=False) as f:
+        assert str(f["format"]) == "graspgen-motion/1"
+        assert {"markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points",
+                "object_vertices", "object_faces", "start_joints", "fps", "metadata"} <= set(f.files)  # fmt: skip
+    back = GraspMotion.load(path)
+    for key in ("markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points", "start_joints", "object_vertices"):
+        torch.testing.assert_close(getattr(back, key), getattr(motion, key).float())
+    assert torch.equal(back.object_faces, motion.object_faces)
+    assert back.metadata["plausibility"] == motion.metadata["plausibility"] and back.fps == 30.0
+    assert not list(tmp_path.glob(".motion*"))  # atomic: no temp file left
+    # an .npz holding a pickled object is refused, never unpickled
+    np.savez(tmp_path / "evil.npz", markers=np.array([{"a": 1}], dtype=object), format=np.asarray("graspgen-motion/1"))
+    with pytest.raises(MotionFileError, match="pickled"):
+        GraspMotion.load(tmp_path / "evil.npz")
+    np.savez(tmp_path / "other.npz", format=np.asarray("something/2"))
+    with pytest.raises(MotionFileError, match="'format'"):
+        GraspMotion.load(tmp_path / "other.npz")
+
+
+def test_bundle_round_trip_and_wrong_stage_checkpoints(synthetic_cache_dir, tmp_path):
+    paths = train_tiny_checkpoints(synthetic_cache_dir, tmp_path / "ckpt", steps=1)
+    np.save(tmp_path / "regressor.npy", averaging_regressor().weights.numpy())
     pipe = GraspPipeline.from_checkpoints(paths["pose"], paths["infill"], paths["liftup"], tmp_path / "regressor.npy")
     assert not pipe.training
-    points, normals, start = scene()
-    motion = pipe.generate(points, normals, start, num_samples=1)
-    assert motion.markers.shape == (1, 61, 143, 3) and torch.isfinite(motion.markers).all()
+    bundle = pipe.save(tmp_path / "bundle", training_data={"cache": synthetic_cache_dir})
+    assert {p.name for p in bundle.iterdir()} == {"grasp_pose.ckpt", "infilling.ckpt", "liftup.ckpt", "joint_regressor.npy", "manifest.json"}
+    back = GraspPipeline.load(bundle)
+    obj = mug()
+    start, _ = pipe.standing_start(obj)
+    a = pipe.generate(obj, start, num_samples=2, generator=torch.Generator().manual_seed(0), warn=False)
+    b = back.generate(obj, start, num_samples=2, generator=torch.Generator().manual_seed(0), warn=False)
+    torch.testing.assert_close(a.markers, b.markers, rtol=0, atol=0)
+    assert b.metadata["bundle"] == str(bundle) and b.metadata["training_data"] == {"cache": synthetic_cache_dir}
+    with pytest.raises(StageCheckpointError, match="TemporalInfilling"):
+        GraspPipeline.from_checkpoints(paths["pose"], paths["liftup"], paths["liftup"], tmp_path / "regressor.npy")
+    with pytest.raises(StageCheckpointError, match="a LiftUp checkpoint, expected GraspPoseVAE"):
+        GraspPipeline.from_checkpoints(bundle / "liftup.ckpt", paths["infill"], paths["liftup"], tmp_path / "regressor.npy")
     with pytest.raises(FileNotFoundError, match="TemporalInfilling checkpoint not found"):
         GraspPipeline.from_checkpoints(paths["pose"], tmp_path / "missing.ckpt", paths["liftup"], tmp_path / "regressor.npy")
+    (bundle / "joint_regressor.npy").unlink()
+    with pytest.raises(FileNotFoundError, match="missing joint_regressor.npy"):
+        GraspPipeline.load(bundle)
+
+
+class MinimumJerk(torch.nn.Module):
+    def infill(self, start_joints, end_joints):
+        tau = torch.linspace(0, 1, 61)
+        s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5)[None, :, None, None]
+        return start_joints[:, None] + s * (end_joints - start_joints)[:, None]
+
+
+def test_swapping_a_stage_changes_only_that_stage(pipeline):
+    obj = mug()
+    start, _ = pipeline.standing_start(obj)
+    g = lambda: torch.Generator().manual_seed(4)  # noqa: E731
+    learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False)
+    swapped = GraspPipeline(pipeline.pose, MinimumJerk(), pipeline.liftup, pipeline.marker_to_joints).eval()
+    other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False)
+    torch.testing.assert_close(other.grasp_markers, learned.grasp_markers, rtol=0, atol=0)  # same grasps
+    torch.testing.assert_close(other.joints[:, [0, -1]], learned.joints[:, [0, -1]], rtol=0, atol=0)  # same ends
+    assert not torch.allclose(other.joints[:, 1:-1], learned.joints[:, 1:-1])
+    torch.testing.assert_close(other.joints, MinimumJerk().infill(start.expand(2, -1, -1), other.grasp_joints))

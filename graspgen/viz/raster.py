@@ -1,0 +1,401 @@
+"""A small numpy z-buffer rasteriser (no OpenGL): a perspective camera, triangles to pixels with
+per-pixel depth and Gouraud colours, a floor grid, silhouette outlines and supersampled output.
+
+Everything is vectorised over triangles in chunks: the fragments of a chunk are the pixel
+centres inside each triangle's bounding box (``np.repeat`` over box sizes), tested with affine
+barycentric coordinates and resolved with ``np.maximum.at`` on an inverse-depth buffer. Colours
+are interpolated only for the winning fragment of each pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Camera", "FrameBuffer", "look_around", "fit_camera", "floor_layer", "shadow_map", "finish"]
+
+_UP = np.array([0.0, 0.0, 1.0])
+_NEAR = 0.02  # metres: triangles with a vertex closer than this to the camera are dropped
+_CHUNK = 1 << 20  # fragments per chunk
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(n, 1e-12)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective pin-hole camera looking from ``eye`` at ``target`` (world z-up).
+
+    Attributes:
+        eye, target: ``(3,)`` world positions, metres.
+        fov: vertical field of view, degrees.
+    """
+
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    fov: float = 35.0
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``right, up, forward`` unit vectors (forward points from the eye to the target)."""
+        forward = _unit(np.asarray(self.target, float) - np.asarray(self.eye, float))
+        right = np.cross(forward, _UP)
+        if np.linalg.norm(right) < 1e-6:  # looking straight down or up
+            right = np.array([1.0, 0.0, 0.0])
+        right = _unit(right)
+        return right, np.cross(right, forward), forward
+
+    def focal(self, height: int) -> float:
+        return 0.5 * height / np.tan(np.radians(self.fov) / 2)
+
+    def project(self, points: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pixel coordinates ``x`` (right), ``y`` (down) and camera depth of ``(..., 3)`` points."""
+        right, up, forward = self.basis()
+        d = np.asarray(points, float) - np.asarray(self.eye, float)
+        x, y, z = d @ right, d @ up, d @ forward
+        f = self.focal(height)
+        zs = np.where(z > 1e-9, z, 1e-9)
+        return width / 2 + f * x / zs, height / 2 - f * y / zs, z
+
+
+def look_around(target, distance: float, azimuth: float, elevation: float, fov: float = 35.0) -> Camera:
+    """A camera ``distance`` from ``target`` at world ``azimuth`` (degrees from +x, counter-clockwise
+    seen from above) and ``elevation`` (degrees above the horizon)."""
+    a, e = np.radians(azimuth), np.radians(elevation)
+    d = np.array([np.cos(a) * np.cos(e), np.sin(a) * np.cos(e), np.sin(e)])
+    target = np.asarray(target, float)
+    return Camera(tuple(target + distance * d), tuple(target), fov)
+
+
+def fit_camera(points: np.ndarray, direction: np.ndarray, fov: float = 35.0, aspect: float = 1.0,
+               margin: float = 1.12, min_distance: float = 0.3) -> Camera:  # fmt: skip
+    """The camera looking along ``-direction`` (``direction`` points from the scene to the eye)
+    whose view holds all ``points`` (``(N, 3)``), centred on their projection.
+
+    ``aspect`` is width / height; ``margin`` > 1 leaves a border.
+    """
+    pts = np.asarray(points, float).reshape(-1, 3)
+    d = _unit(np.asarray(direction, float))
+    target = 0.5 * (pts.min(0) + pts.max(0))
+    ty = np.tan(np.radians(fov) / 2) / margin
+    tx = ty * aspect
+    for _ in range(3):
+        cam = Camera(tuple(target + d), tuple(target), fov)
+        right, up, forward = cam.basis()
+        rel = pts - target
+        x, y, z = rel @ right, rel @ up, rel @ forward
+        dist = max(min_distance, float(np.max(np.maximum(np.abs(x) / tx, np.abs(y) / ty) - z)))
+        depth = dist + z
+        # Re-centre on the projected extent (at the target's depth).
+        u, v = x / depth, y / depth
+        shift_x = 0.5 * (u.max() + u.min()) * dist
+        shift_y = 0.5 * (v.max() + v.min()) * dist
+        if abs(shift_x) < 1e-4 and abs(shift_y) < 1e-4:
+            break
+        target = target + shift_x * right + shift_y * up
+    cam = Camera(tuple(target + d), tuple(target), fov)
+    right, up, forward = cam.basis()
+    rel = pts - target
+    x, y, z = rel @ right, rel @ up, rel @ forward
+    dist = max(min_distance, float(np.max(np.maximum(np.abs(x) / tx, np.abs(y) / ty) - z)))
+    return Camera(tuple(target + dist * d), tuple(target), fov)
+
+
+class FrameBuffer:
+    """Inverse-depth buffer plus, per pixel, the winning triangle; triangles carry per-vertex
+    colours and a group id (used for outlines). ``copy()`` is cheap enough to reuse a rendered
+    static layer (floor-less object) for every frame of a video."""
+
+    def __init__(self, camera: Camera, width: int, height: int):
+        self.camera, self.width, self.height = camera, int(width), int(height)
+        self.key = np.full(self.width * self.height, -np.inf, np.float32)  # 1 / depth
+        self.tri = np.full(self.width * self.height, -1, np.int32)
+        self._coef: list[np.ndarray] = []  # (F, 6) barycentric affine coefficients
+        self._colours: list[np.ndarray] = []  # (F, 3, 3) vertex colours
+        self._groups: list[np.ndarray] = []  # (F,) int8
+        self.count = 0
+
+    def copy(self) -> FrameBuffer:
+        out = FrameBuffer.__new__(FrameBuffer)
+        out.camera, out.width, out.height = self.camera, self.width, self.height
+        out.key, out.tri = self.key.copy(), self.tri.copy()
+        out._coef, out._colours, out._groups = list(self._coef), list(self._colours), list(self._groups)
+        out.count = self.count
+        return out
+
+    def add(self, triangles: np.ndarray, colours: np.ndarray, group: int | np.ndarray, cull: bool = False) -> None:
+        """Rasterise world triangles ``(F, 3, 3)`` with vertex colours ``(F, 3, 3)`` (0–1).
+
+        ``cull`` drops triangles facing away from the camera (counter-clockwise = front, seen
+        from outside), for closed surfaces with consistent winding.
+        """
+        triangles = np.asarray(triangles, float)
+        if len(triangles) == 0:
+            return
+        sx, sy, z = self.camera.project(triangles, self.width, self.height)
+        keep = np.all(z > _NEAR, axis=1)
+        colours = np.broadcast_to(np.asarray(colours, np.float32), triangles.shape)
+        groups = np.broadcast_to(np.asarray(group, np.int8), (len(triangles),))
+        sx, sy, z = sx[keep], sy[keep], z[keep]
+        colours, groups = colours[keep], groups[keep]
+        coef, idx = _rasterise(sx, sy, 1.0 / z, self.width, self.height, cull, self.key, self.tri, self.count)
+        self._coef.append(coef)
+        self._colours.append(colours[idx])
+        self._groups.append(groups[idx])
+        self.count += len(idx)
+
+    def resolve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``colour (H, W, 3)`` float32, ``group (H, W)`` int8 (−1 empty) and ``depth (H, W)``
+        (``inf`` where empty)."""
+        h, w = self.height, self.width
+        colour = np.zeros((h * w, 3), np.float32)
+        group = np.full(h * w, -1, np.int8)
+        pix = np.nonzero(self.tri >= 0)[0]
+        if len(pix) and self.count:
+            coef = np.concatenate(self._coef)
+            cols = np.concatenate(self._colours)
+            t = self.tri[pix]
+            px = (pix % w).astype(np.float64) + 0.5
+            py = (pix // w).astype(np.float64) + 0.5
+            c = coef[t]
+            l1 = np.clip(c[:, 0] * px + c[:, 1] * py + c[:, 2], 0, 1)[:, None]
+            l2 = np.clip(c[:, 3] * px + c[:, 4] * py + c[:, 5], 0, 1)[:, None]
+            s = l1 + l2
+            over = s[:, 0] > 1
+            l1[over] /= s[over]
+            l2[over] /= s[over]
+            vc = cols[t]
+            colour[pix] = vc[:, 0] + l1 * (vc[:, 1] - vc[:, 0]) + l2 * (vc[:, 2] - vc[:, 0])
+            group[pix] = np.concatenate(self._groups)[t]
+        with np.errstate(divide="ignore"):
+            depth = np.where(self.key > 0, 1.0 / np.maximum(self.key, 1e-12), np.inf).astype(np.float32)
+        return colour.reshape(h, w, 3), group.reshape(h, w), depth.reshape(h, w)
+
+
+def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset) -> tuple[np.ndarray, np.ndarray]:
+    """Rasterise screen triangles into ``key_buf``/``tri_buf`` (flat, in place).
+
+    Returns the barycentric coefficients ``(F', 6)`` of the kept triangles and their indices
+    into the input; winning pixels store ``offset + k`` for kept triangle ``k``.
+    """
+    x0, x1, x2 = sx[:, 0], sx[:, 1], sx[:, 2]
+    y0, y1, y2 = sy[:, 0], sy[:, 1], sy[:, 2]
+    e1x, e1y, e2x, e2y = x1 - x0, y1 - y0, x2 - x0, y2 - y0
+    det = e1x * e2y - e2x * e1y
+    ok = np.abs(det) > 1e-10
+    if cull:
+        ok &= det < 0  # y points down on screen: front faces turn clockwise there
+    bx0 = np.ceil(sx.min(1) - 0.5)
+    bx1 = np.floor(sx.max(1) - 0.5)
+    by0 = np.ceil(sy.min(1) - 0.5)
+    by1 = np.floor(sy.max(1) - 0.5)
+    bx0, by0 = np.maximum(bx0, 0), np.maximum(by0, 0)
+    bx1, by1 = np.minimum(bx1, width - 1), np.minimum(by1, height - 1)
+    ok &= (bx1 >= bx0) & (by1 >= by0)
+    idx = np.nonzero(ok)[0]
+    coef = np.zeros((len(idx), 6))
+    if len(idx) == 0:
+        return coef, idx
+    inv = 1.0 / det[idx]
+    a1, b1 = e2y[idx] * inv, -e2x[idx] * inv
+    a2, b2 = -e1y[idx] * inv, e1x[idx] * inv
+    c1 = -(x0[idx] * a1 + y0[idx] * b1)
+    c2 = -(x0[idx] * a2 + y0[idx] * b2)
+    coef[:] = np.stack([a1, b1, c1, a2, b2, c2], 1)
+    k0 = key[idx, 0]
+    dk1, dk2 = key[idx, 1] - k0, key[idx, 2] - k0
+    ak, bk = a1 * dk1 + a2 * dk2, b1 * dk1 + b2 * dk2
+    ck = k0 + c1 * dk1 + c2 * dk2
+    ox, oy = bx0[idx], by0[idx]
+    # Values at the box's first pixel centre; fragments step from there (float32 is then exact enough).
+    base1 = (a1 * (ox + 0.5) + b1 * (oy + 0.5) + c1).astype(np.float32)
+    base2 = (a2 * (ox + 0.5) + b2 * (oy + 0.5) + c2).astype(np.float32)
+    basek = (ak * (ox + 0.5) + bk * (oy + 0.5) + ck).astype(np.float32)
+    a1f, b1f, a2f, b2f = (v.astype(np.float32) for v in (a1, b1, a2, b2))
+    akf, bkf = ak.astype(np.float32), bk.astype(np.float32)
+    bw = (bx1[idx] - ox + 1).astype(np.int64)
+    bh = (by1[idx] - oy + 1).astype(np.int64)
+    start_pix = (oy * width + ox).astype(np.int64)
+    n = bw * bh
+    ends = np.cumsum(n)
+    eps = np.float32(-1e-5)
+    lo = 0
+    while lo < len(idx):
+        base = ends[lo - 1] if lo else 0
+        hi = int(np.searchsorted(ends, base + _CHUNK, side="right"))
+        hi = max(hi, lo + 1)
+        nn = n[lo:hi]
+        total = int(nn.sum())
+        t = np.repeat(np.arange(lo, hi, dtype=np.int64), nn)
+        local = np.arange(total, dtype=np.int64) - np.repeat(ends[lo:hi] - nn - base, nn)
+        w = bw[t]
+        ly = local // w
+        lx = local - ly * w
+        lxf, lyf = lx.astype(np.float32), ly.astype(np.float32)
+        l1 = base1[t] + a1f[t] * lxf + b1f[t] * lyf
+        l2 = base2[t] + a2f[t] * lxf + b2f[t] * lyf
+        inside = (l1 >= eps) & (l2 >= eps) & (l1 + l2 <= 1 - eps)
+        t = t[inside]
+        kk = basek[t] + akf[t] * lxf[inside] + bkf[t] * lyf[inside]
+        pix = start_pix[t] + ly[inside] * width + lx[inside]
+        np.maximum.at(key_buf, pix, kk)
+        win = kk >= key_buf[pix]
+        tri_buf[pix[win]] = (t[win] + offset).astype(np.int32)
+        lo = hi
+    return coef, idx
+
+
+def _box_blur(a: np.ndarray, r: int) -> np.ndarray:
+    """Separable box blur of a 2-D array with radius ``r`` (edge-clamped)."""
+    if r <= 0:
+        return a
+    for axis in (0, 1):
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (r + 1, r)
+        c = np.cumsum(np.pad(a, pad, mode="edge"), axis=axis)
+        n = a.shape[axis]
+        hi = np.take(c, np.arange(2 * r + 1, 2 * r + 1 + n), axis=axis)
+        lo_ = np.take(c, np.arange(0, n), axis=axis)
+        a = (hi - lo_) / (2 * r + 1)
+    return a
+
+
+@dataclass
+class ShadowMap:
+    """A soft top-down shadow texture over the floor: ``value (ny, nx)`` in 0–1 over
+    ``[x0, x0 + nx * res) × [y0, y0 + ny * res)``."""
+
+    x0: float
+    y0: float
+    res: float
+    value: np.ndarray
+
+    def sample(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        ny, nx = self.value.shape
+        i = np.floor((x - self.x0) / self.res).astype(np.int64)
+        j = np.floor((y - self.y0) / self.res).astype(np.int64)
+        inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        out = np.zeros(x.shape, np.float32)
+        out[inside] = self.value[j[inside], i[inside]]
+        return out
+
+
+def shadow_map(triangles: np.ndarray, bounds: np.ndarray, res: float = 0.015, blur: float = 0.03,
+               strength: float = 0.45) -> ShadowMap | None:  # fmt: skip
+    """The vertical drop shadow of world triangles ``(F, 3, 3)`` on the floor within the xy
+    ``bounds`` (``(2, 2)`` min, max): darker under low geometry (feet), lighter under high."""
+    if len(triangles) == 0:
+        return None
+    lo = np.floor(bounds[0] / res) * res
+    nx, ny = (np.ceil((bounds[1] - lo) / res).astype(int) + 1).tolist()
+    nx, ny = min(nx, 1024), min(ny, 1024)
+    key = np.full(nx * ny, -np.inf, np.float32)
+    tri = np.full(nx * ny, -1, np.int32)
+    sx = (triangles[..., 0] - lo[0]) / res
+    sy = (triangles[..., 1] - lo[1]) / res
+    height = np.maximum(triangles[..., 2], 0.0)
+    _rasterise(sx, sy, -height, nx, ny, False, key, tri, 0)  # lowest surface wins
+    low = np.where(tri >= 0, -key, np.inf).reshape(ny, nx)
+    cover = np.where(np.isfinite(low), strength * (1.0 - 0.55 * np.clip(low / 1.2, 0, 1)), 0.0)
+    r = max(1, int(round(blur / res)))
+    value = _box_blur(_box_blur(cover, r), r).astype(np.float32)
+    return ShadowMap(float(lo[0]), float(lo[1]), res, value)
+
+
+@dataclass
+class FloorLayer:
+    """The floor as seen by one camera: ``colour (H, W, 3)``, ``depth (H, W)`` (``inf`` where the
+    ray misses or the floor has faded out), ``alpha (H, W)``, and the hit points ``x, y``."""
+
+    colour: np.ndarray
+    depth: np.ndarray
+    alpha: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+
+
+_FLOOR = np.array([0.87, 0.87, 0.85], np.float32)
+_GRID = np.array([0.58, 0.60, 0.62], np.float32)
+
+
+def background(width: int, height: int) -> np.ndarray:
+    """A soft vertical gradient, ``(H, W, 3)`` float32."""
+    t = np.linspace(0.0, 1.0, height, dtype=np.float32)[:, None, None]
+    top, bottom = np.array([0.80, 0.85, 0.92], np.float32), np.array([0.97, 0.97, 0.98], np.float32)
+    return np.broadcast_to(top + t * (bottom - top), (height, width, 3)).copy()
+
+
+def floor_layer(camera: Camera, width: int, height: int, centre: np.ndarray, radius: float,
+                spacing: float = 0.5) -> FloorLayer:  # fmt: skip
+    """The floor z = 0 with grid lines every ``spacing`` metres, fading out beyond ``radius``
+    (metres, in the xy plane) around ``centre``."""
+    right, up, forward = camera.basis()
+    f = camera.focal(height)
+    px = (np.arange(width, dtype=np.float64) + 0.5 - width / 2) / f
+    py = -(np.arange(height, dtype=np.float64) + 0.5 - height / 2) / f
+    eye = np.asarray(camera.eye, float)
+    # Ray direction with unit forward component: the ray parameter is the camera depth.
+    dz = forward[2] + px[None, :] * right[2] + py[:, None] * up[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(dz < -1e-9, -eye[2] / dz, np.inf)
+    hit = np.isfinite(t) & (t > 0)
+    t = np.where(hit, t, np.inf)
+    tt = np.where(hit, t, 0.0)
+    x = eye[0] + tt * (forward[0] + px[None, :] * right[0] + py[:, None] * up[0])
+    y = eye[1] + tt * (forward[1] + px[None, :] * right[1] + py[:, None] * up[1])
+    # Grid lines, anti-aliased by the pixel footprint.
+    fx = np.abs(np.gradient(x, axis=1)) + np.abs(np.gradient(x, axis=0))
+    fy = np.abs(np.gradient(y, axis=1)) + np.abs(np.gradient(y, axis=0))
+    half = 0.006
+    line = np.zeros_like(x)
+    for coord, fw in ((x, fx), (y, fy)):
+        dist = np.abs(coord / spacing - np.round(coord / spacing)) * spacing
+        fw = np.maximum(fw, 1e-6)
+        a = np.clip((half + 0.5 * fw - dist) / fw, 0, 1) * np.clip(2 * half / fw, 0.15, 1)
+        line = np.maximum(line, a)
+    r = np.hypot(x - centre[0], y - centre[1])
+    alpha = np.where(hit, np.clip(1.0 - (r - radius) / 1.0, 0, 1), 0.0)
+    colour = _FLOOR + line[..., None] * (_GRID - _FLOOR)
+    depth = np.where(alpha > 0, t, np.inf)
+    return FloorLayer(colour.astype(np.float32), depth.astype(np.float32), alpha.astype(np.float32), x, y)
+
+
+def finish(buffer: FrameBuffer, floor: FloorLayer | None, shadow: ShadowMap | None = None,
+           outline: bool = True, supersample: int = 2) -> np.ndarray:  # fmt: skip
+    """Composite geometry over the floor and background, draw silhouette outlines and downscale:
+    returns ``(H / supersample, W / supersample, 3)`` uint8."""
+    from PIL import Image
+
+    colour, group, depth = buffer.resolve()
+    h, w = group.shape
+    image = background(w, h)
+    if floor is not None:
+        fcol = floor.colour
+        if shadow is not None:
+            fcol = fcol * (1.0 - shadow.sample(floor.x, floor.y))[..., None]
+        a = floor.alpha[..., None]
+        image = image * (1 - a) + fcol * a
+        floor_wins = floor.depth < depth
+    else:
+        floor_wins = np.zeros((h, w), bool)
+    geom = (group >= 0) & ~floor_wins
+    image[geom] = colour[geom]
+    if outline:
+        g = np.where(geom, np.minimum(group, 2), -1)  # body parts share one outline group
+        d = np.where(geom, depth, np.inf)
+        edge = np.zeros((h, w), bool)
+        for dy, dx in ((0, 1), (1, 0)):
+            a_g, b_g = g[: h - dy, : w - dx], g[dy:, dx:]
+            a_d, b_d = d[: h - dy, : w - dx], d[dy:, dx:]
+            with np.errstate(invalid="ignore"):
+                jump = np.abs(a_d - b_d) > 0.04 * np.minimum(a_d, b_d)
+            e = ((a_g != b_g) & ((a_g >= 0) | (b_g >= 0))) | ((a_g >= 0) & (b_g >= 0) & jump)
+            edge[: h - dy, : w - dx] |= e
+            edge[dy:, dx:] |= e
+        image[edge] *= 0.35
+    img = (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
+    if supersample > 1:
+        img = np.asarray(Image.fromarray(img).reduce(supersample))
+    return img
