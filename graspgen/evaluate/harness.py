@@ -42,6 +42,7 @@ __all__ = [
     "evaluate_motion",
     "run_evaluation",
     "resolve_regressor",
+    "summarise_plausibility",
 ]
 
 
@@ -411,10 +412,16 @@ def evaluate_motion(
         rows["lift_gt"] = _MotionRow("LiftUp of ground-truth joints", num_frames, fps, heels, ("ade_markers", "skating_heels"))
     rows["gt"] = _MotionRow("ground truth", num_frames, fps, heels, ("skating_heels", "skating_foot_joints"))
     pipeline = pose is not None and regressor is not None
+    plausibility: list[dict] = []
     if pipeline:
+        from graspgen.metrics.plausibility import BodyReference
         from graspgen.pipeline.pipeline import GraspPipeline
 
-        chain = GraspPipeline(pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device)).eval()
+        pose_dir = motion_dir.parent / "grasp_pose"
+        reference = BodyReference.from_motion_cache(
+            motion_dir, grasp_motion_dir=motion_dir, grasp_pose_dir=pose_dir if (pose_dir / "manifest.json").is_file() else None
+        )
+        chain = GraspPipeline(pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device), reference=reference).eval()
         normals_table = torch.from_numpy(_object_normals(motion_dir, dm.object_names, dataset.object_points))
         suffix = f" (K={k} sampled grasps, min-ADE)"
         rows["pipeline"] = _MotionRow(f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{' + LiftUp' if liftup is not None else ''}{suffix}", num_frames, fps, heels, marker_cols + joint_cols, k)
@@ -439,9 +446,10 @@ def evaluate_motion(
             rot = torch.from_numpy(np.array(cache.object_rotation[last]))  # (B, 3, 3) mesh → world
             normals = normals_table[batch["object_id"]] @ rot.transpose(1, 2) @ canon.rotation.transpose(1, 2)
             motions = [
-                chain.generate(batch["object_points"][i], normals[i], batch["start_joints"][i], num_samples=k, generator=generator)
+                chain.generate((batch["object_points"][i], normals[i]), batch["start_joints"][i], num_samples=k, generator=generator, warn=False)
                 for i in range(len(idx))
             ]
+            plausibility += [r for m in motions for r in m.metadata["plausibility"]]
             joints = torch.stack([m.joints for m in motions])  # (B, K, T, 22, 3)
             markers = torch.stack([m.markers for m in motions]) if liftup is not None else None
             rows["pipeline"].update(MotionCandidate(joints, markers), gt_joints, gt_markers)
@@ -456,9 +464,25 @@ def evaluate_motion(
         "num_frames": num_frames,
         "fps": fps,
         "num_samples": k if pipeline else 1,
-        "end_pose": "ground-truth start and end joints of each test clip" + ("; pipeline rows: sampled grasp poses → regressor" if pipeline else ""),
+        "end_pose": "ground-truth start and end joints of each test clip"
+        + ("; pipeline rows: sampled grasp poses (placed facing the start, best of 4 by physical score) → regressor" if pipeline else ""),
         "rows": [r.row() for r in rows.values()],
+        "plausibility": summarise_plausibility(plausibility) if pipeline else None,
     }
+
+
+def summarise_plausibility(reports: list[dict]) -> dict:
+    """Means over the pipeline's samples of :func:`graspgen.metrics.plausibility.check_motion`
+    reports, and the fraction of samples failing each check (and any)."""
+    if not reports:
+        return {}
+    n = len(reports)
+    numeric = ("bone_length_error", "shoulder_width_error", "foot_height_start", "foot_height_end", "peak_pelvis_speed", "final_hand_distance", "body_markers_inside")
+    out = {"samples": n, **{f"mean_{key}": sum(r[key] for r in reports) / n for key in numeric}}
+    out["fail_any"] = sum(bool(r["failed"]) for r in reports) / n
+    names = sorted({f for r in reports for f in r["failed"]})
+    out["fail"] = {name: sum(name in r["failed"] for r in reports) / n for name in names}
+    return out
 
 
 class _NoLift(nn.Module):

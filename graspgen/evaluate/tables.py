@@ -79,6 +79,21 @@ def render_markdown(results: dict) -> str:
             "",
             markdown_table(motion["rows"], MOTION_COLUMNS),
         ]
+    plaus = (motion or {}).get("plausibility")
+    if plaus:
+        fails = ", ".join(f"{name} {frac:.0%}" for name, frac in plaus["fail"].items()) or "none"
+        out += [
+            "",
+            "### Plausibility of the pipeline's samples",
+            "",
+            f"Over {plaus['samples']} generated motions, against the training data's body (docs/metrics.md): "
+            f"largest bone-length deviation {plaus['mean_bone_length_error']:.1%} (mean over samples), shoulder width "
+            f"{plaus['mean_shoulder_width_error']:.1%}; lowest foot marker {plaus['mean_foot_height_start'] * 100:.1f} cm at the "
+            f"start, {plaus['mean_foot_height_end'] * 100:.1f} cm at the grasp; peak pelvis speed "
+            f"{plaus['mean_peak_pelvis_speed']:.2f} m/s; final right hand–object distance "
+            f"{plaus['mean_final_hand_distance'] * 100:.1f} cm; non-hand markers inside the object "
+            f"{plaus['mean_body_markers_inside']:.2f}. Samples failing a check: {plaus['fail_any']:.0%} ({fails}).",
+        ]
     if results.get("regressor"):
         out += ["", f"marker→joint regressor (pipeline rows): {results['regressor']}"]
     return "\n".join(out) + "\n"

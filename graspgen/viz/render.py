@@ -1,7 +1,10 @@
-"""Pictures and videos of bodies, objects and motions (matplotlib, headless).
+"""Pictures and videos of bodies, objects and motions, drawn by a small numpy rasteriser.
 
-Every function takes plain arrays (numpy or tensors) in world coordinates, metres, z-up, and
-writes files atomically (a temp file renamed into place).
+The body is a capsule surface on the 22 joints with hands built from the markers (finger
+chains and palm), the object a shaded mesh (or splats for a point cloud), contact markers are
+coloured grey → red by probability, and a floor grid at z = 0 gives scale. Every function takes
+plain arrays (numpy or tensors) in world coordinates, metres, z-up, and writes files atomically
+(a temp file in the same folder renamed into place).
 """
 
 from __future__ import annotations
@@ -9,26 +12,29 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Sequence
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from graspgen.body.joints import JOINT_PARENTS
-from graspgen.body.markers import BODY_PARTS, load_marker_set
+from graspgen.viz import shapes
+from graspgen.viz.raster import Camera, FrameBuffer, fit_camera, finish, floor_layer, shadow_map
 
-__all__ = ["draw_scene", "render_pose", "render_motion_strip", "render_motion_video", "render_grid"]
+__all__ = [
+    "Camera",
+    "scene_camera",
+    "hand_camera",
+    "render_frame",
+    "render_pose",
+    "render_grid",
+    "render_grasps",
+    "render_motion_strip",
+    "render_motion_video",
+]
 
-_PART_COLOURS = {
-    "body": "#4c72b0",
-    "foot": "#55a868",
-    "head": "#8172b2",
-    "face": "#937860",
-    "eyelids": "#937860",
-    "left_fingers": "#dd8452",
-    "right_fingers": "#c44e52",
-    "left_palm": "#dd8452",
-    "right_palm": "#c44e52",
-}
+_SUPERSAMPLE = 2
+_AZIMUTH, _ELEVATION = 35.0, 18.0  # default view: the body's right side, a little from the front and above
+_FOV = 35.0
 
 
 def _np(x) -> np.ndarray | None:
@@ -39,180 +45,478 @@ def _np(x) -> np.ndarray | None:
     return np.asarray(x, dtype=np.float64)
 
 
-def _figure(width: float, height: float):
-    import matplotlib
+def _faces(x) -> np.ndarray | None:
+    if x is None:
+        return None
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    return np.asarray(x, dtype=np.int64)
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
-    return plt.figure(figsize=(width, height), dpi=100)
+def _check_any(name: str, *arrays) -> None:
+    if all(a is None for a in arrays):
+        raise ValueError(f"{name} needs at least one of joints, markers, object_vertices, object_points")
 
 
-def draw_scene(
-    ax,
-    joints=None,
-    markers=None,
-    object_vertices=None,
-    object_faces=None,
-    object_points=None,
-    marker_set: str = "f15_p22",
-    title: str | None = None,
-    limits: np.ndarray | None = None,
-) -> None:
-    """Draw one frame on a matplotlib 3D axis.
+def _subsample(points: np.ndarray | None, n: int = 3000) -> np.ndarray | None:
+    if points is None:
+        return None
+    p = points.reshape(-1, 3)
+    return p[:: max(1, len(p) // n)]
+
+
+def _horizontal(v: np.ndarray) -> np.ndarray | None:
+    v = np.array([v[0], v[1], 0.0])
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-6 else None
+
+
+def _facing(joints: np.ndarray | None, markers: np.ndarray | None, target: np.ndarray | None) -> np.ndarray:
+    """The horizontal direction of the approach: from the body (first frame) to ``target``, else
+    the direction the body faces, else +y. ``joints``/``markers`` are ``(T, N, 3)``."""
+    if joints is not None:
+        pelvis = joints[0, 0]
+    elif markers is not None:
+        pelvis = markers[0].mean(0)
+    else:
+        return np.array([0.0, 1.0, 0.0])
+    if target is not None:
+        f = _horizontal(target - pelvis)
+        if f is not None and np.linalg.norm((target - pelvis)[:2]) > 0.1:
+            return f
+    if joints is not None:
+        if len(joints) > 1:
+            f = _horizontal(joints[-1, 0] - joints[0, 0])
+            if f is not None and np.linalg.norm((joints[-1, 0] - joints[0, 0])[:2]) > 0.2:
+                return f
+        return shapes.body_forward(joints[-1])
+    if markers is not None and markers.shape[1] == 143:
+        from graspgen.body.markers import load_marker_set
+
+        ms = load_marker_set("f15_p22")
+        right = markers[-1, ms.index("RFWT")] - markers[-1, ms.index("LFWT")]
+        f = _horizontal(np.cross([0.0, 0.0, 1.0], right))
+        if f is not None:
+            return f
+    return np.array([0.0, 1.0, 0.0])
+
+
+def _view_direction(facing: np.ndarray, azimuth: float, elevation: float) -> np.ndarray:
+    """From the scene to the eye: ``azimuth`` degrees from the body's right towards its front."""
+    right = np.cross(facing, [0.0, 0.0, 1.0])
+    a, e = np.radians(azimuth), np.radians(elevation)
+    return np.cos(e) * (np.cos(a) * right + np.sin(a) * facing) + np.sin(e) * np.array([0.0, 0.0, 1.0])
+
+
+def _world_direction(azim: float, elev: float) -> np.ndarray:
+    a, e = np.radians(azim), np.radians(elev)
+    return np.array([np.cos(a) * np.cos(e), np.sin(a) * np.cos(e), np.sin(e)])
+
+
+def _content(joints, markers, verts, points) -> np.ndarray:
+    arrays = []
+    if joints is not None:
+        j = joints.reshape(-1, 22, 3)
+        up = j[:, 15] - j[:, 12]
+        up /= np.maximum(np.linalg.norm(up, axis=-1, keepdims=True), 1e-9)
+        arrays += [j.reshape(-1, 3), j[:, 15] + 0.17 * up, j[:, [10, 11]].reshape(-1, 3) - [0, 0, 0.05]]
+    for a in (markers, verts, points):
+        if a is not None:
+            arrays.append(_subsample(a, 6000))
+    return np.concatenate(arrays)
+
+
+def scene_camera(joints=None, markers=None, object_vertices=None, object_points=None, size=(480, 480),
+                 azimuth: float | None = None, elevation: float | None = None, world_azimuth: float | None = None,
+                 fov: float = _FOV) -> Camera:  # fmt: skip
+    """A camera framing body and object, looking at the scene centre.
+
+    By default it stands on the body's right (the grasping hand), ``azimuth`` = 35° towards the
+    front of the approach (body → object), ``elevation`` = 18° above the horizon;
+    ``world_azimuth`` (degrees from +x, as matplotlib's ``azim``) fixes the direction in the world
+    instead. Arrays may be one frame (``(N, 3)``) or a motion (``(T, N, 3)``): a motion is framed
+    as a whole.
+    """
+    j, m = _np(joints), _np(markers)
+    verts, pts = _np(object_vertices), _np(object_points)
+    _check_any("scene_camera", j, m, verts, pts)
+    j = None if j is None else j.reshape(-1, 22, 3)
+    m = None if m is None else (m[None] if m.ndim == 2 else m)
+    obj = verts if verts is not None else pts
+    target = None if obj is None else 0.5 * (obj.reshape(-1, 3).min(0) + obj.reshape(-1, 3).max(0))
+    elevation = _ELEVATION if elevation is None else elevation
+    if world_azimuth is not None:
+        direction = _world_direction(world_azimuth, elevation)
+    else:
+        direction = _view_direction(_facing(j, m, target), _AZIMUTH if azimuth is None else azimuth, elevation)
+    w, h = size
+    return fit_camera(_content(j, m, verts, pts), direction, fov=fov, aspect=w / h, margin=1.08)
+
+
+def hand_camera(markers, joints=None, object_vertices=None, object_points=None, size=(480, 480), side: str = "R",
+                azimuth: float = 20.0, elevation: float = 35.0, fov: float = _FOV) -> Camera:  # fmt: skip
+    """A close-up of one hand (``"R"`` or ``"L"``) and the part of the object near it, seen from
+    the outside of the body (``azimuth`` from the body → hand direction's right, ``elevation``
+    above the horizon)."""
+    m, j = _np(markers), _np(joints)
+    hand = shapes.hand_points(m, j, side)
+    centre = hand.mean(0)
+    body_centre = j[0] if j is not None else m.mean(0)
+    out = _horizontal(centre - body_centre)
+    facing = out if out is not None else np.array([0.0, 1.0, 0.0])
+    direction = _view_direction(facing, azimuth if side == "R" else 180.0 - azimuth, elevation)
+    frame = [hand]
+    obj = _np(object_vertices) if object_vertices is not None else _np(object_points)
+    if obj is not None:
+        o = _subsample(obj, 8000)
+        near = o[np.linalg.norm(o - centre, axis=1) < 0.14]
+        if len(near):
+            frame.append(near)
+    w, h = size
+    return fit_camera(np.concatenate(frame), direction, fov=fov, aspect=w / h, margin=1.2, min_distance=0.15)
+
+
+# ---------------------------------------------------------------------------------------------
+# one frame
+
+
+def _pixel_size(camera: Camera, height: int, at: np.ndarray) -> float:
+    dist = float(np.linalg.norm(np.asarray(at) - np.asarray(camera.eye)))
+    return dist / camera.focal(height)
+
+
+class _Stage:
+    """What stays put over the frames of a motion (camera, object, floor), rendered once."""
+
+    def __init__(self, camera: Camera, size, verts, faces, points, bounds: np.ndarray, floor: bool = True,
+                 supersample: int = _SUPERSAMPLE):  # fmt: skip
+        self.camera, self.size, self.ss = camera, (int(size[0]), int(size[1])), supersample
+        w, h = self.size[0] * supersample, self.size[1] * supersample
+        self.buffer = FrameBuffer(camera, w, h)
+        self.object_triangles = np.zeros((0, 3, 3))
+        part = None
+        if verts is not None and faces is not None:
+            part = shapes.object_part(verts, faces, _pixel_size(camera, h, verts.mean(0)))
+        elif points is not None:
+            part = shapes.points_part(points, camera)
+        elif verts is not None:  # vertices without faces: a point cloud
+            part = shapes.points_part(verts, camera)
+        if part is not None:
+            tris, colours = shapes.light(part, camera)
+            self.buffer.add(tris, colours, part.group, cull=False)
+            self.object_triangles = tris
+        lo, hi = bounds[0, :2], bounds[1, :2]
+        self.shadow_bounds = np.stack([lo - 0.3, hi + 0.3])
+        self.floor = None
+        if floor:
+            centre = 0.5 * (lo + hi)
+            radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.7
+            self.floor = floor_layer(camera, w, h, centre, radius)
+
+    def render(self, body: list[shapes.Part], label: str | None = None) -> np.ndarray:
+        buf = self.buffer.copy()
+        shadow_tris = [self.object_triangles]
+        for part in shapes.merge(body):
+            tris, colours = shapes.light(part, self.camera)
+            buf.add(tris, colours, part.group, cull=part.closed)
+            shadow_tris.append(tris)
+        shadow = None
+        if self.floor is not None:
+            shadow = shadow_map(np.concatenate(shadow_tris), self.shadow_bounds)
+        image = finish(buf, self.floor, shadow, supersample=self.ss)
+        if label:
+            image = _label(image, label)
+        return image
+
+
+def _body(joints, markers, contact) -> list[shapes.Part]:
+    if joints is not None:
+        return shapes.body_parts(joints, markers, contact)
+    if markers is not None:
+        return shapes.marker_parts(markers, contact)
+    return []
+
+
+def _bounds(*arrays) -> np.ndarray:
+    pts = np.concatenate([_subsample(a, 6000) for a in arrays if a is not None])
+    return np.stack([pts.min(0), pts.max(0)])
+
+
+def render_frame(joints=None, markers=None, object_vertices=None, object_faces=None, object_points=None,
+                 marker_contact=None, camera: Camera | None = None, size=(480, 480), frame_label: str | None = None,
+                 floor: bool = True) -> np.ndarray:  # fmt: skip
+    """Render one scene; returns an ``(H, W, 3)`` uint8 image.
 
     Args:
-        ax: a ``projection="3d"`` axis.
-        joints: ``(22, 3)`` drawn as a skeleton.
-        markers: ``(N, 3)`` coloured by body part.
-        object_vertices, object_faces: ``(V, 3)``, ``(F, 3)`` an object mesh.
-        object_points: ``(P, 3)`` an object point cloud (when there is no mesh).
-        limits: ``(2, 3)`` axis box (min, max); fitted to the content when omitted.
+        joints: ``(22, 3)``: the capsule body (hands from ``markers`` when given).
+        markers: ``(143, 3)``: hands (finger chains, palm); drawn as spheres when there are no joints.
+        object_vertices, object_faces: ``(V, 3)``, ``(F, 3)`` the object mesh; or
+        object_points: ``(P, 3)`` an object point cloud (splats).
+        marker_contact: ``(143,)`` contact probabilities: hand markers coloured grey → red.
+        camera: a :class:`Camera`; :func:`scene_camera` of the content when omitted.
+        size: ``(W, H)`` pixels.
+        frame_label: text drawn in the top-left corner (e.g. ``"frame 12/61"``).
+
+    Raises:
+        ValueError: when there is nothing to draw.
     """
-    joints, markers = _np(joints), _np(markers)
-    verts, pts = _np(object_vertices), _np(object_points)
-    content = [a for a in (joints, markers, verts, pts) if a is not None]
-    if not content:
-        raise ValueError("draw_scene needs at least one of joints, markers, object_vertices, object_points")
-    if verts is not None and object_faces is not None:
-        faces = np.asarray(_np(object_faces), dtype=np.int64)
-        ax.plot_trisurf(verts[:, 0], verts[:, 1], verts[:, 2], triangles=faces, color="#bbbbbb", alpha=0.6, linewidth=0)
-    if pts is not None:
-        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=0.5, c="#888888", alpha=0.5)
-    if joints is not None:
-        for child, parent in enumerate(JOINT_PARENTS):
-            if parent >= 0:
-                seg = joints[[parent, child]]
-                ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="#333333", linewidth=1.5)
-    if markers is not None:
-        if len(markers) == len(load_marker_set(marker_set)):
-            parts = load_marker_set(marker_set).part_ids.numpy()
-            colours = [_PART_COLOURS[BODY_PARTS[p]] for p in parts]
-        else:
-            colours = "#4c72b0"
-        ax.scatter(markers[:, 0], markers[:, 1], markers[:, 2], s=4, c=colours, depthshade=False)
-    if limits is None:
-        allp = np.concatenate([c.reshape(-1, 3) for c in content])
-        limits = np.stack([allp.min(0), allp.max(0)])
-    centre, half = limits.mean(0), (limits[1] - limits[0]).max() / 2 + 0.05
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(max(0.0, centre[2] - half) if limits[0, 2] >= 0 else centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
-    if title:
-        ax.set_title(title, fontsize=9)
+    j, m = _np(joints), _np(markers)
+    verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
+    contact = _np(marker_contact)
+    _check_any("render_frame", j, m, verts, pts)
+    if camera is None:
+        camera = scene_camera(j, m, verts, pts, size=size)
+    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts), floor=floor)
+    return stage.render(_body(j, m, contact), frame_label)
 
 
-def _save_figure(fig, path: str | os.PathLike) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
+# ---------------------------------------------------------------------------------------------
+# text and files
+
+
+@cache
+def _font(size: int):
+    from PIL import ImageFont
+
+    for name in ("DejaVuSans.ttf", "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"):
+        try:
+            return ImageFont.truetype(name, size)
+        except OSError:
+            pass
     try:
-        fig.savefig(tmp, bbox_inches="tight")
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
+
+
+def _label(image: np.ndarray, text: str, size: int | None = None) -> np.ndarray:
+    """``text`` on a translucent box in the top-left corner."""
+    from PIL import Image, ImageDraw
+
+    size = size or max(11, image.shape[0] // 30)
+    img = Image.fromarray(image).convert("RGBA")
+    overlay = Image.new("RGBA", img.size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(overlay)
+    font = _font(size)
+    x0, y0, x1, y1 = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((x0 - 4, y0 - 3, x1 + 4, y1 + 3), fill=(255, 255, 255, 170))
+    draw.text((6, 4), text, font=font, fill=(20, 20, 20, 255))
+    return np.asarray(Image.alpha_composite(img, overlay).convert("RGB"))
+
+
+def _titled(image: np.ndarray, title: str | None, height: int = 26) -> np.ndarray:
+    """``image`` with a white title bar above it (unchanged without a title)."""
+    if not title:
+        return image
+    from PIL import Image, ImageDraw
+
+    w = image.shape[1]
+    out = Image.new("RGB", (w, image.shape[0] + height), (255, 255, 255))
+    out.paste(Image.fromarray(image), (0, height))
+    draw = ImageDraw.Draw(out)
+    font = _font(int(height * 0.6))
+    text = title
+    while draw.textlength(text, font=font) > w - 8 and len(text) > 4:
+        text = text[:-2]
+    if text != title:
+        text = text[:-1] + "…"
+    tw = draw.textlength(text, font=font)
+    draw.text(((w - tw) / 2, height * 0.18), text, font=font, fill=(20, 20, 20))
+    return np.asarray(out)
+
+
+def _sheet(panels: list[np.ndarray], columns: int, title: str | None = None, gap: int = 6) -> np.ndarray:
+    """Panels (same size) in a grid on white, with an optional title above."""
+    from PIL import Image
+
+    h = max(p.shape[0] for p in panels)
+    w = max(p.shape[1] for p in panels)
+    columns = max(1, min(columns, len(panels)))
+    rows = (len(panels) + columns - 1) // columns
+    sheet = Image.new("RGB", (columns * w + (columns + 1) * gap, rows * h + (rows + 1) * gap), (255, 255, 255))
+    for i, p in enumerate(panels):
+        r, c = divmod(i, columns)
+        sheet.paste(Image.fromarray(p), (gap + c * (w + gap), gap + r * (h + gap)))
+    return _titled(np.asarray(sheet), title, height=32)
+
+
+def _temp(path: Path) -> str:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    return tmp
+
+
+def _save_png(path, image: np.ndarray) -> Path:
+    from PIL import Image
+
+    path = Path(path)
+    tmp = _temp(path)
+    try:
+        fmt = "PNG" if path.suffix.lower() in (".png", "") else None
+        Image.fromarray(image).save(tmp, format=fmt)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
     return path
 
 
+# ---------------------------------------------------------------------------------------------
+# files
+
+
+def _pixels(size: float) -> int:
+    """Old matplotlib sizes were inches (4 → 480 px at 120 dpi); larger numbers are pixels."""
+    px = int(round(size * 120)) if size <= 32 else int(round(size))
+    return max(64, px + (px % 2))
+
+
 def render_pose(path, joints=None, markers=None, object_vertices=None, object_faces=None, object_points=None,
-                title: str | None = None, elev: float = 20.0, azim: float = -60.0) -> Path:  # fmt: skip
-    """Write a PNG of one pose (shapes as in :func:`draw_scene`)."""
-    fig = _figure(5, 5)
-    ax = fig.add_subplot(projection="3d")
-    ax.view_init(elev=elev, azim=azim)
-    draw_scene(ax, joints, markers, object_vertices, object_faces, object_points, title=title)
-    return _save_figure(fig, path)
+                title: str | None = None, elev: float | None = None, azim: float | None = None,
+                marker_contact=None, size=(600, 600)) -> Path:  # fmt: skip
+    """Write a PNG of one pose (arrays as in :func:`render_frame`).
+
+    ``elev``/``azim`` (degrees; ``azim`` from +x as in matplotlib) fix the view; by default the
+    camera stands on the body's right, towards the front of the approach (:func:`scene_camera`).
+    """
+    j, m = _np(joints), _np(markers)
+    verts, pts = _np(object_vertices), _np(object_points)
+    _check_any("render_pose", j, m, verts, pts)
+    camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim)
+    image = render_frame(j, m, verts, object_faces, pts, marker_contact, camera=camera, size=size)
+    return _save_png(path, _titled(image, title))
 
 
-def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float = 20.0, azim: float = -60.0) -> Path:
-    """Write a PNG with one panel per scene; each scene is a dict of :func:`draw_scene` keyword
-    arguments (``joints``, ``markers``, ``object_vertices``, ``object_faces``, ``object_points``, ``title``)."""
+def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | None = None, azim: float | None = None,
+                size=(360, 360)) -> Path:  # fmt: skip
+    """Write a PNG with one panel per scene; each scene is a dict of :func:`render_frame` keyword
+    arguments (``joints``, ``markers``, ``object_vertices``, ``object_faces``, ``object_points``,
+    ``marker_contact``) plus an optional ``title``."""
     if not scenes:
         raise ValueError("render_grid needs at least one scene")
-    rows = (len(scenes) + columns - 1) // columns
-    fig = _figure(3.2 * min(columns, len(scenes)), 3.2 * rows)
-    for i, scene in enumerate(scenes):
-        ax = fig.add_subplot(rows, columns, i + 1, projection="3d")
-        ax.view_init(elev=elev, azim=azim)
-        draw_scene(ax, **scene)
-    return _save_figure(fig, path)
+    panels = []
+    for scene in scenes:
+        scene = dict(scene)
+        title = scene.pop("title", None)
+        j, m = _np(scene.get("joints")), _np(scene.get("markers"))
+        verts, pts = _np(scene.get("object_vertices")), _np(scene.get("object_points"))
+        _check_any("render_grid", j, m, verts, pts)
+        camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim)
+        image = render_frame(j, m, verts, scene.get("object_faces"), pts, scene.get("marker_contact"), camera=camera, size=size)
+        panels.append(_titled(image, title or " "))
+    return _save_png(path, _sheet(panels, columns))
 
 
-def _motion_limits(joints, markers, object_vertices, object_points) -> np.ndarray:
-    arrays = [a.reshape(-1, 3) for a in map(_np, (joints, markers, object_vertices, object_points)) if a is not None]
-    allp = np.concatenate(arrays)
-    return np.stack([allp.min(0), allp.max(0)])
+def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, object_vertices=None,
+                  object_faces=None, object_points=None, titles: list[str] | None = None, columns: int = 4,
+                  size=(320, 360), title: str | None = None) -> Path:  # fmt: skip
+    """Write a contact sheet of grasp samples: per sample a full-body view and a close-up of the
+    right hand on the object, side by side.
+
+    Args:
+        grasp_markers: ``(K, 143, 3)``.
+        grasp_joints: ``(K, 22, 3)`` (the capsule body) or ``None`` (markers as spheres).
+        marker_contact: ``(K, 143)`` contact probabilities or ``None``.
+        object_vertices, object_faces / object_points: the object (world), shared by all samples.
+        titles: ``K`` panel titles (default ``"sample k"``).
+        columns: samples per row; size: ``(W, H)`` of each of the two views.
+    """
+    markers = _np(grasp_markers)
+    if markers is None or markers.ndim != 3 or len(markers) == 0:
+        raise ValueError("render_grasps needs grasp_markers of shape (K, 143, 3) with K ≥ 1")
+    joints, contact = _np(grasp_joints), _np(marker_contact)
+    verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
+    panels = []
+    for k in range(len(markers)):
+        j = None if joints is None else joints[k]
+        c = None if contact is None else contact[k]
+        full = render_frame(j, markers[k], verts, faces, pts, c, size=size)
+        close_cam = hand_camera(markers[k], j, verts, pts, size=size)
+        close = render_frame(j, markers[k], verts, faces, pts, c, camera=close_cam, size=size, floor=False)
+        close = _label(close, "right hand")
+        pair = np.concatenate([full, np.full((size[1], 3, 3), 255, np.uint8), close], axis=1)
+        name = titles[k] if titles is not None and k < len(titles) else f"sample {k}"
+        panels.append(_titled(pair, name))
+    return _save_png(path, _sheet(panels, columns, title=title))
+
+
+def _contact_for(contact: np.ndarray | None, frame: int, num_frames: int, contact_frames: int) -> np.ndarray | None:
+    """Per-frame contact: ``(T, 143)`` as given, ``(143,)`` on the last ``contact_frames`` frames."""
+    if contact is None:
+        return None
+    if contact.ndim == 2:
+        return contact[frame]
+    return contact if frame >= num_frames - contact_frames else None
+
+
+def _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact):
+    j, m = _np(joints), _np(markers)
+    verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
+    contact = _np(marker_contact)
+    if j is None and m is None:
+        raise ValueError("a motion needs at least one of joints, markers")
+    t = len(j) if j is not None else len(m)
+    if j is not None and m is not None and len(m) != t:
+        raise ValueError(f"joints have {t} frames but markers {len(m)}")
+    return j, m, verts, faces, pts, contact, t
 
 
 def render_motion_strip(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
-                        num_panels: int = 6, title: str | None = None) -> Path:  # fmt: skip
-    """Write a PNG strip of ``num_panels`` frames evenly spaced over a motion.
+                        num_panels: int = 6, title: str | None = None, marker_contact=None, size=(360, 400),
+                        contact_frames: int = 10) -> Path:  # fmt: skip
+    """Write a PNG strip of ``num_panels`` frames evenly spaced over a motion, all seen by one
+    camera (the whole motion and the object framed).
 
     Args:
-        joints: ``(T, 22, 3)``.
-        markers: ``(T, N, 3)`` or ``None``.
+        joints: ``(T, 22, 3)``; markers: ``(T, 143, 3)`` or ``None``.
         object_vertices / object_faces / object_points: a static object (world).
+        marker_contact: ``(143,)`` contact probabilities shown on the last ``contact_frames``
+            frames, or ``(T, 143)`` per frame.
     """
-    joints, markers = _np(joints), _np(markers)
-    t = len(joints)
+    j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
     frames = np.linspace(0, t - 1, num_panels).round().astype(int)
-    limits = _motion_limits(joints, markers, object_vertices, object_points)
-    fig = _figure(2.6 * num_panels, 3.0)
-    for i, f in enumerate(frames):
-        ax = fig.add_subplot(1, num_panels, i + 1, projection="3d")
-        ax.view_init(elev=15, azim=-70)
-        draw_scene(ax, joints[f], None if markers is None else markers[f], object_vertices, object_faces, object_points,
-                   title=f"frame {f}", limits=limits)  # fmt: skip
-    if title:
-        fig.suptitle(title)
-    return _save_figure(fig, path)
+    camera = scene_camera(j, m, verts, pts, size=size)
+    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts))
+    panels = []
+    for f in frames:
+        body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames))
+        panels.append(stage.render(body, f"frame {f + 1}/{t}"))
+    return _save_png(path, _sheet(panels, num_panels, title=title, gap=3))
 
 
 def render_motion_video(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
-                        fps: float = 30.0, size: int = 4, progress: bool = True) -> Path:  # fmt: skip
-    """Write an MP4 (or GIF, by suffix) of a motion, one rendered frame per motion frame.
+                        fps: float = 30.0, size: float = 4, progress: bool = True, marker_contact=None,
+                        contact_frames: int = 10) -> Path:  # fmt: skip
+    """Write an MP4 (libx264) or GIF (by suffix) of a motion, one rendered frame per motion frame,
+    with a fixed camera and a frame counter.
 
     Args:
-        joints: ``(T, 22, 3)``; markers ``(T, N, 3)`` or ``None``.
+        joints: ``(T, 22, 3)``; markers ``(T, 143, 3)`` or ``None``.
+        size: the frame's side: inches at 120 dpi (4 → 480 px) or, above 32, pixels.
+        marker_contact: as in :func:`render_motion_strip`.
     """
     import imageio.v2 as imageio
     from tqdm.auto import tqdm
 
-    joints, markers = _np(joints), _np(markers)
-    limits = _motion_limits(joints, markers, object_vertices, object_points)
+    j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
+    px = _pixels(size)
+    camera = scene_camera(j, m, verts, pts, size=(px, px))
+    stage = _Stage(camera, (px, px), verts, faces, pts, _bounds(j, m, verts, pts))
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    fig = _figure(size, size)
-    ax = fig.add_subplot(projection="3d")
-    kwargs = {"fps": fps}
+    tmp = _temp(path)
+    kwargs: dict = {"fps": fps}
     if path.suffix.lower() == ".mp4":
-        kwargs.update(codec="libx264", macro_block_size=1, quality=6)
+        kwargs.update(codec="libx264", macro_block_size=1, quality=7, pixelformat="yuv420p")
+    elif path.suffix.lower() == ".gif":
+        kwargs = {"duration": 1.0 / fps, "loop": 0}
     try:
         with imageio.get_writer(tmp, **kwargs) as writer:
-            for f in tqdm(range(len(joints)), desc=f"render {path.name}", disable=not progress, leave=False):
-                ax.clear()
-                ax.view_init(elev=15, azim=-70)
-                draw_scene(ax, joints[f], None if markers is None else markers[f], object_vertices, object_faces,
-                           object_points, limits=limits)  # fmt: skip
-                fig.canvas.draw()
-                image = np.asarray(fig.canvas.buffer_rgba())[..., :3]
-                writer.append_data(image)
+            for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
+                body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames))
+                writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
     return path

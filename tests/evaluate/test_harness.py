@@ -69,10 +69,15 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     for r in motion["rows"][:2] + motion["rows"][4:]:
         assert r["ade_markers_m"] > 0 and r["ade_joints_m"] > 0
     assert res["regressor"].startswith("fitted on")  # the tiny cache saves none: fitted in memory
+    plaus = motion["plausibility"]
+    assert plaus["samples"] == LIMIT * K and 0 <= plaus["fail_any"] <= 1
+    assert plaus["mean_bone_length_error"] >= 0 and plaus["mean_final_hand_distance"] >= 0
+    assert all(0 < f <= plaus["fail_any"] for f in plaus["fail"].values())
 
     md = (out / "results.md").read_text()
     assert "## Grasp pose" in md and "## Motion" in md and "| GraspPoseVAE | overall |" in md
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
+    assert "### Plausibility of the pipeline's samples" in md
 
 
 def test_cli_prints_the_tables(tiny_checkpoints, synthetic_cache_dir, tmp_path, capsys):
