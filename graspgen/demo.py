@@ -3,8 +3,9 @@
 1. builds the ``small`` synthetic caches (a stand-in for GRAB/AMASS, docs/synthetic.md);
 2. fits the marker → joint regressor on the synthetic motions;
 3. trains the three stages briefly on the CPU (or GPU) — GraspPoseVAE, TemporalInfilling, LiftUp;
-4. chains them in a :class:`GraspPipeline` and generates K grasping motions towards held-out
-   test objects from the start poses of test clips;
+4. chains them in a :class:`GraspPipeline`, saved as one bundle (``out/checkpoints/``, what
+   ``graspgen generate --checkpoints`` reads), and generates K grasping motions towards held-out
+   test objects from the start poses of test clips, and towards a can from four sides;
 5. renders pictures and a video of them, and runs the evaluation harness (``graspgen evaluate``)
    on the test split: the paper's grasp-pose and motion tables with their baseline rows.
 
@@ -69,8 +70,10 @@ def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, c
 
     ckpt = ckpt_dir / f"{name}.ckpt"
     if ckpt.is_file():
+        from graspgen.stages import load_stage_checkpoint
+
         print(f"  {name}: reusing {ckpt}")
-        return module_cls.load_from_checkpoint(ckpt, map_location="cpu", weights_only=True)
+        return load_stage_checkpoint(module_cls, ckpt)
     module = make_module()
     start = time.perf_counter()
     common = dict(accelerator=_accelerator(), devices=1, enable_progress_bar=progress, enable_model_summary=False)
@@ -99,6 +102,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     from graspgen.data.regressor import JointRegressor, MarkerToJoints, fit_and_save_regressor
     from graspgen.data.synthetic import build_synthetic
     from graspgen.evaluate import EvaluationInputs, EvaluationSettings, run_evaluation
+    from graspgen.metrics.plausibility import BodyReference
     from graspgen.pipeline.pipeline import GraspPipeline
     from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
@@ -142,10 +146,18 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         lambda: LiftUp(dim=64, depth=3, decoder_depth=2, lr=1e-3),
         FramesDataModule(str(data), batch_size=s.batch_size), s.liftup_steps, ckpts, logs, progress,
     )  # fmt: skip
-    pipeline = GraspPipeline(pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights)).eval()
+    reference = BodyReference.from_motion_cache(data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose")
+    pipeline = GraspPipeline(
+        pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights),
+        reference=reference, standing_body=_standing_body(MotionCache.open(data / "grasp_motion")),
+    ).eval()  # fmt: skip
+    pipeline.save(ckpts, training_data={"synthetic": str(data), "size": s.size, "seed": seed},
+                  settings={"steps": {"grasp_pose": s.pose_steps, "infilling": s.infill_steps, "liftup": s.liftup_steps}})  # fmt: skip
 
-    print(f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips -> {out}")
+    print(f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips and a can from 4 sides -> {out}")
     rendered = _generate_and_render(pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out)
+    sides = _four_sides(pipeline, s, seed, out)
+    rendered += sides.pop("rendered")
 
     print(f"[5/5] evaluation on the test split (first {s.eval_limit or 'all'} items per table) -> {out / 'eval'}")
     results = run_evaluation(
@@ -163,6 +175,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         "regressor_errors_m": regressor.errors,
         "synthetic": stats,
         "rendered": rendered,
+        "four_sides": sides,
         "evaluation": {"grasp_pose": results["grasp_pose"], "motion": results["motion"]},
     }
     atomic_write_json(out / "summary.json", summary)
@@ -171,12 +184,41 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     return summary
 
 
+def _standing_body(clips) -> tuple[torch.Tensor, torch.Tensor]:
+    """The first frame of the first training clip, canonical (pelvis at x = y = 0, facing +y):
+    the built-in start pose of ``graspgen generate`` for this bundle."""
+    from graspgen.geometry.frames import canonicalize_motion
+
+    clip = next(q for q in clips.sequences if q["split"] == "train")
+    joints = torch.from_numpy(np.array(clips.joints[clip["start"]]))[None, None]
+    markers = torch.from_numpy(np.array(clips.markers[clip["start"]]))[None, None]
+    canon, transform = canonicalize_motion(joints)
+    return canon[0, 0], transform.apply(markers)[0, 0]
+
+
+def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> list[str]:
+    """``<stem>_grasps.png`` (contact sheet), ``<stem>_motion.png`` (strip of sample 0) and,
+    with ``video``, ``<stem>_motion.mp4``; returns the file names."""
+    from graspgen.viz import render_grasps, render_motion_strip, render_motion_video
+
+    obj = dict(object_vertices=motion.object_vertices, object_faces=motion.object_faces, object_points=motion.object_points if motion.object_vertices is None else None)
+    files = [f"{stem}_grasps.png", f"{stem}_motion.png"]
+    render_grasps(out / files[0], motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **obj,
+                  titles=[f"sample {k}: score {sc['score']:.2f}" for k, sc in enumerate(motion.metadata["scores"])])  # fmt: skip
+    render_motion_strip(out / files[1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], title=title)
+    if video:
+        files.append(f"{stem}_motion.mp4")
+        render_motion_video(out / files[-1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], progress=False)
+    return files
+
+
 def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out: Path) -> list[str]:
     """Generate ``s.num_samples`` motions from the start pose of each of the first test clips
     towards its object (posed as at the clip's grasp) and render them; returns the file names."""
     import trimesh
 
-    from graspgen.viz import render_grid, render_motion_strip, render_motion_video
+    from graspgen.pipeline import GraspObject
+    from graspgen.viz import render_motion_strip
 
     names = [o["name"] for o in poses.objects]
     test = [q for q in clips.sequences if q["split"] == "test" and q.get("object") in names]
@@ -192,25 +234,55 @@ def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out
         r = torch.from_numpy(np.array(clips.object_rotation[rows][-1]))
         t = torch.from_numpy(np.array(clips.object_transl[rows][-1]))
         oid = names.index(clip["object"])
-        points = torch.from_numpy(np.array(poses.object_points[oid])) @ r.T + t
-        normals = torch.from_numpy(np.array(poses.object_normals[oid])) @ r.T
         mesh = trimesh.load(poses.path / poses.objects[oid]["mesh"], process=False)
-        vertices = mesh.vertices @ r.numpy().T.astype(np.float64) + t.numpy()
-
-        motion = pipeline.generate(points, normals, gt_joints[0], num_samples=s.num_samples, generator=generator).to("cpu")
+        obj = GraspObject(
+            torch.from_numpy(np.array(poses.object_points[oid])) @ r.T + t,
+            torch.from_numpy(np.array(poses.object_normals[oid])) @ r.T,
+            torch.from_numpy(np.asarray(mesh.vertices, dtype=np.float32)) @ r.T + t,
+            torch.from_numpy(np.asarray(mesh.faces, dtype=np.int64)),
+            name=clip["object"],
+        )
+        motion = pipeline.generate(obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False).to("cpu")
         stem = f"clip{i}_{clip['object']}"
-        files = [f"{stem}_grasps.png", f"{stem}_motion.png", f"{stem}_ground_truth.png"]
-        render_grid(
-            out / files[0],
-            [{"markers": motion.grasp_markers[k], "object_vertices": vertices, "object_faces": mesh.faces, "title": f"grasp sample {k}"}
-             for k in range(motion.num_samples)],
-            columns=min(4, motion.num_samples),
-        )  # fmt: skip
-        render_motion_strip(out / files[1], motion.joints[0], motion.markers[0], vertices, mesh.faces,
-                            title=f"generated approach and grasp (sample 0): {clip['object']}")  # fmt: skip
-        render_motion_strip(out / files[2], gt_joints, gt_markers, vertices, mesh.faces, title=f"ground-truth clip: {clip['object']}")
-        if s.video and i == 0:
-            files.append(f"{stem}_motion.mp4")
-            render_motion_video(out / files[-1], motion.joints[0], motion.markers[0], vertices, mesh.faces, progress=False)
-        written += files
+        written += _render_motion(motion, stem, out, f"generated approach and grasp (sample 0): {clip['object']}", video=s.video and i == 0)
+        written.append(f"{stem}_ground_truth.png")
+        render_motion_strip(out / written[-1], gt_joints, gt_markers, obj.vertices, obj.faces, title=f"ground-truth clip: {clip['object']}")
     return written
+
+
+def _four_sides(pipeline, s: DemoSettings, seed: int, out: Path) -> dict:
+    """A can (r = 3.5 cm, h = 14 cm) on a 0.8 m table, a standing start 1 m away on each of four
+    sides, facing it; K motions each. Returns per side the angle between object → grasp pelvis
+    and object → start (placement), the final right hand–object distance, the lowest foot marker
+    over the motion, and the files rendered for the first side."""
+    import trimesh
+
+    from graspgen.metrics.plausibility import foot_height, hand_object_distance
+    from graspgen.pipeline import GraspObject
+
+    can = GraspObject.from_mesh(trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, 0.8), name="can")
+    pipeline = pipeline.to(_device())
+    generator = torch.Generator().manual_seed(seed)
+    report = {"object": "can r=3.5 cm h=14 cm on a 0.8 m table, starts 1 m away facing it", "sides": [], "rendered": []}
+    for angle in (0.0, 90.0, 180.0, 270.0):
+        start, _ = pipeline.standing_start(can, 1.0, angle)
+        motion = pipeline.generate(can, start, num_samples=s.num_samples, generator=generator, warn=False).to("cpu")
+        centre = can.centroid[:2]
+        to_grasp, to_start = motion.grasp_joints[:, 0, :2] - centre, start[0, :2] - centre
+        cos = torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1).clamp(-1, 1)
+        hand = hand_object_distance(motion.markers[:, -1], can.points, can.normals)
+        feet = foot_height(motion.markers).amin(dim=1)  # (K,) lowest over each motion
+        report["sides"].append({
+            "angle_deg": angle,
+            "placement_error_deg": [round(float(torch.rad2deg(torch.arccos(c))), 2) for c in cos],
+            "final_hand_distance_cm": [round(float(h) * 100, 2) for h in hand],
+            "lowest_foot_marker_cm": [round(float(f) * 100, 2) for f in feet],
+            "failed_checks": [p["failed"] for p in motion.metadata["plausibility"]],
+        })  # fmt: skip
+        if angle == 0.0:
+            report["rendered"] += _render_motion(motion, "can", out, "generated approach and grasp: can, start 1 m at +x", video=False)
+    hands = [h for side in report["sides"] for h in side["final_hand_distance_cm"]]
+    report["median_final_hand_distance_cm"] = float(np.median(hands))
+    print(f"  can from 4 sides: median final right hand–can distance {report['median_final_hand_distance_cm']:.1f} cm, "
+          f"placement error ≤ {max(max(side['placement_error_deg']) for side in report['sides']):.1f}°")  # fmt: skip
+    return report

@@ -109,7 +109,7 @@ def render_video(path, motion, k: int = 0, fps: float | None = None, progress: b
     return _call(
         render_motion_video,
         path=path, joints=s["joints"], markers=s["markers"], **_object_kwargs(motion),
-        fps=float(fps or motion.fps), progress=progress,
+        fps=float(fps or motion.fps), progress=progress, marker_contact=s["marker_contact"],
     )  # fmt: skip
 
 

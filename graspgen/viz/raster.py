@@ -175,10 +175,12 @@ class FrameBuffer:
 
 
 def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset) -> tuple[np.ndarray, np.ndarray]:
-    """Rasterise screen triangles into ``key_buf``/``tri_buf`` (flat, in place).
+    """Rasterise screen triangles into ``key_buf``/``tri_buf`` (flat, in place; bigger key wins).
 
-    Returns the barycentric coefficients ``(F', 6)`` of the kept triangles and their indices
-    into the input; winning pixels store ``offset + k`` for kept triangle ``k``.
+    Scanline spans: for every row of a triangle's box the interval of pixel centres inside all
+    three edges, so that fragments are exactly the covered pixels. Returns the barycentric
+    coefficients ``(F', 6)`` of the kept triangles and their indices into the input; winning
+    pixels store ``offset + k`` for kept triangle ``k``.
     """
     x0, x1, x2 = sx[:, 0], sx[:, 1], sx[:, 2]
     y0, y1, y2 = sy[:, 0], sy[:, 1], sy[:, 2]
@@ -187,63 +189,64 @@ def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset) -> tu
     ok = np.abs(det) > 1e-10
     if cull:
         ok &= det < 0  # y points down on screen: front faces turn clockwise there
-    bx0 = np.ceil(sx.min(1) - 0.5)
-    bx1 = np.floor(sx.max(1) - 0.5)
-    by0 = np.ceil(sy.min(1) - 0.5)
-    by1 = np.floor(sy.max(1) - 0.5)
-    bx0, by0 = np.maximum(bx0, 0), np.maximum(by0, 0)
-    bx1, by1 = np.minimum(bx1, width - 1), np.minimum(by1, height - 1)
-    ok &= (bx1 >= bx0) & (by1 >= by0)
+    by0 = np.maximum(np.ceil(sy.min(1) - 0.5), 0)
+    by1 = np.minimum(np.floor(sy.max(1) - 0.5), height - 1)
+    ok &= (by1 >= by0) & (sx.max(1) >= 0) & (sx.min(1) <= width)
     idx = np.nonzero(ok)[0]
-    coef = np.zeros((len(idx), 6))
     if len(idx) == 0:
-        return coef, idx
+        return np.zeros((0, 6)), idx
     inv = 1.0 / det[idx]
     a1, b1 = e2y[idx] * inv, -e2x[idx] * inv
     a2, b2 = -e1y[idx] * inv, e1x[idx] * inv
     c1 = -(x0[idx] * a1 + y0[idx] * b1)
     c2 = -(x0[idx] * a2 + y0[idx] * b2)
-    coef[:] = np.stack([a1, b1, c1, a2, b2, c2], 1)
+    coef = np.stack([a1, b1, c1, a2, b2, c2], 1)
     k0 = key[idx, 0]
     dk1, dk2 = key[idx, 1] - k0, key[idx, 2] - k0
     ak, bk = a1 * dk1 + a2 * dk2, b1 * dk1 + b2 * dk2
     ck = k0 + c1 * dk1 + c2 * dk2
-    ox, oy = bx0[idx], by0[idx]
-    # Values at the box's first pixel centre; fragments step from there (float32 is then exact enough).
-    base1 = (a1 * (ox + 0.5) + b1 * (oy + 0.5) + c1).astype(np.float32)
-    base2 = (a2 * (ox + 0.5) + b2 * (oy + 0.5) + c2).astype(np.float32)
-    basek = (ak * (ox + 0.5) + bk * (oy + 0.5) + ck).astype(np.float32)
-    a1f, b1f, a2f, b2f = (v.astype(np.float32) for v in (a1, b1, a2, b2))
-    akf, bkf = ak.astype(np.float32), bk.astype(np.float32)
-    bw = (bx1[idx] - ox + 1).astype(np.int64)
-    bh = (by1[idx] - oy + 1).astype(np.int64)
-    start_pix = (oy * width + ox).astype(np.int64)
-    n = bw * bh
-    ends = np.cumsum(n)
-    eps = np.float32(-1e-5)
-    lo = 0
-    while lo < len(idx):
-        base = ends[lo - 1] if lo else 0
-        hi = int(np.searchsorted(ends, base + _CHUNK, side="right"))
-        hi = max(hi, lo + 1)
-        nn = n[lo:hi]
-        total = int(nn.sum())
-        t = np.repeat(np.arange(lo, hi, dtype=np.int64), nn)
-        local = np.arange(total, dtype=np.int64) - np.repeat(ends[lo:hi] - nn - base, nn)
-        w = bw[t]
-        ly = local // w
-        lx = local - ly * w
-        lxf, lyf = lx.astype(np.float32), ly.astype(np.float32)
-        l1 = base1[t] + a1f[t] * lxf + b1f[t] * lyf
-        l2 = base2[t] + a2f[t] * lxf + b2f[t] * lyf
-        inside = (l1 >= eps) & (l2 >= eps) & (l1 + l2 <= 1 - eps)
-        t = t[inside]
-        kk = basek[t] + akf[t] * lxf[inside] + bkf[t] * lyf[inside]
-        pix = start_pix[t] + ly[inside] * width + lx[inside]
+    # Rows.
+    nrows = (by1[idx] - by0[idx] + 1).astype(np.int64)
+    rt = np.repeat(np.arange(len(idx)), nrows)
+    first = np.cumsum(nrows) - nrows
+    yc = by0[idx][rt] + (np.arange(len(rt)) - first[rt]) + 0.5
+    # The three edge half-planes l >= 0 with l = a x + b y + c, per row: bounds on x.
+    lo = np.full(len(rt), -np.inf)
+    hi = np.full(len(rt), np.inf)
+    empty = np.zeros(len(rt), bool)
+    for a, b, c in ((a1, b1, c1), (a2, b2, c2), (-a1 - a2, -b1 - b2, 1.0 - c1 - c2)):
+        ar, rest = a[rt], b[rt] * yc + c[rt]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -rest / ar
+        pos, neg = ar > 1e-12, ar < -1e-12
+        lo = np.where(pos, np.maximum(lo, bound), lo)
+        hi = np.where(neg, np.minimum(hi, bound), hi)
+        empty |= ~pos & ~neg & (rest < -1e-9)
+    px0 = np.maximum(np.ceil(lo - 0.5 - 1e-4), 0)
+    px1 = np.minimum(np.floor(hi - 0.5 + 1e-4), width - 1)
+    count = np.where(empty | ~np.isfinite(px0) | ~np.isfinite(px1), 0, np.maximum(px1 - px0 + 1, 0)).astype(np.int64)
+    keep = count > 0
+    rt, yc, px0, count = rt[keep], yc[keep], px0[keep], count[keep]
+    if len(rt) == 0:
+        return coef, idx
+    row_key = (ak[rt] * (px0 + 0.5) + bk[rt] * yc + ck[rt]).astype(np.float32)
+    row_pix = ((yc - 0.5) * width + px0).astype(np.int64)
+    akf = ak.astype(np.float32)
+    ends = np.cumsum(count)
+    lo_r = 0
+    while lo_r < len(rt):
+        base = ends[lo_r - 1] if lo_r else 0
+        hi_r = max(int(np.searchsorted(ends, base + _CHUNK, side="right")), lo_r + 1)
+        nn = count[lo_r:hi_r]
+        r = np.repeat(np.arange(lo_r, hi_r), nn)
+        lx = np.arange(int(nn.sum()), dtype=np.int64) - np.repeat(ends[lo_r:hi_r] - nn - base, nn)
+        t = rt[r]
+        kk = row_key[r] + akf[t] * lx.astype(np.float32)
+        pix = row_pix[r] + lx
         np.maximum.at(key_buf, pix, kk)
         win = kk >= key_buf[pix]
         tri_buf[pix[win]] = (t[win] + offset).astype(np.int32)
-        lo = hi
+        lo_r = hi_r
     return coef, idx
 
 
