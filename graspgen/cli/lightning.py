@@ -1,4 +1,5 @@
-"""graspgen's ``LightningCLI``: subclass mode, an offline default logger and checkpointing."""
+"""graspgen's ``LightningCLI``: subclass mode, an offline default logger, checkpointing, and a
+prediction writer for ``predict``."""
 
 from __future__ import annotations
 
@@ -16,8 +17,13 @@ DEFAULT_LOGGER = {
 
 class GraspgenLightningCLI(LightningCLI):
     """``LightningCLI`` with any LightningModule/LightningDataModule, ``--checkpoint.*`` options
-    (``last.ckpt`` plus the best by ``val/loss``, which every graspgen module logs) and a config
-    file that may be rewritten by a second run in the same folder."""
+    (``last.ckpt`` plus the best by ``val/loss``, which every graspgen module logs), a config
+    file that may be rewritten by a second run in the same folder, and for ``predict`` only
+    ``--predict.*`` options of the :class:`~graspgen.cli.predict.NpzPredictionWriter` (one
+    ``predictions_<batch>.npz`` per batch in ``--predict.output_dir``, default
+    ``<trainer.default_root_dir>/predictions``)."""
+
+    _building_subcommand: str | None = None
 
     def __init__(self, args=None, **kwargs) -> None:
         kwargs.setdefault("subclass_mode_model", True)
@@ -26,7 +32,19 @@ class GraspgenLightningCLI(LightningCLI):
         kwargs.setdefault("trainer_defaults", {"logger": DEFAULT_LOGGER})
         super().__init__(args=args, **kwargs)
 
+    def _prepare_subcommand_parser(self, klass, subcommand: str, **kwargs) -> LightningArgumentParser:
+        # remembered so that add_arguments_to_parser can add options to one subcommand only
+        self._building_subcommand = subcommand
+        try:
+            return super()._prepare_subcommand_parser(klass, subcommand, **kwargs)
+        finally:
+            self._building_subcommand = None
+
     def add_arguments_to_parser(self, parser: LightningArgumentParser) -> None:
+        if self._building_subcommand == "predict":
+            from graspgen.cli.predict import NpzPredictionWriter
+
+            parser.add_lightning_class_args(NpzPredictionWriter, "predict")
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
         parser.set_defaults(
             {

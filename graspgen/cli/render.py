@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import sys
+import zipfile
 from pathlib import Path
 
 PICTURE_SUFFIXES = (".png",)
@@ -43,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
         return error(f"--out {out}: unsupported file type {out.suffix or '(none)'!r}; use .png (strip), .gif or .mp4 (video)")
     if args.panels < 1:
         return error(f"--panels must be >= 1, got {args.panels}")
+    if Path(args.motion).is_file() and not zipfile.is_zipfile(args.motion):
+        return error(f"{args.motion}: not an .npz motion file (write one with `graspgen generate` or GraspMotion.save)")
     try:
         motion = GraspMotion.load(args.motion)
     except (FileNotFoundError, MotionFileError) as e:

@@ -401,6 +401,10 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
 
+    def predict_dataloader(self) -> DataLoader:
+        """The test split, in order (``graspgen predict`` writes one file per batch)."""
+        return self._loader("test", shuffle=False)
+
 
 class FramesDataModule(_CacheDataModule):
     """Single frames (markers, joints) of a motion cache, for the spatial and lift-up tasks.

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Camera", "FrameBuffer", "look_around", "fit_camera", "floor_layer", "shadow_map", "finish"]
+__all__ = ["Camera", "FrameBuffer", "Backdrop", "look_around", "fit_camera", "shadow_map", "finish"]
 
 _UP = np.array([0.0, 0.0, 1.0])
 _NEAR = 0.02  # metres: triangles with a vertex closer than this to the camera are dropped
@@ -116,6 +116,7 @@ class FrameBuffer:
         self._colours: list[np.ndarray] = []  # (F, 3, 3) vertex colours
         self._groups: list[np.ndarray] = []  # (F,) int8
         self.count = 0
+        self.box = [self.height, 0, self.width, 0]  # rows r0:r1, columns c0:c1 touched
 
     def copy(self) -> FrameBuffer:
         out = FrameBuffer.__new__(FrameBuffer)
@@ -123,6 +124,7 @@ class FrameBuffer:
         out.key, out.tri = self.key.copy(), self.tri.copy()
         out._coef, out._colours, out._groups = list(self._coef), list(self._colours), list(self._groups)
         out.count = self.count
+        out.box = list(self.box)
         return out
 
     def add(self, triangles: np.ndarray, colours: np.ndarray, group: int | np.ndarray, cull: bool = False) -> None:
@@ -140,47 +142,55 @@ class FrameBuffer:
         groups = np.broadcast_to(np.asarray(group, np.int8), (len(triangles),))
         sx, sy, z = sx[keep], sy[keep], z[keep]
         colours, groups = colours[keep], groups[keep]
-        coef, idx = _rasterise(sx, sy, 1.0 / z, self.width, self.height, cull, self.key, self.tri, self.count)
+        coef, idx = _rasterise(sx, sy, 1.0 / z, self.width, self.height, cull, self.key, self.tri, self.count, self.box)
         self._coef.append(coef)
         self._colours.append(colours[idx])
         self._groups.append(groups[idx])
         self.count += len(idx)
 
-    def resolve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``colour (H, W, 3)`` float32, ``group (H, W)`` int8 (−1 empty) and ``depth (H, W)``
-        (``inf`` where empty)."""
+    def resolve(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int, int, int]]:
+        """The covered box ``(r0, r1, c0, c1)`` of the image and, inside it, ``colour (h, w, 3)``
+        float32, ``group (h, w)`` int8 (−1 empty) and ``depth (h, w)`` (``inf`` where empty)."""
         h, w = self.height, self.width
-        colour = np.zeros((h * w, 3), np.float32)
-        group = np.full(h * w, -1, np.int8)
-        pix = np.nonzero(self.tri >= 0)[0]
-        if len(pix) and self.count:
-            coef = np.concatenate(self._coef)
-            cols = np.concatenate(self._colours)
-            t = self.tri[pix]
-            px = (pix % w).astype(np.float64) + 0.5
-            py = (pix // w).astype(np.float64) + 0.5
-            c = coef[t]
-            l1 = np.clip(c[:, 0] * px + c[:, 1] * py + c[:, 2], 0, 1)[:, None]
-            l2 = np.clip(c[:, 3] * px + c[:, 4] * py + c[:, 5], 0, 1)[:, None]
-            s = l1 + l2
-            over = s[:, 0] > 1
-            l1[over] /= s[over]
-            l2[over] /= s[over]
-            vc = cols[t]
-            colour[pix] = vc[:, 0] + l1 * (vc[:, 1] - vc[:, 0]) + l2 * (vc[:, 2] - vc[:, 0])
-            group[pix] = np.concatenate(self._groups)[t]
+        r0, r1, c0, c1 = self.box
+        if r1 <= r0 or c1 <= c0 or self.count == 0:
+            box = (0, 0, 0, 0)
+            return np.zeros((0, 0, 3), np.float32), np.zeros((0, 0), np.int8), np.zeros((0, 0), np.float32), box
+        tri = self.tri.reshape(h, w)[r0:r1, c0:c1]
+        key = self.key.reshape(h, w)[r0:r1, c0:c1]
+        bh, bw = tri.shape
+        colour = np.zeros((bh * bw, 3), np.float32)
+        group = np.full(bh * bw, -1, np.int8)
+        flat = tri.ravel()
+        pix = np.nonzero(flat >= 0)[0]
+        coef = np.concatenate(self._coef)
+        cols_ = np.concatenate(self._colours)
+        t = flat[pix]
+        px = (pix % bw + c0).astype(np.float64) + 0.5
+        py = (pix // bw + r0).astype(np.float64) + 0.5
+        c = coef[t]
+        l1 = np.clip(c[:, 0] * px + c[:, 1] * py + c[:, 2], 0, 1)[:, None]
+        l2 = np.clip(c[:, 3] * px + c[:, 4] * py + c[:, 5], 0, 1)[:, None]
+        s = l1 + l2
+        over = s[:, 0] > 1
+        l1[over] /= s[over]
+        l2[over] /= s[over]
+        vc = cols_[t]
+        colour[pix] = vc[:, 0] + l1 * (vc[:, 1] - vc[:, 0]) + l2 * (vc[:, 2] - vc[:, 0])
+        group[pix] = np.concatenate(self._groups)[t]
         with np.errstate(divide="ignore"):
-            depth = np.where(self.key > 0, 1.0 / np.maximum(self.key, 1e-12), np.inf).astype(np.float32)
-        return colour.reshape(h, w, 3), group.reshape(h, w), depth.reshape(h, w)
+            depth = np.where(key > 0, 1.0 / np.maximum(key, 1e-12), np.inf).astype(np.float32)
+        return colour.reshape(bh, bw, 3), group.reshape(bh, bw), depth, (r0, r1, c0, c1)
 
 
-def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset) -> tuple[np.ndarray, np.ndarray]:
+def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset, box=None) -> tuple[np.ndarray, np.ndarray]:
     """Rasterise screen triangles into ``key_buf``/``tri_buf`` (flat, in place; bigger key wins).
 
     Scanline spans: for every row of a triangle's box the interval of pixel centres inside all
     three edges, so that fragments are exactly the covered pixels. Returns the barycentric
     coefficients ``(F', 6)`` of the kept triangles and their indices into the input; winning
-    pixels store ``offset + k`` for kept triangle ``k``.
+    pixels store ``offset + k`` for kept triangle ``k``; ``box`` (a list ``[r0, r1, c0, c1]``)
+    grows to hold the rows and columns touched.
     """
     x0, x1, x2 = sx[:, 0], sx[:, 1], sx[:, 2]
     y0, y1, y2 = sy[:, 0], sy[:, 1], sy[:, 2]
@@ -189,12 +199,19 @@ def _rasterise(sx, sy, key, width, height, cull, key_buf, tri_buf, offset) -> tu
     ok = np.abs(det) > 1e-10
     if cull:
         ok &= det < 0  # y points down on screen: front faces turn clockwise there
-    by0 = np.maximum(np.ceil(sy.min(1) - 0.5), 0)
-    by1 = np.minimum(np.floor(sy.max(1) - 0.5), height - 1)
-    ok &= (by1 >= by0) & (sx.max(1) >= 0) & (sx.min(1) <= width)
+    ymin, ymax = np.minimum(np.minimum(y0, y1), y2), np.maximum(np.maximum(y0, y1), y2)
+    xmin, xmax = np.minimum(np.minimum(x0, x1), x2), np.maximum(np.maximum(x0, x1), x2)
+    by0 = np.maximum(np.ceil(ymin - 0.5), 0)
+    by1 = np.minimum(np.floor(ymax - 0.5), height - 1)
+    ok &= (by1 >= by0) & (xmax >= 0) & (xmin <= width)
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:
         return np.zeros((0, 6)), idx
+    if box is not None:
+        box[0] = min(box[0], int(by0[idx].min()))
+        box[1] = max(box[1], int(by1[idx].max()) + 1)
+        box[2] = min(box[2], max(int(np.floor(xmin[idx].min())), 0))
+        box[3] = max(box[3], min(int(np.ceil(xmax[idx].max())) + 1, width))
     inv = 1.0 / det[idx]
     a1, b1 = e2y[idx] * inv, -e2x[idx] * inv
     a2, b2 = -e1y[idx] * inv, e1x[idx] * inv
@@ -265,58 +282,31 @@ def _box_blur(a: np.ndarray, r: int) -> np.ndarray:
     return a
 
 
-@dataclass
-class ShadowMap:
-    """A soft top-down shadow texture over the floor: ``value (ny, nx)`` in 0–1 over
-    ``[x0, x0 + nx * res) × [y0, y0 + ny * res)``."""
-
-    x0: float
-    y0: float
-    res: float
-    value: np.ndarray
-
-    def sample(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        ny, nx = self.value.shape
-        i = np.floor((x - self.x0) / self.res).astype(np.int64)
-        j = np.floor((y - self.y0) / self.res).astype(np.int64)
-        inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-        out = np.zeros(x.shape, np.float32)
-        out[inside] = self.value[j[inside], i[inside]]
-        return out
-
-
-def shadow_map(triangles: np.ndarray, bounds: np.ndarray, res: float = 0.015, blur: float = 0.03,
-               strength: float = 0.45) -> ShadowMap | None:  # fmt: skip
-    """The vertical drop shadow of world triangles ``(F, 3, 3)`` on the floor within the xy
-    ``bounds`` (``(2, 2)`` min, max): darker under low geometry (feet), lighter under high."""
-    if len(triangles) == 0:
-        return None
-    lo = np.floor(bounds[0] / res) * res
-    nx, ny = (np.ceil((bounds[1] - lo) / res).astype(int) + 1).tolist()
-    nx, ny = min(nx, 1024), min(ny, 1024)
-    key = np.full(nx * ny, -np.inf, np.float32)
-    tri = np.full(nx * ny, -1, np.int32)
-    sx = (triangles[..., 0] - lo[0]) / res
-    sy = (triangles[..., 1] - lo[1]) / res
-    height = np.maximum(triangles[..., 2], 0.0)
-    _rasterise(sx, sy, -height, nx, ny, False, key, tri, 0)  # lowest surface wins
-    low = np.where(tri >= 0, -key, np.inf).reshape(ny, nx)
-    cover = np.where(np.isfinite(low), strength * (1.0 - 0.55 * np.clip(low / 1.2, 0, 1)), 0.0)
+def shadow_map(triangles: np.ndarray, origin: np.ndarray, shape: tuple[int, int], res: float,
+               blur: float = 0.03, strength: float = 0.45, base: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    """The vertical drop shadow of world triangles ``(F, 3, 3)`` on a floor texture of ``shape``
+    ``(ny, nx)`` texels of ``res`` metres from xy ``origin``: 0–``strength``, darker under low
+    geometry (feet) than under high (an object on a table). ``base``: a height texture
+    (:func:`lowest_surface`) of static geometry to start from."""
+    ny, nx = shape
+    low = lowest_surface(triangles, origin, shape, res, base)
+    cover = np.where(np.isfinite(low), strength * (1.0 - 0.6 * np.clip(low / 1.2, 0, 1)), 0.0)
     r = max(1, int(round(blur / res)))
-    value = _box_blur(_box_blur(cover, r), r).astype(np.float32)
-    return ShadowMap(float(lo[0]), float(lo[1]), res, value)
+    return _box_blur(_box_blur(cover, r), r).astype(np.float32)
 
 
-@dataclass
-class FloorLayer:
-    """The floor as seen by one camera: ``colour (H, W, 3)``, ``depth (H, W)`` (``inf`` where the
-    ray misses or the floor has faded out), ``alpha (H, W)``, and the hit points ``x, y``."""
-
-    colour: np.ndarray
-    depth: np.ndarray
-    alpha: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
+def lowest_surface(triangles: np.ndarray | None, origin, shape, res: float, base: np.ndarray | None = None) -> np.ndarray:
+    """``(ny, nx)`` height of the lowest surface above each floor texel (``inf`` where none)."""
+    ny, nx = shape
+    key = np.full(nx * ny, -np.inf, np.float32) if base is None else np.where(np.isfinite(base), -base, -np.inf).astype(np.float32).ravel()
+    tri = np.full(nx * ny, -1, np.int32)
+    tri[np.isfinite(key)] = 0
+    if triangles is not None and len(triangles):
+        sx = (triangles[..., 0] - origin[0]) / res
+        sy = (triangles[..., 1] - origin[1]) / res
+        height = np.maximum(triangles[..., 2], 0.0)
+        _rasterise(sx, sy, -height, nx, ny, False, key, tri, 0)  # the lowest surface wins
+    return np.where(tri >= 0, -key, np.inf).reshape(ny, nx)
 
 
 _FLOOR = np.array([0.87, 0.87, 0.85], np.float32)
@@ -330,74 +320,113 @@ def background(width: int, height: int) -> np.ndarray:
     return np.broadcast_to(top + t * (bottom - top), (height, width, 3)).copy()
 
 
-def floor_layer(camera: Camera, width: int, height: int, centre: np.ndarray, radius: float,
-                spacing: float = 0.5) -> FloorLayer:  # fmt: skip
-    """The floor z = 0 with grid lines every ``spacing`` metres, fading out beyond ``radius``
-    (metres, in the xy plane) around ``centre``."""
-    right, up, forward = camera.basis()
-    f = camera.focal(height)
-    px = (np.arange(width, dtype=np.float64) + 0.5 - width / 2) / f
-    py = -(np.arange(height, dtype=np.float64) + 0.5 - height / 2) / f
-    eye = np.asarray(camera.eye, float)
-    # Ray direction with unit forward component: the ray parameter is the camera depth.
-    dz = forward[2] + px[None, :] * right[2] + py[:, None] * up[2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(dz < -1e-9, -eye[2] / dz, np.inf)
-    hit = np.isfinite(t) & (t > 0)
-    t = np.where(hit, t, np.inf)
-    tt = np.where(hit, t, 0.0)
-    x = eye[0] + tt * (forward[0] + px[None, :] * right[0] + py[:, None] * up[0])
-    y = eye[1] + tt * (forward[1] + px[None, :] * right[1] + py[:, None] * up[1])
-    # Grid lines, anti-aliased by the pixel footprint.
-    fx = np.abs(np.gradient(x, axis=1)) + np.abs(np.gradient(x, axis=0))
-    fy = np.abs(np.gradient(y, axis=1)) + np.abs(np.gradient(y, axis=0))
-    half = 0.006
-    line = np.zeros_like(x)
-    for coord, fw in ((x, fx), (y, fy)):
-        dist = np.abs(coord / spacing - np.round(coord / spacing)) * spacing
-        fw = np.maximum(fw, 1e-6)
-        a = np.clip((half + 0.5 * fw - dist) / fw, 0, 1) * np.clip(2 * half / fw, 0.15, 1)
-        line = np.maximum(line, a)
-    r = np.hypot(x - centre[0], y - centre[1])
-    alpha = np.where(hit, np.clip(1.0 - (r - radius) / 1.0, 0, 1), 0.0)
-    colour = _FLOOR + line[..., None] * (_GRID - _FLOOR)
-    depth = np.where(alpha > 0, t, np.inf)
-    return FloorLayer(colour.astype(np.float32), depth.astype(np.float32), alpha.astype(np.float32), x, y)
+class Backdrop:
+    """Background and floor as one camera sees them, computed once: the floor z = 0 with grid
+    lines every ``spacing`` metres, fading out beyond ``radius`` (xy metres) around ``centre``,
+    and the lookup that lays a drop-shadow texture over ``shadow_bounds`` (``(2, 2)`` xy min,
+    max) onto it. ``floor=False`` gives the background alone."""
+
+    def __init__(self, camera: Camera, width: int, height: int, centre=None, radius: float = 2.0,
+                 shadow_bounds: np.ndarray | None = None, spacing: float = 0.5, floor: bool = True,
+                 shadow_res: float = 0.015):  # fmt: skip
+        self.width, self.height = width, height
+        self.image = background(width, height)
+        self.depth = np.full((height, width), np.inf, np.float32)
+        self.shadow_pix = np.zeros(0, np.int64)
+        self.shadow_shape = (0, 0)
+        self.shadow_base = None
+        if not floor:
+            return
+        right, up, forward = camera.basis()
+        f = camera.focal(height)
+        px = ((np.arange(width) + 0.5 - width / 2) / f).astype(np.float32)
+        py = (-(np.arange(height) + 0.5 - height / 2) / f).astype(np.float32)
+        eye = np.asarray(camera.eye, float)
+        # Ray direction with unit forward component: the ray parameter is the camera depth.
+        dz = np.float32(forward[2]) + px[None, :] * np.float32(right[2]) + py[:, None] * np.float32(up[2])
+        hit = dz < -1e-6
+        t = np.where(hit, np.float32(-eye[2]) / np.where(hit, dz, -1), np.float32(np.inf))
+        tt = np.where(hit, t, 0)
+        x = eye[0] + tt * (forward[0] + px[None, :] * right[0] + py[:, None] * up[0])
+        y = eye[1] + tt * (forward[1] + px[None, :] * right[1] + py[:, None] * up[1])
+        x, y = x.astype(np.float32), y.astype(np.float32)
+        line = np.zeros((height, width), np.float32)
+        half = 0.006
+        for coord in (x, y):
+            fw = np.zeros_like(coord)
+            fw[:, :-1] = np.abs(np.diff(coord, axis=1))
+            fw[:-1] += np.abs(np.diff(coord, axis=0))
+            fw = np.maximum(fw, 1e-6)
+            dist = np.abs(coord / spacing - np.round(coord / spacing)) * spacing
+            a = np.clip((half + 0.5 * fw - dist) / fw, 0, 1) * np.clip(2 * half / fw, 0.15, 1)
+            line = np.maximum(line, a)
+        centre = np.zeros(2) if centre is None else np.asarray(centre, float)
+        r = np.hypot(x - centre[0], y - centre[1])
+        alpha = np.where(hit, np.clip(1.0 - (r - radius) / 1.0, 0, 1), 0).astype(np.float32)[..., None]
+        floor_colour = _FLOOR + line[..., None] * (_GRID - _FLOOR)
+        self.image = self.image * (1 - alpha) + floor_colour * alpha
+        self.depth = np.where(alpha[..., 0] > 0, t, np.inf).astype(np.float32)
+        if shadow_bounds is not None:
+            lo = np.floor(np.asarray(shadow_bounds[0], float) / shadow_res) * shadow_res
+            nx, ny = (np.ceil((np.asarray(shadow_bounds[1]) - lo) / shadow_res).astype(int) + 1).tolist()
+            nx, ny = min(nx, 1024), min(ny, 1024)
+            i = np.floor((x - lo[0]) / shadow_res).astype(np.int64)
+            j = np.floor((y - lo[1]) / shadow_res).astype(np.int64)
+            inside = (alpha[..., 0] > 0) & (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+            self.shadow_pix = np.nonzero(inside.ravel())[0]
+            self.shadow_texel = (j * nx + i).ravel()[self.shadow_pix]
+            self.shadow_weight = (floor_colour * alpha).reshape(-1, 3)[self.shadow_pix]
+            self.shadow_origin, self.shadow_shape, self.shadow_res = lo, (ny, nx), shadow_res
+
+    def add_static_shadow(self, triangles: np.ndarray) -> None:
+        """Geometry that casts the same shadow on every frame (the object)."""
+        if len(self.shadow_pix):
+            self.shadow_base = lowest_surface(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, self.shadow_base)
+
+    def with_shadow(self, triangles: np.ndarray | None) -> np.ndarray:
+        """The backdrop image ``(H, W, 3)`` with the drop shadow of ``triangles`` (and of the
+        static geometry) on the floor."""
+        image = self.image.copy()
+        if len(self.shadow_pix) == 0:
+            return image
+        value = shadow_map(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, base=self.shadow_base).ravel()
+        flat = image.reshape(-1, 3)
+        flat[self.shadow_pix] -= self.shadow_weight * value[self.shadow_texel][:, None]
+        return image
 
 
-def finish(buffer: FrameBuffer, floor: FloorLayer | None, shadow: ShadowMap | None = None,
+def finish(buffer: FrameBuffer, backdrop: Backdrop, shadow_triangles: np.ndarray | None = None,
            outline: bool = True, supersample: int = 2) -> np.ndarray:  # fmt: skip
-    """Composite geometry over the floor and background, draw silhouette outlines and downscale:
-    returns ``(H / supersample, W / supersample, 3)`` uint8."""
+    """Composite the geometry over the backdrop (depth-tested against the floor), draw
+    silhouette outlines and downscale: returns ``(H / supersample, W / supersample, 3)`` uint8."""
     from PIL import Image
 
-    colour, group, depth = buffer.resolve()
-    h, w = group.shape
-    image = background(w, h)
-    if floor is not None:
-        fcol = floor.colour
-        if shadow is not None:
-            fcol = fcol * (1.0 - shadow.sample(floor.x, floor.y))[..., None]
-        a = floor.alpha[..., None]
-        image = image * (1 - a) + fcol * a
-        floor_wins = floor.depth < depth
-    else:
-        floor_wins = np.zeros((h, w), bool)
-    geom = (group >= 0) & ~floor_wins
-    image[geom] = colour[geom]
-    if outline:
-        g = np.where(geom, np.minimum(group, 2), -1)  # body parts share one outline group
-        d = np.where(geom, depth, np.inf)
-        edge = np.zeros((h, w), bool)
-        for dy, dx in ((0, 1), (1, 0)):
-            a_g, b_g = g[: h - dy, : w - dx], g[dy:, dx:]
-            a_d, b_d = d[: h - dy, : w - dx], d[dy:, dx:]
-            with np.errstate(invalid="ignore"):
-                jump = np.abs(a_d - b_d) > 0.04 * np.minimum(a_d, b_d)
-            e = ((a_g != b_g) & ((a_g >= 0) | (b_g >= 0))) | ((a_g >= 0) & (b_g >= 0) & jump)
-            edge[: h - dy, : w - dx] |= e
-            edge[dy:, dx:] |= e
-        image[edge] *= 0.35
+    image = backdrop.with_shadow(shadow_triangles)
+    colour, group, depth, (r0, r1, c0, c1) = buffer.resolve()
+    if r1 > r0:
+        # One pixel of margin around the covered box, so that its silhouette gets outlined.
+        R0, R1, C0, C1 = max(r0 - 1, 0), min(r1 + 1, buffer.height), max(c0 - 1, 0), min(c1 + 1, buffer.width)
+        pad = ((r0 - R0, R1 - r1), (c0 - C0, C1 - c1))
+        group = np.pad(group, pad, constant_values=-1)
+        depth = np.pad(depth, pad, constant_values=np.inf)
+        colour = np.pad(colour, (*pad, (0, 0)))
+        view = image[R0:R1, C0:C1]
+        geom = (group >= 0) & (depth <= backdrop.depth[R0:R1, C0:C1])
+        view[geom] = colour[geom]
+        if outline:
+            h, w = group.shape
+            g = np.where(geom, np.minimum(group, 2), -1)  # body parts share one outline group
+            d = np.where(geom, depth, np.inf)
+            edge = np.zeros((h, w), bool)
+            for dy, dx in ((0, 1), (1, 0)):
+                a_g, b_g = g[: h - dy, : w - dx], g[dy:, dx:]
+                a_d, b_d = d[: h - dy, : w - dx], d[dy:, dx:]
+                with np.errstate(invalid="ignore"):
+                    jump = np.abs(a_d - b_d) > 0.04 * np.minimum(a_d, b_d)
+                e = (a_g != b_g) | ((a_g >= 0) & jump)
+                edge[: h - dy, : w - dx] |= e
+                edge[dy:, dx:] |= e
+            view[edge] *= 0.35
     img = (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
     if supersample > 1:
         img = np.asarray(Image.fromarray(img).reduce(supersample))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from graspgen.viz import shapes
-from graspgen.viz.raster import Camera, FrameBuffer, fit_camera, finish, floor_layer, shadow_map
+from graspgen.viz.raster import Backdrop, Camera, FrameBuffer, fit_camera, finish
 
 __all__ = [
     "Camera",
@@ -206,24 +206,20 @@ class _Stage:
             self.buffer.add(tris, colours, part.group, cull=False)
             self.object_triangles = tris
         lo, hi = bounds[0, :2], bounds[1, :2]
-        self.shadow_bounds = np.stack([lo - 0.3, hi + 0.3])
-        self.floor = None
-        if floor:
-            centre = 0.5 * (lo + hi)
-            radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.7
-            self.floor = floor_layer(camera, w, h, centre, radius)
+        centre = 0.5 * (lo + hi)
+        radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.7
+        self.backdrop = Backdrop(camera, w, h, centre, radius, np.stack([lo - 0.3, hi + 0.3]), floor=floor)
+        if len(self.object_triangles):
+            self.backdrop.add_static_shadow(self.object_triangles)
 
     def render(self, body: list[shapes.Part], label: str | None = None) -> np.ndarray:
         buf = self.buffer.copy()
-        shadow_tris = [self.object_triangles]
+        shadow_tris = [np.zeros((0, 3, 3))]
         for part in shapes.merge(body):
             tris, colours = shapes.light(part, self.camera)
             buf.add(tris, colours, part.group, cull=part.closed)
             shadow_tris.append(tris)
-        shadow = None
-        if self.floor is not None:
-            shadow = shadow_map(np.concatenate(shadow_tris), self.shadow_bounds)
-        image = finish(buf, self.floor, shadow, supersample=self.ss)
+        image = finish(buf, self.backdrop, np.concatenate(shadow_tris), supersample=self.ss)
         if label:
             image = _label(image, label)
         return image
