@@ -19,8 +19,8 @@ class GraspgenLightningCLI(LightningCLI):
     """``LightningCLI`` with any LightningModule/LightningDataModule, ``--checkpoint.*`` options
     (``last.ckpt`` plus the best by ``val/loss``, which every graspgen module logs), a config
     file that may be rewritten by a second run in the same folder, and for ``predict`` only
-    ``--predict.*`` options of the :class:`~graspgen.cli.predict.NpzPredictionWriter` (one
-    ``predictions_<batch>.npz`` per batch in ``--predict.output_dir``, default
+    ``--predictions.*`` options of the :class:`~graspgen.cli.predict.NpzPredictionWriter` (one
+    ``predictions_<batch>.npz`` per batch in ``--predictions.output_dir``, default
     ``<trainer.default_root_dir>/predictions``)."""
 
     _building_subcommand: str | None = None
@@ -44,7 +44,7 @@ class GraspgenLightningCLI(LightningCLI):
         if self._building_subcommand == "predict":
             from graspgen.cli.predict import NpzPredictionWriter
 
-            parser.add_lightning_class_args(NpzPredictionWriter, "predict")
+            parser.add_lightning_class_args(NpzPredictionWriter, "predictions")
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
         parser.set_defaults(
             {

@@ -3,7 +3,7 @@
 ``graspgen predict --config <stage config> --ckpt_path X.ckpt`` runs the stage's ``predict_step``
 on the DataModule's ``predict_dataloader`` (the test split, in order) and
 :class:`NpzPredictionWriter` writes ``<output_dir>/predictions_<batch_idx>.npz`` for every batch,
-``output_dir`` (``--predict.output_dir``) defaulting to ``<trainer.default_root_dir>/predictions``.
+``output_dir`` (``--predictions.output_dir``) defaulting to ``<trainer.default_root_dir>/predictions``.
 
 What a file holds (numeric arrays only, readable with ``np.load(f, allow_pickle=False)``):
 
@@ -123,7 +123,7 @@ class NpzPredictionWriter(BasePredictionWriter):
                     arrays[f"batch_{key}"] = array
         path = self.resolve_dir(trainer) / self.file_name(trainer, batch_idx, dataloader_idx)
         if path.exists() and not self.overwrite:
-            raise FileExistsError(f"{path} exists (from an earlier run?); pass --predict.overwrite true or another --predict.output_dir")
+            raise FileExistsError(f"{path} exists (from an earlier run?); pass --predictions.overwrite true or another --predictions.output_dir")
         _atomic_savez(path, arrays)
         self.written.append(path)
 
