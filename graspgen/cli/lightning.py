@@ -3,6 +3,10 @@ prediction writer for ``predict``."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
 
@@ -31,6 +35,39 @@ class GraspgenLightningCLI(LightningCLI):
         kwargs.setdefault("save_config_kwargs", {"overwrite": True})
         kwargs.setdefault("trainer_defaults", {"logger": DEFAULT_LOGGER})
         super().__init__(args=args, **kwargs)
+
+    def _parse_ckpt_path(self) -> None:
+        """``--ckpt_path`` of a checkpoint that was not written by ``graspgen fit``.
+
+        LightningCLI rebuilds the model from the checkpoint's hyperparameters, which in subclass
+        mode must name the class (``_class_path``, stored by ``graspgen fit``). Checkpoints of a
+        plain ``Trainer`` (the demo, your scripts) and of pipeline bundles do not: for them the
+        class is the checkpoint's ``graspgen_stage`` (bundles) or the one ``--model`` names, and
+        the checkpoint's hyperparameters replace that model's arguments."""
+        sub = self.config.get("subcommand")
+        section = self.config.get(sub) if sub else None
+        ckpt_path = section.get("ckpt_path") if section is not None else None
+        if not (ckpt_path and Path(ckpt_path).is_file()):
+            return super()._parse_ckpt_path()
+        ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
+        hparams = dict(ckpt.get("hyper_parameters") or {})
+        hparams.pop("_instantiator", None)
+        if not hparams or "_class_path" in hparams:
+            return super()._parse_ckpt_path()
+        model = section.get("model")
+        configured = getattr(model, "class_path", None) if model is not None else None
+        stage = ckpt.get("graspgen_stage")
+        class_path = f"graspgen.stages.{stage}" if stage else configured
+        if class_path is None:
+            return super()._parse_ckpt_path()
+        if stage and configured and configured.rsplit(".", 1)[-1] != stage:
+            sys.stderr.write(f"error: --ckpt_path {ckpt_path} is a {stage} checkpoint, but the model is {configured}\n")
+            raise SystemExit(2)
+        try:
+            self.config = self.parser.parse_object({sub: {"model": {"class_path": class_path, "init_args": hparams}}}, self.config)
+        except SystemExit:
+            sys.stderr.write(f"Parsing of ckpt_path hyperparameters failed ({ckpt_path} as {class_path})!\n")
+            raise
 
     def _prepare_subcommand_parser(self, klass, subcommand: str, **kwargs) -> LightningArgumentParser:
         # remembered so that add_arguments_to_parser can add options to one subcommand only

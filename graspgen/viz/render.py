@@ -154,26 +154,42 @@ def scene_camera(joints=None, markers=None, object_vertices=None, object_points=
 
 
 def hand_camera(markers, joints=None, object_vertices=None, object_points=None, size=(480, 480), side: str = "R",
-                azimuth: float = 20.0, elevation: float = 35.0, fov: float = _FOV) -> Camera:  # fmt: skip
-    """A close-up of one hand (``"R"`` or ``"L"``) and the part of the object near it, seen from
-    the outside of the body (``azimuth`` from the body → hand direction's right, ``elevation``
-    above the horizon)."""
+                fov: float = _FOV, reach: float = 0.16) -> Camera:  # fmt: skip
+    """A close-up of one hand (``"R"`` or ``"L"``) and the part of the object within ``reach``
+    metres of it: seen from the hand's thumb or little-finger side (whichever looks down more),
+    a little ahead of the fingers so that the forearm stays behind the hand."""
     m, j = _np(markers), _np(joints)
+    if m is None or m.shape != (143, 3):
+        raise ValueError("hand_camera needs markers of shape (143, 3)")
     hand = shapes.hand_points(m, j, side)
     centre = hand.mean(0)
-    body_centre = j[0] if j is not None else m.mean(0)
-    out = _horizontal(centre - body_centre)
-    facing = out if out is not None else np.array([0.0, 1.0, 0.0])
-    direction = _view_direction(facing, azimuth if side == "R" else 180.0 - azimuth, elevation)
+    lay_wrist = 21 if side == "R" else 20
+    if j is not None:
+        arm = j[lay_wrist] - j[lay_wrist - 2]
+    else:
+        arm = centre - hand[-1]
+    arm = arm / max(np.linalg.norm(arm), 1e-9)
+    normal = shapes.palm_normal(m, side)
+    across = np.cross(arm, normal)
+    if np.linalg.norm(across) < 1e-6:
+        across = np.cross(arm, [0.0, 0.0, 1.0])
+    across /= max(np.linalg.norm(across), 1e-9)
+    body = j[0] if j is not None else m.mean(0)
+    out = centre - body
+    out[2] = 0
+    up = np.array([0.0, 0.0, 1.0])
+    candidates = [s * across for s in (1.0, -1.0)]
+    side_dir = max(candidates, key=lambda d: d[2] + 0.5 * np.dot(d, out) / max(np.linalg.norm(out), 1e-9))
+    direction = side_dir + 0.45 * up + 0.35 * arm
     frame = [hand]
     obj = _np(object_vertices) if object_vertices is not None else _np(object_points)
     if obj is not None:
         o = _subsample(obj, 8000)
-        near = o[np.linalg.norm(o - centre, axis=1) < 0.14]
+        near = o[np.linalg.norm(o - centre, axis=1) < reach]
         if len(near):
             frame.append(near)
     w, h = size
-    return fit_camera(np.concatenate(frame), direction, fov=fov, aspect=w / h, margin=1.2, min_distance=0.15)
+    return fit_camera(np.concatenate(frame), direction, fov=fov, aspect=w / h, margin=1.25, min_distance=0.2)
 
 
 # ---------------------------------------------------------------------------------------------

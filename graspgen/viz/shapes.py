@@ -30,6 +30,13 @@ __all__ = [
 
 BODY_COLOUR = np.array([0.42, 0.56, 0.86])
 HAND_COLOUR = np.array([0.52, 0.66, 0.93])
+# Right limbs a little lighter, left limbs a little darker, so that sides can be told apart.
+_RIGHT_COLOUR = np.array([0.50, 0.64, 0.93])
+_LEFT_COLOUR = np.array([0.33, 0.45, 0.74])
+_RIGHT_HAND = np.array([0.60, 0.73, 0.98])
+_LEFT_HAND = np.array([0.42, 0.54, 0.82])
+_LEFT_JOINTS = {1, 4, 7, 10, 13, 16, 18, 20}
+_RIGHT_JOINTS = {2, 5, 8, 11, 14, 17, 19, 21}
 OBJECT_COLOUR = np.array([0.97, 0.60, 0.16])
 _HEAD_COLOUR = np.array([0.48, 0.60, 0.88])
 _NOSE_COLOUR = np.array([0.30, 0.40, 0.70])
@@ -243,14 +250,69 @@ def hand_points(markers: np.ndarray, joints: np.ndarray | None = None, side: str
     return np.concatenate([markers[lay["members"]], markers[lay["wrist"]], wrist])
 
 
-def _hand(markers: np.ndarray, wrist: np.ndarray, side: str, contact: np.ndarray | None) -> list[Part]:
+def _hull_2d(p: np.ndarray) -> np.ndarray:
+    """Indices of the convex hull of 2-D points ``(N, 2)``, counter-clockwise (monotone chain)."""
+    order = np.lexsort((p[:, 1], p[:, 0]))
+
+    def cross(o, a, b):
+        return (p[a, 0] - p[o, 0]) * (p[b, 1] - p[o, 1]) - (p[a, 1] - p[o, 1]) * (p[b, 0] - p[o, 0])
+
+    lower: list[int] = []
+    for i in order:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], i) <= 0:
+            lower.pop()
+        lower.append(int(i))
+    upper: list[int] = []
+    for i in order[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], i) <= 0:
+            upper.pop()
+        upper.append(int(i))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def palm_normal(markers: np.ndarray, side: str = "R") -> np.ndarray:
+    """Unit normal of the palm's plane, pointing to the back of the hand."""
+    lay = _hand_layout(side)
+    palm, back = markers[lay["palm"]], markers[lay["back"]]
+    normal = np.linalg.svd(palm - palm.mean(0), full_matrices=False)[2][-1]
+    return -normal if np.dot(back.mean(0) - palm.mean(0), normal) < 0 else normal
+
+
+def _palm_slab(points: np.ndarray, normal: np.ndarray, thickness: float, colour) -> list[Part]:
+    """A rounded slab over the convex outline of ``points`` (on its palm-side face): front and
+    back faces plus capsules along the rim."""
+    centre = points.mean(0)
+    e1 = _unit(np.cross(normal, [0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.cross(normal, [1.0, 0.0, 0.0]))
+    e2 = np.cross(normal, e1)
+    rel = points - centre
+    hull = _hull_2d(np.stack([rel @ e1, rel @ e2], 1))
+    r = 0.5 * thickness
+    rim = points[hull] + r * normal  # mid-plane
+    mid = rim.mean(0)
+    n = len(rim)
+    parts = []
+    for sign in (-1.0, 1.0):
+        face_v = np.concatenate([[mid], rim]) + sign * r * normal
+        k = np.arange(n)
+        faces = np.stack([np.zeros(n, int), 1 + k, 1 + (k + 1) % n], 1)
+        normals = np.broadcast_to(sign * normal, face_v.shape).copy()
+        parts.append(Part(face_v, normals, np.broadcast_to(np.asarray(colour, float), face_v.shape).copy(), faces, HAND, False))
+    parts.append(capsules(rim, np.roll(rim, -1, 0), r, r, colour, HAND, segments=10, rings=2))
+    return parts
+
+
+def _hand(markers: np.ndarray, wrist: np.ndarray, side: str, contact: np.ndarray | None,
+          colour=HAND_COLOUR) -> list[Part]:  # fmt: skip
+    """Finger chains (wrist → markers, base to tip) as thin capsules, the palm as a rounded
+    slab over the palm markers and finger bases, and, with ``contact``, every hand marker as a
+    small sphere coloured by its probability."""
     lay = _hand_layout(side)
     parts = []
     a, b, ra, rb = [], [], [], []
     for k, chain in enumerate(lay["chains"]):
         pts = np.concatenate([wrist[None], markers[chain]])
         thumb = k == 4
-        r_base = 0.012 if thumb else 0.011
+        r_base = 0.012 if thumb else 0.010
         r_tip = 0.0095 if thumb else (0.0080 if k == 3 else 0.0088)
         radii = np.linspace(r_base, r_tip, len(pts))
         a.append(pts[:-1])
@@ -258,23 +320,17 @@ def _hand(markers: np.ndarray, wrist: np.ndarray, side: str, contact: np.ndarray
         ra.append(radii[:-1])
         rb.append(radii[1:])
     parts.append(capsules(np.concatenate(a), np.concatenate(b), np.concatenate(ra), np.concatenate(rb),
-                          HAND_COLOUR, HAND, segments=10, rings=2))  # fmt: skip
-    # Palm: spheres over the palm markers, pushed towards the back of the hand so that the
-    # markers lie on the palm's surface; two more fill the back of the hand.
-    palm = markers[lay["palm"]]
-    back = markers[lay["back"]]
-    centred = palm - palm.mean(0)
-    normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
-    if np.dot(back.mean(0) - palm.mean(0), normal) < 0:
-        normal = -normal
-    r_palm = 0.0125
-    palm_colour = HAND_COLOUR if contact is None else contact_colour(contact[lay["palm"]])
-    parts.append(spheres(palm + 0.9 * r_palm * normal, r_palm, palm_colour, CONTACT if contact is not None else HAND))
-    back_centres = np.concatenate([back - 0.008 * normal, [0.5 * (wrist + palm.mean(0)) + 0.004 * normal]])
-    parts.append(spheres(back_centres, 0.014, HAND_COLOUR, HAND))
+                          colour, HAND, segments=10, rings=2))  # fmt: skip
+    normal = palm_normal(markers, side)
+    bases = [chain[0] for chain in lay["chains"][:4]]
+    outline = np.concatenate([markers[lay["palm"]], markers[bases], wrist[None] - 0.01 * normal])
+    parts += _palm_slab(outline, normal, 0.024, colour)
     if contact is not None:
-        idx = [i for chain in lay["chains"] for i in chain] + lay["back"]
-        parts.append(spheres(markers[idx], 0.0105, contact_colour(contact[idx]), CONTACT, segments=8, rings=2))
+        # Finger markers sit on the chains' axes: their spheres are a little thicker than the fingers.
+        idx = [i for chain in lay["chains"] for i in chain]
+        parts.append(spheres(markers[idx], 0.0108, contact_colour(contact[idx]), CONTACT, segments=10, rings=3))
+        idx = lay["palm"] + lay["back"]
+        parts.append(spheres(markers[idx], 0.0075, contact_colour(contact[idx]), CONTACT, segments=8, rings=2))
     return parts
 
 
@@ -305,7 +361,9 @@ def body_parts(joints: np.ndarray, markers: np.ndarray | None = None, contact: n
             a[k] = markers[ms.index(heel)] + np.array([0.0, 0.0, 0.01])
             b[k] = markers[ms.index(toe)]
             ra[k], rb[k] = 0.038, 0.030
-    parts.append(capsules(a, b, ra, rb, BODY_COLOUR, BODY))
+    colours = np.array([_LEFT_COLOUR if c in _LEFT_JOINTS else _RIGHT_COLOUR if c in _RIGHT_JOINTS else BODY_COLOUR
+                        for c in children])  # fmt: skip
+    parts.append(capsules(a, b, ra, rb, colours, BODY))
     # Torso: elliptical capsules, wide across the body.
     lr_low = j[1] - j[2]
     lr_high = j[16] - j[17]
@@ -324,14 +382,15 @@ def body_parts(joints: np.ndarray, markers: np.ndarray | None = None, contact: n
     parts.append(spheres(centre + 0.092 * head_fwd - 0.01 * up, 0.022, _NOSE_COLOUR, BODY, segments=10, rings=3))
     if markers is not None and len(markers) == 143:
         m = np.asarray(markers, float)
-        parts += _hand(m, j[21], "R", contact)
-        parts += _hand(m, j[20], "L", contact)
+        parts += _hand(m, j[21], "R", contact, _RIGHT_HAND)
+        parts += _hand(m, j[20], "L", contact, _LEFT_HAND)
         if contact is not None:
             parts.append(_body_contacts(m, contact))
     else:
         for wrist, elbow in ((21, 19), (20, 18)):
             d = _unit(j[wrist] - j[elbow])
-            parts.append(capsules(j[wrist], j[wrist] + 0.08 * d, 0.03, 0.025, HAND_COLOUR, HAND, segments=10, rings=2))
+            colour = _RIGHT_HAND if wrist == 21 else _LEFT_HAND
+            parts.append(capsules(j[wrist], j[wrist] + 0.08 * d, 0.03, 0.025, colour, HAND, segments=10, rings=2))
     return [p for p in parts if p is not None]
 
 
@@ -367,7 +426,7 @@ def marker_parts(markers: np.ndarray, contact: np.ndarray | None = None) -> list
     parts = [spheres(m[rest], 0.02, colours, BODY, segments=10, rings=3)]
     for side in ("R", "L"):
         wrist = m[_hand_layout(side)["wrist"]].mean(0)
-        parts += _hand(m, wrist, side, contact)
+        parts += _hand(m, wrist, side, contact, _RIGHT_HAND if side == "R" else _LEFT_HAND)
     return [p for p in parts if p is not None]
 
 
