@@ -96,19 +96,21 @@ def _bar(total: int, desc: str, enabled: bool):
 
 
 def load_stage(stage_cls: type, path: str | os.PathLike, flag: str, device: str = "cpu") -> nn.Module:
-    """``stage_cls.load_from_checkpoint(path, weights_only=True)`` in eval mode on ``device``.
+    """A ``stage_cls`` from a checkpoint (``torch.load(weights_only=True)``), eval mode, on ``device``.
 
     Raises:
         FileNotFoundError: ``path`` is not a file (the message names ``flag``).
         EvaluationError: the file is not a checkpoint of ``stage_cls``.
     """
+    from graspgen.stages import StageCheckpointError, load_stage_checkpoint
+
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{flag} {p}: no such checkpoint file")
     try:
-        module = stage_cls.load_from_checkpoint(p, map_location=device, weights_only=True)
-    except Exception as e:  # Lightning raises KeyError/RuntimeError/TypeError/UnpicklingError
-        raise EvaluationError(f"{flag} {p}: not a loadable {stage_cls.__name__} checkpoint ({type(e).__name__}: {e})") from e
+        module = load_stage_checkpoint(stage_cls, p, map_location=device)
+    except StageCheckpointError as e:
+        raise EvaluationError(f"{flag} {p}: not a loadable {stage_cls.__name__} checkpoint ({e})") from e
     return module.to(device).eval()
 
 
