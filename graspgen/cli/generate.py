@@ -77,10 +77,12 @@ def _check_args(args: argparse.Namespace) -> None:
         raise GenerateError(f"--num-points must be >= 1, got {args.num_points}")
     if not Path(args.object).is_file():
         raise GenerateError(f"--object {args.object}: no such mesh file")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise GenerateError(f"--out {args.out}: exists and is not a folder")
     if args.start_pose is not None and (args.start_distance is not None or args.start_angle is not None):
         raise GenerateError("--start-pose cannot be combined with --start-distance/--start-angle (they place the built-in standing pose)")
-    if args.start_distance is not None and args.start_distance < 0:
-        raise GenerateError(f"--start-distance must be >= 0, got {args.start_distance}")
+    if args.start_distance is not None and args.start_distance <= 0:
+        raise GenerateError(f"--start-distance must be > 0 metres, got {args.start_distance}")
     separate = {"--pose-ckpt": args.pose_ckpt, "--infill-ckpt": args.infill_ckpt, "--liftup-ckpt": args.liftup_ckpt}
     given = [k for k, v in separate.items() if v is not None]
     if args.checkpoints is not None and given:
@@ -178,7 +180,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from graspgen.pipeline import GraspObject, PlausibilityWarning
 
-    obj = GraspObject.from_mesh(args.object, num_points=args.num_points, seed=args.seed, position=args.object_position)
+    obj = GraspObject.from_mesh(args.object, num_points=args.num_points, position=args.object_position)  # surface samples: seed 0
     pipe = load_pipeline(args)
     if start is None:
         distance = 1.0 if args.start_distance is None else args.start_distance

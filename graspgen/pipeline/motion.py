@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -113,6 +114,7 @@ class GraspMotion:
         os.close(fd)
         try:
             np.savez_compressed(tmp, **arrays)
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a result file is readable like any other
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
@@ -131,6 +133,8 @@ class GraspMotion:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such motion file")
+        if not zipfile.is_zipfile(path):
+            raise MotionFileError(f"{path}: not an .npz file (a graspgen motion file is a zip of .npy arrays)")
         try:
             with np.load(path, allow_pickle=False) as f:
                 data = {k: f[k] for k in f.files}
@@ -164,6 +168,12 @@ class GraspMotion:
         if "object_vertices" in data and "object_faces" in data:
             mesh = {"object_vertices": torch.from_numpy(data["object_vertices"]), "object_faces": torch.from_numpy(data["object_faces"]).long()}
         return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _json_default(x):

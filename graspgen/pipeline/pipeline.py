@@ -23,6 +23,7 @@ __all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS"]
 
 NUM_MARKERS = 143
 PLACEMENTS = ("facing", "sampled")
+ROLES = ("pose", "infill", "liftup", "marker_to_joints")
 
 
 class PlausibilityWarning(UserWarning):
@@ -91,6 +92,17 @@ class GraspPipeline(nn.Module):
         self.thresholds = thresholds or PlausibilityThresholds()
         self.fps = fps
         self.info: dict = {}  # what the pipeline was loaded from (checkpoints, manifest)
+
+    def __setattr__(self, name: str, value) -> None:
+        # A stage role may be any object with the right method (protocols), not only a module:
+        # ``pipe.infill = MinimumJerk()`` replaces a registered submodule with a plain object.
+        if name in ROLES and not isinstance(value, nn.Module) and "_modules" in self.__dict__:
+            self._modules.pop(name, None)
+            object.__setattr__(self, name, value)
+            return
+        if name in ROLES and isinstance(value, nn.Module):
+            self.__dict__.pop(name, None)
+        super().__setattr__(name, value)
 
     # ---- construction ---------------------------------------------------------------------
     @classmethod
@@ -226,7 +238,7 @@ class GraspPipeline(nn.Module):
         if float(feet.min()) < -0.05 or float(feet.max()) > 0.25:
             notes.append(f"the start pose is not standing on the floor (lowest foot joint z = {float(feet.min()):.3f} m)")
         for note in notes:
-            warnings.warn(note, PlausibilityWarning, stacklevel=3)
+            warnings.warn(note, PlausibilityWarning, stacklevel=4)
         return notes
 
     # ---- generation -----------------------------------------------------------------------
@@ -299,7 +311,7 @@ class GraspPipeline(nn.Module):
         failing = [(i, r["failed"]) for i, r in enumerate(plausibility) if r["failed"]]
         if warn and failing:
             text = "; ".join(f"sample {i}: {', '.join(f)}" for i, f in failing)
-            warnings.warn(f"{len(failing)} of {k} generated motions fail plausibility checks ({text})", PlausibilityWarning, stacklevel=2)
+            warnings.warn(f"{len(failing)} of {k} generated motions fail plausibility checks ({text})", PlausibilityWarning, stacklevel=3)
         metadata = {
             **self.info,
             "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "blend_frames": self.blend_frames,

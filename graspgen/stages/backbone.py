@@ -6,9 +6,11 @@ that name the file and keys); it is re-exported here.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 
 import lightning as L
+import torch
 from torch import Tensor, nn
 
 from graspgen.nn.checkpoints import (
@@ -27,7 +29,21 @@ __all__ = [
     "load_backbone",
     "freeze_module",
     "StageModule",
+    "LR_SCHEDULES",
+    "cosine_warmup_factor",
 ]
+
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def cosine_warmup_factor(step: int, total_steps: int, warmup_fraction: float = 0.05) -> float:
+    """The learning-rate factor at optimiser ``step``: a linear warm-up over the first
+    ``warmup_fraction`` of ``total_steps``, then a cosine decay to 0 at ``total_steps``."""
+    warmup = max(1, int(round(warmup_fraction * total_steps)))
+    if step < warmup:
+        return (step + 1) / warmup
+    progress = min(1.0, (step - warmup) / max(1, total_steps - warmup))
+    return 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
 def freeze_module(module: nn.Module) -> None:
@@ -68,6 +84,18 @@ class StageModule(L.LightningModule):
     def trainable_parameters(self) -> Iterator[nn.Parameter]:
         """Parameters that receive gradients (all but a frozen backbone's)."""
         return (p for p in self.parameters() if p.requires_grad)
+
+    def optimizer_with_schedule(self, optimizer: torch.optim.Optimizer, schedule: str, warmup_fraction: float = 0.05):
+        """What ``configure_optimizers`` returns for ``schedule``: ``"constant"`` (the optimiser
+        alone) or ``"cosine"`` (:func:`cosine_warmup_factor` per step over the trainer's
+        ``estimated_stepping_batches``, i.e. ``max_steps`` or ``max_epochs`` × batches)."""
+        if schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {schedule!r}")
+        if schedule == "constant":
+            return optimizer
+        total = int(self.trainer.estimated_stepping_batches)
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: cosine_warmup_factor(step, total, warmup_fraction))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     def log_terms(self, stage: str, terms: Mapping[str, Tensor], batch_size: int) -> None:
         """Log ``{stage}/{name}`` for every term (``loss`` is the one the CLI monitors);

@@ -19,7 +19,7 @@ from graspgen.geometry.interpolation import linear_interpolation
 from graspgen.metrics import ADE, PSKL, FootSkating
 from graspgen.nn.backbones import SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss
-from graspgen.stages.backbone import StageModule
+from graspgen.stages.backbone import LR_SCHEDULES, StageModule
 
 __all__ = ["TemporalInfilling"]
 
@@ -43,6 +43,8 @@ class TemporalInfilling(StageModule):
         alpha, beta, gamma, delta, zeta: loss term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
         pelvis_token_weight, leg_weight: token weights of the weighted terms (5, 2).
         lr, weight_decay: AdamW (fine-tuning reference 3e-5, 1e-4; from scratch use ~1e-4..1e-3).
+        lr_schedule, warmup_fraction: ``"constant"`` or ``"cosine"`` (warm-up, then cosine decay
+            to 0 over the run; see :meth:`StageModule.optimizer_with_schedule`).
         backbone_ckpt: a ``MotionDenoisingPretraining`` checkpoint (``backbone.*`` keys, strict;
             not saved as a hyperparameter).
         freeze_backbone: keep the backbone fixed (then nothing is trainable).
@@ -70,6 +72,8 @@ class TemporalInfilling(StageModule):
         leg_weight: float = 2.0,
         lr: float = 3e-5,
         weight_decay: float = 1e-4,
+        lr_schedule: str = "constant",
+        warmup_fraction: float = 0.05,
         backbone_ckpt: str | None = None,
         freeze_backbone: bool = False,
         zero_init_head: bool = True,
@@ -78,6 +82,8 @@ class TemporalInfilling(StageModule):
         super().__init__()
         if num_frames < 3:
             raise ValueError(f"num_frames must be >= 3, got {num_frames}")
+        if lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
         self.save_hyperparameters(ignore=["backbone_ckpt"])
         self.num_frames = num_frames
         # residual: the backbone returns x + head(...), a correction of its input. Either way the
@@ -228,4 +234,5 @@ class TemporalInfilling(StageModule):
         params = list(self.trainable_parameters())
         if not params:
             raise ValueError("TemporalInfilling(freeze_backbone=True) has nothing to train; unfreeze it")
-        return torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        optimizer = torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        return self.optimizer_with_schedule(optimizer, self.hparams.lr_schedule, self.hparams.warmup_fraction)

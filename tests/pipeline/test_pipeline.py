@@ -9,7 +9,7 @@ import trimesh
 from graspgen import GraspMotion, GraspObject, GraspPipeline
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.regressor import MarkerToJoints
-from graspgen.pipeline import MotionFileError, PlausibilityWarning
+from graspgen.pipeline import MotionFileError, MotionInfiller, PlausibilityWarning
 from graspgen.pipeline.placement import blend_into, grasp_scores, turn_to_face
 from graspgen.stages import GraspPoseOutput, GraspPoseVAE, LiftUp, StageCheckpointError, TemporalInfilling
 from tests.fixtures.stages import TINY_INFILLING, TINY_LIFTUP, TINY_VAE, train_tiny_checkpoints
@@ -304,6 +304,9 @@ def test_motion_file_round_trip_and_pickles_refused(pipeline, tmp_path):
     np.savez(tmp_path / "evil.npz", markers=np.array([{"a": 1}], dtype=object), format=np.asarray("graspgen-motion/1"))
     with pytest.raises(MotionFileError, match="pickled"):
         GraspMotion.load(tmp_path / "evil.npz")
+    (tmp_path / "picture.npz").write_bytes(b"\x89PNG\r\n")
+    with pytest.raises(MotionFileError, match="not an .npz"):
+        GraspMotion.load(tmp_path / "picture.npz")
     np.savez(tmp_path / "other.npz", format=np.asarray("something/2"))
     with pytest.raises(MotionFileError, match="'format'"):
         GraspMotion.load(tmp_path / "other.npz")
@@ -334,7 +337,7 @@ def test_bundle_round_trip_and_wrong_stage_checkpoints(synthetic_cache_dir, tmp_
         GraspPipeline.load(bundle)
 
 
-class MinimumJerk(torch.nn.Module):
+class MinimumJerk:  # a plain object: the roles are protocols, not base classes
     def infill(self, start_joints, end_joints):
         tau = torch.linspace(0, 1, 61)
         s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5)[None, :, None, None]
@@ -346,7 +349,9 @@ def test_swapping_a_stage_changes_only_that_stage(pipeline):
     start, _ = pipeline.standing_start(obj)
     g = lambda: torch.Generator().manual_seed(4)  # noqa: E731
     learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False)
-    swapped = GraspPipeline(pipeline.pose, MinimumJerk(), pipeline.liftup, pipeline.marker_to_joints).eval()
+    swapped = GraspPipeline(pipeline.pose, pipeline.infill, pipeline.liftup, pipeline.marker_to_joints).eval()
+    swapped.infill = MinimumJerk()
+    assert "infill" not in dict(swapped.named_children()) and isinstance(swapped.infill, MotionInfiller)
     other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False)
     torch.testing.assert_close(other.grasp_markers, learned.grasp_markers, rtol=0, atol=0)  # same grasps
     torch.testing.assert_close(other.joints[:, [0, -1]], learned.joints[:, [0, -1]], rtol=0, atol=0)  # same ends
