@@ -328,54 +328,77 @@ class Backdrop:
 
     def __init__(self, camera: Camera, width: int, height: int, centre=None, radius: float = 2.0,
                  shadow_bounds: np.ndarray | None = None, spacing: float = 0.5, floor: bool = True,
-                 shadow_res: float = 0.015):  # fmt: skip
+                 shadow_res: float = 0.015, line_scale: int = 1):  # fmt: skip
         self.width, self.height = width, height
         self.image = background(width, height)
         self.depth = np.full((height, width), np.inf, np.float32)
         self.shadow_pix = np.zeros(0, np.int64)
         self.shadow_shape = (0, 0)
         self.shadow_base = None
+        self._image8 = None
         if not floor:
             return
         right, up, forward = camera.basis()
         f = camera.focal(height)
         px = ((np.arange(width) + 0.5 - width / 2) / f).astype(np.float32)
         py = (-(np.arange(height) + 0.5 - height / 2) / f).astype(np.float32)
-        eye = np.asarray(camera.eye, float)
-        # Ray direction with unit forward component: the ray parameter is the camera depth.
-        dz = np.float32(forward[2]) + px[None, :] * np.float32(right[2]) + py[:, None] * np.float32(up[2])
-        hit = dz < -1e-6
-        t = np.where(hit, np.float32(-eye[2]) / np.where(hit, dz, -1), np.float32(np.inf))
-        tt = np.where(hit, t, 0)
-        x = eye[0] + tt * (forward[0] + px[None, :] * right[0] + py[:, None] * up[0])
-        y = eye[1] + tt * (forward[1] + px[None, :] * right[1] + py[:, None] * up[1])
-        x, y = x.astype(np.float32), y.astype(np.float32)
-        line = np.zeros((height, width), np.float32)
+        ex, ey, ez = (float(v) for v in camera.eye)
+        # Ray direction with unit forward component: the ray parameter is the camera depth. The
+        # camera has no roll (right is horizontal), so the floor fills the rows below the horizon.
+        dz_row = float(forward[2]) + py * float(up[2])
+        rows = np.nonzero(dz_row < -1e-6)[0]
+        if len(rows) == 0 or ez <= 0:
+            return
+        r0 = int(rows[0])
+        py = py[r0:, None]
+        t = (-ez / dz_row[r0:, None]).astype(np.float32) + np.zeros((1, width), np.float32)
+        x = ex + t * (float(forward[0]) + px[None, :] * float(right[0]) + py * float(up[0]))
+        y = ey + t * (float(forward[1]) + px[None, :] * float(right[1]) + py * float(up[1]))
+        # Grid lines, anti-aliased by the pixel footprint, computed on the output pixels
+        # (``line_scale`` × coarser) and repeated onto the fine ones.
+        k = max(1, int(line_scale))
+        xs, ys = x[k // 2 :: k, k // 2 :: k], y[k // 2 :: k, k // 2 :: k]
+        line = np.zeros(xs.shape, np.float32)
         half = 0.006
-        for coord in (x, y):
-            fw = np.zeros_like(coord)
-            fw[:, :-1] = np.abs(np.diff(coord, axis=1))
-            fw[:-1] += np.abs(np.diff(coord, axis=0))
+        for coord in (xs, ys):
+            fw = np.empty_like(coord)
+            if coord.shape[1] > 1:
+                fw[:, :-1] = np.abs(np.diff(coord, axis=1))
+                fw[:, -1] = fw[:, -2]
+            else:
+                fw[:] = 0
+            if coord.shape[0] > 1:
+                fw[:-1] += np.abs(np.diff(coord, axis=0))
             fw = np.maximum(fw, 1e-6)
-            dist = np.abs(coord / spacing - np.round(coord / spacing)) * spacing
+            q = coord * (1.0 / spacing)
+            dist = np.abs(q - np.round(q)) * spacing
             a = np.clip((half + 0.5 * fw - dist) / fw, 0, 1) * np.clip(2 * half / fw, 0.15, 1)
-            line = np.maximum(line, a)
-        centre = np.zeros(2) if centre is None else np.asarray(centre, float)
-        r = np.hypot(x - centre[0], y - centre[1])
-        alpha = np.where(hit, np.clip(1.0 - (r - radius) / 1.0, 0, 1), 0).astype(np.float32)[..., None]
+            np.maximum(line, a, out=line)
+        if k > 1:
+            line = np.repeat(np.repeat(line, k, 0), k, 1)
+            if line.shape[0] < x.shape[0]:  # the horizon row need not fall on a multiple of k
+                line = np.concatenate([np.repeat(line[:1], x.shape[0] - line.shape[0], 0), line])
+            line = line[-x.shape[0] :, : x.shape[1]]
+        cx, cy = (0.0, 0.0) if centre is None else (float(centre[0]), float(centre[1]))
+        r = np.hypot(x - cx, y - cy)
+        alpha = np.clip(1.0 - (r - radius), 0, 1)[..., None]
         floor_colour = _FLOOR + line[..., None] * (_GRID - _FLOOR)
-        self.image = self.image * (1 - alpha) + floor_colour * alpha
-        self.depth = np.where(alpha[..., 0] > 0, t, np.inf).astype(np.float32)
+        floor_colour *= alpha  # premultiplied
+        view = self.image[r0:]
+        view *= 1 - alpha
+        view += floor_colour
+        self.depth[r0:] = np.where(alpha[..., 0] > 0, t, np.inf)
         if shadow_bounds is not None:
             lo = np.floor(np.asarray(shadow_bounds[0], float) / shadow_res) * shadow_res
             nx, ny = (np.ceil((np.asarray(shadow_bounds[1]) - lo) / shadow_res).astype(int) + 1).tolist()
             nx, ny = min(nx, 1024), min(ny, 1024)
-            i = np.floor((x - lo[0]) / shadow_res).astype(np.int64)
-            j = np.floor((y - lo[1]) / shadow_res).astype(np.int64)
+            i = np.floor((x - float(lo[0])) * (1.0 / shadow_res)).astype(np.int32)
+            j = np.floor((y - float(lo[1])) * (1.0 / shadow_res)).astype(np.int32)
             inside = (alpha[..., 0] > 0) & (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-            self.shadow_pix = np.nonzero(inside.ravel())[0]
-            self.shadow_texel = (j * nx + i).ravel()[self.shadow_pix]
-            self.shadow_weight = (floor_colour * alpha).reshape(-1, 3)[self.shadow_pix]
+            local = np.nonzero(inside.ravel())[0]
+            self.shadow_pix = local + r0 * width
+            self.shadow_texel = (j.ravel()[local].astype(np.int64) * nx + i.ravel()[local])
+            self.shadow_weight = floor_colour.reshape(-1, 3)[local]
             self.shadow_origin, self.shadow_shape, self.shadow_res = lo, (ny, nx), shadow_res
 
     def add_static_shadow(self, triangles: np.ndarray) -> None:
@@ -384,15 +407,24 @@ class Backdrop:
             self.shadow_base = lowest_surface(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, self.shadow_base)
 
     def with_shadow(self, triangles: np.ndarray | None) -> np.ndarray:
-        """The backdrop image ``(H, W, 3)`` with the drop shadow of ``triangles`` (and of the
-        static geometry) on the floor."""
-        image = self.image.copy()
+        """The backdrop image ``(H, W, 3)`` uint8 with the drop shadow of ``triangles`` (and of
+        the static geometry) on the floor."""
+        if self._image8 is None:
+            self._image8 = _to_u8(self.image)
+            self._shadow_colour = self.image.reshape(-1, 3)[self.shadow_pix]
+        image = self._image8.copy()
         if len(self.shadow_pix) == 0:
             return image
         value = shadow_map(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, base=self.shadow_base).ravel()
+        value = value[self.shadow_texel]
+        dark = np.nonzero(value > 1e-3)[0]
         flat = image.reshape(-1, 3)
-        flat[self.shadow_pix] -= self.shadow_weight * value[self.shadow_texel][:, None]
+        flat[self.shadow_pix[dark]] = _to_u8(self._shadow_colour[dark] - self.shadow_weight[dark] * value[dark, None])
         return image
+
+
+def _to_u8(a: np.ndarray) -> np.ndarray:
+    return (np.clip(a, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
 def finish(buffer: FrameBuffer, backdrop: Backdrop, shadow_triangles: np.ndarray | None = None,
@@ -412,22 +444,23 @@ def finish(buffer: FrameBuffer, backdrop: Backdrop, shadow_triangles: np.ndarray
         colour = np.pad(colour, (*pad, (0, 0)))
         view = image[R0:R1, C0:C1]
         geom = (group >= 0) & (depth <= backdrop.depth[R0:R1, C0:C1])
-        view[geom] = colour[geom]
+        view[geom] = _to_u8(colour[geom])
         if outline:
             h, w = group.shape
-            g = np.where(geom, np.minimum(group, 2), -1)  # body parts share one outline group
-            d = np.where(geom, depth, np.inf)
+            # Groups: 1 object mesh, 5 object points (one outline group), ≥ 2 body parts (another);
+            # no creases inside point splats (every splat would get one).
+            g = np.where(geom, np.where(group == 5, 1, np.minimum(group, 2)), -1)
+            d = np.where(geom & (group != 5), depth, np.nan)
             edge = np.zeros((h, w), bool)
             for dy, dx in ((0, 1), (1, 0)):
                 a_g, b_g = g[: h - dy, : w - dx], g[dy:, dx:]
                 a_d, b_d = d[: h - dy, : w - dx], d[dy:, dx:]
                 with np.errstate(invalid="ignore"):
                     jump = np.abs(a_d - b_d) > 0.04 * np.minimum(a_d, b_d)
-                e = (a_g != b_g) | ((a_g >= 0) & jump)
+                e = (a_g != b_g) | ((a_g >= 0) & jump)  # nan (splats) never jumps
                 edge[: h - dy, : w - dx] |= e
                 edge[dy:, dx:] |= e
-            view[edge] *= 0.35
-    img = (np.clip(image, 0, 1) * 255 + 0.5).astype(np.uint8)
+            view[edge] = (view[edge] * 0.35).astype(np.uint8)
     if supersample > 1:
-        img = np.asarray(Image.fromarray(img).reduce(supersample))
-    return img
+        image = np.asarray(Image.fromarray(image).reduce(supersample))
+    return image

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from graspgen.viz import shapes
-from graspgen.viz.raster import Backdrop, Camera, FrameBuffer, fit_camera, finish
+from graspgen.viz.raster import Backdrop, Camera, FrameBuffer, finish, fit_camera
 
 __all__ = [
     "Camera",
@@ -72,30 +72,26 @@ def _horizontal(v: np.ndarray) -> np.ndarray | None:
 
 
 def _facing(joints: np.ndarray | None, markers: np.ndarray | None, target: np.ndarray | None) -> np.ndarray:
-    """The horizontal direction of the approach: from the body (first frame) to ``target``, else
-    the direction the body faces, else +y. ``joints``/``markers`` are ``(T, N, 3)``."""
+    """The horizontal direction the camera's view is set up around: at the last frame, between
+    the way the body faces and the direction from the body to ``target`` (the object); +y
+    without a body. ``joints``/``markers`` are ``(T, N, 3)``."""
+    forward, pelvis = None, None
     if joints is not None:
-        pelvis = joints[0, 0]
+        forward, pelvis = shapes.body_forward(joints[-1]), joints[-1, 0]
     elif markers is not None:
-        pelvis = markers[0].mean(0)
-    else:
-        return np.array([0.0, 1.0, 0.0])
-    if target is not None:
-        f = _horizontal(target - pelvis)
-        if f is not None and np.linalg.norm((target - pelvis)[:2]) > 0.1:
-            return f
-    if joints is not None:
-        if len(joints) > 1:
-            f = _horizontal(joints[-1, 0] - joints[0, 0])
-            if f is not None and np.linalg.norm((joints[-1, 0] - joints[0, 0])[:2]) > 0.2:
-                return f
-        return shapes.body_forward(joints[-1])
-    if markers is not None and markers.shape[1] == 143:
-        from graspgen.body.markers import load_marker_set
+        pelvis = markers[-1].mean(0)
+        if markers.shape[1] == 143:
+            from graspgen.body.markers import load_marker_set
 
-        ms = load_marker_set("f15_p22")
-        right = markers[-1, ms.index("RFWT")] - markers[-1, ms.index("LFWT")]
-        f = _horizontal(np.cross([0.0, 0.0, 1.0], right))
+            ms = load_marker_set("f15_p22")
+            forward = _horizontal(np.cross([0.0, 0.0, 1.0], markers[-1, ms.index("RFWT")] - markers[-1, ms.index("LFWT")]))
+    to_target = None
+    if target is not None and pelvis is not None and np.linalg.norm((target - pelvis)[:2]) > 0.1:
+        to_target = _horizontal(target - pelvis)
+    if forward is not None and to_target is not None:
+        both = _horizontal(forward + to_target)
+        return both if both is not None else forward
+    for f in (forward, to_target):
         if f is not None:
             return f
     return np.array([0.0, 1.0, 0.0])
@@ -153,43 +149,99 @@ def scene_camera(joints=None, markers=None, object_vertices=None, object_points=
     return fit_camera(_content(j, m, verts, pts), direction, fov=fov, aspect=w / h, margin=1.08)
 
 
+def _occluders(joints: np.ndarray | None, markers: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres ``(centres (N, 3), radii (N,))`` standing in for the body when scoring views."""
+    if joints is None:
+        own = set(shapes._hand_layout(side)["members"])
+        idx = [i for i in range(len(markers)) if i not in own]
+        return markers[idx], np.full(len(idx), 0.03)
+    from graspgen.body.joints import JOINT_PARENTS
+
+    c, r = [joints[15] + 0.05 * (joints[15] - joints[12])], [0.1]
+    for child, parent in enumerate(JOINT_PARENTS):
+        if parent < 0:
+            continue
+        radius = shapes._LIMBS.get(child, (0.12, 0.12))[1]
+        for t in np.linspace(0, 1, 6):
+            c.append(joints[parent] + t * (joints[child] - joints[parent]))
+            r.append(radius)
+    return np.array(c), np.array(r)
+
+
+def _view_candidates() -> np.ndarray:
+    dirs = [_world_direction(a, e) for e in (20.0, 42.0, 65.0) for a in range(0, 360, 30)]
+    return np.array(dirs)
+
+
+def _surface_points(vertices: np.ndarray, faces: np.ndarray, n: int = 4000) -> np.ndarray:
+    """``n`` points spread over a mesh's surface (area-weighted, fixed seed) plus its vertices."""
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if area.sum() <= 0:
+        return vertices
+    rng = np.random.default_rng(0)
+    pick = rng.choice(len(faces), size=n, p=area / area.sum())
+    u, v = rng.random((2, n))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    t = tri[pick]
+    pts = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+    return np.concatenate([pts, _subsample(vertices, 4000)])
+
+
 def hand_camera(markers, joints=None, object_vertices=None, object_points=None, size=(480, 480), side: str = "R",
-                fov: float = _FOV, reach: float = 0.16) -> Camera:  # fmt: skip
+                marker_contact=None, object_faces=None, fov: float = _FOV, reach: float = 0.16) -> Camera:  # fmt: skip
     """A close-up of one hand (``"R"`` or ``"L"``) and the part of the object within ``reach``
-    metres of it: seen from the hand's thumb or little-finger side (whichever looks down more),
-    a little ahead of the fingers so that the forearm stays behind the hand."""
+    metres of it, from the direction (of 36 around the hand, 20°–65° above the horizon) that
+    leaves most of the hand's markers unhidden by the object and the body (contact markers
+    count three times), favouring views from above."""
     m, j = _np(markers), _np(joints)
     if m is None or m.shape != (143, 3):
         raise ValueError("hand_camera needs markers of shape (143, 3)")
+    contact = _np(marker_contact)
     hand = shapes.hand_points(m, j, side)
     centre = hand.mean(0)
-    lay_wrist = 21 if side == "R" else 20
-    if j is not None:
-        arm = j[lay_wrist] - j[lay_wrist - 2]
+    lay = shapes._hand_layout(side)
+    members = lay["members"]
+    weight = np.ones(len(hand))
+    if contact is not None:
+        weight[: len(members)] += 2.0 * np.clip(contact[members], 0, 1)
+    occ_c, occ_r = _occluders(j, m, side)
+    # The hand hides itself too: finger chains and the palm slab (its mid-plane behind the markers).
+    palm = m[lay["palm"]] + 0.012 * shapes.palm_normal(m, side)
+    occ_t = np.concatenate([occ_r, np.full(len(hand) + len(palm), 0.004)])  # in front by more than this
+    occ_c = np.concatenate([occ_c, hand, palm])
+    occ_r = np.concatenate([occ_r, np.full(len(hand), 0.009), np.full(len(palm), 0.014)])
+    verts, faces = _np(object_vertices), _faces(object_faces)
+    if verts is not None and faces is not None:
+        obj = _surface_points(verts, faces)
     else:
-        arm = centre - hand[-1]
-    arm = arm / max(np.linalg.norm(arm), 1e-9)
-    normal = shapes.palm_normal(m, side)
-    across = np.cross(arm, normal)
-    if np.linalg.norm(across) < 1e-6:
-        across = np.cross(arm, [0.0, 0.0, 1.0])
-    across /= max(np.linalg.norm(across), 1e-9)
-    body = j[0] if j is not None else m.mean(0)
-    out = centre - body
-    out[2] = 0
-    up = np.array([0.0, 0.0, 1.0])
-    candidates = [s * across for s in (1.0, -1.0)]
-    side_dir = max(candidates, key=lambda d: d[2] + 0.5 * np.dot(d, out) / max(np.linalg.norm(out), 1e-9))
-    direction = side_dir + 0.45 * up + 0.35 * arm
-    frame = [hand]
-    obj = _np(object_vertices) if object_vertices is not None else _np(object_points)
+        obj = verts if verts is not None else _np(object_points)
+    near = None
     if obj is not None:
         o = _subsample(obj, 8000)
         near = o[np.linalg.norm(o - centre, axis=1) < reach]
-        if len(near):
-            frame.append(near)
+        # The whole object hides the hand (and a camera must not look through it): about 800
+        # of its points as spheres as wide as their spacing.
+        sub = o[:: max(1, len(o) // 800)]
+        ext = np.maximum(sub.max(0) - sub.min(0), 1e-3)
+        spacing = float(np.sqrt(2 * (ext[0] * ext[1] + ext[1] * ext[2] + ext[0] * ext[2]) / len(sub)))
+        r_obj = float(np.clip(0.6 * spacing, 0.004, 0.03))
+        occ_c = np.concatenate([occ_c, sub])
+        occ_r = np.concatenate([occ_r, np.full(len(sub), r_obj)])
+        occ_t = np.concatenate([occ_t, np.full(len(sub), r_obj)])
+    rel = occ_c[None] - hand[:, None]  # (H, O, 3)
+    best, best_score = None, -np.inf
+    for d in _view_candidates():
+        along = rel @ d  # towards the camera
+        across = np.linalg.norm(rel - along[..., None] * d, axis=-1)
+        hidden = ((along > occ_t[None]) & (across < occ_r[None] + 0.004)).any(1)
+        score = float(np.sum(weight * ~hidden) / np.sum(weight)) + 0.12 * d[2]
+        if score > best_score:
+            best, best_score = d, score
+    frame = [hand] if near is None or not len(near) else [hand, near]
     w, h = size
-    return fit_camera(np.concatenate(frame), direction, fov=fov, aspect=w / h, margin=1.25, min_distance=0.2)
+    return fit_camera(np.concatenate(frame), best, fov=fov, aspect=w / h, margin=1.25, min_distance=0.2)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -224,7 +276,8 @@ class _Stage:
         lo, hi = bounds[0, :2], bounds[1, :2]
         centre = 0.5 * (lo + hi)
         radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.7
-        self.backdrop = Backdrop(camera, w, h, centre, radius, np.stack([lo - 0.3, hi + 0.3]), floor=floor)
+        self.backdrop = Backdrop(camera, w, h, centre, radius, np.stack([lo - 0.3, hi + 0.3]), floor=floor,
+                                 line_scale=supersample)  # fmt: skip
         if len(self.object_triangles):
             self.backdrop.add_static_shadow(self.object_triangles)
 
@@ -367,6 +420,7 @@ def _save_png(path, image: np.ndarray) -> Path:
     try:
         fmt = "PNG" if path.suffix.lower() in (".png", "") else None
         Image.fromarray(image).save(tmp, format=fmt)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -444,7 +498,7 @@ def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, o
         j = None if joints is None else joints[k]
         c = None if contact is None else contact[k]
         full = render_frame(j, markers[k], verts, faces, pts, c, size=size)
-        close_cam = hand_camera(markers[k], j, verts, pts, size=size)
+        close_cam = hand_camera(markers[k], j, verts, pts, size=size, marker_contact=c, object_faces=faces)
         close = render_frame(j, markers[k], verts, faces, pts, c, camera=close_cam, size=size, floor=False)
         close = _label(close, "right hand")
         pair = np.concatenate([full, np.full((size[1], 3, 3), 255, np.uint8), close], axis=1)
@@ -454,12 +508,14 @@ def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, o
 
 
 def _contact_for(contact: np.ndarray | None, frame: int, num_frames: int, contact_frames: int) -> np.ndarray | None:
-    """Per-frame contact: ``(T, 143)`` as given, ``(143,)`` on the last ``contact_frames`` frames."""
+    """Per-frame contact: ``(T, 143)`` as given, ``(143,)`` on the last ``contact_frames`` frames
+    (at most a quarter of the motion, at least its last frame)."""
     if contact is None:
         return None
     if contact.ndim == 2:
         return contact[frame]
-    return contact if frame >= num_frames - contact_frames else None
+    n = min(contact_frames, max(1, num_frames // 4))
+    return contact if frame >= num_frames - n else None
 
 
 def _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact):
@@ -527,6 +583,7 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
             for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
                 body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames))
                 writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -40,11 +40,11 @@ _RIGHT_JOINTS = {2, 5, 8, 11, 14, 17, 19, 21}
 OBJECT_COLOUR = np.array([0.97, 0.60, 0.16])
 _HEAD_COLOUR = np.array([0.48, 0.60, 0.88])
 _NOSE_COLOUR = np.array([0.30, 0.40, 0.70])
-_NO_CONTACT = np.array([0.62, 0.62, 0.64])
+_NO_CONTACT = np.array([0.70, 0.70, 0.72])
 _CONTACT = np.array([0.90, 0.06, 0.08])
 
-# Groups (outlines treat every group ≥ 2 as one body).
-OBJECT, BODY, HAND, CONTACT = 1, 2, 3, 4
+# Groups (outlines treat every group from 2 to 4 as one body).
+OBJECT, BODY, HAND, CONTACT, OBJECT_POINTS = 1, 2, 3, 4, 5
 
 _PART_COLOURS = {
     "body": BODY_COLOUR,
@@ -322,15 +322,14 @@ def _hand(markers: np.ndarray, wrist: np.ndarray, side: str, contact: np.ndarray
     parts.append(capsules(np.concatenate(a), np.concatenate(b), np.concatenate(ra), np.concatenate(rb),
                           colour, HAND, segments=10, rings=2))  # fmt: skip
     normal = palm_normal(markers, side)
-    bases = [chain[0] for chain in lay["chains"][:4]]
-    outline = np.concatenate([markers[lay["palm"]], markers[bases], wrist[None] - 0.01 * normal])
+    outline = np.concatenate([markers[lay["palm"]], wrist[None] - 0.01 * normal])
     parts += _palm_slab(outline, normal, 0.024, colour)
     if contact is not None:
         # Finger markers sit on the chains' axes: their spheres are a little thicker than the fingers.
         idx = [i for chain in lay["chains"] for i in chain]
-        parts.append(spheres(markers[idx], 0.0108, contact_colour(contact[idx]), CONTACT, segments=10, rings=3))
+        parts.append(spheres(markers[idx], 0.0115 + 0.0025 * contact[idx], contact_colour(contact[idx]), CONTACT, segments=10, rings=3))
         idx = lay["palm"] + lay["back"]
-        parts.append(spheres(markers[idx], 0.0075, contact_colour(contact[idx]), CONTACT, segments=8, rings=2))
+        parts.append(spheres(markers[idx], 0.005 + 0.004 * contact[idx], contact_colour(contact[idx]), CONTACT, segments=8, rings=2))
     return parts
 
 
@@ -469,8 +468,16 @@ def object_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | Non
             v2, f2 = simplify(v, f, 1.2 * pixel_size)
             if len(f2) >= 200:
                 v, f = v2, f2
-    n = vertex_normals(v, f)
-    return Part(v, n, np.broadcast_to(OBJECT_COLOUR, v.shape).copy(), f, OBJECT, False)
+    # Smooth normals except across creases sharper than 40° (a box keeps flat faces).
+    vn = vertex_normals(v, f)
+    tri = v[f]
+    fn = _unit(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    corner = vn[f]
+    smooth = np.sum(corner * fn[:, None], -1) > np.cos(np.radians(40))
+    corner = np.where(smooth[..., None], corner, fn[:, None])
+    soup = tri.reshape(-1, 3)
+    faces = np.arange(len(soup)).reshape(-1, 3)
+    return Part(soup, corner.reshape(-1, 3), np.broadcast_to(OBJECT_COLOUR, soup.shape).copy(), faces, OBJECT, False)
 
 
 def points_part(points: np.ndarray, camera, radius: float | None = None) -> Part:
@@ -489,4 +496,4 @@ def points_part(points: np.ndarray, camera, radius: float | None = None) -> Part
     k = np.arange(6)
     fan = np.stack([np.zeros(6, int), 1 + (k + 1) % 6, 1 + k], 1)  # counter-clockwise seen by the camera
     faces = (fan[None] + 7 * np.arange(len(p))[:, None, None]).reshape(-1, 3)
-    return Part(verts, normals, np.broadcast_to(OBJECT_COLOUR, verts.shape).copy(), faces, OBJECT, False)
+    return Part(verts, normals, np.broadcast_to(OBJECT_COLOUR, verts.shape).copy(), faces, OBJECT_POINTS, False)
