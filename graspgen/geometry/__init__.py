@@ -12,6 +12,7 @@ from graspgen.geometry.frames import (
     object_frame,
     to_pelvis_tokens,
 )
+from graspgen.geometry.grid_sdf import GridSDF
 from graspgen.geometry.interpolation import linear_interpolation
 from graspgen.geometry.mesh import as_trimesh, sample_surface, signed_distance
 from graspgen.geometry.rotations import (
@@ -25,6 +26,7 @@ from graspgen.geometry.sdf import MeshSDF
 
 __all__ = [
     "FloorTransform",
+    "GridSDF",
     "MeshSDF",
     "as_trimesh",
     "axis_angle_to_matrix",

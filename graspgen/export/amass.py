@@ -1,0 +1,84 @@
+"""Write fitted SMPL-X motions as AMASS-layout ``.npz`` files (the SMPL-X "N" variant).
+
+Keys (everything numeric or a numpy str array, so ``np.load(allow_pickle=False)`` reads it):
+
+| key | shape | meaning |
+|---|---|---|
+| ``poses`` | (T, 165) | root 0:3, body 3:66, jaw 66:69, left eye 69:72, right eye 72:75, left hand 75:120, right hand 120:165 |
+| ``root_orient`` | (T, 3) | global orientation (axis-angle) |
+| ``pose_body`` | (T, 63) | joints 1–21 |
+| ``pose_hand`` | (T, 90) | left then right hand, axis-angle relative to the flat hand (``flat_hand_mean=True``) |
+| ``pose_jaw`` | (T, 3) | |
+| ``pose_eye`` | (T, 6) | zeros (not fitted) |
+| ``trans`` | (T, 3) | translation, metres, world z-up |
+| ``betas`` | (10,) | shape |
+| ``num_betas`` | () int | 10 |
+| ``gender`` | () str | ``neutral``/``male``/``female`` |
+| ``mocap_frame_rate`` | () float | 30 |
+| ``surface_model_type`` | () str | ``smplx`` |
+
+graspgen's reader (:func:`graspgen.data.amass.read_amass`) and the SMPL-X Blender add-on
+("Add animation") read these files.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["amass_arrays", "save_amass_npz", "atomic_write_npz"]
+
+
+def _np(x) -> np.ndarray:
+    return np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x, dtype=np.float64)
+
+
+def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
+    """``np.savez`` to a temporary file next to ``path``, then ``os.replace``."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ValueError(f"{path}: expected a file name ending in .npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
+    os.close(fd)
+    try:
+        (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def amass_arrays(fit, k: int = 0, fps: float | None = None) -> dict[str, np.ndarray]:
+    """The AMASS-layout arrays of sample ``k`` of a :class:`~graspgen.fitting.BodyFit`."""
+    p = fit.params(k)
+    root, body = _np(p["global_orient"]), _np(p["body_pose"])
+    lh, rh, jaw, trans = _np(p["left_hand_pose"]), _np(p["right_hand_pose"]), _np(p["jaw_pose"]), _np(p["transl"])
+    t = root.shape[0]
+    eyes = np.zeros((t, 6))
+    poses = np.concatenate([root, body, jaw, eyes, lh, rh], axis=1)
+    assert poses.shape == (t, 165)
+    betas = _np(p["betas"])
+    return {
+        "poses": poses.astype(np.float32),
+        "trans": trans.astype(np.float32),
+        "betas": betas.astype(np.float32),
+        "num_betas": np.asarray(len(betas), dtype=np.int64),
+        "gender": np.asarray(str(fit.gender)),
+        "mocap_frame_rate": np.asarray(float(fps if fps is not None else fit.fps)),
+        "surface_model_type": np.asarray("smplx"),
+        "root_orient": root.astype(np.float32),
+        "pose_body": body.astype(np.float32),
+        "pose_hand": np.concatenate([lh, rh], axis=1).astype(np.float32),
+        "pose_jaw": jaw.astype(np.float32),
+        "pose_eye": eyes.astype(np.float32),
+    }
+
+
+def save_amass_npz(path: str | os.PathLike, fit, k: int = 0, fps: float | None = None) -> Path:
+    """Write sample ``k`` of ``fit`` to ``path`` (AMASS SMPL-X layout, atomically); returns the path."""
+    return atomic_write_npz(path, amass_arrays(fit, k, fps))
