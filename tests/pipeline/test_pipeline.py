@@ -11,7 +11,13 @@ from graspgen.body.procedural import ProceduralBody
 from graspgen.data.regressor import MarkerToJoints
 from graspgen.pipeline import MotionFileError, MotionInfiller, PlausibilityWarning
 from graspgen.pipeline.placement import blend_into, grasp_scores, turn_to_face
-from graspgen.stages import GraspPoseOutput, GraspPoseVAE, LiftUp, StageCheckpointError, TemporalInfilling
+from graspgen.stages import (
+    GraspPoseOutput,
+    GraspPoseVAE,
+    LiftUp,
+    StageCheckpointError,
+    TemporalInfilling,
+)
 from tests.fixtures.stages import TINY_INFILLING, TINY_LIFTUP, TINY_VAE, train_tiny_checkpoints
 
 
