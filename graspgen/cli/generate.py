@@ -48,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="facing: each grasp turned to the side of the object that faces the start (default); sampled: as sampled")  # fmt: skip
     g.add_argument("--oversample", type=int, default=4, metavar="N", help="grasps drawn per kept grasp; the best K are kept (default 4)")
     g.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
+    g.add_argument("--body", choices=("procedural", "smplx"), default=None,
+                   help="also fit a body surface to the markers (saved in motion.npz, drawn in the pictures): the built-in "
+                        "procedural body, or SMPL-X from --smplx-dir (docs/bodies.md)")  # fmt: skip
+    g.add_argument("--smplx-dir", default=None, metavar="DIR", help="SMPL-X model folder for --body smplx (default $GRASPGEN_SMPLX_DIR)")
 
     g = parser.add_argument_group("output")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -196,7 +200,7 @@ def _run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PlausibilityWarning)  # reported in the summary instead
         motion = pipe.generate(obj, start_pose, args.num_samples, placement=args.placement, oversample=args.oversample,
-                               generator=generator, warn=False).to("cpu")  # fmt: skip
+                               generator=generator, warn=False, body=args.body, model_dir=args.smplx_dir).to("cpu")  # fmt: skip
     motion.metadata["command"] = {
         "tool": "graspgen generate",
         "object": str(args.object),

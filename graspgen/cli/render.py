@@ -1,15 +1,13 @@
 """``graspgen render``: a picture or a video of one sample of a motion file (``graspgen generate``).
 
 The helpers here (:func:`render_strip`, :func:`render_video`, :func:`render_grasp_sheet`) are
-shared with ``graspgen generate``. They call :mod:`graspgen.viz` with keyword arguments and pass
-only the arguments the installed renderer accepts, so they work with both the older and the
-newer :mod:`graspgen.viz` signatures (``render_grasps`` falls back to ``render_grid``).
+shared with ``graspgen generate``; a motion file with a fitted body (``generate --body``) is drawn
+with that surface.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 import zipfile
 from pathlib import Path
@@ -66,19 +64,18 @@ def run(args: argparse.Namespace) -> int:
 # ---- shared with `graspgen generate` ----------------------------------------------------------
 
 
-def _call(fn, **kwargs):
-    """Call ``fn`` with the keyword arguments it accepts (``None`` values of unknown ones dropped)."""
-    params = inspect.signature(fn).parameters
-    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        kwargs = {k: v for k, v in kwargs.items() if k in params}
-    return fn(**kwargs)
-
-
 def _object_kwargs(motion) -> dict:
     """The object as the renderers take it: the mesh when the motion has one, else its points."""
     if motion.object_vertices is not None and motion.object_faces is not None:
         return {"object_vertices": motion.object_vertices, "object_faces": motion.object_faces}
     return {"object_points": motion.object_points}
+
+
+def _body_kwargs(sample: dict) -> dict:
+    """The fitted body surface of a sample, when the motion file has one."""
+    if "body_vertices" in sample:
+        return {"body_vertices": sample["body_vertices"], "body_faces": sample["body_faces"]}
+    return {}
 
 
 def _sample_title(motion, k: int) -> str:
@@ -93,42 +90,33 @@ def _sample_title(motion, k: int) -> str:
 
 
 def render_strip(path, motion, k: int = 0, num_panels: int = 6, title: str | None = None) -> Path:
-    """A PNG strip of ``num_panels`` frames of sample ``k``."""
+    """A PNG strip of ``num_panels`` frames of sample ``k`` (the fitted body when there is one)."""
     from graspgen.viz import render_motion_strip
 
     s = motion.sample(k)
-    return _call(
-        render_motion_strip,
-        path=path, joints=s["joints"], markers=s["markers"], **_object_kwargs(motion),
-        num_panels=num_panels, title=title or _sample_title(motion, k), marker_contact=s["marker_contact"],
+    return render_motion_strip(
+        path, s["joints"], s["markers"], **_object_kwargs(motion), num_panels=num_panels,
+        title=title or _sample_title(motion, k), marker_contact=s["marker_contact"], **_body_kwargs(s),
     )  # fmt: skip
 
 
 def render_video(path, motion, k: int = 0, fps: float | None = None, progress: bool = False) -> Path:
-    """An MP4 or GIF (by suffix) of sample ``k``."""
+    """An MP4 or GIF (by suffix) of sample ``k`` (the fitted body when there is one)."""
     from graspgen.viz import render_motion_video
 
     s = motion.sample(k)
-    return _call(
-        render_motion_video,
-        path=path, joints=s["joints"], markers=s["markers"], **_object_kwargs(motion),
-        fps=float(fps or motion.fps), progress=progress, marker_contact=s["marker_contact"],
+    return render_motion_video(
+        path, s["joints"], s["markers"], **_object_kwargs(motion), fps=float(fps or motion.fps),
+        progress=progress, marker_contact=s["marker_contact"], **_body_kwargs(s),
     )  # fmt: skip
 
 
 def render_grasp_sheet(path, motion, columns: int = 4) -> Path:
     """A PNG contact sheet of all K grasps the motions end in."""
-    import graspgen.viz as viz
+    from graspgen.viz import render_grasps
 
     titles = [_sample_title(motion, k) for k in range(motion.num_samples)]
-    obj = _object_kwargs(motion)
-    columns = max(1, min(columns, motion.num_samples))
-    if hasattr(viz, "render_grasps"):
-        return _call(
-            viz.render_grasps,
-            path=path, grasp_markers=motion.grasp_markers, grasp_joints=motion.grasp_joints,
-            marker_contact=motion.marker_contact, **obj, titles=titles, columns=columns,
-        )  # fmt: skip
-    # older graspgen.viz: one render_grid panel per grasp
-    scenes = [{"joints": motion.grasp_joints[k], "markers": motion.grasp_markers[k], **obj, "title": titles[k]} for k in range(motion.num_samples)]
-    return viz.render_grid(path, scenes, columns=columns)
+    return render_grasps(
+        path, motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **_object_kwargs(motion),
+        titles=titles, columns=max(1, min(columns, motion.num_samples)),
+    )  # fmt: skip

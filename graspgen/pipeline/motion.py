@@ -45,6 +45,13 @@ class GraspMotion:
         fps: frame rate of ``markers``/``joints``.
         metadata: settings, seed, checkpoints, per-sample ``plausibility`` and ``scores``, ...
             (JSON-serialisable).
+        body_model: ``"smplx"`` or ``"procedural"`` when a body was fitted to the markers
+            (``generate(..., body=...)``, :mod:`graspgen.fitting`), else ``None``.
+        body_vertices, body_faces: ``(K, T, V, 3)``, ``(F, 3)`` the fitted body surface.
+        body_params: the fitted parameters, each ``(K, ...)`` (SMPL-X: ``betas (K, 10)``,
+            ``global_orient``, ``body_pose``, ``left_hand_pose``, ``right_hand_pose``,
+            ``jaw_pose``, ``transl`` ``(K, T, ·)``; procedural: ``angles (K, T, 52, 3)``,
+            ``transl (K, T, 3)``, ``betas (K, 4)``).
     """
 
     markers: Tensor
@@ -59,6 +66,10 @@ class GraspMotion:
     object_faces: Tensor | None = None
     fps: float = 30.0
     metadata: dict = field(default_factory=dict)
+    body_model: str | None = None
+    body_vertices: Tensor | None = None
+    body_faces: Tensor | None = None
+    body_params: dict = field(default_factory=dict)
 
     @property
     def num_samples(self) -> int:
@@ -69,25 +80,35 @@ class GraspMotion:
         return self.markers.shape[1]
 
     def to(self, *args, **kwargs) -> GraspMotion:
+        def move(k, v):
+            return v.to(device=v.to(*args, **kwargs).device) if k.endswith("faces") else v.to(*args, **kwargs)
+
         moved = {}
         for k, v in self.__dict__.items():
             if isinstance(v, Tensor):
-                moved[k] = v.to(device=v.to(*args, **kwargs).device) if k == "object_faces" else v.to(*args, **kwargs)
+                moved[k] = move(k, v)
+            elif k == "body_params":
+                moved[k] = {n: t.to(*args, **kwargs) for n, t in v.items()}
             else:
                 moved[k] = v
         return GraspMotion(**moved)
 
     def sample(self, k: int) -> dict[str, np.ndarray]:
         """Arrays of motion ``k`` (numpy, for pictures and exports): ``joints (T, 22, 3)``,
-        ``markers (T, 143, 3)``, ``grasp_markers (143, 3)``, ``marker_contact (143,)``."""
+        ``markers (T, 143, 3)``, ``grasp_markers (143, 3)``, ``marker_contact (143,)``, and with
+        a fitted body ``body_vertices (T, V, 3)``, ``body_faces (F, 3)``."""
         if not 0 <= k < self.num_samples:
             raise IndexError(f"sample {k} out of range: the motion file has {self.num_samples} samples")
-        return {
+        out = {
             "joints": self.joints[k].detach().cpu().numpy(),
             "markers": self.markers[k].detach().cpu().numpy(),
             "grasp_markers": self.grasp_markers[k].detach().cpu().numpy(),
             "marker_contact": self.marker_contact[k].detach().cpu().numpy(),
         }
+        if self.body_vertices is not None and self.body_faces is not None:
+            out["body_vertices"] = self.body_vertices[k].detach().cpu().numpy()
+            out["body_faces"] = self.body_faces.detach().cpu().numpy()
+        return out
 
     # ---- file format ----------------------------------------------------------------------
     _ARRAYS = ("markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points", "start_joints")
@@ -97,7 +118,8 @@ class GraspMotion:
 
         Keys: the tensors of this class as float32 arrays (``object_faces`` int64; the mesh
         keys only when there is a mesh), ``fps``, ``format`` = ``"graspgen-motion/1"`` and
-        ``metadata`` (a JSON string).
+        ``metadata`` (a JSON string); with a fitted body also ``body_model`` (str),
+        ``body_vertices``, ``body_faces`` and ``body_param_<name>`` per parameter.
         """
         path = Path(path)
         if path.suffix != ".npz":
@@ -106,6 +128,13 @@ class GraspMotion:
         if self.object_vertices is not None and self.object_faces is not None:
             arrays["object_vertices"] = self.object_vertices.detach().cpu().float().numpy()
             arrays["object_faces"] = self.object_faces.detach().cpu().long().numpy()
+        if self.body_model is not None:
+            arrays["body_model"] = np.asarray(self.body_model)
+            if self.body_vertices is not None and self.body_faces is not None:
+                arrays["body_vertices"] = self.body_vertices.detach().cpu().float().numpy()
+                arrays["body_faces"] = self.body_faces.detach().cpu().long().numpy()
+            for name, value in self.body_params.items():
+                arrays[f"body_param_{name}"] = value.detach().cpu().float().numpy()
         arrays["fps"] = np.asarray(float(self.fps))
         arrays["format"] = np.asarray(MOTION_FORMAT)
         arrays["metadata"] = np.asarray(json.dumps(self.metadata, default=_json_default))
@@ -167,6 +196,14 @@ class GraspMotion:
         mesh = {}
         if "object_vertices" in data and "object_faces" in data:
             mesh = {"object_vertices": torch.from_numpy(data["object_vertices"]), "object_faces": torch.from_numpy(data["object_faces"]).long()}
+        if "body_model" in data:
+            mesh["body_model"] = str(data["body_model"])
+            mesh["body_params"] = {k[len("body_param_") :]: torch.from_numpy(v) for k, v in data.items() if k.startswith("body_param_")}
+            if "body_vertices" in data and "body_faces" in data:
+                bv = torch.from_numpy(data["body_vertices"])
+                if bv.dim() != 4 or bv.shape[:2] != (k_, frames):
+                    raise MotionFileError(f"{path}: key 'body_vertices' has shape {tuple(bv.shape)}, expected ({k_}, {frames}, V, 3)")
+                mesh["body_vertices"], mesh["body_faces"] = bv, torch.from_numpy(data["body_faces"]).long()
         return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
 
 

@@ -159,6 +159,30 @@ class GraspObject:
             return cls.from_points(obj, normals, pose=pose)
         return cls.from_mesh(obj, num_points=num_points, pose=pose)
 
+    def grid_sdf(self, spacing: float = 0.002, cache: str | os.PathLike | None = None):
+        """The object's :class:`~graspgen.geometry.grid_sdf.GridSDF` (fast, differentiable signed
+        distance for fitting), built once per object and kept; with ``cache`` (an ``.npz`` path)
+        read from there when present and written there after a build.
+
+        Raises:
+            ValueError: the object has no mesh (only points).
+        """
+        from graspgen.geometry.grid_sdf import GridSDF
+
+        if self.vertices is None or self.faces is None:
+            raise ValueError(f"object {self.name}: a grid SDF needs the object's mesh, not only its points")
+        sdf = self.__dict__.get("_grid_sdf")
+        if sdf is None:
+            path = Path(cache) if cache is not None else None
+            if path is not None and path.is_file():
+                sdf = GridSDF.load(path)
+            else:
+                sdf = GridSDF.from_mesh((self.vertices.detach().cpu().numpy(), self.faces.detach().cpu().numpy()), spacing=spacing)
+                if path is not None:
+                    sdf.save(path)
+            self.__dict__["_grid_sdf"] = sdf
+        return sdf
+
     def to(self, *args, **kwargs) -> GraspObject:
         move = lambda t: None if t is None else t.to(*args, **kwargs)  # noqa: E731
         faces = None if self.faces is None else self.faces.to(device=self.points.to(*args, **kwargs).device)

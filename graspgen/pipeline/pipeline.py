@@ -255,6 +255,8 @@ class GraspPipeline(nn.Module):
         oversample: int = 4,
         generator: torch.Generator | None = None,
         body_model: nn.Module | None = None,
+        body: str | None = None,
+        model_dir: str | os.PathLike | None = None,
         warn: bool = True,
     ) -> GraspMotion:
         """Generate ``num_samples`` grasping motions towards an object.
@@ -271,6 +273,11 @@ class GraspPipeline(nn.Module):
                 its body stands on the side facing the start pose) or ``"sampled"`` (as sampled).
             oversample: grasps drawn per kept grasp; the best ``K`` by physical score are kept.
             generator: for reproducible samples.
+            body_model: the body model that turns SMPL-X parameters of ``start_pose`` into joints.
+            body: also fit a body surface to the generated markers (:mod:`graspgen.fitting`):
+                ``"procedural"`` (the built-in body, no files) or ``"smplx"`` (SMPL-X from
+                ``model_dir`` or ``$GRASPGEN_SMPLX_DIR``, with the predicted contacts and the
+                object's grid SDF at the grasp); ``None`` (default) fits nothing.
             warn: issue :class:`PlausibilityWarning` for unusual scenes and failing samples.
 
         Returns:
@@ -279,6 +286,8 @@ class GraspPipeline(nn.Module):
         """
         if placement not in PLACEMENTS:
             raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+        if body not in (None, "procedural", "smplx"):
+            raise ValueError(f"body must be None, 'procedural' or 'smplx', got {body!r}")
         if num_samples < 1 or oversample < 1:
             raise ValueError(f"num_samples and oversample must be >= 1, got {num_samples} and {oversample}")
         obj = GraspObject.coerce(object, normals=object_normals, pose=object_pose)
@@ -322,7 +331,9 @@ class GraspPipeline(nn.Module):
             "plausibility": plausibility,
             "warnings": notes,
         }  # fmt: skip
+        fitted = self._fit_body(body, model_dir, markers, contact_m, obj) if body is not None else {}
         return GraspMotion(
+            **fitted,
             markers=markers,
             joints=joints,
             grasp_markers=grasp,
@@ -336,6 +347,27 @@ class GraspPipeline(nn.Module):
             fps=self.fps,
             metadata=metadata,
         )
+
+    @staticmethod
+    def _fit_body(body: str, model_dir, markers: Tensor, contact: Tensor, obj: GraspObject) -> dict:
+        """Fit ``body`` to the motions' markers ``(K, T, 143, 3)``; the GraspMotion body fields."""
+        from graspgen.fitting import fit_procedural, fit_smplx
+
+        with torch.enable_grad():
+            if body == "procedural":
+                fit = fit_procedural(markers.detach().cpu())
+                names = ("angles", "transl", "betas")
+            else:
+                sdf = obj.grid_sdf() if obj.vertices is not None else None
+                fit = fit_smplx(markers.detach().cpu(), model_dir, contact=contact.detach().cpu(), object_sdf=sdf)
+                names = ("betas", "global_orient", "body_pose", "left_hand_pose", "right_hand_pose", "jaw_pose", "transl")
+        device = markers.device
+        return {
+            "body_model": body,
+            "body_vertices": fit.vertices().to(device),
+            "body_faces": torch.as_tensor(fit.faces, dtype=torch.long, device=device),
+            "body_params": {n: getattr(fit, n).detach().to(device) for n in names},
+        }
 
     def _sample_grasps(self, obj: GraspObject, start_joints: Tensor, drawn: int, keep: int, placement: str, reference: BodyReference, generator):
         """``drawn`` grasps per start pose, placed and ranked; the best ``keep`` of each.

@@ -294,7 +294,9 @@ class _Stage:
         return image
 
 
-def _body(joints, markers, contact) -> list[shapes.Part]:
+def _body(joints, markers, contact, body_mesh=None) -> list[shapes.Part]:
+    if body_mesh is not None:
+        return shapes.body_mesh_parts(body_mesh[0], body_mesh[1], markers, contact)
     if joints is not None:
         return shapes.body_parts(joints, markers, contact)
     if markers is not None:
@@ -309,7 +311,7 @@ def _bounds(*arrays) -> np.ndarray:
 
 def render_frame(joints=None, markers=None, object_vertices=None, object_faces=None, object_points=None,
                  marker_contact=None, camera: Camera | None = None, size=(480, 480), frame_label: str | None = None,
-                 floor: bool = True) -> np.ndarray:  # fmt: skip
+                 floor: bool = True, body_vertices=None, body_faces=None) -> np.ndarray:  # fmt: skip
     """Render one scene; returns an ``(H, W, 3)`` uint8 image.
 
     Args:
@@ -321,6 +323,8 @@ def render_frame(joints=None, markers=None, object_vertices=None, object_faces=N
         camera: a :class:`Camera`; :func:`scene_camera` of the content when omitted.
         size: ``(W, H)`` pixels.
         frame_label: text drawn in the top-left corner (e.g. ``"frame 12/61"``).
+        body_vertices, body_faces: ``(V, 3)``, ``(F, 3)`` a fitted body surface (SMPL-X or the
+            procedural skin, :mod:`graspgen.fitting`) drawn instead of the capsule body.
 
     Raises:
         ValueError: when there is nothing to draw.
@@ -328,11 +332,12 @@ def render_frame(joints=None, markers=None, object_vertices=None, object_faces=N
     j, m = _np(joints), _np(markers)
     verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
     contact = _np(marker_contact)
-    _check_any("render_frame", j, m, verts, pts)
+    mesh = None if body_vertices is None or body_faces is None else (_np(body_vertices), _faces(body_faces))
+    _check_any("render_frame", j, m, verts, pts, None if mesh is None else mesh[0])
     if camera is None:
-        camera = scene_camera(j, m, verts, pts, size=size)
-    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts), floor=floor)
-    return stage.render(_body(j, m, contact), frame_label)
+        camera = scene_camera(j, m if m is not None or mesh is None else mesh[0], verts, pts, size=size)
+    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts, None if mesh is None else mesh[0]), floor=floor)
+    return stage.render(_body(j, m, contact, mesh), frame_label)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -532,7 +537,7 @@ def _motion(joints, markers, object_vertices, object_faces, object_points, marke
 
 def render_motion_strip(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
                         num_panels: int = 6, title: str | None = None, marker_contact=None, size=(360, 400),
-                        contact_frames: int = 10) -> Path:  # fmt: skip
+                        contact_frames: int = 10, body_vertices=None, body_faces=None) -> Path:  # fmt: skip
     """Write a PNG strip of ``num_panels`` frames evenly spaced over a motion, all seen by one
     camera (the whole motion and the object framed).
 
@@ -541,33 +546,38 @@ def render_motion_strip(path, joints, markers=None, object_vertices=None, object
         object_vertices / object_faces / object_points: a static object (world).
         marker_contact: ``(143,)`` contact probabilities shown on the last ``contact_frames``
             frames, or ``(T, 143)`` per frame.
+        body_vertices, body_faces: ``(T, V, 3)``, ``(F, 3)`` a fitted body surface per frame,
+            drawn instead of the capsule body.
     """
     j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
+    bv, bf = _np(body_vertices), _faces(body_faces)
     frames = np.linspace(0, t - 1, num_panels).round().astype(int)
     camera = scene_camera(j, m, verts, pts, size=size)
     stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts))
     panels = []
     for f in frames:
-        body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames))
+        mesh = None if bv is None or bf is None else (bv[f], bf)
+        body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames), mesh)
         panels.append(stage.render(body, f"frame {f + 1}/{t}"))
     return _save_png(path, _sheet(panels, num_panels, title=title, gap=3))
 
 
 def render_motion_video(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
                         fps: float = 30.0, size: float = 4, progress: bool = True, marker_contact=None,
-                        contact_frames: int = 10) -> Path:  # fmt: skip
+                        contact_frames: int = 10, body_vertices=None, body_faces=None) -> Path:  # fmt: skip
     """Write an MP4 (libx264) or GIF (by suffix) of a motion, one rendered frame per motion frame,
     with a fixed camera and a frame counter.
 
     Args:
         joints: ``(T, 22, 3)``; markers ``(T, 143, 3)`` or ``None``.
         size: the frame's side: inches at 120 dpi (4 → 480 px) or, above 32, pixels.
-        marker_contact: as in :func:`render_motion_strip`.
+        marker_contact, body_vertices, body_faces: as in :func:`render_motion_strip`.
     """
     import imageio.v2 as imageio
     from tqdm.auto import tqdm
 
     j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
+    bv, bf = _np(body_vertices), _faces(body_faces)
     px = _pixels(size)
     camera = scene_camera(j, m, verts, pts, size=(px, px))
     stage = _Stage(camera, (px, px), verts, faces, pts, _bounds(j, m, verts, pts))
@@ -581,7 +591,8 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
     try:
         with imageio.get_writer(tmp, **kwargs) as writer:
             for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
-                body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames))
+                mesh = None if bv is None or bf is None else (bv[f], bf)
+                body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames), mesh)
                 writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
         os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
         os.replace(tmp, path)

@@ -457,6 +457,21 @@ def simplify(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.n
     return new_v, f
 
 
+def body_mesh_parts(vertices: np.ndarray, faces: np.ndarray, markers: np.ndarray | None = None, contact: np.ndarray | None = None) -> list[Part]:
+    """A fitted body surface (SMPL-X or the procedural skin), smooth-shaded in the body colour;
+    with ``contact (143,)`` the hand markers of ``markers (143, 3)`` in contact (p ≥ 0.3) as
+    small coloured spheres on it."""
+    part = object_part(vertices, faces)
+    part.albedo[:] = BODY_COLOUR
+    part.group = BODY
+    parts = [part]
+    if markers is not None and contact is not None and len(markers) == 143:
+        hot = np.nonzero(np.asarray(contact) >= 0.3)[0]
+        if len(hot):
+            parts.append(spheres(np.asarray(markers, float)[hot], 0.006, contact_colour(np.asarray(contact)[hot]), CONTACT, segments=8, rings=2))
+    return [p for p in parts if p is not None]
+
+
 def object_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | None = None) -> Part:
     """The object mesh, two-sided; simplified when its triangles are much smaller than
     ``pixel_size`` (metres per pixel at the object)."""

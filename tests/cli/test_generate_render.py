@@ -196,6 +196,18 @@ def test_render_bad_inputs_exit_2(generated, tmp_path, capsys):
     assert not (tmp_path / "x.png").exists()
 
 
+def test_generate_with_a_fitted_procedural_body_and_render_it(tiny_bundle, mug, tmp_path):
+    out = tmp_path / "body"
+    assert main(["generate", "--object", str(mug), "--object-position", "0", "0", "0.8", "--checkpoints", str(tiny_bundle),
+                 "--num-samples", "1", "--oversample", "1", "--no-video", "--body", "procedural", "--out", str(out)]) == 0  # fmt: skip
+    motion = GraspMotion.load(out / "motion.npz")
+    assert motion.body_model == "procedural" and motion.body_vertices.shape[:2] == (1, 61)
+    assert set(motion.body_params) == {"angles", "transl", "betas"} and motion.body_params["angles"].shape == (1, 61, 52, 3)
+    assert int(motion.body_faces.max()) < motion.body_vertices.shape[2]
+    assert main(["render", str(out / "motion.npz"), "--out", str(tmp_path / "surface.png")]) == 0
+    assert (tmp_path / "surface.png").stat().st_size > 0
+
+
 def test_console_entry_point_runs_generate(tiny_bundle, mug, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg", "WANDB_MODE": "disabled"}
     result = subprocess.run(

@@ -363,3 +363,18 @@ def test_swapping_a_stage_changes_only_that_stage(pipeline):
     torch.testing.assert_close(other.joints[:, [0, -1]], learned.joints[:, [0, -1]], rtol=0, atol=0)  # same ends
     assert not torch.allclose(other.joints[:, 1:-1], learned.joints[:, 1:-1])
     torch.testing.assert_close(other.joints, MinimumJerk().infill(start.expand(2, -1, -1), other.grasp_joints))
+
+
+def test_generate_fits_an_smplx_body_and_keeps_it_in_the_file(rigid_world, smplx_model_dir, tmp_path):
+    obj = mug(position=(0.0, 0.0, 0.8))
+    _, start_markers = rigid_world.standing_start(obj, 1.0, 0.0)
+    with pytest.raises(ValueError, match="body must be"):
+        rigid_world.generate(obj, start_markers, num_samples=1, body="mesh")
+    motion = rigid_world.generate(obj, start_markers, num_samples=1, generator=torch.Generator().manual_seed(0), warn=False,
+                                  body="smplx", model_dir=smplx_model_dir)  # fmt: skip
+    assert motion.body_model == "smplx" and motion.body_vertices.shape[:2] == (1, 61) and motion.body_faces.shape[1] == 3
+    assert motion.body_params["body_pose"].shape == (1, 61, 63) and motion.body_params["betas"].shape == (1, 10)
+    back = GraspMotion.load(motion.save(tmp_path / "m.npz"))
+    torch.testing.assert_close(back.body_vertices, motion.body_vertices)
+    torch.testing.assert_close(back.body_params["transl"], motion.body_params["transl"])
+    assert obj.grid_sdf() is obj.grid_sdf()  # built once per object

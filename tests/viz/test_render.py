@@ -239,3 +239,18 @@ def test_failed_render_leaves_no_file(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="boom"):
         render_motion_video(tmp_path / "motion.mp4", joints, markers, size=96, progress=False)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_fitted_body_surface_is_drawn_instead_of_the_capsules():
+    from graspgen.body.procedural import ProceduralBody
+
+    body = ProceduralBody()
+    out = body.forward_angles(body.neutral_angles(1), return_vertices=True)
+    verts, faces = out.vertices[0].numpy(), body.faces.numpy()
+    img = render_frame(out.joints[0], out.markers[0], _BOX_VERTS, _BOX_FACES, size=(200, 240), body_vertices=verts, body_faces=faces)
+    capsules = render_frame(out.joints[0], out.markers[0], _BOX_VERTS, _BOX_FACES, size=(200, 240))
+    assert _body_pixels(img).mean() > 0.03 and _object_pixels(img).mean() > 0.01
+    assert np.abs(img.astype(int) - capsules.astype(int)).max() > 50  # another surface, not the capsules
+    # the surface alone is enough to draw (no joints, no markers)
+    alone = render_frame(None, None, None, None, size=(120, 160), body_vertices=verts, body_faces=faces)
+    assert _body_pixels(alone).mean() > 0.03
