@@ -45,9 +45,9 @@ class DemoSettings:
     """
 
     size: str = "small"
-    pose_steps: int = 150
+    pose_steps: int = 600
     infill_steps: int = 150
-    liftup_steps: int = 300
+    liftup_steps: int = 2400
     batch_size: int = 16
     num_samples: int = 4
     num_clips: int = 2
@@ -132,8 +132,11 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     print(f"[3/5] training the three stages ({_accelerator()})")
     pose = _train_or_load(
         "grasp_pose", GraspPoseVAE,
-        lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(128, 32),
-                             object_neighbors=16, kl_anneal_epochs=10, lr_milestones=(1000,), lr=1e-3),
+        # Small and quick; a low KL weight and a heavy marker term keep the samples body-shaped in a
+        # short run (the small grasp split is 8 steps an epoch: the schedule is in epochs).
+        lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(64, 16),
+                             object_neighbors=16, marker_weight=10.0, kl_max=0.005, kl_anneal_epochs=40, lr=2e-3,
+                             lr_milestones=(45, 60), lr_gamma=0.3),
         GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress,
     )  # fmt: skip
     infill = _train_or_load(
@@ -143,7 +146,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     )  # fmt: skip
     liftup = _train_or_load(
         "liftup", LiftUp,
-        lambda: LiftUp(dim=64, depth=3, decoder_depth=2, lr=1e-3),
+        lambda: LiftUp(dim=64, depth=3, decoder_depth=1, lr=2e-3, lr_schedule="cosine"),
         FramesDataModule(str(data), batch_size=s.batch_size), s.liftup_steps, ckpts, logs, progress,
     )  # fmt: skip
     reference = BodyReference.from_motion_cache(data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose")

@@ -64,9 +64,9 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     import torch
 
+    from graspgen._files import atomic_write_npz
     from graspgen.body.smplx_body import SMPLXModelNotFoundError, find_smplx_file
     from graspgen.export import (
-        atomic_write_npz,
         save_amass_npz,
         write_frame_meshes,
         write_scene_glb,

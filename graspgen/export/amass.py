@@ -24,33 +24,17 @@ graspgen's reader (:func:`graspgen.data.amass.read_amass`) and the SMPL-X Blende
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["amass_arrays", "save_amass_npz", "atomic_write_npz"]
+from graspgen._files import atomic_write_npz
+
+__all__ = ["amass_arrays", "save_amass_npz"]
 
 
 def _np(x) -> np.ndarray:
     return np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x, dtype=np.float64)
-
-
-def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], compressed: bool = False) -> Path:
-    """``np.savez`` to a temporary file next to ``path``, then ``os.replace``."""
-    path = Path(path)
-    if path.suffix != ".npz":
-        raise ValueError(f"{path}: expected a file name ending in .npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-    os.close(fd)
-    try:
-        (np.savez_compressed if compressed else np.savez)(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
 
 
 def amass_arrays(fit, k: int = 0, fps: float | None = None) -> dict[str, np.ndarray]:

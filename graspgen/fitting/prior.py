@@ -12,12 +12,13 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import Tensor
+
+from graspgen._files import atomic_write_npz
 
 __all__ = ["GaussianPosePrior", "joint_limit_penalty", "POSE_PRIOR_FORMAT"]
 
@@ -92,17 +93,8 @@ class GaussianPosePrior:
         return 0.5 * (z * z).mean(-1)
 
     def save(self, path: str | os.PathLike) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, mean=self.mean.numpy(), precision_factor=self.precision_factor.numpy(), source=np.asarray(self.source), format=np.asarray(POSE_PRIOR_FORMAT))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        return path
+        arrays = {"mean": self.mean.numpy(), "precision_factor": self.precision_factor.numpy(), "source": np.asarray(self.source), "format": np.asarray(POSE_PRIOR_FORMAT)}
+        return atomic_write_npz(path, arrays, compressed=False, what="pose prior file")
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GaussianPosePrior:

@@ -25,13 +25,14 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import Tensor, nn
+
+from graspgen._files import atomic_write_npz
 
 __all__ = ["GridSDF", "GRID_SDF_FORMAT"]
 
@@ -247,25 +248,13 @@ class GridSDF(nn.Module):
     # ---- files -------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
         """Write ``values``, ``origin``, ``spacing`` and ``format`` to an ``.npz`` atomically."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            raise ValueError(f"{path}: a grid SDF file ends in .npz")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        os.close(fd)
-        try:
-            np.savez_compressed(
-                tmp,
-                values=self.values.cpu().numpy(),
-                origin=self.origin.cpu().numpy(),
-                spacing=np.asarray(self.spacing),
-                format=np.asarray(GRID_SDF_FORMAT),
-            )
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        return path
+        arrays = {
+            "values": self.values.cpu().numpy(),
+            "origin": self.origin.cpu().numpy(),
+            "spacing": np.asarray(self.spacing),
+            "format": np.asarray(GRID_SDF_FORMAT),
+        }
+        return atomic_write_npz(path, arrays, what="grid SDF file")
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GridSDF:

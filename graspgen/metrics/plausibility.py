@@ -23,6 +23,7 @@ __all__ = [
     "BodyReference",
     "PlausibilityThresholds",
     "bone_lengths",
+    "bone_length_deviation",
     "shoulder_width",
     "foot_height",
     "pelvis_speed",
@@ -41,6 +42,16 @@ def bone_lengths(joints: Tensor) -> Tensor:
     parents = torch.tensor([p for p, _ in BONES], device=joints.device)
     children = torch.tensor([c for _, c in BONES], device=joints.device)
     return (joints[..., children, :] - joints[..., parents, :]).norm(dim=-1)
+
+
+def bone_length_deviation(lengths: Tensor, reference: Tensor, short_bone: float = 0.2) -> Tensor:
+    """``|length − reference| / max(reference, short_bone)``, elementwise.
+
+    Relative to the bone for limbs; for bones shorter than ``short_bone`` (20 cm: collars, neck,
+    feet) relative to 20 cm, so that 1.5 cm on a 10 cm neck — regression noise, not a shrunken
+    body — does not count as a 15 % error.
+    """
+    return (lengths - reference).abs() / reference.clamp_min(short_bone)
 
 
 def shoulder_width(joints: Tensor) -> Tensor:
@@ -123,8 +134,8 @@ class BodyReference:
         starts, lengths = cache.starts_lengths(("train",))
         rows = np.concatenate([np.arange(s, s + n) for s, n in zip(starts, lengths)]) if len(starts) else np.arange(cache.num_frames)
         rows = rows[:: max(1, len(rows) // max_frames)]
-        joints = torch.from_numpy(np.asarray(cache.joints[rows])).double()
-        markers = torch.from_numpy(np.asarray(cache.markers[rows])).double()
+        joints = torch.from_numpy(np.array(cache.joints[rows])).double()
+        markers = torch.from_numpy(np.array(cache.markers[rows])).double()
         ref = cls(
             bone_lengths(joints).mean(0).tolist(),
             float(shoulder_width(joints).mean()),
@@ -137,7 +148,7 @@ class BodyReference:
             for q in clips.sequences:
                 if q["split"] != "train":
                     continue
-                j = torch.from_numpy(np.asarray(clips.joints[q["start"] : q["start"] + q["length"]])).double()
+                j = torch.from_numpy(np.array(clips.joints[q["start"] : q["start"] + q["length"]])).double()
                 speeds.append(float(pelvis_speed(j, clips.fps).max()))
                 end = q["start"] + int(q.get("grasp_frame", q["length"] - 1))
                 obj = np.asarray(clips.object_transl[end])[:2]
@@ -167,7 +178,8 @@ class PlausibilityThresholds:
     """When a sample fails a check (metres, m/s, fractions).
 
     Attributes:
-        bone_tolerance: largest relative bone-length / shoulder-width deviation (10 %).
+        bone_tolerance: largest bone-length deviation (:func:`bone_length_deviation`) and
+            relative shoulder-width deviation (10 %).
         floating, sinking: lowest foot marker above / below the reference foot height by more.
         speed_factor: peak pelvis speed above ``speed_factor × reference.max_pelvis_speed``.
         hand_distance: final closest right-hand marker farther from the object than this.
@@ -199,7 +211,8 @@ def check_motion(
         reference: the body and ranges to compare with.
 
     Returns:
-        ``K`` dicts: ``bone_length_error`` (largest relative deviation of any bone in any frame),
+        ``K`` dicts: ``bone_length_error`` (largest :func:`bone_length_deviation` of any bone
+        in any frame),
         ``shoulder_width_error`` (at the grasp), ``foot_height_start``, ``foot_height_end`` (m),
         ``peak_pelvis_speed`` (m/s), ``final_hand_distance`` (m), ``body_markers_inside``
         (grasp frame), and ``failed``: the names of the checks the sample fails.
@@ -209,7 +222,7 @@ def check_motion(
         raise ValueError(f"joints must be (K, T, {NUM_JOINTS}, 3), got {tuple(joints.shape)}")
     dtype = joints.dtype
     ref_bones = torch.tensor(reference.bone_lengths, dtype=dtype, device=joints.device)
-    bones = (bone_lengths(joints) / ref_bones - 1).abs().amax(dim=(-1, -2))  # (K,)
+    bones = bone_length_deviation(bone_lengths(joints), ref_bones).amax(dim=(-1, -2))  # (K,)
     shoulders = (shoulder_width(joints[:, -1]) / reference.shoulder_width - 1).abs()
     feet_start, feet_end = foot_height(markers[:, 0]), foot_height(markers[:, -1])
     speed = pelvis_speed(joints, fps).amax(dim=-1) if joints.shape[1] > 1 else torch.zeros(len(joints))

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import Tensor
+
+from graspgen._files import atomic_write_npz
 
 __all__ = ["GraspMotion", "MotionFileError", "MOTION_FORMAT"]
 
@@ -121,9 +122,6 @@ class GraspMotion:
         ``metadata`` (a JSON string); with a fitted body also ``body_model`` (str),
         ``body_vertices``, ``body_faces`` and ``body_param_<name>`` per parameter.
         """
-        path = Path(path)
-        if path.suffix != ".npz":
-            raise ValueError(f"{path}: a motion file ends in .npz")
         arrays = {k: getattr(self, k).detach().cpu().float().numpy() for k in self._ARRAYS}
         if self.object_vertices is not None and self.object_faces is not None:
             arrays["object_vertices"] = self.object_vertices.detach().cpu().float().numpy()
@@ -138,17 +136,7 @@ class GraspMotion:
         arrays["fps"] = np.asarray(float(self.fps))
         arrays["format"] = np.asarray(MOTION_FORMAT)
         arrays["metadata"] = np.asarray(json.dumps(self.metadata, default=_json_default))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        os.close(fd)
-        try:
-            np.savez_compressed(tmp, **arrays)
-            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a result file is readable like any other
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        return path
+        return atomic_write_npz(path, arrays, what="motion file")
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GraspMotion:
@@ -205,12 +193,6 @@ class GraspMotion:
                     raise MotionFileError(f"{path}: key 'body_vertices' has shape {tuple(bv.shape)}, expected ({k_}, {frames}, V, 3)")
                 mesh["body_vertices"], mesh["body_faces"] = bv, torch.from_numpy(data["body_faces"]).long()
         return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _json_default(x):

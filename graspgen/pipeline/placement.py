@@ -12,7 +12,13 @@ from torch import Tensor
 from graspgen.body.markers import load_marker_set
 from graspgen.geometry.rotations import rotation_about_z
 from graspgen.geometry.surface import marker_to_object_distance
-from graspgen.metrics.plausibility import BodyReference, bone_lengths, foot_height, shoulder_width
+from graspgen.metrics.plausibility import (
+    BodyReference,
+    bone_length_deviation,
+    bone_lengths,
+    foot_height,
+    shoulder_width,
+)
 
 __all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "standing_pose"]
 
@@ -53,8 +59,8 @@ class RankingWeights:
         body_inside: per non-hand marker more than 5 mm inside the object.
         foot_gap: metres; |lowest foot marker − the reference's standing foot height|.
         below_floor: per marker below z = −1 cm.
-        proportions: the largest relative bone-length or shoulder-width deviation from the
-            reference body.
+        proportions: the largest bone-length deviation (relative; to 20 cm for short bones) or
+            relative shoulder-width deviation from the reference body.
     """
 
     hand_gap: float = 0.01
@@ -99,7 +105,7 @@ def grasp_scores(
     below_floor = (markers[..., 2] < -0.01).sum(dim=1).to(markers.dtype)
     ref_bones = torch.tensor(reference.bone_lengths, dtype=joints.dtype, device=joints.device)
     proportions = torch.maximum(
-        (bone_lengths(joints) / ref_bones - 1).abs().amax(dim=-1),
+        bone_length_deviation(bone_lengths(joints), ref_bones).amax(dim=-1),
         (shoulder_width(joints) / reference.shoulder_width - 1).abs(),
     )
     terms = {
