@@ -378,3 +378,16 @@ def test_generate_fits_an_smplx_body_and_keeps_it_in_the_file(rigid_world, smplx
     torch.testing.assert_close(back.body_vertices, motion.body_vertices)
     torch.testing.assert_close(back.body_params["transl"], motion.body_params["transl"])
     assert obj.grid_sdf() is obj.grid_sdf()  # built once per object
+
+
+def test_start_pose_as_smplx_parameters(pipeline, smplx_model_dir):
+    from graspgen.body import SMPLXBody
+
+    body = SMPLXBody(smplx_model_dir)
+    params = {"global_orient": np.zeros(3, np.float32), "body_pose": np.zeros(63, np.float32), "transl": np.array([1.0, -0.5, 0.0], np.float32)}
+    with pytest.raises(ValueError, match="body_model="):
+        pipeline.generate(mug(), params, num_samples=1)
+    motion = pipeline.generate(mug(), params, num_samples=1, body_model=body, generator=torch.Generator().manual_seed(0), warn=False)
+    expected = body(**{k: torch.from_numpy(v)[None] for k, v in params.items()})
+    torch.testing.assert_close(motion.joints[0, 0], expected.joints[0])
+    torch.testing.assert_close(motion.markers[0, 0], expected.markers[0])  # the start markers are blended in
