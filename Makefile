@@ -38,7 +38,7 @@ bench: $(STAMP)
 	@set -e; for f in benchmarks/bench_*.py; do echo "== $$f"; $(PY) $$f; done
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check graspgen tests benchmarks
+	$(VENV)/bin/ruff check graspgen tests benchmarks examples
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache

@@ -6,7 +6,28 @@ sub-packages show the architecture (docs/architecture.md).
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    # One source: pyproject.toml's `version`, from the installed metadata, or read from
+    # pyproject.toml itself when graspgen runs from a source checkout that is not installed.
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("graspgen")
+    except PackageNotFoundError:
+        pass
+    import re
+    from pathlib import Path
+
+    try:
+        text = (Path(__file__).resolve().parent.parent / "pyproject.toml").read_text(encoding="utf-8")
+    except OSError:
+        return "0+unknown"
+    match = re.search(r'^version\s*=\s*"([^"]+)"', text, re.MULTILINE)
+    return match.group(1) if match else "0+unknown"
+
+
+__version__ = _version()
 __all__ = ["GraspMotion", "GraspObject", "GraspPipeline", "__version__"]
 
 

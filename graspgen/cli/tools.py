@@ -14,5 +14,6 @@ TOOLS: dict[str, tuple[str, str]] = {
     "evaluate": ("graspgen.cli.evaluate", "the paper's grasp-pose and motion tables, with baselines, on a test split"),
     "synth": ("graspgen.cli.synth", "build the built-in synthetic caches (tiny|small|medium)"),
     "preprocess": ("graspgen.cli.preprocess", "build caches from your AMASS or GRAB download"),
+    "config": ("graspgen.cli.config", "list the bundled LightningCLI configs, print one or write it to a file (--out)"),
     "fit-body": ("graspgen.cli.fit_body", "fit SMPL-X (or the procedural body) to generated markers: AMASS-layout .npz, .ply/.glb meshes"),
 }
