@@ -24,7 +24,7 @@ LIGHTNING_COMMANDS = {
 
 # Importing these registers graspgen's modules and data modules with jsonargparse, so that
 # `--model MaskedMarkerPretraining` resolves without an import path.
-REGISTERED_PACKAGES = ("graspgen.data", "graspgen.pretrain", "graspgen.stages")
+REGISTERED_PACKAGES = ("graspgen.data.datamodules", "graspgen.pretrain", "graspgen.stages")
 
 
 def _top_level_help() -> str:

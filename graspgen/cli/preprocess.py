@@ -17,7 +17,7 @@ from graspgen.data.grab import GRAB_MOTION_TEST_SUBJECTS, GRAB_TEST_OBJECTS, GRA
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", choices=("amass", "grab"), help="which dataset --src holds")
-    parser.add_argument("--src", required=True, help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/)")
+    parser.add_argument("--src", required=True, help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/, or its grab/ folder as GRAB's own scripts take it)")
     parser.add_argument("--smplx-dir", default=os.environ.get("GRASPGEN_SMPLX_DIR"), help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR")
     parser.add_argument("--out", required=True, help="cache root; AMASS writes <out>/motion, GRAB <out>/grasp_motion, <out>/grasp_pose, <out>/objects")
     parser.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2) - 1), help="worker processes (default: CPU count - 1)")

@@ -4,26 +4,27 @@ The preprocessing drivers (:mod:`graspgen.data.preprocess`) and the dataset read
 (:mod:`graspgen.data.amass`, :mod:`graspgen.data.grab`) are imported from their modules.
 """
 
-from graspgen.data.amass import SourceFileError
-from graspgen.data.cache import (
-    CacheFormatError,
-    GraspPoseCache,
-    GraspPoseCacheWriter,
-    MotionCache,
-    MotionCacheWriter,
-    file_sha256,
-    foot_contact_labels,
-    object_seed,
-    open_cache,
-    read_manifest,
-)
-from graspgen.data.datamodules import (
-    FramesDataModule,
-    GraspMotionDataModule,
-    GraspPoseDataModule,
-    MotionClipsDataModule,
-)
-from graspgen.data.regressor import JointRegressor, MarkerToJoints, fit_joint_regressor
+import importlib
+
+# Imported on first use: the preprocessing workers import graspgen.data.* and must not pay for
+# Lightning (the DataModules) on start-up.
+_EXPORTS = {
+    "SourceFileError": "graspgen.data.amass",
+    **dict.fromkeys(
+        ("CacheFormatError", "GraspPoseCache", "GraspPoseCacheWriter", "MotionCache", "MotionCacheWriter", "file_sha256",
+         "foot_contact_labels", "object_seed", "open_cache", "read_manifest"),
+        "graspgen.data.cache",
+    ),
+    **dict.fromkeys(("FramesDataModule", "GraspMotionDataModule", "GraspPoseDataModule", "MotionClipsDataModule"), "graspgen.data.datamodules"),
+    **dict.fromkeys(("JointRegressor", "MarkerToJoints", "fit_joint_regressor"), "graspgen.data.regressor"),
+}  # fmt: skip
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'graspgen.data' has no attribute {name!r}")
+
 
 __all__ = [
     "CacheFormatError",

@@ -9,9 +9,14 @@ AMASS ships one ``.npz`` per sequence in two variants (DESIGN.md §3):
   ``mocap_frame_rate`` (and ``poses (T, 165)``, used when the split keys are absent).
 
 Both become :class:`SMPLXParams` for an SMPL-X body built with ``use_pca=False,
-flat_hand_mean=True`` (AMASS hand poses are relative to a flat hand), the first 10 betas, zero
-jaw/eyes for SMPL+H. Files without motion (``shape.npz``) give ``None``. AMASS files hold no
-pickled objects, so they are read with ``allow_pickle=False``.
+flat_hand_mean=True`` (AMASS hand poses are relative to a flat hand). Shapes: SMPL-X files carry
+16 betas fitted in SMPL-X's own shape space and all of them are kept (the body uses as many as
+its model file has); SMPL+H files keep their first 10 (as SAGA does), read in SMPL-X's shape
+space, an approximation. SMPL+H gets zero jaw/eyes. Files with a ``v_template (10475, 3)`` and no
+``betas`` (MoSh++ without shape fitting) keep that template. Which body model a file was fitted
+with is kept in :attr:`SMPLXParams.body_model` (``surface_model_type``, or ``"smplh"`` for the
+SMPL+H variant). Files without motion (``shape.npz``) give ``None``. AMASS files hold no pickled
+objects, so they are read with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
@@ -39,8 +44,10 @@ __all__ = [
 
 AMASS_VAL_DATASETS = ("HUMAN4D", "KIT")
 GRAB_TEST_SUBJECTS = ("s9", "s10")
-NUM_BETAS = 10
+NUM_BETAS = 10  # betas kept of SMPL+H files (and the least any file gives)
+SMPLX_NUM_VERTICES = 10475
 TARGET_FPS = 30.0
+STRIDE_TOLERANCE = 1e-4  # source/target frame-rate ratios this close to an integer are strides
 
 
 class SourceFileError(ValueError):
@@ -60,9 +67,13 @@ class SMPLXParams:
         global_orient: ``(T, 3)`` axis-angle; body_pose ``(T, 63)``; left/right_hand_pose
             ``(T, 45)`` axis-angle or ``(T, C)`` PCA coefficients; jaw/leye/reye_pose ``(T, 3)``;
             transl ``(T, 3)``; expression ``(T, 10)`` or ``None``.
-        betas: ``(10,)``.
+        betas: ``(B,)``, ``B`` ≥ 10 (AMASS SMPL-X files: 16).
         gender: ``"male"``, ``"female"`` or ``"neutral"``.
         fps: frame rate of the arrays.
+        expression: ``(T, 10)`` or ``None``.
+        v_template: ``(10475, 3)`` the subject's template when the file gives one instead of
+            betas (then ``betas`` are zeros), else ``None``.
+        body_model: the body model the file was fitted with (``"smplx"``, ``"smplh"``).
     """
 
     global_orient: np.ndarray
@@ -77,7 +88,10 @@ class SMPLXParams:
     gender: str
     fps: float
     expression: np.ndarray | None = None
+    v_template: np.ndarray | None = None
+    body_model: str = "smplx"
 
+    _PER_SEQUENCE = ("betas", "gender", "fps", "v_template", "body_model")
     # Axis-angle fields are interpolated on the rotation manifold, the rest linearly.
     _ROTATIONS = ("global_orient", "body_pose", "jaw_pose", "leye_pose", "reye_pose")
 
@@ -86,7 +100,7 @@ class SMPLXParams:
         return int(self.transl.shape[0])
 
     def per_frame_fields(self) -> list[str]:
-        return [f.name for f in fields(self) if f.name not in ("betas", "gender", "fps") and getattr(self, f.name) is not None]
+        return [f.name for f in fields(self) if f.name not in self._PER_SEQUENCE and getattr(self, f.name) is not None]
 
 
 def normalise_gender(value, path, key: str = "gender") -> str:
@@ -162,9 +176,8 @@ def read_amass(path: str | os.PathLike) -> SMPLXParams | None:
         if fps <= 0:
             raise SourceFileError(path, fps_key, f"frame rate must be positive, got {fps}")
         gender = normalise_gender(_get(data, "gender", path), path)
-        betas_all = _array(data, "betas", path, (None,))
-        betas = np.zeros(NUM_BETAS)
-        betas[: min(NUM_BETAS, len(betas_all))] = betas_all[:NUM_BETAS]
+        body_model = _body_model(data, keys, path)
+        betas, v_template = _shape(data, keys, path, body_model)
         zeros3 = np.zeros((t, 3))
         if "pose_body" in keys:  # SMPL-X ("N")
             root = _frames(_array(data, "root_orient", path, (None, 3)), t, path, "root_orient")
@@ -183,7 +196,41 @@ def read_amass(path: str | os.PathLike) -> SMPLXParams | None:
                 lh, rh = poses[:, 75:120], poses[:, 120:165]
             else:
                 raise SourceFileError(path, "poses", f"expected shape (T, 156) (SMPL+H) or (T, 165) (SMPL-X), got {poses.shape}")
-    return SMPLXParams(root, body, lh, rh, jaw, leye, reye, trans, betas, gender, fps)
+    return SMPLXParams(root, body, lh, rh, jaw, leye, reye, trans, betas, gender, fps, v_template=v_template, body_model=body_model)
+
+
+def _body_model(data, keys: set, path) -> str:
+    """``surface_model_type`` (SMPL-X "N" files), else ``"smplh"`` for ``poses (T, 156)``, else ``"smplx"``."""
+    if "surface_model_type" in keys:
+        v = _get(data, "surface_model_type", path)
+        item = v.item() if v.size == 1 and v.dtype.kind in "US" else ""
+        name = (item.decode("utf-8", "replace") if isinstance(item, bytes) else item).strip().lower()
+        if not name:
+            raise SourceFileError(path, "surface_model_type", f"expected a model name such as 'smplx', got {v!r:.60}")
+        return name
+    poses = None if "pose_body" in keys else _get(data, "poses", path)
+    return "smplh" if poses is not None and poses.ndim == 2 and poses.shape[1] == 156 else "smplx"
+
+
+def _shape(data, keys: set, path, body_model: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(betas, v_template)`` of a file: SMPL-X files keep all their betas (``num_betas`` of
+    them when given), SMPL+H files the first 10; a ``v_template`` without ``betas`` is kept."""
+    if "betas" not in keys:
+        if "v_template" not in keys:
+            raise SourceFileError(path, "betas", "missing (nor a 'v_template')")
+        v_template = _array(data, "v_template", path, (SMPLX_NUM_VERTICES, 3))
+        return np.zeros(NUM_BETAS), v_template
+    betas_all = _array(data, "betas", path, (None,))
+    if betas_all.ndim != 1:
+        raise SourceFileError(path, "betas", f"expected shape (B,), got {betas_all.shape}")
+    n = NUM_BETAS if body_model == "smplh" else len(betas_all)
+    if body_model != "smplh" and "num_betas" in keys:
+        n = int(_array(data, "num_betas", path, ()))
+        if not 0 < n <= len(betas_all):
+            raise SourceFileError(path, "num_betas", f"is {n} but 'betas' has {len(betas_all)}")
+    betas = np.zeros(max(NUM_BETAS, n))
+    betas[: min(n, len(betas_all))] = betas_all[:n]
+    return betas, None
 
 
 def resample_indices(num_frames: int, src_fps: float, dst_fps: float = TARGET_FPS, end_time: float | None = None, num_out: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -195,14 +242,18 @@ def resample_indices(num_frames: int, src_fps: float, dst_fps: float = TARGET_FP
     Returns:
         ``i0 (K,)``, ``i1 (K,)`` bracketing source frames and ``w (K,)`` in [0, 1): the frame
         is ``(1 − w)·x[i0] + w·x[i1]`` (``w`` = 0 exactly on source frames, so integer ratios
-        such as 120 → 30 pick frames without interpolating).
+        such as 120 → 30 pick frames without interpolating). A ratio within
+        :data:`STRIDE_TOLERANCE` (1e-4) of an integer counts as that integer (a stride), so
+        120.00004577636719 fps picks every 4th frame too.
     """
+    ratio = src_fps / dst_fps
+    if abs(ratio - round(ratio)) < STRIDE_TOLERANCE and round(ratio) >= 1:
+        ratio = float(round(ratio))  # 120.00004577636719 fps (real AMASS files) → every 4th frame, exactly
     if end_time is None:
-        duration = (num_frames - 1) / src_fps
-        k = int(np.floor(duration * dst_fps + 1e-6)) + 1
-        t = np.arange(k) * (src_fps / dst_fps)
+        k = (num_frames - 1) // int(ratio) + 1 if ratio.is_integer() else int(np.floor((num_frames - 1) / ratio + 1e-6)) + 1
+        t = np.arange(k) * ratio
     else:
-        t = end_time * src_fps - np.arange(num_out - 1, -1, -1) * (src_fps / dst_fps)
+        t = end_time * src_fps - np.arange(num_out - 1, -1, -1) * ratio
     nearest = np.round(t)
     t = np.where(np.abs(t - nearest) < 1e-6, nearest, t)  # 3.9999999999 → source frame 4 exactly
     if t.min() < 0 or t.max() > num_frames - 1:
@@ -262,7 +313,10 @@ def pose_markers(model, params: SMPLXParams, chunk: int = 1024) -> tuple[np.ndar
         ``markers (T, N, 3)`` and ``joints (T, 22, 3)`` float32, world coordinates.
     """
     markers, joints = [], []
-    betas = torch.as_tensor(params.betas, dtype=torch.float32)
+    n = getattr(model, "num_betas", len(params.betas))  # as many betas as the model file has
+    b = np.zeros(n)
+    b[: min(n, len(params.betas))] = params.betas[:n]
+    betas = torch.as_tensor(b, dtype=torch.float32)
 
     def rows(name: str, sl: slice) -> torch.Tensor | None:
         x = getattr(params, name)

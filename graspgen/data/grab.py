@@ -5,8 +5,10 @@ Python object (written with ``np.savez`` of dicts), so ``np.load(allow_pickle=Tr
 from elsewhere would run whatever code its pickles name. :func:`load_grab_npz` never does that: it
 opens the zip itself, reads each ``.npy`` header, and unpickles object arrays with
 :class:`RestrictedUnpickler`, which admits numpy arrays, numpy scalars and dtypes, dicts, lists,
-tuples, strings and numbers only. Anything else is refused with :class:`SourceFileError` naming
-the file and the key, before any of it is constructed.
+tuples, strings and numbers only, including the forms old numpy wrote (the published GRAB files
+predate numpy 1.19: int dtype flags, protocol 2's ``_codecs.encode(str, 'latin1')`` bytes,
+``numpy.core`` names). Anything else is refused with :class:`SourceFileError` naming the file and
+the key, before any of it is constructed.
 
 :func:`read_grab` turns a file into a :class:`GrabSequence`: SMPL-X parameters (24-component hand
 PCA, ``flat_hand_mean=False``), the subject mesh (the body's ``v_template``), the object mesh and
@@ -73,11 +75,41 @@ def _checked_reconstruct(cls, shape, typecode):
     return np.ndarray.__new__(np.ndarray, shape, typecode)
 
 
+def _dtype_flag(a) -> bool:
+    """A dtype ``align``/``copy`` flag: ``False``/``True``, or ``0``/``1`` as numpy < 1.19 wrote them."""
+    if isinstance(a, bool):
+        return a
+    if type(a) is int and a in (0, 1):
+        return bool(a)
+    raise pickle.UnpicklingError(f"refusing dtype flag {a!r}")
+
+
 def _checked_dtype(*args):
-    """``numpy.dtype(code, align, copy)`` as pickles call it; only a plain type code is accepted."""
-    if not args or not isinstance(args[0], str) or not re.fullmatch(r"[<>|=]?[A-Za-z?]\d*", args[0]) or not all(isinstance(a, bool) for a in args[1:]):
+    """``numpy.dtype(code, align, copy)`` as pickles call it; only a plain type code is accepted.
+
+    The flags may be bools or, as ``np.dtype.__reduce__`` gave them before numpy 1.19, ints 0/1.
+    """
+    if not args or len(args) > 3 or not isinstance(args[0], str) or not re.fullmatch(r"[<>|=]?[A-Za-z?]\d*", args[0]):
         raise pickle.UnpicklingError(f"refusing dtype arguments {args!r}")
-    return np.dtype(*args)
+    return np.dtype(args[0], *(_dtype_flag(a) for a in args[1:]))
+
+
+def _checked_latin1_encode(*args, **kwargs):
+    """``_codecs.encode(str, 'latin1')``: how pickle protocol 2 (``np.save`` before numpy 1.17)
+    writes every ``bytes`` value under Python 3. Only that exact call is accepted."""
+    if kwargs or len(args) != 2 or type(args[0]) is not str or args[1] not in ("latin1", "latin-1"):
+        raise pickle.UnpicklingError(f"refusing _codecs.encode{tuple(args)!r:.80}: only (str, 'latin1') is accepted")
+    try:
+        return args[0].encode("latin-1")
+    except UnicodeEncodeError as e:
+        raise pickle.UnpicklingError(f"refusing _codecs.encode of a non-latin-1 string ({e})") from None
+
+
+def _checked_bytes(*args, **kwargs):
+    """``bytes()``: how pickle protocol 2 writes an empty ``bytes`` value. No arguments accepted."""
+    if args or kwargs:
+        raise pickle.UnpicklingError("refusing builtins.bytes with arguments")
+    return b""
 
 
 def _checked_scalar(dtype, data=None):
@@ -92,18 +124,30 @@ class RestrictedUnpickler(pickle.Unpickler):
 
     Dicts, lists, tuples, str, bytes, int, float, bool and None need no global lookup; the only
     globals admitted are numpy's array reconstructor (for ``ndarray`` only), ``numpy.dtype`` and
-    numpy's scalar constructor (non-object dtypes). Every other global raises
-    :class:`pickle.UnpicklingError` before it is imported or called.
+    numpy's scalar constructor (non-object dtypes), under ``numpy.core`` and ``numpy._core``
+    names. Legacy pickles (GRAB's files were written by numpy < 1.19) are read too: dtype flags
+    ``0``/``1`` instead of ``False``/``True``, and protocol 2's ``_codecs.encode(str, 'latin1')``
+    (and ``bytes()``) for bytes — both as checked functions that accept only those arguments.
+    Every other global raises :class:`pickle.UnpicklingError` before it is imported or called.
     """
 
     _ALLOWED = {
-        ("numpy.core.multiarray", "_reconstruct"): _checked_reconstruct,
-        ("numpy._core.multiarray", "_reconstruct"): _checked_reconstruct,
         ("numpy", "ndarray"): _NDARRAY,
         ("numpy", "dtype"): _checked_dtype,
-        ("numpy.core.multiarray", "scalar"): _checked_scalar,
-        ("numpy._core.multiarray", "scalar"): _checked_scalar,
+        # Pickles from numpy < 1.17 with protocol 2: bytes as _codecs.encode(str, 'latin1'), and
+        # b'' as bytes() (``__builtin__`` is Python 2's name that protocol 2 writes for builtins).
+        ("_codecs", "encode"): _checked_latin1_encode,
+        ("__builtin__", "bytes"): _checked_bytes,
+        ("builtins", "bytes"): _checked_bytes,
     }
+    # numpy's own module names: ``numpy.core`` (numpy < 2) and ``numpy._core`` (numpy >= 2).
+    for _core in ("numpy.core", "numpy._core"):
+        for _mod in ("multiarray", "_multiarray_umath"):
+            _ALLOWED[(f"{_core}.{_mod}", "_reconstruct")] = _checked_reconstruct
+            _ALLOWED[(f"{_core}.{_mod}", "scalar")] = _checked_scalar
+            _ALLOWED[(f"{_core}.{_mod}", "ndarray")] = _NDARRAY
+            _ALLOWED[(f"{_core}.{_mod}", "dtype")] = _checked_dtype
+    del _core, _mod
 
     def find_class(self, module: str, name: str):
         try:

@@ -10,7 +10,8 @@
 * Every finished file is committed to ``progress.json``; running again on the same ``out``
   resumes after the last committed file and gives byte-identical arrays.
 * A broken file (missing key, wrong shape, NaN, unknown gender, missing mesh, refused pickle) is
-  reported with file and key and skipped, as are files without motion; the run ends with a
+  reported with file and key and skipped, as are files without motion and the vertex files of
+  GRAB's ``save_grab_vertices.py`` (not sequences); the run ends with a
   summary, also stored in the manifest (``extra.skipped``).
 * After a cache is finished, a marker → joint regressor is fitted on its train split and stored
   next to it (:mod:`graspgen.data.regressor`).
@@ -22,6 +23,7 @@ import contextlib
 import io
 import multiprocessing as mp
 import os
+import re
 import shutil
 import sys
 from collections.abc import Callable, Iterator
@@ -60,9 +62,15 @@ from graspgen.data.grab import (
     read_grab,
 )
 
-__all__ = ["FileResult", "PreprocessSummary", "preprocess_amass", "preprocess_grab", "process_amass_file", "process_grab_file", "find_source_files"]
+__all__ = ["FileResult", "PreprocessSummary", "preprocess_amass", "preprocess_grab", "process_amass_file", "process_grab_file", "find_source_files", "grab_root"]
 
 CLIP_LENGTH = 61
+# What GRAB's save_grab_vertices.py writes beside the sequences: vertex arrays, not sequences.
+GRAB_VERTEX_FILE = re.compile(r"_verts_(body|object|lhand|rhand|table)\.npz$")
+SMPLH_SHAPE_WARNING = (
+    "SMPL+H (AMASS 'G') files: their betas were fitted in SMPL+H's shape space and are read in SMPL-X's "
+    "(the first 10, as SAGA does); body shapes are approximate. Use AMASS's SMPL-X 'N' files for exact shapes."
+)
 
 
 @dataclass
@@ -99,6 +107,7 @@ class PreprocessSummary:
     rows: dict[str, int] = field(default_factory=dict)
     caches: list[str] = field(default_factory=list)
     regressor_error: dict[str, dict] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def usable(self) -> bool:
@@ -109,6 +118,7 @@ class PreprocessSummary:
         lines += [f"  {kind}: {n} rows" for kind, n in self.rows.items()]
         lines += [f"  skipped {k}: {v}" for k, v in self.skipped.items()]
         lines += [f"  BROKEN  {v}" for v in self.broken.values()]
+        lines += [f"  warning: {w}" for w in self.warnings]
         for cache, err in self.regressor_error.items():
             lines.append(f"  marker→joint regressor ({cache}): " + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in err.items() if k.endswith("mpjpe")))
         return "\n".join(lines)
@@ -148,7 +158,7 @@ def _model(smplx_dir: str, gender: str, **kwargs):
 def _init_worker() -> None:
     import torch
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(1)  # one file per worker: threads would only compete
 
 
 def _guarded(fn: Callable[..., FileResult], src: str, key: str, **kwargs) -> FileResult:
@@ -183,7 +193,14 @@ def _process_amass(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, 
         return FileResult(key, "skipped", "no motion (shape-only file)")
     i0, i1, w = resample_indices(params.num_frames, params.fps, TARGET_FPS)
     p30 = resample_params(params, i0, i1, w)
-    model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True)
+    if params.v_template is None:  # as many betas as the file has (16 for SMPL-X, 10 for SMPL+H) and the model file allows
+        model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True, num_betas=len(params.betas))
+    else:  # MoSh++ without shape fitting: the file's own template
+        try:
+            template_key = (key, hash(params.v_template.tobytes()))
+            model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True, v_template=params.v_template, _template_key=template_key)
+        except (ValueError, RuntimeError) as e:
+            raise SourceFileError(path, "v_template", f"does not fit the SMPL-X model ({e})") from e
     markers, joints = pose_markers(model, p30)
     parts = Path(key).parts
     record = {
@@ -194,6 +211,9 @@ def _process_amass(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, 
         "split": split,
         "dataset": parts[0],
         "source_fps": params.fps,
+        "body_model": params.body_model,
+        "num_betas": min(model.num_betas, len(params.betas)) if params.v_template is None else 0,
+        "shape": "v_template" if params.v_template is not None else "betas",
     }
     return FileResult(key, "ok", sha256=sha, sequences=[({"markers": markers, "joints": joints}, record)])
 
@@ -234,6 +254,8 @@ def _process_grab(
     from graspgen.body.markers import load_marker_set
     from graspgen.geometry.mesh import sample_surface
 
+    if GRAB_VERTEX_FILE.search(key):
+        return FileResult(key, "skipped", "not a sequence (vertices written by GRAB's save_grab_vertices.py)")
     path = Path(src) / key
     sha = file_sha256(path)
     seq = read_grab(path, src)
@@ -256,7 +278,7 @@ def _process_grab(
     inner = key[len("grab/") :] if key.startswith("grab/") else key  # sN/<object>_<intent>_k.npz
     name = inner[:-4] if inner.endswith(".npz") else inner
     result = FileResult(key, "ok", sha256=sha)
-    base = {"source": f"grab/{inner}", "subject": seq.subject, "gender": seq.params.gender}
+    base = {"source": f"grab/{inner}", "subject": seq.subject, "gender": seq.params.gender, "body_model": "smplx"}
 
     # The approach clip: CLIP_LENGTH frames at 30 fps ending exactly at the first grasp frame.
     grasp = int(grasping[0])
@@ -415,13 +437,19 @@ def preprocess_amass(
         with bar:
             for res in _results(process_amass_file, todo, workers, kwargs):
                 for arrays, rec in res.sequences:
+                    if rec.get("body_model") == "smplh" and SMPLH_SHAPE_WARNING not in summary.warnings:
+                        summary.warnings.append(SMPLH_SHAPE_WARNING)  # once per run
+                        log(f"warning: {SMPLH_SHAPE_WARNING}")
                     writer.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], **rec)
                 writer.commit(res.key, res.sha256, res.status, res.note)
                 _record_status(summary, res.key, {"status": res.status, "note": res.note})
                 if res.status != "ok":
                     bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
                 bar.update(1)
-        _finish(writer, summary, "motion", {"val_datasets": list(val_datasets), "excluded_grab_subjects": list(exclude_grab_subjects)}, fit_regressor, log)
+        extra = {"val_datasets": list(val_datasets), "excluded_grab_subjects": list(exclude_grab_subjects)}
+        if summary.warnings:
+            extra["warnings"] = list(summary.warnings)
+        _finish(writer, summary, "motion", extra, fit_regressor, log)
     return summary
 
 
@@ -444,17 +472,19 @@ def preprocess_grab(
     """GRAB folder → ``<out>/grasp_motion``, ``<out>/grasp_pose`` and ``<out>/objects``.
 
     Args:
-        src: the GRAB root: sequences under ``grab/sN/*.npz`` (or ``sN/*.npz``) and the meshes
-            under ``tools/`` as the files name them.
+        src: the GRAB root (sequences under ``grab/sN/*.npz`` or ``sN/*.npz``, the meshes under
+            ``tools/`` as the files name them), or its ``grab`` folder as GRAB's own tools take
+            it (meshes then resolve one level up; the cache is the same as from the root).
         grasp_stride: keep every n-th grasp frame (120 fps source; 4 → 30 fps).
         lift_threshold: metres the object must have risen to count as lifted.
         test_subjects, val_subjects: motion split (no val subjects by default, as in the paper:
             then validation falls back to the test subjects, see the DataModules);
             test_objects / val_objects: grasp-pose split.
     """
-    src, out = Path(src), Path(out)
+    out = Path(out)
+    src, prefix = grab_root(src)
     summary = PreprocessSummary()
-    keys = find_source_files(src, exclude_dirs=("tools",))
+    keys = [prefix + k for k in find_source_files(src / prefix, exclude_dirs=("tools",))]
     motion = _open_writer(lambda: MotionCacheWriter(out / "grasp_motion", source="grab", grasp_motion=True), out / "grasp_motion", overwrite, log)
     pose = _open_writer(lambda: GraspPoseCacheWriter(out / "grasp_pose", source="grab"), out / "grasp_pose", overwrite, log)
     writers = [w for w in (motion, pose) if w is not None]
@@ -516,6 +546,20 @@ def preprocess_grab(
         for w in writers:
             w.close()
     return summary
+
+
+def grab_root(src: str | os.PathLike) -> tuple[Path, str]:
+    """``(root, prefix)``: the GRAB root the mesh paths resolve against, and the folder scanned for
+    sequences relative to it (``""`` or ``"grab/"``).
+
+    ``--src GRAB`` (holding ``tools/``) is the root itself. ``--src GRAB/grab``, as GRAB's own
+    scripts take it, has no ``tools/`` but its parent has: the root is one level up and only
+    ``grab/`` is scanned, so both give the same keys and the same cache.
+    """
+    src = Path(src)
+    if (src / "tools").is_dir() or not (src.resolve().parent / "tools").is_dir():
+        return src, ""
+    return src.resolve().parent, src.resolve().name + "/"
 
 
 def _copy_atomic(src: Path, dst: Path) -> None:

@@ -3,11 +3,16 @@
 AMASS: one ``.npz`` of plain arrays per sequence, SMPL+H ("G") or SMPL-X ("N") variant, plus
 motion-less ``shape.npz`` files. GRAB: ``grab/sN/<obj>_<intent>_1.npz`` written like GRAB does,
 ``np.savez`` of dicts (so every dict key is a pickled object), with the subject and object meshes
-under ``tools/`` where the file names them.
+under ``tools/`` where the file names them; and the same files as numpy < 1.19 wrote them
+(:func:`write_grab_sequence_legacy`: protocol 2 with ``_codecs.encode`` bytes, int dtype flags,
+``numpy.core.multiarray`` names), as the published GRAB files are.
 """
 
 from __future__ import annotations
 
+import io
+import pickle
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -166,3 +171,74 @@ def write_grab_sequence(root: Path, smplx_model_dir: str, subject: str = "s1", o
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez(path, **d)
     return path
+
+
+# ----------------------------------------------------------------------------------------------
+# GRAB files as old numpy wrote them (the published GRAB files date from 2020, numpy < 1.19)
+
+
+def _legacy_reconstruct():  # stands for numpy.core.multiarray._reconstruct (written by name only)
+    raise AssertionError("never called")
+
+
+def _legacy_scalar():  # stands for numpy.core.multiarray.scalar
+    raise AssertionError("never called")
+
+
+_LEGACY_GLOBALS = {_legacy_reconstruct: b"numpy.core.multiarray\n_reconstruct\n", _legacy_scalar: b"numpy.core.multiarray\nscalar\n"}
+
+
+class LegacyNumpyPickler(pickle._Pickler):
+    """Pickles numpy objects as numpy < 1.19 did, whatever numpy runs the test.
+
+    * ``np.dtype.__reduce__`` gives its align/copy flags as ints ``0``/``1`` (bools since numpy 1.19);
+    * arrays and scalars name ``numpy.core.multiarray._reconstruct`` / ``.scalar`` (numpy < 2);
+    * with ``protocol=2`` (``np.save`` before numpy 1.17) the pure-Python pickler writes every
+      ``bytes`` value as ``_codecs.encode(str, 'latin1')`` (and ``b''`` as ``bytes()``), exactly as
+      CPython's pickler does under protocol 2.
+    """
+
+    def reducer_override(self, obj):
+        if isinstance(obj, np.dtype):
+            _, args, state = obj.__reduce__()
+            return (np.dtype, (args[0], int(args[1]), int(args[2])), state)
+        if type(obj) is np.ndarray:
+            _, args, state = obj.__reduce__()
+            return (_legacy_reconstruct, args, state)
+        if isinstance(obj, np.generic):
+            _, args = obj.__reduce__()[:2]
+            return (_legacy_scalar, args)
+        return NotImplemented
+
+    def save_global(self, obj, name=None):
+        if obj in _LEGACY_GLOBALS:
+            self.write(pickle.GLOBAL + _LEGACY_GLOBALS[obj])
+            self.memoize(obj)
+            return
+        super().save_global(obj, name)
+
+    dispatch = dict(pickle._Pickler.dispatch)
+    dispatch[type(_legacy_reconstruct)] = save_global
+
+
+def save_npz_legacy(path: Path, protocol: int = 2, **arrays) -> Path:
+    """``np.savez(path, **arrays)`` as numpy 1.16 (``protocol=2``) or 1.17–1.18 (``protocol=3``) wrote
+    it: object arrays pickled by :class:`LegacyNumpyPickler`; plain arrays as ``np.save`` does."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(path, "w") as zf:
+        for key, value in arrays.items():
+            arr = np.asanyarray(value)
+            buf = io.BytesIO()
+            if arr.dtype.hasobject:
+                np.lib.format.write_array_header_1_0(buf, {"descr": "|O", "fortran_order": False, "shape": arr.shape})
+                LegacyNumpyPickler(buf, protocol=protocol).dump(arr)
+            else:
+                np.lib.format.write_array(buf, arr)
+            zf.writestr(f"{key}.npy", buf.getvalue())
+    return path
+
+
+def write_grab_sequence_legacy(root: Path, smplx_model_dir: str, subject: str = "s1", obj: str = "mug", intent: str = "lift", gender: str = "male", protocol: int = 2, name: str | None = None, **kwargs) -> Path:
+    """:func:`write_grab_sequence`'s file as old numpy wrote it (see :func:`save_npz_legacy`)."""
+    d = grab_sequence_dict(root, smplx_model_dir, subject=subject, gender=gender, obj=obj, intent=intent, **kwargs)
+    return save_npz_legacy(root / "grab" / subject / (name or f"{obj}_{intent}_1.npz"), protocol=protocol, **d)

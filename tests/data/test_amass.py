@@ -20,15 +20,16 @@ from graspgen.data.amass import (
     resample_params,
 )
 from graspgen.data.cache import MotionCache, MotionCacheWriter
-from graspgen.data.preprocess import preprocess_amass
+from graspgen.data.preprocess import SMPLH_SHAPE_WARNING, preprocess_amass
 from tests.data.real_formats import write_amass_smplh, write_amass_smplx
 
 MARKER_IDS = load_marker_set("f15_p22").vertex_ids
 
 
-def _smplx_reference(model_dir, path, frames=None, times=None):
+def _smplx_reference(model_dir, path, frames=None, times=None, num_betas=10):
     """Markers and joints of an AMASS file by a direct ``smplx`` forward pass (at source frames, or
-    at ``times`` in seconds with rotations slerped by scipy)."""
+    at ``times`` in seconds with rotations slerped by scipy), with its first ``num_betas`` betas
+    (or, without betas, its ``v_template``)."""
     d = dict(np.load(path))
     fps = float(d.get("mocap_framerate", d.get("mocap_frame_rate")))
     if d["poses"].shape[1] == 156:
@@ -50,9 +51,12 @@ def _smplx_reference(model_dir, path, frames=None, times=None):
             out[k] = np.stack([Slerp(src_t, Rotation.from_rotvec(joints[:, j]))(times).as_rotvec() for j in range(joints.shape[1])], 1).reshape(len(times), -1)
     b = len(out["transl"])
     gender = str(d["gender"])
-    model = smplx.create(model_dir, "smplx", gender=gender, ext="npz", use_pca=False, flat_hand_mean=True, batch_size=b, num_betas=10, num_expression_coeffs=10)
+    shape = {"v_template": torch.tensor(d["v_template"], dtype=torch.float32)} if "betas" not in d else {}
+    model = smplx.create(model_dir, "smplx", gender=gender, ext="npz", use_pca=False, flat_hand_mean=True, batch_size=b, num_betas=num_betas, num_expression_coeffs=10, **shape)
+    assert model.num_betas == num_betas
+    betas = d["betas"][None, :num_betas] if "betas" in d else np.zeros((1, num_betas))
     with torch.no_grad():
-        res = model(betas=torch.tensor(d["betas"][None, :10], dtype=torch.float32).expand(b, -1), **{k: torch.tensor(v, dtype=torch.float32) for k, v in out.items()})
+        res = model(betas=torch.tensor(betas, dtype=torch.float32).expand(b, -1), **{k: torch.tensor(v, dtype=torch.float32) for k, v in out.items()})
     return res.vertices[:, MARKER_IDS].numpy(), res.joints[:, :22].numpy()
 
 
@@ -112,6 +116,8 @@ def test_preprocess_matches_smplx(amass_root, amass_cache, smplx_model_dir):
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
     assert seq["split"] == "val" and seq["gender"] == "female"
+    # 16 betas in the file; the female test model has 10 shape components (like SMPL-X v1.0), so 10 are used.
+    assert seq["body_model"] == "smplx" and seq["num_betas"] == 10 and read_amass(amass_root / "KIT/3/walk_stageii.npz").betas.shape == (16,)
     # 100 fps is not a stride: compare with scipy's slerp at the 30 fps times.
     rows, seq = _rows(cache, "ACCAD/Female1/jump_poses")
     assert seq["length"] == 8
@@ -151,6 +157,8 @@ def _break(path, **changes):
         ({"gender": np.array("robot")}, "key 'gender': unknown gender 'robot'"),
         ({"mocap_framerate": None}, "key 'mocap_framerate': missing"),
         ({"trans": np.array([{"a": 1}], dtype=object)}, "key 'trans': holds pickled objects, refused"),
+        ({"betas": None}, r"key 'betas': missing \(nor a 'v_template'\)"),
+        ({"betas": None, "v_template": np.zeros((6890, 3))}, r"key 'v_template': expected shape \(10475, 3\), got \(6890, 3\)"),
     ],
 )
 def test_broken_amass_file_is_reported(tmp_path, smplx_model_dir, changes, message):
@@ -206,11 +214,12 @@ def test_interrupt_and_resume_is_byte_identical(amass_root, amass_cache, smplx_m
     assert (full / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
 
 
-@pytest.mark.slow  # spawning workers that import torch takes ~20 s on this machine
 def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_model_dir, tmp_path):
-    preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
-    for name in ("markers", "joints", "foot_contact"):
+    summary = preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
+    assert summary.ok == 4 and summary.skipped == amass_cache[1].skipped
+    for name in ("markers", "joints", "foot_contact", "joint_regressor"):
         assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
+    assert (amass_cache[0] / "motion" / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
 
 
 @pytest.mark.parametrize(
@@ -230,3 +239,76 @@ def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_mod
 )
 def test_amass_split_finds_the_sub_dataset_in_any_folder(path, expected):
     assert amass_split(path) == expected
+
+
+def test_frame_rates_within_1e4_of_a_stride_pick_source_frames_exactly():
+    for fps in (120.00004577636719, 119.99999237060547, 59.999996185302734, 30.000001907348633):
+        i0, i1, w = resample_indices(41, fps)
+        stride = round(fps / 30)
+        assert i0.tolist() == list(range(0, 41, stride)) and (w == 0).all(), fps
+        i0, i1, w = resample_indices(300, fps, end_time=256 / fps, num_out=61)
+        assert i0[-1] == 256 and (np.diff(i0) == stride).all() and (w == 0).all(), fps
+    i0, i1, w = resample_indices(41, 119.99)  # 3.9997 frames per output frame: 3.3e-4 off, interpolated
+    assert (w[1:] > 0).all()
+    np.testing.assert_allclose(i0 + w, np.arange(len(i0)) * 119.99 / 30)
+
+
+def _write_neutral_files(src, smplx_model_dir):
+    """SMPL-X (16 betas), SMPL-X with a ``v_template`` and no betas, and two SMPL+H files, all neutral."""
+    n = write_amass_smplx(src / "KIT/1/n16.npz", 20, 60.0, "neutral", seed=5)
+    t = write_amass_smplx(src / "KIT/1/template.npz", 20, 60.0, "neutral", seed=6)
+    template = np.load(f"{smplx_model_dir}/smplx/SMPLX_NEUTRAL.npz")["v_template"]
+    _break(t, betas=None, num_betas=None, v_template=template + np.random.default_rng(0).normal(scale=0.01, size=template.shape))
+    g = [write_amass_smplh(src / f"CMU/01/g{i}_poses.npz", 20, 120.00004577636719, "neutral", seed=7 + i) for i in range(2)]
+    return n, t, g
+
+
+def test_smplx_files_use_all_16_betas_and_smplh_files_10(tmp_path, smplx_model_dir):
+    src = tmp_path / "amass"
+    n, t, g = _write_neutral_files(src, smplx_model_dir)
+    params = read_amass(n)
+    assert params.body_model == "smplx" and params.betas.shape == (16,) and params.v_template is None
+    np.testing.assert_array_equal(params.betas, np.load(n)["betas"])
+    assert read_amass(g[0]).body_model == "smplh" and read_amass(g[0]).betas.shape == (10,)
+    assert read_amass(t).v_template.shape == (10475, 3) and not read_amass(t).betas.any()
+    logs = []
+    summary = preprocess_amass(src, smplx_model_dir, tmp_path / "out", progress=False, log=logs.append, fit_regressor=False)
+    assert summary.ok == 4 and not summary.broken
+    cache = MotionCache.open(tmp_path / "out" / "motion")
+    # SMPL-X: the neutral test model has 300 shape components, so all 16 betas are used.
+    rows, seq = _rows(cache, "KIT/1/n16")
+    assert seq["body_model"] == "smplx" and seq["num_betas"] == 16 and seq["shape"] == "betas"
+    markers, joints = _smplx_reference(smplx_model_dir, n, frames=np.arange(0, 20, 2), num_betas=16)
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    assert np.abs(cache.markers[rows] - _smplx_reference(smplx_model_dir, n, frames=np.arange(0, 20, 2), num_betas=10)[0]).max() > 1e-3
+    # v_template without betas: posed with that template.
+    rows, seq = _rows(cache, "KIT/1/template")
+    assert seq["shape"] == "v_template" and seq["num_betas"] == 0
+    markers, joints = _smplx_reference(smplx_model_dir, t, frames=np.arange(0, 20, 2))
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    # SMPL+H: 10 betas; 120.00004577636719 fps is read as every 4th frame; one warning per run.
+    rows, seq = _rows(cache, "CMU/01/g0_poses")
+    assert seq["body_model"] == "smplh" and seq["num_betas"] == 10 and seq["source_fps"] == 120.00004577636719
+    markers, joints = _smplx_reference(smplx_model_dir, g[0], frames=np.arange(0, 20, 4))
+    np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
+    warnings = [m for m in logs if "SMPL+H" in m]
+    assert len(warnings) == 1 and "shape space" in warnings[0]
+    assert summary.warnings == [SMPLH_SHAPE_WARNING] and "warning: SMPL+H" in summary.text()
+    assert cache.manifest["extra"]["warnings"] == [SMPLH_SHAPE_WARNING]
+
+
+def test_body_model_of_files_without_surface_model_type(tmp_path):
+    path = write_amass_smplx(tmp_path / "a.npz", 10)
+    _break(path, surface_model_type=None)
+    assert read_amass(path).body_model == "smplx"
+    _break(path, surface_model_type=np.array(b"SMPLX"))
+    assert read_amass(path).body_model == "smplx"
+    _break(path, surface_model_type=np.zeros(3))
+    with pytest.raises(SourceFileError, match="key 'surface_model_type': expected a model name"):
+        read_amass(path)
+    _break(path, surface_model_type=np.array("smplx"), num_betas=np.array(40))
+    with pytest.raises(SourceFileError, match="key 'num_betas': is 40 but 'betas' has 16"):
+        read_amass(path)

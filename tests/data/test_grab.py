@@ -1,9 +1,14 @@
-"""GRAB: restricted unpickling, preprocessing against ``smplx``, contacts, object poses, broken files, resume."""
+"""GRAB: restricted unpickling (files of today's and of old numpy), preprocessing against ``smplx``,
+contacts, object poses, broken files, resume, ``--src GRAB/grab``, worker processes."""
 
 from __future__ import annotations
 
+import codecs
 import io
+import json
 import pickle
+import pickletools
+import shutil
 import zipfile
 
 import numpy as np
@@ -20,7 +25,11 @@ from graspgen.data.cache import GraspPoseCache, GraspPoseCacheWriter, MotionCach
 from graspgen.data.grab import load_grab_npz, read_grab
 from graspgen.data.preprocess import preprocess_grab
 from graspgen.geometry.mesh import sample_surface
-from tests.data.real_formats import grab_sequence_dict, write_grab_sequence
+from tests.data.real_formats import (
+    grab_sequence_dict,
+    write_grab_sequence,
+    write_grab_sequence_legacy,
+)
 
 MARKER_IDS = load_marker_set("f15_p22").vertex_ids.numpy()
 
@@ -267,3 +276,115 @@ def test_motion_splits_by_subject_and_warns_when_validating_on_test(grab_root, g
     motion = GraspMotionDataModule(str(held_out), batch_size=2)
     motion.setup()
     assert len(motion.datasets["train"]) == 1 and len(motion.datasets["val"]) == 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Files written by old numpy (the published GRAB files): protocol 2 / int dtype flags / numpy.core
+
+
+def _member_ops(path, key):
+    """The opcodes of member ``key``'s pickle: ``[(name, arg)]``."""
+    with zipfile.ZipFile(path) as z, z.open(f"{key}.npy") as f:
+        fp = io.BufferedReader(f)
+        np.lib.format.read_magic(fp)
+        np.lib.format.read_array_header_1_0(fp)
+        return [(op.name, arg) for op, arg, _ in pickletools.genops(fp.read())]
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    return type(a) is type(b) and a == b
+
+
+def test_files_written_by_old_numpy_read_and_preprocess_like_todays(tmp_path, smplx_model_dir):
+    src = tmp_path / "GRAB"
+    modern = write_grab_sequence(src, smplx_model_dir, "s1", "mug", seed=0)  # grab/s1/mug_lift_1.npz
+    p2 = write_grab_sequence_legacy(src, smplx_model_dir, "s1", "mug", seed=0, protocol=2, name="mug_lift_2.npz")  # numpy < 1.17
+    p3 = write_grab_sequence_legacy(src, smplx_model_dir, "s1", "mug", seed=0, protocol=3, name="mug_lift_3.npz")  # numpy 1.17–1.18
+    # The fixtures really are in the legacy forms: numpy.core names, int dtype flags, _codecs.encode bytes (protocol 2 only).
+    for path, proto in ((p2, 2), (p3, 3)):
+        ops = _member_ops(path, "body")
+        assert ops[0] == ("PROTO", proto) and ("GLOBAL", "numpy.core.multiarray _reconstruct") in ops
+        i = ops.index(("GLOBAL", "numpy dtype"))
+        assert [op for op in ops[i:i + 7] if op[0] == "BININT1"] == [("BININT1", 0), ("BININT1", 1)]
+        assert (("GLOBAL", "_codecs encode") in ops) == (proto == 2)
+        assert ("NEWTRUE", None) not in ops[i:i + 7] and ("NEWFALSE", None) not in ops[i:i + 7]
+    today = load_grab_npz(modern)
+    for path in (p2, p3):
+        assert _same(load_grab_npz(path), today), path
+    summary = preprocess_grab(src, smplx_model_dir, tmp_path / "out", progress=False, log=lambda s: None, fit_regressor=False)
+    assert summary.ok == 3 and not summary.broken
+    pose = GraspPoseCache.open(tmp_path / "out" / "grasp_pose")
+    rows = {n: [i for i, g in enumerate(pose.grasps) if g["sequence"] == n] for n in ("s1/mug_lift_1", "s1/mug_lift_2", "s1/mug_lift_3")}
+    assert len(rows["s1/mug_lift_1"]) == 12
+    motion = MotionCache.open(tmp_path / "out" / "grasp_motion")
+    clips = {s["name"]: slice(s["start"], s["start"] + s["length"]) for s in motion.sequences}
+    for legacy in ("s1/mug_lift_2", "s1/mug_lift_3"):
+        for name in ("markers", "joints", "marker_contact", "object_contact", "object_rotation", "object_transl"):
+            np.testing.assert_array_equal(getattr(pose, name)[rows[legacy]], getattr(pose, name)[rows["s1/mug_lift_1"]], err_msg=f"{legacy} {name}")
+        for name in ("markers", "joints", "object_rotation", "object_transl"):
+            np.testing.assert_array_equal(getattr(motion, name)[clips[legacy]], getattr(motion, name)[clips["s1/mug_lift_1"]], err_msg=f"{legacy} {name}")
+
+
+class _Reduce:
+    """Pickles as ``func(*args)``."""
+
+    def __init__(self, func, *args):
+        self.func, self.args = func, args
+
+    def __reduce__(self):
+        return (self.func, self.args)
+
+
+@pytest.mark.parametrize(
+    "payload,message",
+    [
+        (_Reduce(codecs.encode, "abc", "utf-8"), "only \\(str, 'latin1'\\) is accepted"),
+        (_Reduce(codecs.encode, "abc", "rot13"), "only \\(str, 'latin1'\\) is accepted"),
+        (_Reduce(codecs.encode, b"abc", "latin1"), "only \\(str, 'latin1'\\) is accepted"),
+        (_Reduce(codecs.encode, "abc", "latin1", "strict"), "only \\(str, 'latin1'\\) is accepted"),
+        (_Reduce(codecs.encode, "\u20ac", "latin1"), "non-latin-1 string"),
+        (_Reduce(codecs.decode, b"abc", "latin1"), "refusing to load global _codecs.decode"),
+        (_Reduce(bytes, 10**9), "refusing builtins.bytes with arguments"),
+        (_Reduce(np.dtype, "f4", 2, 1), "refusing dtype flag 2"),
+        (_Reduce(np.dtype, "f4", 0.0, 1), "refusing dtype flag 0.0"),
+        (_Reduce(np.dtype, "f4", 0, 1, 0), "refusing dtype arguments"),
+        (_Payload("/nonexistent/pwned"), "refusing to load global io.open"),
+    ],
+)
+@pytest.mark.parametrize("protocol", [2, 4])
+def test_legacy_forms_are_accepted_only_with_their_exact_arguments(tmp_path, payload, message, protocol):
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "|O", "fortran_order": False, "shape": ()})
+    buf.write(pickle.dumps(np.array({"x": payload}, dtype=object), protocol=protocol))
+    path = tmp_path / "crafted.npz"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("body.npy", buf.getvalue())
+    with pytest.raises(SourceFileError, match=message) as info:
+        load_grab_npz(path)
+    assert str(path) in str(info.value) and "key 'body'" in str(info.value) and "refused" in str(info.value)
+
+
+def test_src_grab_folder_verts_files_and_two_workers(grab_root, grab_cache, smplx_model_dir, tmp_path, capsys):
+    """``--src GRAB/grab`` gives the cache of ``--src GRAB``; save_grab_vertices.py's files are
+    skipped as not sequences; two worker processes give the same bytes as one."""
+    from graspgen.cli.main import main as graspgen_main
+
+    src = tmp_path / "GRAB"
+    shutil.copytree(grab_root, src)
+    for part in ("body", "object"):  # as GRAB's save_grab_vertices.py writes them, beside the sequences
+        np.savez_compressed(src / f"grab/s1/mug_lift_1_verts_{part}.npz", verts=np.zeros((3, 10, 3), dtype=np.float32))
+    out = tmp_path / "out"
+    rc = graspgen_main(["preprocess", "grab", "--src", str(src / "grab"), "--smplx-dir", smplx_model_dir, "--out", str(out), "--workers", "2", "--no-progress"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "5 source files: 3 used, 2 skipped, 0 broken" in text
+    assert "skipped: grab/s1/mug_lift_1_verts_body.npz: not a sequence" in text
+    full = grab_cache[0]
+    for kind in ("grasp_motion", "grasp_pose"):
+        for f in sorted((full / kind).glob("*.npy")) + sorted((full / kind).glob("*s.json")):
+            assert f.read_bytes() == (out / kind / f.name).read_bytes(), f"{kind}/{f.name}"
+        assert json.loads((out / kind / "manifest.json").read_text())["sources"] == json.loads((full / kind / "manifest.json").read_text())["sources"]
+    assert (out / "objects" / "mug.ply").read_bytes() == (full / "objects" / "mug.ply").read_bytes()
