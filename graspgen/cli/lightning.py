@@ -3,6 +3,7 @@ prediction writer for ``predict``."""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -10,12 +11,17 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningArgumentParser, LightningCLI
 
-__all__ = ["GraspgenLightningCLI", "DEFAULT_LOGGER"]
+__all__ = ["GraspgenLightningCLI", "DEFAULT_LOGGER", "ROOT_LOGS"]
 
 # CSV logs need no network and no extra package; examples/configs/logger/wandb.yaml swaps in W&B.
+# ``ROOT_LOGS`` is a placeholder: before the trainer is built, GraspgenLightningCLI replaces it by
+# ``<trainer.default_root_dir>/lightning_logs`` (the working directory when that is unset), so that
+# runs of different configs (``runs/<config>``) keep their logs apart. A logger the user gives
+# (another class, or ``--trainer.logger.init_args.save_dir DIR``) is left as it is.
+ROOT_LOGS = "<trainer.default_root_dir>/lightning_logs"
 DEFAULT_LOGGER = {
     "class_path": "lightning.pytorch.loggers.CSVLogger",
-    "init_args": {"save_dir": "lightning_logs", "name": "graspgen"},
+    "init_args": {"save_dir": ROOT_LOGS, "name": "graspgen"},
 }
 
 
@@ -35,6 +41,20 @@ class GraspgenLightningCLI(LightningCLI):
         kwargs.setdefault("save_config_kwargs", {"overwrite": True})
         kwargs.setdefault("trainer_defaults", {"logger": DEFAULT_LOGGER})
         super().__init__(args=args, **kwargs)
+
+    def before_instantiate_classes(self) -> None:
+        """Resolve the default logger's ``save_dir`` (``ROOT_LOGS``) against ``trainer.default_root_dir``."""
+        super().before_instantiate_classes()
+        config = self.config.get(self.subcommand) if self.subcommand else self.config
+        trainer = config.get("trainer") if config is not None else None
+        if trainer is None:
+            return
+        logger = trainer.get("logger")
+        init_args = getattr(logger, "init_args", None) if logger is not None and not isinstance(logger, bool) else None
+        if init_args is None or init_args.get("save_dir") != ROOT_LOGS:
+            return
+        root = trainer.get("default_root_dir") or os.getcwd()
+        init_args["save_dir"] = str(Path(root) / "lightning_logs")
 
     def _parse_ckpt_path(self) -> None:
         """``--ckpt_path`` of a checkpoint that was not written by ``graspgen fit``.

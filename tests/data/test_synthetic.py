@@ -234,7 +234,10 @@ def test_approach_motion_plants_feet_and_starts_facing_the_object(body):
         m, info = approach_motion(body, g, obj, rng)
         feet = m.markers[:, idx].reshape(CLIP_FRAMES, 2, 2, 3)
         still = m.planted[1:] & m.planted[:-1]
-        assert np.linalg.norm(np.diff(feet, axis=0), axis=-1).max(-1)[still].max() < 0.01
+        assert still.sum() >= 20  # both feet planted on many frame pairs: the check below is not vacuous
+        # A planted foot does not move: measured < 1e-6 m/frame (float32 rounding of ~1 m
+        # coordinates); 1e-5 m/frame = 0.3 mm/s, far below the 75 mm/s skating threshold.
+        assert np.linalg.norm(np.diff(feet, axis=0), axis=-1).max(-1)[still].max() < 1e-5
         np.testing.assert_array_equal(m.markers[-1], render_grasp_pose(body, g).markers[0])
         assert abs(info["facing_error_deg"]) <= 30
         assert 0.5 <= info["distance"] <= 1.5  # from the object (the stance here is 0.5 m from it)
@@ -337,6 +340,27 @@ def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_di
     # A finished build is kept, not redone.
     stats = build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
     assert stats["motions"] == {"skipped": "already built"} and stats["grasps"] == {"skipped": "already built"}
+    assert stats["regressor"] == {"skipped": "already fitted"}
+
+
+def test_build_fits_the_marker_to_joint_regressor(synthetic_cache_dir):
+    """``<out>/motion/joint_regressor.npy`` is what ``regressor="<out>/motion"`` loads (the
+    synth → fit → GraspPipeline path); it maps the cached markers of every cache to their joints."""
+    from graspgen.data.regressor import JointRegressor
+    from graspgen.pipeline import load_regressor
+
+    root = Path(synthetic_cache_dir)
+    reg = JointRegressor.load(root / "motion")
+    assert reg.weights.shape == (22, 143) and reg.rows > 0
+    np.testing.assert_allclose(reg.weights.sum(1), 1.0, atol=1e-5)
+    info = json.loads((root / "motion" / "joint_regressor.json").read_text())
+    assert info["errors"]["test_mpjpe"] < 0.005  # measured 0.7 mm on the held-out subjects
+    module = load_regressor(str(root / "motion"))
+    for sub, cache in (("grasp_pose", GraspPoseCache), ("grasp_motion", MotionCache)):
+        c = cache.open(root / sub)
+        markers = torch.tensor(np.asarray(c.markers[:50]), dtype=torch.float32)
+        err = (module(markers) - torch.tensor(np.asarray(c.joints[:50]), dtype=torch.float32)).norm(dim=-1)
+        assert err.mean() < 0.01, (sub, float(err.mean()))  # a wrong or random W is off by decimetres
 
 
 def test_a_different_seed_differs(tmp_path):

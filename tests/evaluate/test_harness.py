@@ -66,9 +66,11 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert len(methods) == 6 and methods[4].startswith("pipeline:") and methods[5].startswith("linear interpolation to the sampled")
     gt = _row(motion["rows"], "ground truth")
     assert gt["ade_joints_m"] is None and gt["pskl_j_pred_to_gt"] is None and gt["skating_heels"] is not None
-    for r in motion["rows"][:2] + motion["rows"][4:]:
+    for r in motion["rows"][:2] + motion["rows"][4:]:  # the model rows' values: see test_model_row_*
         assert r["ade_markers_m"] > 0 and r["ade_joints_m"] > 0
-    assert res["regressor"].startswith("fitted on")  # the tiny cache saves none: fitted in memory
+    # both pipeline rows score the same K sampled end poses per clip (min-ADE over K)
+    assert motion["rows"][4]["samples_per_clip"] == motion["rows"][5]["samples_per_clip"] == K
+    assert res["regressor"] == str(Path(res["data"]) / "motion" / "joint_regressor.npy")  # graspgen synth saves one
     plaus = motion["plausibility"]
     assert plaus["samples"] == LIMIT * K and 0 <= plaus["fail_any"] <= 1
     assert plaus["mean_bone_length_error"] >= 0 and plaus["mean_final_hand_distance"] >= 0
@@ -160,6 +162,31 @@ def test_baseline_rows_equal_a_direct_computation(full_run, tiny_checkpoints, sy
     assert gt["skating_foot_joints"] == pytest.approx(float(F.foot_skating(joints[:, :, list(FOOT_JOINTS)])), abs=1e-12)
 
 
+def test_model_row_equals_a_direct_computation(full_run, tiny_checkpoints, synthetic_cache_dir):
+    """The "TemporalInfilling + LiftUp" row recomputed from the raw clips: canonicalised here with
+    graspgen.geometry.frames, infilled by the checkpoint's own module, scored with F.ade."""
+    from graspgen.geometry.frames import canonicalize_motion
+    from graspgen.stages import LiftUp, TemporalInfilling
+
+    _, res = full_run
+    joints, markers = _test_clips(Path(synthetic_cache_dir), LIMIT)
+    canon, transform = canonicalize_motion(joints.double())
+    canon_markers = transform.apply(markers.double().flatten(1, 2)).reshape(markers.shape)
+    infill = TemporalInfilling.load_from_checkpoint(tiny_checkpoints["infill"], map_location="cpu", weights_only=True).eval()
+    liftup = LiftUp.load_from_checkpoint(tiny_checkpoints["liftup"], map_location="cpu", weights_only=True).eval()
+    with torch.no_grad():
+        pred = infill.infill(canon[:, 0].float(), canon[:, -1].float())
+        lifted = liftup.lift(pred)
+    row = _row(res["motion"]["rows"], "TemporalInfilling + LiftUp")
+    assert row["ade_joints_m"] == pytest.approx(float(F.ade(pred.double(), canon)), abs=1e-5)
+    assert row["ade_markers_m"] == pytest.approx(float(F.ade(lifted.double(), canon_markers)), abs=1e-5)
+    assert row["skating_foot_joints"] == pytest.approx(float(F.foot_skating(pred[:, :, list(FOOT_JOINTS)].double())), abs=1e-6)
+    kl = F.pskl(pred.double(), canon)
+    assert row["pskl_j_pred_to_gt"] == pytest.approx(float(kl[0]), rel=1e-3)
+    # and it is not the linear row: the checkpoint's infilling changed the interpolation
+    assert row["ade_joints_m"] != pytest.approx(_row(res["motion"]["rows"], "linear interpolation + LiftUp")["ade_joints_m"], abs=1e-6)
+
+
 def test_ground_truth_grasp_row_equals_exact_trimesh_distances(full_run, synthetic_cache_dir):
     import trimesh
 
@@ -212,9 +239,16 @@ def test_regressor_sources(synthetic_cache_dir, tmp_path):
     from graspgen.evaluate import resolve_regressor
 
     root = Path(synthetic_cache_dir)
+    import shutil
+
     fitted = fit_joint_regressor(root / "motion")
-    module, source = resolve_regressor(root, None)  # the tiny cache saves none: fitted, not written
-    assert source.startswith("fitted on") and not (root / "motion" / "joint_regressor.npy").exists()
+    module, source = resolve_regressor(root, None)  # graspgen synth saved one in motion/: used as is
+    assert source == str(root / "motion" / "joint_regressor.npy")
+    assert torch.allclose(module.weights, torch.as_tensor(fitted.weights, dtype=torch.float32), atol=1e-6)
+    bare = tmp_path / "bare"  # a cache without a saved regressor: fitted in memory, not written
+    shutil.copytree(root / "motion", bare / "motion", ignore=shutil.ignore_patterns("joint_regressor.*"))
+    module, source = resolve_regressor(bare, None)
+    assert source.startswith("fitted on") and not (bare / "motion" / "joint_regressor.npy").exists()
     assert torch.allclose(module.weights, torch.as_tensor(fitted.weights, dtype=torch.float32))
     fitted.weights = fitted.weights[::-1].copy()  # a different map, saved elsewhere, is used as given
     fitted.save(tmp_path)

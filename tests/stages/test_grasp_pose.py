@@ -87,8 +87,20 @@ def test_loss_terms_and_gradients(grasp_batch):
         assert torch.isfinite(terms[name]) and terms[name] >= 0, name
     assert terms["kl_weight"] == pytest.approx(0.005)  # epoch 0 without a trainer
     terms["loss"].backward()
-    grads = [p.grad for p in model.parameters() if p.requires_grad]
-    assert all(g is not None for g in grads[:5])
+    # Every trainable parameter gets a finite gradient that is nonzero somewhere, except the
+    # refiner's mask token: the masked-marker backbone (from pretraining) substitutes it for
+    # masked markers, and the stage never masks its marker tokens, so it legitimately gets none.
+    no_gradient = {"backbone.mask_token.token"}
+    trainable = dict((n, p) for n, p in model.named_parameters() if p.requires_grad)
+    assert len(trainable) > 100 and no_gradient <= set(trainable)
+    missing = sorted(n for n, p in trainable.items() if p.grad is None and n not in no_gradient)
+    assert not missing, f"no gradient reaches {missing}"
+    assert all(trainable[n].grad is None for n in no_gradient)  # the list above stays accurate
+    for name, p in trainable.items():
+        if name in no_gradient:
+            continue
+        assert torch.isfinite(p.grad).all(), f"non-finite gradient in {name}"
+        assert p.grad.abs().sum() > 0, f"zero gradient in {name}"
     assert model.backbone.head.weight.grad.abs().sum() > 0  # the refiner is trained too
 
 

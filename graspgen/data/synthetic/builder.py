@@ -3,7 +3,8 @@
 Layout written under ``out``::
 
     objects/<name>.ply      watertight object meshes (object frame, metres)
-    motion/                 pretraining motions (kind "motion")
+    motion/                 pretraining motions (kind "motion") and the marker → joint
+                            regressor fitted on them (joint_regressor.npy / .json)
     grasp_pose/             accepted grasps with contact labels (kind "grasp_pose")
     grasp_motion/           61-frame approaches ending at those grasps (kind "grasp_motion")
 
@@ -145,11 +146,28 @@ def build_synthetic(
     try:
         if "motions" in parts:
             stats["motions"] = _build_motions(root / "motion", body, cfg, seed, progress, overwrite)
+            stats["regressor"] = _fit_regressor(root / "motion", overwrite)
         if "grasps" in parts:
             stats["grasps"] = _build_grasps(root, body, cfg, seed, progress, overwrite)
     finally:
         torch.set_num_threads(threads)
     return stats
+
+
+def _fit_regressor(folder: Path, overwrite: bool) -> dict:
+    """Fit the marker → joint regressor on the finished motion cache and save it there.
+
+    ``<out>/motion/joint_regressor.npy`` is what ``GraspPipeline.from_checkpoints(...,
+    regressor="<out>/motion")`` and ``graspgen generate --regressor`` read. Resumable: a
+    regressor already in the folder is kept (refitted only with ``overwrite``).
+    """
+    from graspgen.data.regressor import REGRESSOR_FILE, fit_and_save_regressor
+
+    if (folder / REGRESSOR_FILE).is_file() and not overwrite:
+        return {"skipped": "already fitted"}
+    t0 = time.perf_counter()
+    reg = fit_and_save_regressor(folder)
+    return {"rows": reg.rows, **{k: round(float(v), 6) for k, v in reg.errors.items()}, "seconds": round(time.perf_counter() - t0, 2)}
 
 
 def _finished(folder: Path, overwrite: bool) -> bool:

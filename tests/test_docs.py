@@ -1,0 +1,182 @@
+"""The commands in README.md's and docs/*.md's ```bash blocks run, as a new user would type them.
+
+Every command is either run here — in-process through :func:`graspgen.cli.main.main`, on the tiny
+synthetic build (the ``synthetic_cache_dir`` fixture, copied to ``cache/synthetic`` in the working
+directory, where the example configs look), with tiny steps and a tiny pipeline bundle in place of
+``demo_out/checkpoints`` — or listed in ``SKIPPED`` with the reason it cannot run here. A command
+that is neither fails :func:`test_every_documented_command_is_run_or_skipped`, so a new command in
+the docs cannot go unchecked.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+# (regular expression on the command line as written, reason it is not run here)
+SKIPPED: list[tuple[str, str]] = [
+    (r"^make demo$", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
+    (r"^make test$", "runs this test suite"),
+    (r"^pip install ", "installs packages (network)"),
+    (r"^graspgen demo ", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
+    (r"^graspgen preprocess (amass|grab) ", "needs the licensed AMASS / GRAB and SMPL-X files; tests/data runs the preprocessors on files written in their formats"),
+    (r"^graspgen fit-body .*--smplx-dir", "needs the licensed SMPL-X model files; tests/fitting fits a test model in their layout"),
+    (r"^graspgen evaluate .*--data cache/grab ", "needs a GRAB cache (licensed); README's evaluate runs the same tool on the synthetic cache"),
+    (r"^graspgen fit --config examples/configs/\S+_amass\.yaml", "needs an AMASS cache (licensed) and 4 GPUs"),
+    (r"^torchrun ", "launches 2 processes; tests/cli/test_main.py::test_single_command_ddp_launches_both_ranks runs DDP"),
+]
+
+# command prefixes (first words) that can run on the built-in data
+RUNNABLE = ("graspgen --help", "graspgen synth", "graspgen fit", "graspgen test", "graspgen predict", "graspgen evaluate",
+            "graspgen generate", "graspgen render", "graspgen fit-body", "graspgen config")  # fmt: skip
+
+TINY_TRAINER = [
+    "--trainer.max_steps", "1", "--trainer.limit_val_batches", "1", "--trainer.limit_test_batches", "1",
+    "--trainer.limit_predict_batches", "1", "--trainer.num_sanity_val_steps", "0", "--trainer.accelerator", "cpu",
+    "--trainer.devices", "1", "--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false",
+    "--data.init_args.batch_size", "2", "--data.init_args.num_workers", "0",
+]  # fmt: skip
+
+
+def bash_commands(path: Path) -> list[str]:
+    """The commands of a Markdown file's ```bash blocks: continuation lines joined, comments and
+    blank lines dropped."""
+    out = []
+    for block in re.findall(r"^```bash\n(.*?)^```", path.read_text(), re.S | re.M):
+        for line in block.replace("\\\n", " ").splitlines():
+            words = shlex.split(line, comments=True)
+            if words:
+                out.append(" ".join(words))
+    return out
+
+
+def _skip_reason(command: str) -> str | None:
+    return next((reason for pattern, reason in SKIPPED if re.search(pattern, command)), None)
+
+
+def _runnable(command: str) -> bool:
+    return any(command == p or command.startswith(p + " ") for p in RUNNABLE)
+
+
+def test_every_documented_command_is_run_or_skipped():
+    commands = [(p.name, c) for p in DOCS for c in bash_commands(p)]
+    assert len(commands) > 30 and any(c.startswith("graspgen generate") for _, c in commands)
+    unchecked = [f"{name}: {c}" for name, c in commands if _skip_reason(c) is None and not _runnable(c)]
+    assert not unchecked, "commands neither run by tests/test_docs.py nor in its SKIPPED list:\n" + "\n".join(unchecked)
+    stale = [pattern for pattern, _ in SKIPPED if not any(re.search(pattern, c) for _, c in commands)]
+    assert not stale, f"SKIPPED entries that match no documented command: {stale}"
+    assert [c for _, c in commands if c.startswith("graspgen synth")]  # the parser finds the ones we run
+
+
+def test_the_parser_joins_lines_and_drops_comments(tmp_path):
+    md = tmp_path / "x.md"
+    md.write_text("text\n```bash\n# a comment\ngraspgen fit --config a.yaml \\\n    --x 1   # trailing\n\n```\n```\nnot bash\n```\n")
+    assert bash_commands(md) == ["graspgen fit --config a.yaml --x 1"]
+
+
+# --------------------------------------------------------------------------------------------
+# running them
+
+
+@pytest.fixture(scope="module")
+def bundle(synthetic_cache_dir, tmp_path_factory) -> Path:
+    """A pipeline bundle of two-step stages (as tests/cli/test_generate_render.py builds one)."""
+    from graspgen.pipeline import GraspPipeline
+    from tests.fixtures.stages import train_tiny_checkpoints
+
+    root = tmp_path_factory.mktemp("docs_bundle")
+    ckpts = train_tiny_checkpoints(synthetic_cache_dir, root / "ckpt", steps=2)
+    out = root / "bundle"
+    GraspPipeline.from_checkpoints(ckpts["pose"], ckpts["infill"], ckpts["liftup"], Path(synthetic_cache_dir) / "motion").save(out)
+    return out
+
+
+@pytest.fixture
+def workdir(synthetic_cache_dir, bundle, tmp_path, monkeypatch) -> Path:
+    """A user's working directory: the repository's example configs, the tiny build at
+    ``cache/synthetic``, a mug mesh, a start pose and a marker file."""
+    import trimesh
+
+    from graspgen.data.cache import MotionCache
+
+    work = tmp_path / "work"
+    shutil.copytree(synthetic_cache_dir, work / "cache" / "synthetic")
+    (work / "examples").symlink_to(REPO / "examples")
+    mug = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16)
+    mug.apply_translation([0.0, 0.0, 0.85])  # a mesh in world coordinates: standing on a 0.8 m table
+    mug.export(work / "mug.ply")
+    clips = MotionCache.open(work / "cache" / "synthetic" / "grasp_motion")
+    np.save(work / "start.npy", np.asarray(clips.joints[0], np.float32))  # (22, 3)
+    np.save(work / "markers.npy", np.asarray(clips.markers[:8], np.float32))  # (T, 143, 3)
+    monkeypatch.chdir(work)
+    return work
+
+
+def _rewrite(command: str, bundle: Path, n: int) -> list[str]:
+    """The documented command with tiny sizes, temp outputs and the test's stand-ins."""
+    stand_in = {"demo_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"), "I": str(bundle / "infilling.ckpt"),
+                "L": str(bundle / "liftup.ckpt"), "L.ckpt": str(bundle / "liftup.ckpt"), "/path/to/cache_root": "cache/synthetic"}  # fmt: skip
+    words = [stand_in.get(w, w) for w in shlex.split(command)[1:]]
+    words = [w.strip("[]") for w in words]  # optional arguments, written [--opt value]
+    if words[0] == "synth":  # a fresh tiny build, not the (already finished) cache/synthetic
+        words = [{"small": "tiny", "medium": "tiny"}.get(w, w) for w in words]
+        words[words.index("--out") + 1] = f"synth_out/{n}"
+        return [*words, "--no-progress"]
+    if words[0] in ("fit", "test", "predict"):
+        return [*words, *TINY_TRAINER]
+    if words[0] == "evaluate":
+        return [*words, "--limit", "1", "--num-samples", "2", "--no-progress"]
+    if words[0] == "generate":
+        return [*words, "--num-samples", "2", "--oversample", "1", "--no-video"]
+    if words[0] == "fit-body":
+        return [*words, "--quiet"]
+    return words
+
+
+def _run_file(name: str, bundle: Path, workdir: Path) -> list[str]:
+    from graspgen.cli.main import main
+
+    ran = []
+    for n, command in enumerate(bash_commands(REPO / name)):
+        if _skip_reason(command) is not None:
+            continue
+        args = _rewrite(command, bundle, n)
+        code = main(args)
+        assert code == 0, f"{name}: `{command}` (run as graspgen {' '.join(args)}) exited with {code}"
+        ran.append(command)
+    return ran
+
+
+def test_pipeline_doc_commands_run(bundle, workdir):
+    ran = _run_file("docs/pipeline.md", bundle, workdir)
+    assert len(ran) == 3
+    # the second generate uses the regressor `graspgen synth` saved in cache/synthetic/motion
+    assert any("--regressor cache/synthetic/motion" in c for c in ran)
+    assert (workdir / "gen" / "motion.npz").is_file() and (workdir / "gen" / "sample1.mp4").is_file()
+
+
+def test_stages_and_bodies_doc_commands_run(bundle, workdir):
+    ran = _run_file("docs/stages.md", bundle, workdir)
+    assert len(ran) == 4
+    assert (workdir / "runs" / "stage_infilling_synthetic" / "lightning_logs").is_dir()  # logs under default_root_dir
+    assert not (workdir / "lightning_logs").exists()
+    assert len(_run_file("docs/bodies.md", bundle, workdir)) == 1
+    assert len(_run_file("docs/pretraining.md", bundle, workdir)) == 6
+    assert (workdir / "runs" / "pretrain_liftup_synthetic" / "checkpoints" / "last.ckpt").is_file()  # what its `test` read
+
+
+@pytest.mark.slow  # ~35 s (README: a synthetic build, generate, render, fit-body, evaluate) and ~11 s
+@pytest.mark.parametrize("name", ["README.md", "docs/synthetic.md"])
+def test_more_doc_commands_run(name, bundle, workdir):
+    ran = _run_file(name, bundle, workdir)
+    assert ran
+    if name == "README.md":
+        assert (workdir / "synth_out").is_dir() and (workdir / "eval" / "results.json").is_file()
