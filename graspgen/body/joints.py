@@ -1,4 +1,4 @@
-"""The 22 SMPL-X body joints shared by every stage (DESIGN.md §2)."""
+"""The 22 SMPL-X body joints shared by every stage (docs/conventions.md)."""
 
 from __future__ import annotations
 

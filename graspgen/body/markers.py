@@ -3,7 +3,7 @@
 ``f15_p22`` (N = 143) is the grasping set used by every stage; ``f0_p5`` (N = 79) is SAGA's
 motion set (no fingers, five palm markers per hand), kept for comparisons. Both are built from
 ``data/smplx_markerset.json`` by walking its groups in file order and taking each group's
-vertex ids in file order (DESIGN.md §2).
+vertex ids in file order (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -162,7 +162,7 @@ def load_marker_set(name: str = "f15_p22") -> MarkerSet:
         "left_palm": left_palm,
         "right_palm": right_palm,
         "palm": palm_group,
-        # DESIGN.md §2: the grasping hand is its fingers and its palm.
+        # docs/conventions.md: the grasping hand is its fingers and its palm.
         "right_hand": right_fingers + right_palm,
         "left_hand": left_fingers + left_palm,
         "heels": [idx["LHEL"], idx["RHEL"]],

@@ -4,7 +4,7 @@
 It is a stand-in, not a human body model: bones are rigid, the skin is a set of capsules, and
 each marker is a bone-local offset placed where its (Vicon/SAGA) name says.
 
-Conventions (DESIGN.md §2): world z-up, metres. In the rest pose the body stands on the floor
+Conventions (docs/conventions.md): world z-up, metres. In the rest pose the body stands on the floor
 (soles at z = 0) facing +y with its right side at +x, arms straight out sideways (T-pose), palms
 down, thumbs forward. Every bone's rest frame is aligned with the world axes (x = body right,
 y = forward, z = up), so a joint's local rotation is expressed in those axes.

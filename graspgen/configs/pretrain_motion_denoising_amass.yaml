@@ -25,7 +25,7 @@ model:
       init_args: {num_tokens: 23, max_frames: 61, dim: 128, depth: 5, num_heads: 8, mlp_ratio: 4.0, dropout: 0.0}
     noise_std: 0.02
     frame_mask_ratio: 0.15
-    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (DESIGN.md §4)
+    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
     alpha: 0.6
     beta: 0.1
     gamma: 0.05

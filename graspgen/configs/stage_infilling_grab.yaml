@@ -26,7 +26,7 @@ model:
     depth: 5
     num_heads: 8
     mlp_ratio: 4.0
-    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (DESIGN.md §4)
+    # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
     alpha: 0.6
     beta: 0.1
     gamma: 0.05

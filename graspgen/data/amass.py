@@ -1,6 +1,6 @@
 """AMASS reader: both file variants, resampled to 30 fps, as SMPL-X parameters.
 
-AMASS ships one ``.npz`` per sequence in two variants (DESIGN.md §3):
+AMASS ships one ``.npz`` per sequence in two variants (docs/conventions.md#dataset-formats):
 
 * SMPL+H ("G"): ``poses (T, 156)`` (root 0:3, body 3:66, left hand 66:111, right hand 111:156),
   ``trans (T, 3)``, ``betas (16,)``, ``gender``, ``mocap_framerate``;

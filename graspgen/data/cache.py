@@ -231,7 +231,7 @@ def foot_contact_labels(
     marker_set: str = "f15_p22",
     clip_length: int = 61,
 ) -> np.ndarray:
-    """Foot-contact labels of one sequence (DESIGN.md §3).
+    """Foot-contact labels of one sequence (docs/conventions.md#dataset-formats).
 
     A foot point is in contact when its speed is below ``speed_threshold`` (m/s) and its height
     is below the lowest foot-point height of its clip plus ``height_margin`` (m). A sequence of at

@@ -8,7 +8,7 @@ Batches are dicts of tensors, fetched a whole batch at a time: the datasets impl
 ``__getitems__`` so the DataLoader asks for all indices of a batch at once and every array is read
 with one fancy index into its memory map (no per-sample Python loop, no per-sample file access).
 
-Splits come from the ``split`` field the preprocessor wrote per sequence / grasp (DESIGN.md §3:
+Splits come from the ``split`` field the preprocessor wrote per sequence / grasp (docs/conventions.md#dataset-formats:
 GRAB motion s1–s8 train / s9–s10 test; AMASS train / val sub-datasets; grasp poses hold out
 objects) and are selected with ``train_splits``, ``val_splits``, ``test_splits``. When the
 ``val_splits`` select nothing (GRAB motion has no val subjects), validation uses ``test_splits``

@@ -357,7 +357,7 @@ def read_grab(path: str | os.PathLike, grab_root: str | os.PathLike) -> GrabSequ
 def grab_subject_split(
     subject: str, test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS, val_subjects: tuple[str, ...] = ()
 ) -> str:
-    """Motion split of a GRAB subject: s1–s8 train, s9–s10 test (DESIGN.md §3), and the
+    """Motion split of a GRAB subject: s1–s8 train, s9–s10 test (docs/conventions.md#dataset-formats), and the
     ``val_subjects`` (none by default, as in the paper) held out of training for validation."""
     return "test" if subject in test_subjects else "val" if subject in val_subjects else "train"
 

@@ -1,4 +1,4 @@
-"""Marker → joint linear regressor (DESIGN.md §1, ``MarkerToJoints``).
+"""Marker → joint linear regressor (docs/architecture.md, ``MarkerToJoints``).
 
 ``joints[j] = Σ_n W[j, n] · markers[n]`` with one ``(J, N)`` matrix shared by x, y and z, fitted
 by least squares on a cache. Every row of ``W`` is constrained to sum to one, so the map commutes

@@ -1,4 +1,4 @@
-"""Baselines that every evaluation computes in the same run (DESIGN.md §5, docs/metrics.md).
+"""Baselines that every evaluation computes in the same run (docs/metrics.md, docs/metrics.md).
 
 - **Linear interpolation** of the start and end joints over the T frames of the clip: the motion
   the infilling stage starts from. Reported as joints and, when a LiftUp stage is given, lifted to

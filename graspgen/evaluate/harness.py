@@ -3,7 +3,7 @@
 Grasp-pose table (needs a GraspPoseVAE): for every test grasp of the ``grasp_pose`` cache (held-out
 objects), the object posed as in the cache is put in the object frame exactly as
 :class:`graspgen.data.GraspPoseDataset` does, K grasps are sampled, and their right-hand markers
-(the grasping hand, DESIGN.md §2) are measured against the object's mesh (a
+(the grasping hand, docs/conventions.md) are measured against the object's mesh (a
 :class:`graspgen.geometry.MeshSDF` in the mesh frame; hand points are moved into it). Rows: the
 model and the recorded (ground-truth) grasps; per object and overall.
 
@@ -61,7 +61,7 @@ class EvaluationSettings:
         limit: evaluate only the first ``limit`` test items of each table (quick runs).
         device: where the stages run (``cpu``, ``cuda``, ``cuda:1``, ...).
         progress: tqdm bars over the test items.
-        contact_threshold: metres (3 mm, DESIGN.md §5).
+        contact_threshold: metres (3 mm, docs/metrics.md).
     """
 
     num_samples: int = 4

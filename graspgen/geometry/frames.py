@@ -1,4 +1,4 @@
-"""Body and object frames shared by every module (DESIGN.md §2).
+"""Body and object frames shared by every module (docs/conventions.md).
 
 World is z-up with the floor at z = 0. A *rigid floor transform* here is a rotation about
 z followed by a horizontal translation; it never moves points vertically, so the floor stays

@@ -28,7 +28,7 @@ def as_trimesh(mesh_or_vertices, faces=None) -> trimesh.Trimesh:
 def sample_surface(mesh: trimesh.Trimesh, num_points: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Area-weighted surface samples with the unit normals of their faces.
 
-    The same mesh and seed always give the same points (DESIGN.md §2).
+    The same mesh and seed always give the same points (docs/conventions.md).
 
     Args:
         mesh: a triangle mesh.

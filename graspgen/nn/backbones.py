@@ -1,4 +1,4 @@
-"""The three pretrained backbones that the stages reuse (DESIGN.md §4).
+"""The three pretrained backbones that the stages reuse (docs/conventions.md#reference-settings).
 
 - :class:`MaskedMarkerTransformer` (Generalized Spatial Transformer): markers of one frame
   ``(B, N, 3)``; initialises the GraspPoseVAE decoder's refiner.

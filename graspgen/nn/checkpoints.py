@@ -4,7 +4,7 @@ A pretraining LightningModule (``graspgen.pretrain``) keeps its transferable net
 ``backbone`` attribute, so its checkpoint's ``state_dict`` holds the backbone weights under the
 ``backbone.`` prefix. A stage builds a backbone of the same class and sizes and loads those keys
 with :func:`load_backbone` — from the checkpoint *file*, never by importing the pretraining module
-(DESIGN.md §1). Files are read with ``torch.load(..., weights_only=True)``.
+(docs/architecture.md). Files are read with ``torch.load(..., weights_only=True)``.
 
 Loading is strict: the checkpoint must hold exactly the backbone's keys with the same shapes, so
 a checkpoint of the wrong task, of other sizes or of another marker set fails loudly with a

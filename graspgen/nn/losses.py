@@ -1,7 +1,7 @@
 """Loss functions shared by pretraining and the stages (pure functions + one small module).
 
 Time is always axis 1 of a motion tensor ``(B, T, J, 3)``: velocity and acceleration losses
-difference **along time**, never along xyz (a bug of the reference code, DESIGN.md §7).
+difference **along time**, never along xyz (a bug of the reference code, docs/conventions.md#reference-bugs).
 """
 
 from __future__ import annotations
@@ -165,7 +165,7 @@ def infilling_loss(
     zeta: float = 0.15,
     foot_joints: Sequence[int] = FOOT_JOINTS,
 ) -> InfillingLossTerms:
-    """``α·recon + β·vel + γ·accel + δ·pelvis + ζ·foot`` on pelvis-token clips (DESIGN.md §4).
+    """``α·recon + β·vel + γ·accel + δ·pelvis + ζ·foot`` on pelvis-token clips (docs/conventions.md#reference-settings).
 
     - recon: :func:`weighted_mse` of the tokens with ``token_weights``;
     - vel / accel: the same on first / second differences along time;

@@ -1,7 +1,7 @@
 """Factorised attention for motion tensors ``(B, T, J, C)`` and MotionBERT's dual-stream block.
 
 Spatial attention runs over the ``J`` tokens of one frame, temporal attention over the ``T``
-frames of one token — never over all ``T·J`` tokens at once (DESIGN.md §4).
+frames of one token — never over all ``T·J`` tokens at once (docs/conventions.md#reference-settings).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""graspgen.pretrain — the three generalized pretraining tasks (DESIGN.md §4).
+"""graspgen.pretrain — the three generalized pretraining tasks (docs/conventions.md#reference-settings).
 
 - :class:`MaskedMarkerPretraining`: hidden-marker recovery per frame (``FramesDataModule``);
   backbone :class:`graspgen.nn.MaskedMarkerTransformer` → the GraspPoseVAE decoder.

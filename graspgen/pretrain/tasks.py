@@ -1,4 +1,4 @@
-"""The three generalized pretraining tasks (DESIGN.md §4), one LightningModule each.
+"""The three generalized pretraining tasks (docs/conventions.md#reference-settings), one LightningModule each.
 
 Each keeps its network in ``self.backbone`` so a stage loads it from the checkpoint by the
 ``backbone.`` prefix (:func:`graspgen.nn.checkpoints.load_backbone`).

@@ -1,4 +1,4 @@
-"""The three pipeline stages (DESIGN.md §1, §4), each a LightningModule that trains alone.
+"""The three pipeline stages (docs/architecture.md, docs/conventions.md#reference-settings), each a LightningModule that trains alone.
 
 - :class:`GraspPoseVAE` — object points → whole-body grasp poses (``sample``);
 - :class:`TemporalInfilling` — start and grasp joints → a 61-frame motion (``infill``);

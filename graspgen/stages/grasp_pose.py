@@ -1,4 +1,4 @@
-"""Stage 1, GraspPoseVAE: whole-body grasp poses for an object (DESIGN.md §4).
+"""Stage 1, GraspPoseVAE: whole-body grasp poses for an object (docs/conventions.md#reference-settings).
 
 A Transformer-VAE in the object frame (object centroid at x = y = 0, z kept):
 

@@ -1,4 +1,4 @@
-"""Stage 2, TemporalInfilling: from a start pose and a grasp pose to a 61-frame motion (DESIGN.md §4).
+"""Stage 2, TemporalInfilling: from a start pose and a grasp pose to a 61-frame motion (docs/conventions.md#reference-settings).
 
 The start and end joints are put in the motion canonical frame (start pelvis at x = y = 0,
 start facing +y), linearly interpolated over ``T`` frames, written in the pelvis-token layout

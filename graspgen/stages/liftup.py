@@ -1,4 +1,4 @@
-"""Stage 3, LiftUp: per-frame 22 body joints → the 143 markers (DESIGN.md §4).
+"""Stage 3, LiftUp: per-frame 22 body joints → the 143 markers (docs/conventions.md#reference-settings).
 
 The network is :class:`graspgen.nn.backbones.LiftUpTransformer` (learnable marker queries
 cross-attending to the encoded joints of one frame), optionally initialised from a
@@ -29,7 +29,7 @@ class LiftUp(StageModule):
     (``joints (B, T, 22, 3)``, ``markers (B, T, 143, 3)``).
 
     Loss: weighted MSE ``Σ_i w_i ‖m̂_i − m_i‖² / (3·Σ w)`` with the right-hand markers weighted
-    ``right_hand_weight`` (2 in fine-tuning, DESIGN.md §4). Validation and test also log the
+    ``right_hand_weight`` (2 in fine-tuning, docs/conventions.md#reference-settings). Validation and test also log the
     marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
 
     Args:

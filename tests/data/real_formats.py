@@ -1,4 +1,4 @@
-"""Writers of small files in exactly the real AMASS and GRAB formats (DESIGN.md §3).
+"""Writers of small files in exactly the real AMASS and GRAB formats (docs/conventions.md#dataset-formats).
 
 AMASS: one ``.npz`` of plain arrays per sequence, SMPL+H ("G") or SMPL-X ("N") variant, plus
 motion-less ``shape.npz`` files. GRAB: ``grab/sN/<obj>_<intent>_1.npz`` written like GRAB does,

@@ -6,5 +6,5 @@ trainer:
     class_path: lightning.pytorch.loggers.WandbLogger
     init_args:
       project: graspgen
-      save_dir: lightning_logs
+      save_dir: runs/wandb  # or --trainer.logger.init_args.save_dir <default_root_dir>
       log_model: false
