@@ -49,21 +49,25 @@ def bench_grid() -> None:
         build = time.perf_counter() - t0
         pts = near_surface(mesh, 10_000, 0.02)
         q = torch.tensor(pts, dtype=torch.float32)
-        grid(q)
-        t0 = time.perf_counter()
-        for _ in range(10):
-            d = grid(q)
-        t_grid = (time.perf_counter() - t0) / 10
         exact = MeshSDF.from_trimesh(mesh)
-        t0 = time.perf_counter()
-        ref = exact(q)
-        t_exact = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        trimesh.proximity.signed_distance(mesh, pts)
-        t_tri = time.perf_counter() - t0
+        # all three alike: one warm-up call on 100 points, then the best of 3 full calls
+        t_grid, d = best_of(grid, q)
+        t_exact, ref = best_of(exact, q)
+        t_tri, _ = best_of(lambda p, m=mesh: trimesh.proximity.signed_distance(m, p), pts)
         near = ref.abs() <= 0.02
         err = float((d - ref)[near].abs().max()) * 1000
         print(f"| {name} | {len(mesh.faces)} | {tuple(grid.values.shape)} @ {grid.spacing * 1000:.1f} mm | {build:.2f} | {t_grid * 1000:.2f} | {t_exact * 1000:.0f} | {t_tri * 1000:.0f} | {t_tri / t_grid:.0f}× | {t_exact / t_grid:.0f}× | {err:.3f} |")
+
+
+def best_of(fn, x, repeats: int = 3):
+    """``(best seconds, result)`` of ``repeats`` calls ``fn(x)`` after a warm-up on ``x[:100]``."""
+    fn(x[:100])
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn(x)
+        best = min(best, time.perf_counter() - t0)
+    return best, out
 
 
 def adam_baseline(model, markers: torch.Tensor, steps: int = 300) -> torch.Tensor:

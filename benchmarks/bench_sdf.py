@@ -22,6 +22,7 @@ def near_surface_points(mesh: trimesh.Trimesh, n: int, band: float, seed: int = 
 
 
 def timed(fn, *args, repeats: int = 1, **kwargs) -> tuple[float, object]:
+    """Best of ``repeats`` calls (the measured path and the baseline are timed alike)."""
     best, out = float("inf"), None
     for _ in range(repeats):
         start = time.perf_counter()
@@ -31,6 +32,11 @@ def timed(fn, *args, repeats: int = 1, **kwargs) -> tuple[float, object]:
 
 
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="MeshSDF vs trimesh signed distance")
+    parser.add_argument("--repeats", type=int, default=2, help="best of N for both (trimesh on the dense mesh: ~20-60 s a call)")
+    repeats = parser.parse_args().repeats
     torch.set_num_threads(1)
     from graspgen.data.synthetic.objects import make_object
 
@@ -46,7 +52,7 @@ def main() -> None:
         ).mesh(),
     }
     print(
-        f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}"
+        f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}, best of {repeats} for both"
     )
     print(
         "10,000 points within 5 cm of the surface (surface samples moved along the normal by U(-5, 5) cm)"
@@ -59,9 +65,10 @@ def main() -> None:
         points = near_surface_points(mesh, 10_000, band=0.05)
         query = torch.tensor(points, dtype=torch.float32)
         build, sdf = timed(MeshSDF.from_trimesh, mesh)
-        sdf(query[:100])  # warm-up
-        ours_s, ours = timed(sdf, query, repeats=3)
-        ref_s, ref = timed(trimesh.proximity.signed_distance, mesh, points)
+        sdf(query[:100])  # warm-up, both
+        trimesh.proximity.signed_distance(mesh, points[:100])
+        ours_s, ours = timed(sdf, query, repeats=repeats)
+        ref_s, ref = timed(trimesh.proximity.signed_distance, mesh, points, repeats=repeats)
         err = float(np.abs(ours.numpy() + ref).max())  # trimesh is positive inside
         print(
             f"| {name} | {len(mesh.faces)} | {build:.2f} | {ours_s:.3f} | {ref_s:.2f} "
