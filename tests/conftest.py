@@ -46,6 +46,15 @@ def synthetic_cache_dir(tmp_path_factory) -> str:
     return str(root)
 
 
+@pytest.fixture(scope="session")
+def tiny_bundle(synthetic_cache_dir, tmp_path_factory):
+    """A pipeline bundle of two-step stages on the tiny cache, built once per session (tests only
+    read it; copy it before changing anything)."""
+    from tests.fixtures.stages import build_tiny_bundle
+
+    return build_tiny_bundle(synthetic_cache_dir, tmp_path_factory.mktemp("tiny_bundle"))
+
+
 @pytest.fixture(autouse=True)
 def _seed_and_chdir(tmp_path, monkeypatch):
     """Each test starts seeded, inside its own temp dir (Lightning writes logs to cwd)."""

@@ -86,17 +86,9 @@ def test_the_parser_joins_lines_and_drops_comments(tmp_path):
 # running them
 
 
-@pytest.fixture(scope="module")
-def bundle(synthetic_cache_dir, tmp_path_factory) -> Path:
-    """A pipeline bundle of two-step stages (as tests/cli/test_generate_render.py builds one)."""
-    from graspgen.pipeline import GraspPipeline
-    from tests.fixtures.stages import train_tiny_checkpoints
-
-    root = tmp_path_factory.mktemp("docs_bundle")
-    ckpts = train_tiny_checkpoints(synthetic_cache_dir, root / "ckpt", steps=2)
-    out = root / "bundle"
-    GraspPipeline.from_checkpoints(ckpts["pose"], ckpts["infill"], ckpts["liftup"], Path(synthetic_cache_dir) / "motion").save(out)
-    return out
+@pytest.fixture
+def bundle(tiny_bundle) -> Path:
+    return tiny_bundle
 
 
 @pytest.fixture

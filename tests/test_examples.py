@@ -7,29 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
 import torch
 
 from graspgen.pipeline import GraspMotion
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
-
-
-@pytest.fixture(scope="module")
-def tiny_bundle(synthetic_cache_dir, tmp_path_factory) -> Path:
-    from graspgen.data.regressor import fit_joint_regressor
-    from graspgen.pipeline import GraspPipeline
-    from tests.fixtures.stages import train_tiny_checkpoints
-
-    root = tmp_path_factory.mktemp("examples_bundle")
-    ckpts = train_tiny_checkpoints(synthetic_cache_dir, root / "ckpt", steps=2)
-    regressor = root / "joint_regressor.npy"
-    np.save(regressor, np.asarray(fit_joint_regressor(Path(synthetic_cache_dir) / "motion").weights, dtype=np.float32))
-    bundle = root / "bundle"
-    GraspPipeline.from_checkpoints(ckpts["pose"], ckpts["infill"], ckpts["liftup"], regressor).save(bundle)
-    return bundle
 
 
 def run_example(name: str, *args: str) -> subprocess.CompletedProcess:

@@ -19,23 +19,6 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def tiny_bundle(synthetic_cache_dir, tmp_path_factory) -> Path:
-    """A pipeline bundle of two-step stages and a regressor fitted on the tiny cache (written to a
-    temp dir, not into the shared cache)."""
-    from graspgen.data.regressor import fit_joint_regressor
-    from graspgen.pipeline import GraspPipeline
-    from tests.fixtures.stages import train_tiny_checkpoints
-
-    root = tmp_path_factory.mktemp("generate_bundle")
-    ckpts = train_tiny_checkpoints(synthetic_cache_dir, root / "ckpt", steps=2)
-    regressor = root / "joint_regressor.npy"
-    np.save(regressor, np.asarray(fit_joint_regressor(Path(synthetic_cache_dir) / "motion").weights, dtype=np.float32))
-    bundle = root / "bundle"
-    GraspPipeline.from_checkpoints(ckpts["pose"], ckpts["infill"], ckpts["liftup"], regressor).save(bundle)
-    return bundle
-
-
-@pytest.fixture(scope="module")
 def mug(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("meshes") / "mug.obj"
     trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16).export(path)
