@@ -29,6 +29,8 @@ __all__ = [
     "pelvis_speed",
     "hand_object_distance",
     "body_markers_inside",
+    "non_hand_markers",
+    "proportion_error",
     "check_motion",
 ]
 
@@ -77,14 +79,26 @@ def hand_object_distance(markers: Tensor, points: Tensor, normals: Tensor, marke
     return d.abs().amin(dim=-1)
 
 
-def body_markers_inside(markers: Tensor, points: Tensor, normals: Tensor, margin: float = 0.005, marker_set: str = "f15_p22") -> Tensor:
-    """``(B, 143, 3)`` → ``(B,)`` int: markers other than the hands' (fingers, palm, hand
-    groups) that lie more than ``margin`` inside the object."""
+def non_hand_markers(marker_set: str = "f15_p22") -> Tensor:
+    """``(N,)`` bool: the markers that are not on a hand (fingers, palm and hand groups)."""
     ms = load_marker_set(marker_set)
-    hands = torch.cat([ms.groups["fingers"], ms.groups["palm"], ms.groups["hand"]])
     keep = torch.ones(len(ms), dtype=torch.bool)
-    keep[hands] = False
-    body = markers[:, keep.to(markers.device)]
+    keep[torch.cat([ms.groups["fingers"], ms.groups["palm"], ms.groups["hand"]])] = False
+    return keep
+
+
+def proportion_error(joints: Tensor, reference: BodyReference) -> tuple[Tensor, Tensor]:
+    """``(..., 22, 3)`` → ``(largest bone_length_deviation (...), relative shoulder-width
+    deviation (...))`` against ``reference``."""
+    ref_bones = torch.tensor(reference.bone_lengths, dtype=joints.dtype, device=joints.device)
+    bones = bone_length_deviation(bone_lengths(joints), ref_bones).amax(dim=-1)
+    return bones, (shoulder_width(joints) / reference.shoulder_width - 1).abs()
+
+
+def body_markers_inside(markers: Tensor, points: Tensor, normals: Tensor, margin: float = 0.005, marker_set: str = "f15_p22") -> Tensor:
+    """``(B, 143, 3)`` → ``(B,)`` int: markers other than the hands' (:func:`non_hand_markers`)
+    that lie more than ``margin`` inside the object."""
+    body = markers[:, non_hand_markers(marker_set).to(markers.device)]
     d = marker_to_object_distance(body, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
     return (d < -margin).sum(dim=-1)
 
@@ -220,10 +234,8 @@ def check_motion(
     t = thresholds or PlausibilityThresholds()
     if joints.dim() != 4 or joints.shape[-2:] != (NUM_JOINTS, 3):
         raise ValueError(f"joints must be (K, T, {NUM_JOINTS}, 3), got {tuple(joints.shape)}")
-    dtype = joints.dtype
-    ref_bones = torch.tensor(reference.bone_lengths, dtype=dtype, device=joints.device)
-    bones = bone_length_deviation(bone_lengths(joints), ref_bones).amax(dim=(-1, -2))  # (K,)
-    shoulders = (shoulder_width(joints[:, -1]) / reference.shoulder_width - 1).abs()
+    bones = proportion_error(joints, reference)[0].amax(dim=-1)  # (K,) worst frame
+    shoulders = proportion_error(joints[:, -1], reference)[1]  # at the grasp
     feet_start, feet_end = foot_height(markers[:, 0]), foot_height(markers[:, -1])
     speed = pelvis_speed(joints, fps).amax(dim=-1) if joints.shape[1] > 1 else torch.zeros(len(joints))
     points, normals = object_points.to(markers), object_normals.to(markers)

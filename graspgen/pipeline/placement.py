@@ -14,10 +14,9 @@ from graspgen.geometry.rotations import rotation_about_z
 from graspgen.geometry.surface import marker_to_object_distance
 from graspgen.metrics.plausibility import (
     BodyReference,
-    bone_length_deviation,
-    bone_lengths,
     foot_height,
-    shoulder_width,
+    non_hand_markers,
+    proportion_error,
 )
 
 __all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "standing_pose"]
@@ -98,16 +97,10 @@ def grasp_scores(
     hand = d[:, ms.right_hand].abs()
     hand_gap = hand.topk(min(3, hand.shape[1]), dim=1, largest=False).values.mean(dim=1)
     penetration = (-d).clamp_min(0).sum(dim=1)
-    non_hand = torch.ones(len(ms), dtype=torch.bool)
-    non_hand[torch.cat([ms.groups["fingers"], ms.groups["palm"], ms.groups["hand"]])] = False
-    body_inside = (d[:, non_hand.to(d.device)] < -0.005).sum(dim=1).to(markers.dtype)
+    body_inside = (d[:, non_hand_markers(marker_set).to(d.device)] < -0.005).sum(dim=1).to(markers.dtype)
     foot_gap = (foot_height(markers, marker_set) - reference.foot_height).abs()
     below_floor = (markers[..., 2] < -0.01).sum(dim=1).to(markers.dtype)
-    ref_bones = torch.tensor(reference.bone_lengths, dtype=joints.dtype, device=joints.device)
-    proportions = torch.maximum(
-        bone_length_deviation(bone_lengths(joints), ref_bones).amax(dim=-1),
-        (shoulder_width(joints) / reference.shoulder_width - 1).abs(),
-    )
+    proportions = torch.maximum(*proportion_error(joints, reference))
     terms = {
         "hand_gap": hand_gap,
         "penetration": penetration,
