@@ -9,7 +9,7 @@ PYTEST_ARGS ?=
 # Tests and demos keep their caches out of $HOME and never reach the network.
 export WANDB_MODE ?= disabled
 
-.PHONY: install demo test test-slow test-all bench lint clean
+.PHONY: install demo ablation test test-slow test-all bench lint clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ install: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/graspgen demo --out demo_out
+
+ablation: $(STAMP)
+	$(VENV)/bin/graspgen ablate --out ablation
 
 test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS)
@@ -41,4 +44,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check graspgen tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache
+	rm -rf $(VENV) demo_out ablation .pytest_cache

@@ -38,7 +38,8 @@ class DemoSettings:
         size: synthetic data size (``tiny`` for a smoke run, ``small`` for the demo).
         pose_steps, infill_steps, liftup_steps: optimiser steps per stage.
         batch_size: training batch size.
-        num_samples: K motions generated per test clip.
+        num_samples: K motions generated (and rendered) per test clip.
+        eval_num_samples: K of the evaluation's learned rows (the paper's best-of-10 protocol).
         num_clips: test clips (objects) to generate and render motions for.
         eval_limit: test items per table in the evaluation (``None``: the whole test split).
         video: also write an MP4 of the first motion.
@@ -50,6 +51,7 @@ class DemoSettings:
     liftup_steps: int = 2400
     batch_size: int = 16
     num_samples: int = 4
+    eval_num_samples: int = 10
     num_clips: int = 2
     eval_limit: int | None = 6
     video: bool = True
@@ -134,7 +136,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         "grasp_pose", GraspPoseVAE,
         # Small and quick; a low KL weight and a heavy marker term keep the samples body-shaped in a
         # short run (the small grasp split is 8 steps an epoch: the schedule is in epochs).
-        lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(64, 16),
+        lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(64, 16), attention_points=128,
                              object_neighbors=16, marker_weight=10.0, kl_max=0.005, kl_anneal_epochs=40, lr=2e-3,
                              lr_milestones=(45, 60), lr_gamma=0.3),
         GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress,
@@ -167,7 +169,7 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         EvaluationInputs(
             data=str(data), out=str(out / "eval"),
             pose_ckpt=str(ckpts / "grasp_pose.ckpt"), infill_ckpt=str(ckpts / "infilling.ckpt"), liftup_ckpt=str(ckpts / "liftup.ckpt"),
-            settings=EvaluationSettings(num_samples=s.num_samples, seed=seed, limit=s.eval_limit, device=_device(), progress=progress),
+            settings=EvaluationSettings(num_samples=s.eval_num_samples, seed=seed, limit=s.eval_limit, device=_device(), progress=progress),
         )
     )  # fmt: skip
     print((out / "eval" / "results.md").read_text())

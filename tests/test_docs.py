@@ -25,12 +25,15 @@ DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 SKIPPED: list[tuple[str, str]] = [
     (r"^make demo$", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
     (r"^make test$", "runs this test suite"),
+    (r"^make ablation$", "the whole pretraining ablation (≤ 60 min); tests/ablation runs it at --size tiny"),
+    (r"^graspgen ablate( |$)", "the pretraining ablation (minutes to an hour); tests/ablation runs `graspgen ablate --size tiny` end to end"),
     (r"^pip install ", "installs packages (network)"),
     (r"^graspgen demo ", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
     (r"^graspgen preprocess (amass|grab) ", "needs the licensed AMASS / GRAB and SMPL-X files; tests/data runs the preprocessors on files written in their formats"),
     (r"^graspgen fit-body .*--smplx-dir", "needs the licensed SMPL-X model files; tests/fitting fits a test model in their layout"),
     (r"^graspgen evaluate .*--data cache/grab ", "needs a GRAB cache (licensed); README's evaluate runs the same tool on the synthetic cache"),
     (r"^graspgen fit --config examples/configs/\S+_amass\.yaml", "needs an AMASS cache (licensed) and 4 GPUs"),
+    (r"^(\.venv/bin/)?python benchmarks/bench_configs\.py", "times every synthetic config (≈ 20 min on a 2-core CPU); tests/stages/test_config_costs.py checks the configs' cost lines"),
     (r"^torchrun ", "launches 2 processes; tests/cli/test_main.py::test_single_command_ddp_launches_both_ranks runs DDP"),
 ]
 
@@ -157,7 +160,8 @@ def test_pipeline_doc_commands_run(bundle, workdir):
 
 def test_stages_and_bodies_doc_commands_run(bundle, workdir):
     ran = _run_file("docs/stages.md", bundle, workdir)
-    assert len(ran) == 4
+    assert len(ran) == 6  # incl. a CPU-sized twin's pretraining then its fine-tuning
+    assert (workdir / "runs" / "pretrain_liftup_synthetic_cpu" / "checkpoints" / "last.ckpt").is_file()
     assert (workdir / "runs" / "stage_infilling_synthetic" / "lightning_logs").is_dir()  # logs under default_root_dir
     assert not (workdir / "lightning_logs").exists()
     assert len(_run_file("docs/bodies.md", bundle, workdir)) == 1

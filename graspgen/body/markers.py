@@ -16,7 +16,12 @@ from importlib import resources
 import torch
 from torch import Tensor
 
-__all__ = ["MarkerSet", "load_marker_set", "MARKER_SETS", "BODY_PARTS"]
+from graspgen.geometry.frames import FloorTransform, body_frame
+
+__all__ = ["MarkerSet", "load_marker_set", "marker_body_frame", "MARKER_SETS", "BODY_PARTS", "WAIST_MARKERS"]
+
+# The waist ring (front/back, left/right/middle): the pelvis of a marker-only body.
+WAIST_MARKERS = {"left": ("LFWT", "LBWT"), "right": ("RFWT", "RBWT"), "middle": ("MFWT", "MBWT")}
 
 # Which JSON groups each marker set takes, in file order.
 MARKER_SETS: dict[str, tuple[str, ...]] = {
@@ -101,6 +106,32 @@ class MarkerSet:
     @property
     def toes(self) -> Tensor:
         return self.groups["toes"]
+
+
+def marker_body_frame(markers: Tensor, marker_set: MarkerSet | str = "f15_p22", differentiable: bool = False) -> FloorTransform:
+    """The body-canonical frame of marker-only bodies: the centre of the six waist markers at
+    x = y = 0 (z kept), facing +y (the left → right waist direction turned onto +x).
+
+    The marker-set counterpart of :func:`graspgen.geometry.canonicalize_motion` (pelvis and hip
+    joints): masked-marker pretraining and the grasp VAE's refiner both see markers in this
+    frame, so a pretrained refiner is used in the frame it was trained in.
+
+    Args:
+        markers: ``(B, N, 3)``.
+        marker_set: the set the markers follow (its name or a :class:`MarkerSet`).
+        differentiable: keep the gradient to ``markers`` (a model that predicts the markers
+            learns where its body frame is); by default the frame is a data normalisation.
+
+    Returns:
+        The :class:`~graspgen.geometry.FloorTransform` world → body frame.
+    """
+    ms = load_marker_set(marker_set) if isinstance(marker_set, str) else marker_set
+    if markers.dim() != 3 or markers.shape[1:] != (len(ms), 3):
+        raise ValueError(f"markers must be (B, {len(ms)}, 3) for marker set {ms.name!r}, got {tuple(markers.shape)}")
+    with torch.set_grad_enabled(differentiable and torch.is_grad_enabled()):
+        side = {k: markers[:, [ms.index(n) for n in names]].mean(dim=1) for k, names in WAIST_MARKERS.items()}
+        origin = (side["left"] + side["right"] + side["middle"]) / 3  # the six markers' mean
+        return body_frame(origin, side["left"], side["right"])
 
 
 def _indices(values) -> Tensor:

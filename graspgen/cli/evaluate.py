@@ -17,12 +17,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--liftup-ckpt", default=None, help="LiftUp checkpoint")
     parser.add_argument("--data", required=True, help="cache root holding grasp_pose/ and grasp_motion/ (docs/cache-format.md)")
     parser.add_argument("--out", required=True, help="output folder for results.json and results.md")
-    parser.add_argument("--num-samples", type=int, default=4, help="K grasps sampled per condition (default 4)")
+    parser.add_argument(
+        "--num-samples", type=int, default=10,
+        help="K grasps sampled per condition (default 10: the pipeline rows report the min-ADE over K, as SAGA's best of 10)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch-size", type=int, default=8, help="conditions per forward pass")
     parser.add_argument("--limit", type=int, default=None, help="only the first N test items of each table (quick runs)")
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     parser.add_argument("--regressor", default=None, help="joint_regressor.npy (or its folder) for the pipeline rows; default: the cache's, else fitted in memory")
+    parser.add_argument(
+        "--vae-train-splits", default="train",
+        help="comma-separated grasp_pose splits the VAE was trained on (default train); test clips whose end grasp "
+        "is in them are left out of the pipeline rows",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -40,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         settings = EvaluationSettings(
             num_samples=args.num_samples, seed=args.seed, batch_size=args.batch_size, limit=args.limit,
             device=args.device, progress=not args.no_progress,
+            vae_train_splits=tuple(x.strip() for x in args.vae_train_splits.split(",") if x.strip()),
         )  # fmt: skip
         results = run_evaluation(
             EvaluationInputs(

@@ -11,8 +11,18 @@ import argparse
 import os
 import sys
 
-from graspgen.data.amass import AMASS_VAL_DATASETS, GRAB_TEST_SUBJECTS
-from graspgen.data.grab import GRAB_MOTION_TEST_SUBJECTS, GRAB_TEST_OBJECTS, GRAB_VAL_OBJECTS
+from graspgen.data.amass import (
+    AMASS_PAPER_TRAIN_DATASETS,
+    AMASS_PRESETS,
+    AMASS_VAL_DATASETS,
+    GRAB_TEST_SUBJECTS,
+)
+from graspgen.data.grab import (
+    GRAB_MOTION_TEST_SUBJECTS,
+    GRAB_MOTION_VAL_SUBJECTS,
+    GRAB_TEST_OBJECTS,
+    GRAB_VAL_OBJECTS,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,12 +36,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-regressor", action="store_true", help="do not fit the marker-to-joint regressor")
     amass = parser.add_argument_group("AMASS")
     amass.add_argument("--val-datasets", nargs="*", default=list(AMASS_VAL_DATASETS), help="AMASS sub-datasets of the val split (default: %(default)s)")
-    amass.add_argument("--include-grab-test-subjects", action="store_true", help=f"keep AMASS's copy of GRAB subjects {'/'.join(GRAB_TEST_SUBJECTS)} (excluded by default)")
+    amass.add_argument(
+        "--amass-preset", choices=AMASS_PRESETS, default="paper",
+        help=f"'paper': train on {', '.join(AMASS_PAPER_TRAIN_DATASETS)} and skip the other non-val sub-datasets; 'all': every non-val sub-dataset trains (default: %(default)s)",
+    )  # fmt: skip
+    amass.add_argument(
+        "--include-grab", action="store_true",
+        help=f"admit AMASS's copy of GRAB (excluded by default: it holds the grasp test objects); its subjects {'/'.join(GRAB_TEST_SUBJECTS)} are never admitted",
+    )  # fmt: skip
     grab = parser.add_argument_group("GRAB")
     grab.add_argument("--grasp-stride", type=int, default=4, help="keep every n-th 120 fps grasp frame (default: %(default)s)")
     grab.add_argument("--lift-threshold", type=float, default=0.005, help="metres the object must rise to count as lifted (default: %(default)s)")
     grab.add_argument("--test-subjects", nargs="*", default=list(GRAB_MOTION_TEST_SUBJECTS), help="motion test subjects (default: %(default)s)")
-    grab.add_argument("--val-subjects", nargs="*", default=[], help="motion val subjects held out of training, e.g. s8 (default: none, as in the paper; validation then uses the test subjects)")
+    grab.add_argument(
+        "--val-subjects", nargs="*", default=list(GRAB_MOTION_VAL_SUBJECTS),
+        help="motion val subjects held out of training (default: %(default)s; their clips of a test object go to train; "
+        "pass the flag alone for none, then the DataModules carve val out of train)",
+    )  # fmt: skip
     grab.add_argument("--test-objects", nargs="*", default=list(GRAB_TEST_OBJECTS), help="grasp-pose test objects (default: %(default)s)")
     grab.add_argument("--val-objects", nargs="*", default=list(GRAB_VAL_OBJECTS), help="grasp-pose val objects (default: %(default)s)")
 
@@ -52,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dataset == "amass":
         summary = preprocess_amass(
             args.src, args.smplx_dir, args.out, val_datasets=tuple(args.val_datasets),
-            exclude_grab_subjects=() if args.include_grab_test_subjects else GRAB_TEST_SUBJECTS, **common,
+            preset=args.amass_preset, include_grab=args.include_grab, **common,
         )  # fmt: skip
     else:
         summary = preprocess_grab(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 TOOLS: dict[str, tuple[str, str]] = {
     "demo": ("graspgen.cli.demo", "run the end-to-end demo on the built-in synthetic data"),
+    "ablate": ("graspgen.cli.ablate", "the generalized-pretraining ablation on the synthetic data: scratch vs pretrained per stage (results.md)"),
     "generate": ("graspgen.cli.generate", "K grasping motions towards an object mesh from a start pose (motion.npz + pictures)"),
     "render": ("graspgen.cli.render", "a picture (.png) or video (.gif/.mp4) of one sample of a motion file"),
     "evaluate": ("graspgen.cli.evaluate", "the paper's grasp-pose and motion tables, with baselines, on a test split"),

@@ -1,4 +1,6 @@
 # Generalized LiftUp Transformer: 22 joints -> 143 markers per frame, right hand x3 (initialises LiftUp).
+# Cost: ~1.7 s/step on a 2-core CPU (batch 256), the model of pretrain_liftup_synthetic.yaml (steps per epoch depend on the data); reference size for a GPU
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 #   graspgen fit --config examples/configs/pretrain_liftup_amass.yaml
 #   graspgen test --config examples/configs/pretrain_liftup_amass.yaml --ckpt_path runs/pretrain_liftup_amass/checkpoints/last.ckpt
 # Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].

@@ -1,4 +1,6 @@
 # Generalized Spatial Transformer: recover 15 % hidden markers per frame (initialises the GraspPoseVAE decoder).
+# Cost: ~1.9 s/step on a 2-core CPU (batch 256), the model of pretrain_masked_marker_synthetic.yaml (steps per epoch depend on the data); reference size for a GPU
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 #   graspgen fit --config examples/configs/pretrain_masked_marker_amass.yaml
 #   graspgen test --config examples/configs/pretrain_masked_marker_amass.yaml --ckpt_path runs/pretrain_masked_marker_amass/checkpoints/last.ckpt
 # Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].

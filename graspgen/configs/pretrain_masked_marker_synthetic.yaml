@@ -1,4 +1,6 @@
 # Generalized Spatial Transformer: recover 15 % hidden markers per frame (initialises the GraspPoseVAE decoder).
+# Cost: ~1.9 s/step on a 2-core CPU (batch 256) × 30 epochs × 22 steps (small build) ≈ 21 min (medium build ≈ 3.5 h); reference size for a GPU — on a laptop use pretrain_masked_marker_synthetic_cpu.yaml
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 #   graspgen fit --config examples/configs/pretrain_masked_marker_synthetic.yaml
 #   graspgen test --config examples/configs/pretrain_masked_marker_synthetic.yaml --ckpt_path runs/pretrain_masked_marker_synthetic/checkpoints/last.ckpt
 # Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].

@@ -1,4 +1,6 @@
 # Generalized Spatio-Temporal Transformer (DSTformer): denoise / fill masked frames of 61-frame clips (initialises TemporalInfilling).
+# Cost: ~88 s/step on a 2-core CPU (batch 64), the model of pretrain_motion_denoising_synthetic.yaml (steps per epoch depend on the data); reference size for a GPU
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 #   graspgen fit --config examples/configs/pretrain_motion_denoising_amass.yaml
 #   graspgen test --config examples/configs/pretrain_motion_denoising_amass.yaml --ckpt_path runs/pretrain_motion_denoising_amass/checkpoints/last.ckpt
 # Several GPUs / nodes: add --trainer.strategy ddp --trainer.devices N [--trainer.num_nodes M].

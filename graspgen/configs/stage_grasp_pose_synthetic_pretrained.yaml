@@ -1,4 +1,6 @@
 # GraspPoseVAE: object points -> whole-body grasp poses (markers + contacts).
+# Cost: ~26 s/step on a 2-core CPU (batch 64) × 100 epochs × 2 steps (small build) ≈ 86 min (medium build ≈ 8.6 h); reference size for a GPU — on a laptop use stage_grasp_pose_synthetic_pretrained_cpu.yaml
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
 #   another location: --data.init_args.cache_dir <root>
 # Starts from the masked_marker pretraining backbone (synthetic); run that first:

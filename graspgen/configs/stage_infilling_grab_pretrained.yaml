@@ -1,4 +1,6 @@
 # TemporalInfilling: start + grasp joints -> a 61-frame motion (refined linear interpolation).
+# Cost: ~88 s/step on a 2-core CPU (batch 64), the model of stage_infilling_synthetic_pretrained.yaml (steps per epoch depend on the data); reference size for a GPU
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the GRAB caches of `graspgen preprocess grab` (docs/data.md) at `cache/grab`;
 #   another location: --data.init_args.cache_dir <root>
 # Starts from the motion_denoising pretraining backbone (amass); run that first:
@@ -38,9 +40,9 @@ model:
     leg_weight: 2.0
     lr: 3.0e-5
     weight_decay: 1.0e-4
-    # MotionDenoisingPretraining's backbone is not residual (it outputs clean clips); from
-    # scratch a residual backbone with a zeroed output layer starts at the linear interpolation.
-    backbone_residual: false
+    # Residual, like the pretraining backbone (only the initialisation differs): from scratch
+    # its zeroed output layer starts at the linear interpolation.
+    backbone_residual: true
     backbone_ckpt: runs/pretrain_motion_denoising_amass/checkpoints/last.ckpt
     freeze_backbone: false
 data:

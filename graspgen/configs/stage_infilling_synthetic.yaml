@@ -1,4 +1,6 @@
 # TemporalInfilling: start + grasp joints -> a 61-frame motion (refined linear interpolation).
+# Cost: ~88 s/step on a 2-core CPU (batch 64) × 50 epochs × 3 steps (small build) ≈ 3.7 h (medium build ≈ 22 h); reference size for a GPU — on a laptop use stage_infilling_synthetic_cpu.yaml
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
 #   another location: --data.init_args.cache_dir <root>
 # From scratch (randomly initialised backbone).
@@ -36,8 +38,8 @@ model:
     leg_weight: 2.0
     lr: 3.0e-4
     weight_decay: 1.0e-4
-    # MotionDenoisingPretraining's backbone is not residual (it outputs clean clips); from
-    # scratch a residual backbone with a zeroed output layer starts at the linear interpolation.
+    # Residual, like the pretraining backbone (only the initialisation differs): from scratch
+    # its zeroed output layer starts at the linear interpolation.
     backbone_residual: true
 data:
   class_path: graspgen.data.GraspMotionDataModule

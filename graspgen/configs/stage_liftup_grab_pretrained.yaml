@@ -1,4 +1,6 @@
 # LiftUp: per-frame 22 joints -> 143 markers (right-hand markers x2).
+# Cost: ~1 s/step on a 2-core CPU (batch 256), the model of stage_liftup_synthetic_pretrained.yaml (steps per epoch depend on the data); reference size for a GPU
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the GRAB caches of `graspgen preprocess grab` (docs/data.md) at `cache/grab`;
 #   another location: --data.init_args.cache_dir <root>
 # Starts from the liftup pretraining backbone (amass); run that first:

@@ -1,4 +1,6 @@
 # LiftUp: per-frame 22 joints -> 143 markers (right-hand markers x2).
+# Cost: ~1 s/step on a 2-core CPU (batch 256) × 30 epochs × 17 steps (small build) ≈ 9 min (medium build ≈ 53 min); reference size for a GPU — on a laptop use stage_liftup_synthetic_cpu.yaml
+#   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the built-in synthetic approach clips (a stand-in for demos and tests, not GRAB) at `cache/synthetic/grasp_motion`,
 #   like GRAB, whose cache holds grasp_motion/ only (pretraining uses the general motion/ cache);
 #   another location: --data.init_args.cache_dir <root>

@@ -38,11 +38,26 @@ __all__ = [
     "pose_markers",
     "normalise_gender",
     "AMASS_VAL_DATASETS",
+    "AMASS_PAPER_TRAIN_DATASETS",
+    "AMASS_PRESETS",
+    "AMASS_SUB_DATASETS",
     "GRAB_TEST_SUBJECTS",
     "amass_split",
+    "amass_split_reason",
 ]
 
 AMASS_VAL_DATASETS = ("HUMAN4D", "KIT")
+# The paper's pretraining subset (docs/conventions.md#splits): these train, AMASS_VAL_DATASETS validate.
+AMASS_PAPER_TRAIN_DATASETS = ("HumanEva", "ACCAD", "CMU", "DanceDB", "Eyes_Japan_Dataset")
+# "paper": only the paper's sub-datasets; "all": every sub-dataset (the val ones validate).
+AMASS_PRESETS = ("paper", "all")
+# AMASS's sub-dataset folders (as its archives unpack), used to find the sub-dataset among a path's folders.
+AMASS_SUB_DATASETS = (
+    "ACCAD", "BMLhandball", "BMLmovi", "BMLrub", "BioMotionLab_NTroje", "CMU", "CNRS", "DanceDB", "DFaust", "DFaust_67",
+    "EKUT", "Eyes_Japan_Dataset", "GRAB", "HDM05", "MPI_HDM05", "HUMAN4D", "HumanEva", "KIT", "MoSh", "MPI_mosh",
+    "PosePrior", "MPI_Limits", "SFU", "SOMA", "SSM", "SSM_synced", "TCDHands", "TCD_handMocap", "TotalCapture",
+    "Transitions", "Transitions_mocap", "WEIZMANN",
+)  # fmt: skip
 GRAB_TEST_SUBJECTS = ("s9", "s10")
 NUM_BETAS = 10  # betas kept of SMPL+H files (and the least any file gives)
 SMPLX_NUM_VERTICES = 10475
@@ -332,18 +347,76 @@ def pose_markers(model, params: SMPLXParams, chunk: int = 1024) -> tuple[np.ndar
     return np.concatenate(markers).astype(np.float32), np.concatenate(joints).astype(np.float32)
 
 
-def amass_split(relative_path: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> str | None:
+def _dataset_key(name: str) -> str:
+    """A sub-dataset folder name for matching: lower case, letters and digits only, so ``"HumanEva"``,
+    ``"HUMANEVA"``, ``"Eyes_Japan_Dataset"`` and ``"eyes-japan-dataset"`` compare equal."""
+    return "".join(c for c in name.lower() if c.isalnum())
+
+
+def amass_split_reason(
+    relative_path: str,
+    val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS,
+    exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS,
+    preset: str = "paper",
+    include_grab: bool = False,
+) -> tuple[str | None, str | None]:
+    """``(split, reason)`` of an AMASS file; see :func:`amass_split`. ``reason`` says why a file
+    is excluded (``split`` ``None``), else it is ``None``.
+
+    Raises:
+        ValueError: an unknown ``preset``.
+    """
+    if preset not in AMASS_PRESETS:
+        raise ValueError(f"unknown AMASS preset {preset!r}; expected one of {AMASS_PRESETS}")
+    folders = list(Path(relative_path).parts[:-1])
+    keys = [_dataset_key(f) for f in folders]
+    val = {_dataset_key(d) for d in val_datasets}
+    paper = {_dataset_key(d) for d in AMASS_PAPER_TRAIN_DATASETS}
+    known = {_dataset_key(d) for d in AMASS_SUB_DATASETS} | val | paper
+    # The sub-dataset is the first folder with a known name (a --src one level up, "SMPL-X N/KIT/...",
+    # still splits right); without one, the first folder.
+    at = next((i for i, k in enumerate(keys) if k in known), 0)
+    dataset = keys[at] if keys else ""
+    name = folders[at] if folders else relative_path
+    if dataset == "grab":
+        excluded = {s.lower() for s in (*exclude_grab_subjects, *GRAB_TEST_SUBJECTS)}
+        subject = folders[at + 1].lower() if at + 1 < len(folders) else ""
+        if subject in excluded:
+            return None, f"AMASS copy of a GRAB test subject ({'/'.join(GRAB_TEST_SUBJECTS)}), excluded from pretraining"
+        if not include_grab:
+            return None, "AMASS copy of GRAB, excluded from pretraining by default (it holds the held-out grasp test objects; --include-grab admits subjects other than s9/s10)"
+        return "train", None
+    if dataset in val:
+        return "val", None
+    if preset == "all" or dataset in paper:
+        return "train", None
+    return None, (
+        f"sub-dataset {name!r} is not in the AMASS preset 'paper' (train: {', '.join(AMASS_PAPER_TRAIN_DATASETS)}; "
+        f"val: {', '.join(val_datasets)}); --amass-preset all trains on every sub-dataset"
+    )
+
+
+def amass_split(
+    relative_path: str,
+    val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS,
+    exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS,
+    preset: str = "paper",
+    include_grab: bool = False,
+) -> str | None:
     """Split of an AMASS file from its path relative to the folder given as ``--src``.
 
-    The sub-dataset is found among the path's folders, not only the first one, so a root one
-    level up (``SMPL-X N/KIT/...``) still splits right. Returns ``None`` (excluded) for AMASS's
-    copy of GRAB's test subjects (``.../GRAB/s9/...``), ``"val"`` for the ``val_datasets``
-    (case-insensitive), ``"train"`` otherwise.
+    The sub-dataset is the first of the path's folders with a known AMASS sub-dataset name
+    (:data:`AMASS_SUB_DATASETS`, the ``val_datasets`` and the paper's; compared case-insensitively
+    and ignoring ``_``/``-``/spaces), not only the first folder, so a root one level up
+    (``SMPL-X N/KIT/...``) still splits right. Returns ``"val"`` for the ``val_datasets``
+    (HUMAN4D, KIT) and, by ``preset``:
+
+    * ``"paper"`` (default): ``"train"`` for :data:`AMASS_PAPER_TRAIN_DATASETS` (HumanEva, ACCAD,
+      CMU, DanceDB, Eyes_Japan_Dataset), ``None`` (skipped) for every other sub-dataset;
+    * ``"all"``: ``"train"`` for every other sub-dataset.
+
+    AMASS's own copy of GRAB (``.../GRAB/<subject>/...``) is ``None`` in both presets: it holds
+    the held-out grasp test objects. ``include_grab`` admits its subjects (as train) except
+    ``exclude_grab_subjects`` and GRAB's test subjects s9/s10, which are never admitted.
     """
-    folders = [p.lower() for p in Path(relative_path).parts[:-1]]
-    excluded = {s.lower() for s in exclude_grab_subjects}
-    for i, folder in enumerate(folders[:-1]):
-        if folder == "grab" and folders[i + 1] in excluded:
-            return None
-    val = {d.lower() for d in val_datasets}
-    return "val" if any(f in val for f in folders) else "train"
+    return amass_split_reason(relative_path, val_datasets, exclude_grab_subjects, preset, include_grab)[0]

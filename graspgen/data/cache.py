@@ -73,7 +73,10 @@ NUM_JOINTS = 22
 NUM_OBJECT_POINTS = 2048
 MOTION_KINDS = ("motion", "grasp_motion")
 KINDS = ("motion", "grasp_motion", "grasp_pose")
-SPLITS = ("train", "val", "test")
+# "holdout": written but selected by no default split (e.g. a train object's grasp by a motion-test
+# subject, which is the end grasp of a test clip: kept out of the grasp VAE's training data).
+HOLDOUT_SPLIT = "holdout"
+SPLITS = ("train", "val", "test", HOLDOUT_SPLIT)
 # Markers whose motion labels the contact of joints 7, 8, 10, 11 (left/right ankle, left/right foot).
 FOOT_CONTACT_MARKERS = ("LHEL", "RHEL", "LTOE", "RTOE")
 _HEADER_BYTES = 256  # fixed .npy header size, so the header can be rewritten in place

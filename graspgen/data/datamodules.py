@@ -10,9 +10,12 @@ with one fancy index into its memory map (no per-sample Python loop, no per-samp
 
 Splits come from the ``split`` field the preprocessor wrote per sequence / grasp (docs/conventions.md#dataset-formats:
 GRAB motion s1–s8 train / s9–s10 test; AMASS train / val sub-datasets; grasp poses hold out
-objects) and are selected with ``train_splits``, ``val_splits``, ``test_splits``. When the
-``val_splits`` select nothing (GRAB motion has no val subjects), validation uses ``test_splits``
-and logs that it does.
+objects; ``"holdout"`` grasps, a train object's grasps by a test subject, are selected by no
+default) and are selected with ``train_splits``, ``val_splits``, ``test_splits``. Validation never
+uses the test splits: when the ``val_splits`` select nothing, a seeded 10 % (at least one) of the
+train sequences (whole sequences, so no sequence is on both sides; for grasp poses whole source
+sequences of grasps) is carved out of train for validation, with a warning. ``train_fraction``
+keeps a seeded random fraction of the train split (data-efficiency experiments).
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ __all__ = [
     "GraspMotionDataset",
     "resolve_cache_dir",
     "clip_window_starts",
+    "object_sample_orders",
 ]
 
 
@@ -267,7 +271,16 @@ class GraspPoseDataset(_BatchedDataset):
     Batch: ``markers (B, 143, 3)``, ``marker_contact (B, 143)`` float, ``object_points (B, P, 3)``,
     ``object_normals (B, P, 3)``, ``object_contact (B, P)`` float, ``object_height (B,)`` (centroid z),
     ``object_id (B,)`` int64, ``frame_yaw (B,)`` and ``frame_translation (B, 3)`` (the
-    :class:`~graspgen.geometry.FloorTransform` from world to this frame).
+    :class:`~graspgen.geometry.FloorTransform` from world to this frame), and with
+    ``sample_order_length`` S > 0 ``object_sample_order (B, S)`` int64: the farthest-point-sampling
+    order of the object's points (indices into P), computed once per object when the dataset is
+    made (:func:`object_sample_orders`); FPS depends only on distances, so it is the order of the
+    posed, framed points too.
+
+    Args:
+        sample_order_length: S (0: no ``object_sample_order`` key).
+        sample_orders: ``(O, S)`` precomputed orders (e.g. shared by the train/val/test datasets of
+            one DataModule); computed from the cache when ``None``.
     """
 
     def __init__(
@@ -278,13 +291,26 @@ class GraspPoseDataset(_BatchedDataset):
         yaw_augmentation: bool = True,
         frame: str = "approach",
         approach_jitter: float = 10.0,
+        sample_order_length: int = 512,
+        sample_orders: np.ndarray | None = None,
     ) -> None:
         super().__init__(cache_path, index, train)
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
+        if sample_order_length < 0:
+            raise ValueError(f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}")
         self.yaw_augmentation = yaw_augmentation
         self.frame = frame
         self.approach_jitter = float(approach_jitter)
+        self.sample_order_length = int(sample_order_length)
+        self.sample_orders: np.ndarray | None = None
+        if self.sample_order_length > 0:
+            if sample_orders is None:
+                sample_orders = object_sample_orders(GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length)
+            sample_orders = np.asarray(sample_orders, dtype=np.int64)
+            if sample_orders.ndim != 2:
+                raise ValueError(f"sample_orders must have shape (O, S), got {sample_orders.shape}")
+            self.sample_orders = sample_orders
 
     def _open(self) -> GraspPoseCache:
         return GraspPoseCache.open(self.cache_path)
@@ -324,14 +350,75 @@ class GraspPoseDataset(_BatchedDataset):
             "object_id": _t(oid),
             "frame_yaw": frame.yaw,
             "frame_translation": frame.translation,
+            **({"object_sample_order": _t(self.sample_orders[oid])} if self.sample_orders is not None else {}),
         }
+
+
+def object_sample_orders(object_points: np.ndarray, num_samples: int) -> np.ndarray:
+    """Farthest-point-sampling order of every object's points, once per object.
+
+    Args:
+        object_points: ``(O, P, 3)`` points in the object mesh frame (a grasp_pose cache's
+            ``object_points``).
+        num_samples: S (S ≥ P gives every point in order, as
+            :func:`graspgen.nn.pointcloud.farthest_point_sample` does).
+
+    Returns:
+        ``(O, min(S, P))`` int64 indices into P (about 30 ms per object at S = 512, P = 2048).
+    """
+    from graspgen.nn.pointcloud import farthest_point_sample  # the model package; only needed here
+
+    points = torch.from_numpy(np.array(object_points, dtype=np.float32))  # a copy: the cache is read-only
+    if len(points) == 0:
+        return np.zeros((0, min(num_samples, points.shape[1] if points.ndim == 3 else 0)), np.int64)
+    return farthest_point_sample(points, num_samples).numpy().astype(np.int64)
 
 
 # ----------------------------------------------------------------------------------------------
 # DataModules
 
 
+VAL_CARVE_FRACTION = 0.1  # share of the train sequences carved out for validation when val is empty
+VAL_CARVE_SEED = 0  # fixed: the carved val split does not change with fraction_seed
+
+
+def _seeded_subset(units: np.ndarray, fraction: float, seed: int, at_least: int = 1, at_most: int | None = None) -> np.ndarray:
+    """Sorted positions into ``units (U,)`` of a seeded random ``round(fraction · U)`` of them,
+    clamped to ``[at_least, at_most]`` (and to U)."""
+    n = len(units)
+    k = min(max(int(fraction * n + 0.5), at_least), n if at_most is None else min(at_most, n))
+    if k >= n:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, size=k, replace=False))
+
+
+def _sequence_units(cache: MotionCache, splits: tuple[str, ...]) -> np.ndarray:
+    """``(S,)`` int64 indices (into ``cache.sequences``, row order) of the sequences in ``splits``."""
+    return np.array([i for i, s in enumerate(cache.sequences) if s["split"] in splits], dtype=np.int64)
+
+
+def _starts_lengths(cache: MotionCache, units: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(S,)`` start rows and ``(S,)`` lengths of the sequences ``units``."""
+    seqs = [cache.sequences[int(u)] for u in units]
+    return np.array([s["start"] for s in seqs], dtype=np.int64), np.array([s["length"] for s in seqs], dtype=np.int64)
+
+
 class _CacheDataModule(LightningDataModule, abc.ABC):
+    """Split selection common to the DataModules.
+
+    A subclass lists the *units* of some splits (:meth:`_select`: sequence indices for motion
+    caches, grasp rows for grasp_pose) and makes a dataset of units (:meth:`_make`). On top:
+
+    * validation never uses the test splits: when ``val_splits`` give an empty dataset, a seeded
+      :data:`VAL_CARVE_FRACTION` (10 %, at least one) of the train groups (:meth:`_groups`: whole
+      sequences) is moved from train to val, with a warning;
+    * ``train_fraction`` keeps a seeded random fraction of the (remaining) train units (at least
+      one); val and test are untouched.
+
+    Raises:
+        ValueError: ``train_fraction`` outside (0, 1].
+    """
+
     kinds: tuple[str, ...] = ()
 
     def __init__(
@@ -343,8 +430,12 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
+        train_fraction: float = 1.0,
+        fraction_seed: int = 0,
     ) -> None:
         super().__init__()
+        if not (isinstance(train_fraction, (int, float)) and 0 < train_fraction <= 1):
+            raise ValueError(f"train_fraction must be in (0, 1] (the share of the train split kept), got {train_fraction!r}")
         self.cache_dir = cache_dir
         self.batch_size = batch_size
         self.num_workers = num_workers
@@ -352,6 +443,9 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
         self.val_splits = tuple(val_splits)
         self.test_splits = tuple(test_splits)
         self.pin_memory = pin_memory
+        self.train_fraction = float(train_fraction)
+        self.fraction_seed = int(fraction_seed)
+        self.val_carved_from_train = False
         self.datasets: dict[str, Dataset] = {}
 
     @property
@@ -359,23 +453,50 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
         return resolve_cache_dir(self.cache_dir, self.kinds)
 
     @abc.abstractmethod
+    def _select(self, splits: tuple[str, ...]) -> np.ndarray:
+        """``(U,)`` int64 ids of the units (sequences or grasps) whose ``split`` is in ``splits``."""
+
+    @abc.abstractmethod
+    def _make(self, units: np.ndarray, train: bool) -> Dataset:
+        """The dataset of the units ``units (U,)``."""
+
+    def _groups(self, units: np.ndarray) -> np.ndarray:
+        """``(U,)`` the group of each unit: validation is carved out of train by whole groups
+        (default: each unit, i.e. each sequence, is its own group)."""
+        return np.asarray(units)
+
     def _dataset(self, splits: tuple[str, ...], train: bool) -> Dataset:
-        """The dataset of the sequences/grasps whose ``split`` is in ``splits``."""
+        """The dataset of the sequences/grasps whose ``split`` is in ``splits`` (no fraction)."""
+        return self._make(self._select(splits), train)
 
     def setup(self, stage: str | None = None) -> None:
         if self.datasets:
             return
-        self.datasets["train"] = self._dataset(self.train_splits, train=True)
+        train_units = self._select(self.train_splits)
         val = self._dataset(self.val_splits, train=False)
-        if len(val) == 0 and self.val_splits != self.test_splits:
-            # GRAB motion has no val subjects in the paper's protocol; say loudly that validation
-            # (and so the best-checkpoint choice) then sees the test split.
-            _log.warning(
-                "%s: no samples in val splits %s; validating on %s, so the best checkpoint is chosen on "
-                "test data (hold out val subjects with `graspgen preprocess grab --val-subjects s8`)",
-                self.cache_path, self.val_splits, self.test_splits,
-            )  # fmt: skip
-            val = self._dataset(self.test_splits, train=False)
+        if len(val) == 0:
+            groups = self._groups(train_units)
+            names = np.unique(groups)
+            if len(names) >= 2:
+                picked = names[_seeded_subset(names, VAL_CARVE_FRACTION, VAL_CARVE_SEED, at_most=len(names) - 1)]
+                in_val = np.isin(groups, picked)
+                val = self._make(train_units[in_val], train=False)
+                train_units = train_units[~in_val]
+                self.val_carved_from_train = True
+                _log.warning(
+                    "%s: no samples in val splits %s; validating on %d of the %d train sequences (a seeded %d %%, "
+                    "removed from training), never on test. Hold out a proper val split instead (GRAB: "
+                    "`graspgen preprocess grab --val-subjects s8`, the default; AMASS: `--val-datasets`)",
+                    self.cache_path, self.val_splits, len(picked), len(names), round(100 * VAL_CARVE_FRACTION),
+                )  # fmt: skip
+            else:
+                _log.warning(
+                    "%s: no samples in val splits %s and too few train sequences (%d) to carve a val split out of; "
+                    "validation is empty (it never uses test)", self.cache_path, self.val_splits, len(names),
+                )  # fmt: skip
+        if self.train_fraction < 1 and len(train_units):
+            train_units = train_units[_seeded_subset(train_units, self.train_fraction, self.fraction_seed)]
+        self.datasets["train"] = self._make(train_units, train=True)
         self.datasets["val"] = val
         self.datasets["test"] = self._dataset(self.test_splits, train=False)
 
@@ -417,7 +538,11 @@ class FramesDataModule(_CacheDataModule):
         batch_size, num_workers: DataLoader settings.
         frame_stride: keep every ``frame_stride``-th frame of each sequence (neighbouring frames
             at 30 fps are nearly identical).
-        train_splits, val_splits, test_splits: ``split`` values of the sequences of each stage.
+        train_splits, val_splits, test_splits: ``split`` values of the sequences of each stage
+            (an empty val is carved out of train, never taken from test; see :class:`_CacheDataModule`).
+        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train sequences (at least
+            one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
+        fraction_seed: the seed of that choice.
     """
 
     kinds = ("motion", "grasp_motion")
@@ -432,16 +557,21 @@ class FramesDataModule(_CacheDataModule):
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
+        train_fraction: float = 1.0,
+        fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
         if frame_stride < 1:
             raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
         self.frame_stride = frame_stride
         self.save_hyperparameters()
 
-    def _dataset(self, splits, train):
+    def _select(self, splits):
+        return _sequence_units(MotionCache.open(self.cache_path), splits)
+
+    def _make(self, units, train):
         path = self.cache_path
-        starts, lengths = MotionCache.open(path).starts_lengths(splits)
+        starts, lengths = _starts_lengths(MotionCache.open(path), units)
         return FramesDataset(path, clip_window_starts(starts, lengths, 1, self.frame_stride), train=train)
 
 
@@ -457,6 +587,9 @@ class MotionClipsDataModule(_CacheDataModule):
         stride: frames between consecutive training windows of a sequence.
         eval_stride: the same for validation and test.
         clip_length: T.
+        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train sequences (whole sequences, all their windows) (at least
+            one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
+        fraction_seed: the seed of that choice.
     """
 
     kinds = ("motion", "grasp_motion")
@@ -473,14 +606,19 @@ class MotionClipsDataModule(_CacheDataModule):
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
+        train_fraction: float = 1.0,
+        fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
         self.clip_length, self.stride, self.eval_stride = clip_length, stride, eval_stride
         self.save_hyperparameters()
 
-    def _dataset(self, splits, train):
+    def _select(self, splits):
+        return _sequence_units(MotionCache.open(self.cache_path), splits)
+
+    def _make(self, units, train):
         path = self.cache_path
-        starts, lengths = MotionCache.open(path).starts_lengths(splits)
+        starts, lengths = _starts_lengths(MotionCache.open(path), units)
         index = clip_window_starts(starts, lengths, self.clip_length, self.stride if train else self.eval_stride)
         return MotionClipsDataset(path, index, self.clip_length, train=train)
 
@@ -490,8 +628,9 @@ class GraspPoseDataModule(_CacheDataModule):
 
     Batch: ``markers (B, 143, 3)``, ``marker_contact (B, 143)``, ``object_points (B, 2048, 3)``,
     ``object_normals (B, 2048, 3)``, ``object_contact (B, 2048)``, ``object_height (B,)``,
-    ``object_id (B,)`` (see :class:`GraspPoseDataset`). The split of a grasp is its object's
-    split (held-out objects).
+    ``object_id (B,)``, ``object_sample_order (B, S)`` (see :class:`GraspPoseDataset`). The split
+    of a grasp is its object's split (held-out objects), or ``"holdout"`` for a train object's grasp
+    by a motion-test subject (no default split selects it).
 
     Args:
         cache_dir: a ``grasp_pose`` cache folder or a cache root.
@@ -501,6 +640,11 @@ class GraspPoseDataModule(_CacheDataModule):
         yaw_augmentation: random yaw about the object's vertical axis in training batches
             (``frame="object"`` only).
         approach_jitter: degrees of uniform yaw jitter of the approach frame in training.
+        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train grasps (at least
+            one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
+        fraction_seed: the seed of that choice.
+        sample_order_length: S of the ``object_sample_order`` key (farthest-point order of each
+            object's points, computed once per object at setup, ~30 ms each); 0 turns it off.
     """
 
     kinds = ("grasp_pose",)
@@ -517,21 +661,47 @@ class GraspPoseDataModule(_CacheDataModule):
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
+        train_fraction: float = 1.0,
+        fraction_seed: int = 0,
+        sample_order_length: int = 512,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         self.frame = frame
         self.yaw_augmentation = yaw_augmentation
         self.approach_jitter = approach_jitter
+        if sample_order_length < 0:
+            raise ValueError(f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}")
+        self.sample_order_length = int(sample_order_length)
+        self._sample_orders: np.ndarray | None = None
         self.save_hyperparameters()
 
-    def _dataset(self, splits, train):
-        path = self.cache_path
-        cache = GraspPoseCache.open(path)
+    def _select(self, splits):
+        cache = GraspPoseCache.open(self.cache_path)
         split_of_grasp = np.array([g["split"] for g in cache.grasps])
-        index = np.flatnonzero(np.isin(split_of_grasp, list(splits))) if len(split_of_grasp) else np.zeros(0, np.int64)
-        return GraspPoseDataset(path, index, train=train, yaw_augmentation=self.yaw_augmentation, frame=self.frame, approach_jitter=self.approach_jitter)
+        return np.flatnonzero(np.isin(split_of_grasp, list(splits))).astype(np.int64) if len(split_of_grasp) else np.zeros(0, np.int64)
+
+    def _groups(self, units):
+        """The source sequence of each grasp: neighbouring grasp frames of one sequence are nearly the
+        same pose, so a carved val split takes whole sequences (a grasp without one is its own)."""
+        grasps = GraspPoseCache.open(self.cache_path).grasps
+        return np.array([grasps[i].get("sequence") or f"#grasp{i}" for i in units], dtype=object).astype(str)
+
+    def sample_orders(self) -> np.ndarray | None:
+        """``(O, S)`` farthest-point order of every object's points (:func:`object_sample_orders`),
+        computed once and shared by the train/val/test datasets; ``None`` when ``sample_order_length`` is 0."""
+        if self.sample_order_length == 0:
+            return None
+        if self._sample_orders is None:
+            self._sample_orders = object_sample_orders(GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length)
+        return self._sample_orders
+
+    def _make(self, units, train):
+        return GraspPoseDataset(
+            self.cache_path, units, train=train, yaw_augmentation=self.yaw_augmentation, frame=self.frame, approach_jitter=self.approach_jitter,
+            sample_order_length=self.sample_order_length, sample_orders=self.sample_orders(),
+        )  # fmt: skip
 
 
 def load_object_table(cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048) -> tuple[list[str], np.ndarray]:
@@ -577,6 +747,9 @@ class GraspMotionDataModule(_CacheDataModule):
         cache_dir: a ``grasp_motion`` cache folder or a cache root.
         objects_cache: grasp_pose cache holding the object points (default: sibling ``grasp_pose``,
             else the meshes in sibling ``objects/``).
+        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train clips (at least
+            one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
+        fraction_seed: the seed of that choice.
     """
 
     kinds = ("grasp_motion",)
@@ -592,24 +765,28 @@ class GraspMotionDataModule(_CacheDataModule):
         val_splits: tuple[str, ...] = ("val",),
         test_splits: tuple[str, ...] = ("test",),
         pin_memory: bool = False,
+        train_fraction: float = 1.0,
+        fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory)
+        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
         self.clip_length = clip_length
         self.objects_cache = objects_cache
         self.object_names: list[str] = []
         self._object_points: np.ndarray | None = None
         self.save_hyperparameters()
 
-    def _dataset(self, splits, train):
+    def _select(self, splits):
+        return _sequence_units(MotionCache.open(self.cache_path, kinds=("grasp_motion",)), splits)
+
+    def _make(self, units, train):
         path = self.cache_path
         cache = MotionCache.open(path, kinds=("grasp_motion",))
         if self._object_points is None:
             self.object_names, self._object_points = load_object_table(path, [s.get("object", "") for s in cache.sequences], self.objects_cache)
         ids = {n: i for i, n in enumerate(self.object_names)}
         rows, objects = [], []
-        for s in cache.sequences:
-            if s["split"] not in splits:
-                continue
+        for u in units:
+            s = cache.sequences[int(u)]
             end = s["start"] + int(s.get("grasp_frame", s["length"] - 1))
             if end - self.clip_length + 1 < s["start"]:
                 continue  # shorter than a clip before the grasp

@@ -31,6 +31,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from graspgen.data.amass import SMPLXParams, SourceFileError, normalise_gender
+from graspgen.data.cache import HOLDOUT_SPLIT
 
 __all__ = [
     "RestrictedUnpickler",
@@ -41,14 +42,20 @@ __all__ = [
     "GRAB_TEST_OBJECTS",
     "GRAB_VAL_OBJECTS",
     "GRAB_MOTION_TEST_SUBJECTS",
+    "GRAB_MOTION_VAL_SUBJECTS",
+    "HOLDOUT_SPLIT",
     "RIGHT_HAND_CONTACT_IDS",
     "grab_object_split",
     "grab_subject_split",
+    "grab_grasp_split",
 ]
 
 GRAB_TEST_OBJECTS = ("mug", "wineglass", "camera", "binoculars", "fryingpan", "toothpaste")
 GRAB_VAL_OBJECTS = ("apple", "toothbrush", "elephant", "hand")
 GRAB_MOTION_TEST_SUBJECTS = ("s9", "s10")
+GRAB_MOTION_VAL_SUBJECTS = ("s8",)
+# Split of a grasp pose of a *train* object taken from a motion-test subject: it is the end grasp
+# of a test motion clip, so it must not train the grasp-pose VAE; no default split selects it.
 # Body-part ids in GRAB's contact['object']: 22 = right hand, 41–55 = right-hand finger segments.
 RIGHT_HAND_CONTACT_IDS = (22, *range(41, 56))
 
@@ -355,13 +362,40 @@ def read_grab(path: str | os.PathLike, grab_root: str | os.PathLike) -> GrabSequ
 
 
 def grab_subject_split(
-    subject: str, test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS, val_subjects: tuple[str, ...] = ()
+    subject: str,
+    test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
+    val_subjects: tuple[str, ...] = GRAB_MOTION_VAL_SUBJECTS,
+    object_name: str | None = None,
+    test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
 ) -> str:
-    """Motion split of a GRAB subject: s1–s8 train, s9–s10 test (docs/conventions.md#dataset-formats), and the
-    ``val_subjects`` (none by default, as in the paper) held out of training for validation."""
-    return "test" if subject in test_subjects else "val" if subject in val_subjects else "train"
+    """Motion split of a GRAB clip (docs/conventions.md#splits).
+
+    ``test_subjects`` (s9, s10) → ``"test"``; ``val_subjects`` (s8) → ``"val"``, except a clip
+    whose ``object_name`` is one of the grasp ``test_objects``: validation picks the best
+    checkpoint, so it must not see the held-out test objects, and that clip goes to ``"train"``
+    (the motion train split holds every object anyway); every other subject → ``"train"``.
+    """
+    if subject in test_subjects:
+        return "test"
+    if subject in val_subjects and object_name not in test_objects:
+        return "val"
+    return "train"
 
 
 def grab_object_split(name: str, test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS, val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS) -> str:
     """Grasp-pose split of a GRAB object: held-out test and val objects, the rest train."""
     return "test" if name in test_objects else "val" if name in val_objects else "train"
+
+
+def grab_grasp_split(
+    object_name: str,
+    subject: str,
+    test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
+    val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
+    test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
+) -> str:
+    """Split of one GRAB grasp pose: its object's split (:func:`grab_object_split`), except that a
+    grasp of a train object by a motion-test subject (s9, s10) is :data:`HOLDOUT_SPLIT`: it is the
+    end grasp of a test motion clip and must not be in the grasp-pose VAE's training data."""
+    split = grab_object_split(object_name, test_objects, val_objects)
+    return HOLDOUT_SPLIT if split == "train" and subject in test_subjects else split

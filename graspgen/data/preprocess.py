@@ -35,13 +35,14 @@ from typing import Any
 import numpy as np
 
 from graspgen.data.amass import (
+    AMASS_PRESETS,
     AMASS_VAL_DATASETS,
     GRAB_TEST_SUBJECTS,
     TARGET_FPS,
     SMPLXParams,
     SourceFileError,
     _slerp_axis_angle,
-    amass_split,
+    amass_split_reason,
     pose_markers,
     read_amass,
     resample_indices,
@@ -55,8 +56,10 @@ from graspgen.data.cache import (
 )
 from graspgen.data.grab import (
     GRAB_MOTION_TEST_SUBJECTS,
+    GRAB_MOTION_VAL_SUBJECTS,
     GRAB_TEST_OBJECTS,
     GRAB_VAL_OBJECTS,
+    grab_grasp_split,
     grab_object_split,
     grab_subject_split,
     read_grab,
@@ -178,15 +181,24 @@ def _guarded(fn: Callable[..., FileResult], src: str, key: str, **kwargs) -> Fil
 
 def process_amass_file(src: str, key: str, smplx_dir: str, **kwargs) -> FileResult:
     """One AMASS file → one 30 fps motion-cache sequence, or a skipped/broken result (never raises
-    for a bad file). Keyword arguments: ``val_datasets``, ``exclude_grab_subjects``."""
+    for a bad file). Keyword arguments: ``val_datasets``, ``exclude_grab_subjects``, ``preset``,
+    ``include_grab`` (see :func:`~graspgen.data.amass.amass_split`)."""
     return _guarded(_process_amass, src, key, smplx_dir=smplx_dir, **kwargs)
 
 
-def _process_amass(src: str, key: str, smplx_dir: str, val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS, exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS) -> FileResult:
+def _process_amass(
+    src: str,
+    key: str,
+    smplx_dir: str,
+    val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS,
+    exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS,
+    preset: str = "paper",
+    include_grab: bool = False,
+) -> FileResult:
     path = Path(src) / key
-    split = amass_split(key, val_datasets, exclude_grab_subjects)
+    split, reason = amass_split_reason(key, val_datasets, exclude_grab_subjects, preset, include_grab)
     if split is None:
-        return FileResult(key, "skipped", "AMASS copy of a GRAB test subject (s9/s10), excluded from pretraining")
+        return FileResult(key, "skipped", reason)
     sha = file_sha256(path)
     params = read_amass(path)
     if params is None:
@@ -238,7 +250,7 @@ def _process_grab(
     test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
     test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
     val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
-    val_subjects: tuple[str, ...] = (),
+    val_subjects: tuple[str, ...] = GRAB_MOTION_VAL_SUBJECTS,
     num_points: int = 2048,
 ) -> FileResult:
     """One GRAB sequence → a grasp_motion clip and grasp-pose frames.
@@ -247,6 +259,12 @@ def _process_grab(
     risen more than ``lift_threshold`` (m) above its first-frame height; the clip is the
     ``CLIP_LENGTH`` frames at 30 fps ending at the first of them. Every ``grasp_stride``-th grasp
     frame becomes a grasp-pose sample.
+
+    Splits: the clip by subject (:func:`~graspgen.data.grab.grab_subject_split`; a val subject's
+    clip of a test object goes to train), the object by name
+    (:func:`~graspgen.data.grab.grab_object_split`) and each grasp by
+    :func:`~graspgen.data.grab.grab_grasp_split` (a train object's grasp by a test subject is
+    ``"holdout"``: it is a test clip's end grasp).
     """
     from scipy.spatial import cKDTree
     from scipy.spatial.transform import Rotation
@@ -291,7 +309,7 @@ def _process_grab(
         rotation = Rotation.from_rotvec(_slerp_axis_angle(rotvec, i0, i1, w)).as_matrix()
         transl = (1 - w)[:, None] * seq.object_transl[i0] + w[:, None] * seq.object_transl[i1]
         arrays = {"markers": markers, "joints": joints, "object_transl": transl.astype(np.float32), "object_rotation": rotation.astype(np.float32)}
-        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects, val_subjects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
+        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects, val_subjects, seq.object_name, test_objects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
         result.sequences.append((arrays, record))
     else:
         result.note = f"grasp at {end_time:.2f} s, too early for a {(CLIP_LENGTH - 1) / TARGET_FPS:.0f} s clip: no grasp_motion clip"
@@ -305,6 +323,7 @@ def _process_grab(
     marker_contact = seq.body_contact[frames][:, marker_ids] > 0
     object_contact = seq.object_contact[frames][:, nearest] > 0
     split = grab_object_split(seq.object_name, test_objects, val_objects)
+    grasp_split = grab_grasp_split(seq.object_name, seq.subject, test_objects, val_objects, test_subjects)
     for k, f in enumerate(frames):
         arrays = {
             "markers": markers[k],
@@ -314,7 +333,7 @@ def _process_grab(
             "object_rotation": seq.object_rotation[f].astype(np.float32),
             "object_contact": object_contact[k],
         }
-        result.grasps.append((arrays, {"sequence": name, "frame": int(f), "subject": seq.subject, "object": seq.object_name, "split": split}))
+        result.grasps.append((arrays, {"sequence": name, "frame": int(f), "subject": seq.subject, "object": seq.object_name, "split": grasp_split}))
     result.objects[seq.object_name] = {"points": points, "normals": normals, "mesh_file": str(seq.object_mesh_path), "split": split}
     return result
 
@@ -406,6 +425,8 @@ def preprocess_amass(
     overwrite: bool = False,
     val_datasets: tuple[str, ...] = AMASS_VAL_DATASETS,
     exclude_grab_subjects: tuple[str, ...] = GRAB_TEST_SUBJECTS,
+    preset: str = "paper",
+    include_grab: bool = False,
     fit_regressor: bool = True,
     log: Callable[[str], None] = print,
 ) -> PreprocessSummary:
@@ -416,9 +437,17 @@ def preprocess_amass(
         smplx_dir: folder with the SMPL-X model files.
         out: cache root.
         workers: worker processes (1 = in this process).
-        val_datasets: AMASS sub-datasets that form the val split.
-        exclude_grab_subjects: AMASS's GRAB subjects left out (GRAB's test subjects).
+        val_datasets: AMASS sub-datasets that form the val split (HUMAN4D, KIT).
+        exclude_grab_subjects: AMASS's GRAB subjects never admitted (GRAB's test subjects s9/s10
+            are never admitted whatever this says).
+        preset: ``"paper"`` (train on HumanEva, ACCAD, CMU, DanceDB, Eyes_Japan_Dataset, skip the
+            other non-val sub-datasets) or ``"all"`` (every non-val sub-dataset trains); see
+            :func:`~graspgen.data.amass.amass_split`. Recorded in ``manifest.extra.preset``.
+        include_grab: admit AMASS's copy of GRAB (subjects other than s9/s10) for training; it is
+            excluded by default because it holds the held-out grasp test objects.
     """
+    if preset not in AMASS_PRESETS:
+        raise ValueError(f"unknown AMASS preset {preset!r}; expected one of {AMASS_PRESETS}")
     src, out = Path(src), Path(out)
     summary = PreprocessSummary()
     keys = find_source_files(src)
@@ -426,7 +455,14 @@ def preprocess_amass(
     if writer is None:
         summary.rows["motion"] = -1
         return summary
-    kwargs = {"src": str(src), "smplx_dir": str(smplx_dir), "val_datasets": tuple(val_datasets), "exclude_grab_subjects": tuple(exclude_grab_subjects)}
+    kwargs = {
+        "src": str(src),
+        "smplx_dir": str(smplx_dir),
+        "val_datasets": tuple(val_datasets),
+        "exclude_grab_subjects": tuple(exclude_grab_subjects),
+        "preset": preset,
+        "include_grab": bool(include_grab),
+    }
     with writer:
         todo = [k for k in keys if not writer.is_done(k)]
         for k in keys:
@@ -446,7 +482,8 @@ def preprocess_amass(
                 if res.status != "ok":
                     bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
                 bar.update(1)
-        extra = {"val_datasets": list(val_datasets), "excluded_grab_subjects": list(exclude_grab_subjects)}
+        excluded = list(dict.fromkeys((*exclude_grab_subjects, *GRAB_TEST_SUBJECTS)))
+        extra = {"preset": preset, "val_datasets": list(val_datasets), "include_grab": bool(include_grab), "excluded_grab_subjects": excluded}
         if summary.warnings:
             extra["warnings"] = list(summary.warnings)
         _finish(writer, summary, "motion", extra, fit_regressor, log)
@@ -465,7 +502,7 @@ def preprocess_grab(
     test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
     test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS,
     val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS,
-    val_subjects: tuple[str, ...] = (),
+    val_subjects: tuple[str, ...] = GRAB_MOTION_VAL_SUBJECTS,
     fit_regressor: bool = True,
     log: Callable[[str], None] = print,
 ) -> PreprocessSummary:
@@ -477,9 +514,14 @@ def preprocess_grab(
             it (meshes then resolve one level up; the cache is the same as from the root).
         grasp_stride: keep every n-th grasp frame (120 fps source; 4 → 30 fps).
         lift_threshold: metres the object must have risen to count as lifted.
-        test_subjects, val_subjects: motion split (no val subjects by default, as in the paper:
-            then validation falls back to the test subjects, see the DataModules);
-            test_objects / val_objects: grasp-pose split.
+        test_subjects, val_subjects: motion split (docs/conventions.md#splits): test s9, s10; val
+            s8 (the paper names none; a held-out train subject keeps checkpoint selection off the
+            test subjects). A val subject's clip of a ``test_objects`` object goes to train:
+            validation must not see the test objects. ``val_subjects=()`` → no val split (the
+            DataModules then carve one out of train).
+        test_objects, val_objects: grasp-pose split by object. A grasp of a train object by a
+            ``test_subjects`` subject is written as ``"holdout"`` (the end grasp of a test clip;
+            no default split selects it), so the grasp-pose VAE never trains on it.
     """
     out = Path(out)
     src, prefix = grab_root(src)

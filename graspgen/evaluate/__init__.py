@@ -13,6 +13,7 @@ from graspgen.evaluate.harness import (
     resolve_regressor,
     run_evaluation,
 )
+from graspgen.evaluate.leakage import split_pipeline_clips
 from graspgen.evaluate.tables import markdown_table, render_markdown
 
 __all__ = [
@@ -30,4 +31,5 @@ __all__ = [
     "render_markdown",
     "resolve_regressor",
     "run_evaluation",
+    "split_pipeline_clips",
 ]

@@ -24,7 +24,16 @@ MOTION_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("skating_foot_joints", "skating foot joints ↓", "{:.3f}"),
     ("pskl_j_pred_to_gt", "PSKL-J pred→GT ↓", "{:.3f}"),
     ("pskl_j_gt_to_pred", "PSKL-J GT→pred ↓", "{:.3f}"),
+    ("foot_height_cm", "foot height (cm)", "{:.1f}"),
+    ("floating_pct", "floating (%) ↓", "{:.1f}"),
+    ("sinking_pct", "sinking (%) ↓", "{:.1f}"),
+    ("body_penetration_cm", "body in object (cm) ↓", "{:.2f}"),
+    ("body_markers_inside", "body markers inside ↓", "{:.2f}"),
+    ("bone_length_std_cm", "bone-length std (cm) ↓", "{:.2f}"),
+    ("bone_length_max_dev_pct", "bone-length max dev. (%) ↓", "{:.1f}"),
+    ("ade_protocol", "ADE of", "{}"),
     ("clips", "clips", "{}"),
+    ("samples_per_clip", "samples/clip", "{}"),
 )
 
 
@@ -35,6 +44,35 @@ def markdown_table(rows: list[dict], columns: tuple[tuple[str, str, str], ...]) 
         cells = ["—" if r.get(k) is None else fmt.format(r[k]) for k, _, fmt in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _protocol_note(motion: dict) -> str:
+    k = motion.get("num_samples", 1)
+    return (
+        "ADE protocol (column `ADE of`): `single deterministic output` rows are scored on their one motion per clip; "
+        + (
+            f"the pipeline rows draw K = {k} samples per clip and report the **minimum** ADE over them (SAGA's best-of-10 "
+            "protocol), while their skating, PSKL-J and plausibility columns are over all K motions. "
+            if k > 1 or motion.get("pipeline_clips")
+            else ""
+        )
+        + "Only rows with the same protocol compare like with like."
+    )
+
+
+def _plausibility_note(motion: dict) -> str:
+    t = motion.get("thresholds")
+    if not t:
+        return ""
+    return (
+        f"Plausibility over the motion (docs/metrics.md): foot height = mean over frames of the lowest of the "
+        f"{motion.get('foot_points', 'foot points')} (floor at 0; the ground-truth row is the reference); floating / sinking = "
+        f"% of frames with it above {t['floating_m'] * 100:g} cm / below {t['sinking_m'] * 100:g} cm; body in object = "
+        f"summed depth of the {motion.get('body_points', 'non-hand markers')} inside the object mesh, mean over all frames, and "
+        f"body markers inside = their mean count deeper than {t['inside_margin_m'] * 1000:g} mm; bone-length std = std over "
+        "frames of each of the 21 bones' length, mean over bones; bone-length max dev. = largest change of a bone from the "
+        f"first frame, relative to the bone (bones under {t['short_bone_m'] * 100:g} cm: to {t['short_bone_m'] * 100:g} cm), mean over motions."
+    )
 
 
 def render_markdown(results: dict) -> str:
@@ -77,8 +115,20 @@ def render_markdown(results: dict) -> str:
             "moving faster than 75 mm/s. PSKL-J on joint accelerations. — = not applicable "
             "(trivially 0 for the ground truth, or no LiftUp)." + (f" {note}." if note else ""),
             "",
+            _protocol_note(motion),
+            "",
+            _plausibility_note(motion),
+            "",
             markdown_table(motion["rows"], MOTION_COLUMNS),
         ]
+        pc = motion.get("pipeline_clips")
+        if pc:
+            splits = ", ".join(pc["vae_train_splits"])
+            out += [
+                "",
+                f"pipeline rows: {pc['used']} of {pc['test_clips']} test clips; {pc['excluded']} excluded because their end grasp "
+                f"is in the VAE training split ({splits})" + (f": {', '.join(pc['excluded_clips'])}" if pc["excluded_clips"] else "") + ".",
+            ]
     plaus = (motion or {}).get("plausibility")
     if plaus:
         fails = ", ".join(f"{name} {frac:.0%}" for name, frac in plaus["fail"].items()) or "none"

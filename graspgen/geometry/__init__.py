@@ -6,6 +6,7 @@ The lowest layer of graspgen: it imports nothing else from the package.
 from graspgen.geometry.frames import (
     FloorTransform,
     approach_frame,
+    body_frame,
     canonicalize_motion,
     forward_direction,
     from_pelvis_tokens,
@@ -13,7 +14,7 @@ from graspgen.geometry.frames import (
     to_pelvis_tokens,
 )
 from graspgen.geometry.grid_sdf import GridSDF
-from graspgen.geometry.interpolation import linear_interpolation
+from graspgen.geometry.interpolation import fill_masked_frames, linear_interpolation
 from graspgen.geometry.mesh import as_trimesh, sample_surface, signed_distance
 from graspgen.geometry.rotations import (
     axis_angle_to_matrix,
@@ -34,9 +35,11 @@ __all__ = [
     "forward_direction",
     "from_pelvis_tokens",
     "linear_interpolation",
+    "fill_masked_frames",
     "matrix_to_axis_angle",
     "matrix_to_rot6d",
     "approach_frame",
+    "body_frame",
     "object_frame",
     "rot6d_to_matrix",
     "rotation_about_z",

@@ -20,6 +20,7 @@ __all__ = [
     "canonicalize_motion",
     "object_frame",
     "approach_frame",
+    "body_frame",
     "to_pelvis_tokens",
     "from_pelvis_tokens",
     "LEFT_HIP",
@@ -105,11 +106,27 @@ def canonicalize_motion(joints: Tensor, frame: int = 0) -> tuple[Tensor, FloorTr
         points of the same motions (markers, object) and ``transform.invert`` to go back.
     """
     ref = joints[:, frame]
-    fwd = forward_direction(ref)
-    heading = torch.atan2(fwd[:, 1], fwd[:, 0])
-    # Rotate the heading onto +y (angle pi/2).
-    transform = FloorTransform.from_yaw_translation(torch.pi / 2 - heading, ref[:, PELVIS])
+    transform = body_frame(ref[:, PELVIS], ref[:, LEFT_HIP], ref[:, RIGHT_HIP])
     return transform.apply(joints), transform
+
+
+def body_frame(origin: Tensor, left: Tensor, right: Tensor) -> FloorTransform:
+    """The body-canonical frame of bodies given by a root point and a left and a right point.
+
+    ``origin`` goes to x = y = 0 (z unchanged) and the body faces +y: the horizontal direction
+    ``z × (right − left)`` becomes +y. :func:`canonicalize_motion` is this frame with the pelvis
+    and hip joints; the grasp refiner uses it with waist markers
+    (:func:`graspgen.body.markers.marker_body_frame`).
+
+    Args:
+        origin, left, right: ``(B, 3)`` world points.
+
+    Returns:
+        The :class:`FloorTransform` world → body frame.
+    """
+    fwd = forward_direction(torch.stack([origin, left, right], dim=-2))
+    heading = torch.atan2(fwd[:, 1], fwd[:, 0])
+    return FloorTransform.from_yaw_translation(torch.pi / 2 - heading, origin)
 
 
 def object_frame(object_points: Tensor) -> FloorTransform:

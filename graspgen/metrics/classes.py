@@ -13,7 +13,18 @@ from torchmetrics import Metric
 
 from graspgen.metrics import functional as F
 
-__all__ = ["ADE", "APD", "ContactRatio", "FootSkating", "MinADE", "PSKL", "PenetrationDepth"]
+__all__ = [
+    "ADE",
+    "APD",
+    "BodyObjectPenetration",
+    "BoneLengthConsistency",
+    "ContactRatio",
+    "FootHeight",
+    "FootSkating",
+    "MinADE",
+    "PSKL",
+    "PenetrationDepth",
+]
 
 
 def _zeros(*shape: int) -> Tensor:
@@ -213,3 +224,92 @@ class PenetrationDepth(_SumMetric):
             "mean_depth": self.mean_depth_sum / self.samples,
             "max_depth": self.max_depth_sum / self.samples,
         }
+
+
+class FootHeight(_SumMetric):
+    """Height of the lowest foot point per frame; ``update(feet (B, T, F, 3))``.
+
+    ``compute()`` → dict: ``mean_height`` (metres, mean over all frames), ``floating`` and
+    ``sinking`` (fractions of frames above ``floating`` / below ``sinking``); see
+    :func:`graspgen.metrics.functional.mean_foot_height`.
+    """
+
+    higher_is_better = False
+
+    def __init__(self, floating: float = F.FLOATING_HEIGHT, sinking: float = F.SINKING_HEIGHT, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.floating, self.sinking = floating, sinking
+        self._sum_state("height_sum")
+        self._sum_state("floating_frames")
+        self._sum_state("sinking_frames")
+        self._sum_state("frames")
+
+    def update(self, feet: Tensor) -> None:
+        h, f, s, n = F.foot_height_sums(feet, self.floating, self.sinking)
+        self.height_sum += h
+        self.floating_frames += f
+        self.sinking_frames += s
+        self.frames += n
+
+    def compute(self) -> dict[str, Tensor]:
+        return {
+            "mean_height": self.height_sum / self.frames,
+            "floating": self.floating_frames / self.frames,
+            "sinking": self.sinking_frames / self.frames,
+        }
+
+
+class BodyObjectPenetration(_SumMetric):
+    """Whole-body–object penetration over all frames; ``update(points (M, P, 3), sdf)`` with M =
+    motions × frames (arguments as in :func:`graspgen.metrics.functional.body_object_penetration`).
+
+    ``compute()`` → dict: ``depth`` (metres: summed over the points, mean over frames) and
+    ``inside`` (mean count of points deeper than ``margin``).
+    """
+
+    higher_is_better = False
+
+    def __init__(self, margin: float = F.INSIDE_MARGIN, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.margin = margin
+        self._sum_state("depth_sum")
+        self._sum_state("inside_sum")
+        self._sum_state("frames")
+
+    def update(self, points: Tensor, sdf: F.SignedDistance) -> None:
+        depth, inside, m = F.body_penetration_sums(points, sdf, self.margin)
+        self.depth_sum += depth
+        self.inside_sum += inside
+        self.frames += m
+
+    def compute(self) -> dict[str, Tensor]:
+        return {"depth": self.depth_sum / self.frames, "inside": self.inside_sum / self.frames}
+
+
+class BoneLengthConsistency(_SumMetric):
+    """Bone-length consistency over the motion; ``update(joints (B, T, J, 3))``.
+
+    ``compute()`` → dict: ``std`` (metres, std over frames of each bone's length, mean over bones
+    and motions) and ``max_deviation`` (fraction, mean over motions of the largest deviation from
+    the first frame); see :func:`graspgen.metrics.functional.bone_length_consistency`.
+    """
+
+    higher_is_better = False
+
+    def __init__(self, parents=None, short_bone: float = F.SHORT_BONE, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.parents, self.short_bone = parents, short_bone
+        self._sum_state("std_sum")
+        self._sum_state("deviation_sum")
+        self._sum_state("bones")
+        self._sum_state("motions")
+
+    def update(self, joints: Tensor) -> None:
+        std, dev, bones, b = F.bone_length_sums(joints, self.parents, self.short_bone)
+        self.std_sum += std
+        self.deviation_sum += dev
+        self.bones += bones
+        self.motions += b
+
+    def compute(self) -> dict[str, Tensor]:
+        return {"std": self.std_sum / self.bones, "max_deviation": self.deviation_sum / self.motions}

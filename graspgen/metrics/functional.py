@@ -19,8 +19,16 @@ from torch import Tensor
 __all__ = [
     "ade",
     "apd",
+    "body_object_penetration",
+    "body_penetration_sums",
+    "bone_length_consistency",
+    "bone_length_sums",
     "contact_ratio",
+    "floating_fraction",
+    "foot_height_sums",
     "foot_skating",
+    "lowest_foot_height",
+    "mean_foot_height",
     "max_penetration_depth",
     "mean_penetration_depth",
     "min_ade",
@@ -28,9 +36,21 @@ __all__ = [
     "pskl",
     "pskl_spectra",
     "signed_distances",
+    "sinking_fraction",
 ]
 
 SignedDistance = Callable[[Tensor], Tensor] | Tensor
+
+# Foot height over the motion (docs/metrics.md): the lowest foot point of a frame above this floats,
+# below this sinks (metres, floor at z = 0).
+FLOATING_HEIGHT = 0.10
+SINKING_HEIGHT = -0.02
+# Whole-body–object penetration: a marker counts as inside when deeper than this (metres; the
+# margin of graspgen.metrics.plausibility.body_markers_inside).
+INSIDE_MARGIN = 0.005
+# Bone-length deviation: bones shorter than this are measured relative to it (metres; as
+# graspgen.metrics.plausibility.bone_length_deviation).
+SHORT_BONE = 0.2
 
 # PSKL constants (docs/metrics.md): series flatter than this in the target set are dropped, and
 # this floor keeps the log finite for empty frequency bins.
@@ -286,3 +306,131 @@ def mean_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
 def max_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
     """Mean over B of the deepest point's max(0, −signed distance); ``()`` metres."""
     return _depths(points, sdf).amax(-1).mean()
+
+
+# ----------------------------------------------------------------------------------------------
+# Plausibility over the motion: foot height, whole-body–object penetration, bone lengths
+
+
+def lowest_foot_height(feet: Tensor) -> Tensor:
+    """``feet (B, T, F, 3)`` → ``(B, T)`` float64: per frame the height z of the lowest foot point."""
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    return feet[..., 2].double().amin(dim=-1)
+
+
+def foot_height_sums(
+    feet: Tensor, floating: float = FLOATING_HEIGHT, sinking: float = SINKING_HEIGHT
+) -> tuple[Tensor, Tensor, Tensor, int]:
+    """``(Σ lowest-foot height, #floating frames, #sinking frames, #frames)`` over all (b, t) of
+    ``feet (B, T, F, 3)`` (see :func:`mean_foot_height`); sums float64, the count an int."""
+    h = lowest_foot_height(feet)
+    return h.sum(), (h > floating).sum().double(), (h < sinking).sum().double(), h.numel()
+
+
+def mean_foot_height(feet: Tensor) -> Tensor:
+    """Mean over all (motion b, frame t) of the height of the lowest foot point, min_f z_{btf}.
+
+    Args:
+        feet: ``(B, T, F, 3)`` foot markers (heels, toes, MT1/5) or foot joints (7, 8, 10, 11),
+            z-up world, floor at z = 0.
+
+    Returns:
+        ``()`` metres, float64. A body standing on the floor gives its resting foot height (a few cm
+        for markers on the skin); a floating body more, a sinking one less.
+    """
+    h, _, _, n = foot_height_sums(feet)
+    return h / n
+
+
+def floating_fraction(feet: Tensor, threshold: float = FLOATING_HEIGHT) -> Tensor:
+    """Fraction of (b, t) whose lowest foot point is higher than ``threshold`` (10 cm): the body floats."""
+    _, f, _, n = foot_height_sums(feet, floating=threshold)
+    return f / n
+
+
+def sinking_fraction(feet: Tensor, threshold: float = SINKING_HEIGHT) -> Tensor:
+    """Fraction of (b, t) whose lowest foot point is lower than ``threshold`` (−2 cm): the body sinks."""
+    _, _, s, n = foot_height_sums(feet, sinking=threshold)
+    return s / n
+
+
+def body_penetration_sums(
+    points: Tensor, sdf: SignedDistance, margin: float = INSIDE_MARGIN
+) -> tuple[Tensor, Tensor, int]:
+    """``(Σ_frames Σ_p depth, Σ_frames #inside, #frames)`` for ``points (M, P, 3)``, M = motions ×
+    frames flattened, P = the body points (see :func:`body_object_penetration`)."""
+    d = signed_distances(points, sdf)
+    return (-d).clamp_min(0).sum(), (d < -margin).sum().double(), d.shape[0]
+
+
+def body_object_penetration(
+    points: Tensor, sdf: SignedDistance, margin: float = INSIDE_MARGIN
+) -> tuple[Tensor, Tensor]:
+    """Whole-body–object penetration over every frame of the motions.
+
+    With d the signed distance of each body point (negative inside) and depth = max(0, −d):
+
+        depth  = 1/M Σ_m Σ_p depth_{mp}          (summed over the points, mean over frames)
+        inside = 1/M Σ_m #{p : d_{mp} < −margin}  (mean count of points inside, 5 mm margin)
+
+    Args:
+        points: ``(M, P, 3)`` body points of all frames of all motions (M = B·T), in the object's
+            frame — in the harness the non-hand markers (:func:`graspgen.metrics.plausibility.non_hand_markers`).
+        sdf: callable ``(M, P, 3) → (M, P)`` or precomputed ``(M, P)``, negative inside.
+        margin: metres.
+
+    Returns:
+        ``(depth, inside)``: metres and a count, float64 scalars.
+    """
+    depth, inside, m = body_penetration_sums(points, sdf, margin)
+    return depth / m, inside / m
+
+
+def _bone_index(num_joints: int, parents) -> tuple[list[int], list[int]]:
+    if parents is None:
+        from graspgen.body.joints import JOINT_PARENTS
+
+        parents = JOINT_PARENTS
+    if len(parents) != num_joints:
+        raise ValueError(f"joints have {num_joints} joints but the tree has {len(parents)} parents")
+    bones = [(p, c) for c, p in enumerate(parents) if p >= 0]
+    return [p for p, _ in bones], [c for _, c in bones]
+
+
+def bone_length_sums(
+    joints: Tensor, parents=None, short_bone: float = SHORT_BONE
+) -> tuple[Tensor, Tensor, int, int]:
+    """``(Σ_{b,bone} std_t, Σ_b max deviation, #(b, bone), #b)`` for ``joints (B, T, J, 3)``
+    (see :func:`bone_length_consistency`)."""
+    _check("joints", joints, 4, "(B, T, J, 3)")
+    par, child = _bone_index(joints.shape[2], parents)
+    x = joints.double()
+    lengths = (x[:, :, child] - x[:, :, par]).norm(dim=-1)  # (B, T, bones)
+    std = lengths.std(dim=1, correction=0)  # (B, bones), population std over frames
+    first = lengths[:, :1]
+    dev = ((lengths - first).abs() / first.clamp_min(short_bone)).amax(dim=(1, 2))  # (B,)
+    return std.sum(), dev.sum(), std.numel(), dev.numel()
+
+
+def bone_length_consistency(
+    joints: Tensor, parents=None, short_bone: float = SHORT_BONE
+) -> tuple[Tensor, Tensor]:
+    """Do the bones keep their length over the motion?
+
+    With L_{btk} the length of bone k (parent → child of the kinematic tree) in frame t of motion b:
+
+        std       = 1/(B·K) Σ_{b,k} std_t(L_{btk})                          (population std, metres)
+        deviation = 1/B Σ_b max_{t,k} |L_{btk} − L_{b0k}| / max(L_{b0k}, short_bone)
+
+    The deviation is relative to the first frame's bone, or to 20 cm for bones shorter than that
+    (collars, neck, feet), as :func:`graspgen.metrics.plausibility.bone_length_deviation`.
+
+    Args:
+        joints: ``(B, T, J, 3)``; parents: the tree (default the 22-joint
+            :data:`graspgen.body.joints.JOINT_PARENTS`, 21 bones).
+
+    Returns:
+        ``(std, deviation)``: metres and a fraction, float64 scalars.
+    """
+    std, dev, bones, b = bone_length_sums(joints, parents, short_bone)
+    return std / bones, dev / b

@@ -30,7 +30,7 @@ Backbones (:mod:`graspgen.nn.backbones`) — what pretraining trains and the sta
     SpatioTemporalTransformer   ``(B, T, 23, 3)`` pelvis-token clips (+ mask) → ``(B, T, 23, 3)``
     LiftUpTransformer           ``(B, 22, 3)`` joints → ``(B, 143, 3)`` markers
 
-Losses (:mod:`graspgen.nn.losses`): time_difference, weighted_mse, masked_l1, foot_contact_loss,
+Losses (:mod:`graspgen.nn.losses`): time_difference, weighted_l1, weighted_mse, masked_l1, foot_contact_loss,
 pelvis_token_weights, right_hand_marker_weights, infilling_loss / InfillingLoss (α·recon + β·vel +
 γ·accel + δ·pelvis + ζ·foot, differences along time), InfillingLossTerms.
 """

@@ -17,6 +17,7 @@ import torch
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set
+from graspgen.geometry.interpolation import fill_masked_frames
 from graspgen.nn.embeddings import (
     BodyPartEmbedding,
     FrameEmbedding,
@@ -72,6 +73,7 @@ class MaskedMarkerTransformer(nn.Module):
         super().__init__()
         self.config = config
         markers = load_marker_set(marker_set)
+        self.marker_set = marker_set
         self.num_markers = len(markers)
         self.dim = dim
         self.input_proj = nn.Linear(3, dim)
@@ -120,8 +122,10 @@ class SpatioTemporalTransformer(nn.Module):
         num_heads: heads (reference 8).
         mlp_ratio: FFN ratio (reference 4).
         dropout: dropout.
-        residual: add the input to the output (needs ``in_dim == out_dim``); useful when the
-            input is already a good guess (e.g. a linear interpolation).
+        residual: add the input to the output (needs ``in_dim == out_dim``): the network predicts
+            a correction of its input, which is already a good guess (a noisy clip in
+            pretraining, a linear interpolation in infilling). The default for both, so a
+            pretrained backbone and one trained from scratch have the same architecture.
     """
 
     def __init__(
@@ -135,7 +139,7 @@ class SpatioTemporalTransformer(nn.Module):
         num_heads: int = 8,
         mlp_ratio: float = 4.0,
         dropout: float = 0.0,
-        residual: bool = False,
+        residual: bool = True,
     ) -> None:
         config = _init_args(locals())
         super().__init__()
@@ -190,14 +194,29 @@ class SpatioTemporalTransformer(nn.Module):
         """
         Args:
             x: ``(B, T, J, in_dim)`` (e.g. noisy pelvis-token clips).
-            mask: ``(B, T)`` or ``(B, T, J)`` bool, True = replaced by the mask token.
+            mask: ``(B, T)`` or ``(B, T, J)`` bool, True = hidden: replaced by the mask token
+                (and, with ``residual``, by the interpolation of the visible frames in the
+                residual), so the output does not depend on hidden inputs.
             frame_padding_mask: ``(B, T)`` bool, True = padding frame (no frame attends to it).
 
         Returns:
             ``(B, T, J, out_dim)``.
         """
         out = self.head(self.encode(self.embed(x, mask), frame_padding_mask))
-        return out + x if self.residual else out
+        return out + self._residual_base(x, mask) if self.residual else out
+
+    @staticmethod
+    def _residual_base(x: Tensor, mask: Tensor | None) -> Tensor:
+        """What the residual adds: the input, with hidden entries replaced by the linear
+        interpolation of the nearest visible frames (so a hidden frame stays hidden)."""
+        if mask is None:
+            return x
+        if mask.dim() == 2:
+            return fill_masked_frames(x, mask)
+        b, t, j, d = x.shape  # a (B, T, J) mask: interpolate each token's own track
+        tracks = x.permute(0, 2, 1, 3).reshape(b * j, t, d)
+        filled = fill_masked_frames(tracks, mask.permute(0, 2, 1).reshape(b * j, t))
+        return filled.view(b, j, t, d).permute(0, 2, 1, 3)
 
 
 class LiftUpTransformer(nn.Module):

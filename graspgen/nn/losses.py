@@ -18,6 +18,8 @@ from graspgen.body.markers import load_marker_set
 __all__ = [
     "time_difference",
     "weighted_mse",
+    "weighted_l1",
+    "POINT_LOSSES",
     "masked_l1",
     "foot_contact_loss",
     "pelvis_token_weights",
@@ -54,16 +56,39 @@ def weighted_mse(pred: Tensor, target: Tensor, weights: Tensor | None = None) ->
     Returns:
         scalar.
     """
+    return _weighted_mean((pred - target) ** 2, pred, target, weights)
+
+
+def weighted_l1(pred: Tensor, target: Tensor, weights: Tensor | None = None) -> Tensor:
+    """Point-weighted mean absolute error over ``(..., N, D)`` tensors (the paper's LiftUp loss).
+
+    ``Σ w_n |pred − target| / (W · M · D)`` with ``W = Σ_n w_n`` and ``M`` the number of
+    leading entries; with all weights 1 it is the plain mean absolute error.
+
+    Args:
+        pred, target: ``(..., N, D)``.
+        weights: ``(N,)`` non-negative point weights, or None for all ones.
+
+    Returns:
+        scalar.
+    """
+    return _weighted_mean((pred - target).abs(), pred, target, weights)
+
+
+def _weighted_mean(err: Tensor, pred: Tensor, target: Tensor, weights: Tensor | None) -> Tensor:
     if pred.shape != target.shape:
         raise ValueError(f"pred {tuple(pred.shape)} and target {tuple(target.shape)} differ")
-    sq = (pred - target) ** 2
     if weights is None:
-        return sq.mean()
+        return err.mean()
     if weights.shape != (pred.shape[-2],):
         raise ValueError(f"weights must be (N,) = ({pred.shape[-2]},), got {tuple(weights.shape)}")
-    weights = weights.to(sq.dtype)
-    leading = sq.numel() // (sq.shape[-2] * sq.shape[-1])
-    return (sq * weights[:, None]).sum() / (weights.sum() * leading * sq.shape[-1])
+    weights = weights.to(err.dtype)
+    leading = err.numel() // (err.shape[-2] * err.shape[-1])
+    return (err * weights[:, None]).sum() / (weights.sum() * leading * err.shape[-1])
+
+
+#: The point-weighted losses a stage can train with, by name.
+POINT_LOSSES = {"l1": weighted_l1, "mse": weighted_mse}
 
 
 def masked_l1(pred: Tensor, target: Tensor, mask: Tensor | None = None) -> Tensor:

@@ -36,27 +36,44 @@ def farthest_point_sample(points: Tensor, num_samples: int) -> Tensor:
     """Greedy farthest-point sampling, deterministic (starts at the point farthest from the
     centroid).
 
+    The result is a farthest-point *ordering*: its first ``m`` columns are the FPS sample of size
+    ``m`` for every ``m ≤ M``. FPS depends only on pairwise distances (and the centroid), so a
+    rigidly moved cloud gives the same indices, up to floating-point ties.
+
     Args:
         points: ``(B, P, 3)``.
-        num_samples: ``M`` (if ``M ≥ P`` every point is returned in order).
+        num_samples: ``M``; if ``M ≥ P`` all ``P`` points are returned, in farthest-point order.
 
     Returns:
-        ``(B, M)`` long indices into ``P``.
+        ``(B, min(M, P))`` long indices into ``P``.
     """
     b, p, _ = points.shape
-    if num_samples >= p:
-        return torch.arange(p, device=points.device).expand(b, p).clone()
-    index = torch.empty(b, num_samples, dtype=torch.long, device=points.device)
+    m = min(num_samples, p)
+    device = points.device
+    index = torch.empty(m, b, dtype=torch.long, device=device)
+    if m == 0:
+        return index.t()
+    # One contiguous (B, P) row per coordinate and two preallocated buffers: the squared
+    # distance is summed as (dx² + dy²) + dz², bit-identical to ((points - c) ** 2).sum(-1).
+    x, y, z = (points[..., k].contiguous() for k in range(3))
+    flat = points.reshape(b * p, 3)
+    offset = torch.arange(b, device=device) * p
     centroid = points.mean(dim=1, keepdim=True)
     farthest = ((points - centroid) ** 2).sum(-1).argmax(-1)  # (B,)
-    nearest = torch.full((b, p), float("inf"), dtype=points.dtype, device=points.device)
-    rows = torch.arange(b, device=points.device)
-    for i in range(num_samples):
-        index[:, i] = farthest
-        chosen = points[rows, farthest].unsqueeze(1)  # (B, 1, 3)
-        nearest = torch.minimum(nearest, ((points - chosen) ** 2).sum(-1))
+    nearest = torch.full((b, p), float("inf"), dtype=points.dtype, device=device)
+    dist, tmp = torch.empty_like(nearest), torch.empty_like(nearest)
+    for i in range(m):
+        index[i] = farthest
+        chosen = flat.index_select(0, farthest + offset)  # (B, 3)
+        torch.sub(x, chosen[:, 0:1], out=dist)
+        dist.mul_(dist)
+        torch.sub(y, chosen[:, 1:2], out=tmp)
+        dist.add_(tmp.mul_(tmp))
+        torch.sub(z, chosen[:, 2:3], out=tmp)
+        dist.add_(tmp.mul_(tmp))
+        torch.minimum(nearest, dist, out=nearest)
         farthest = nearest.argmax(-1)
-    return index
+    return index.t().contiguous()
 
 
 def random_point_sample(points: Tensor, num_samples: int, generator: torch.Generator | None = None) -> Tensor:
@@ -107,7 +124,7 @@ def _mlp(widths: list[int]) -> nn.Sequential:
 
 
 class _SetAbstraction(nn.Module):
-    """Sample centres, group ``k`` neighbours, shared MLP on ``[p − centre, f]``, max-pool."""
+    """Group ``k`` neighbours around given centres, shared MLP on ``[p − centre, f]``, max-pool."""
 
     def __init__(self, in_features: int, widths: list[int], num_centers: int, neighbors: int) -> None:
         super().__init__()
@@ -115,11 +132,9 @@ class _SetAbstraction(nn.Module):
         self.neighbors = neighbors
         self.mlp = _mlp([3 + in_features, *widths])
 
-    def forward(self, points: Tensor, features: Tensor, sampling: str) -> tuple[Tensor, Tensor]:
-        if sampling == "fps":
-            center_index = farthest_point_sample(points, self.num_centers)
-        else:
-            center_index = random_point_sample(points, self.num_centers)
+    def forward(self, points: Tensor, features: Tensor, center_index: Tensor) -> tuple[Tensor, Tensor]:
+        """``points (B, P, 3)``, ``features (B, P, F)``, ``center_index (B, M)`` long into ``P``
+        → centres ``(B, M, 3)`` and their features ``(B, M, C)``."""
         centers = gather_points(points, center_index)  # (B, M, 3)
         group = knn_indices(centers, points, self.neighbors)  # (B, M, k)
         relative = gather_points(points, group) - centers.unsqueeze(2)
@@ -153,8 +168,10 @@ class PointCloudEncoder(nn.Module):
         dim: width of the centre features ``C``.
         point_dim: width of the per-point features.
         global_dim: width of the global feature.
-        sampling: ``"fps"`` (farthest-point, deterministic) or ``"random"`` (faster; a new
-            subset every call, a mild augmentation).
+        sampling: ``"fps"`` (farthest-point, deterministic: the level-2 centres are the first
+            ``M2`` level-1 centres in FPS order, i.e. the FPS sample of size ``M2`` of the whole
+            cloud, so an order computed once per object can be passed to :meth:`forward`) or
+            ``"random"`` (faster; a new subset every call, a mild augmentation).
     """
 
     def __init__(
@@ -177,11 +194,57 @@ class PointCloudEncoder(nn.Module):
         self.fp2 = _mlp([2 * dim, dim, dim])
         self.fp1 = _mlp([dim + 6, dim, point_dim])
 
-    def forward(self, points: Tensor, normals: Tensor) -> PointCloudFeatures:
+    def center_indices(self, points: Tensor, sample_order: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """Centre indices of the two set-abstraction levels.
+
+        With ``sampling="fps"`` the level-1 centres are the first ``M1`` points of a
+        farthest-point ordering of the cloud (``sample_order`` when it has at least ``M1``
+        columns, else ``farthest_point_sample(points, M1)``), and the level-2 centres are the
+        first ``M2`` level-1 centres — the FPS sample of size ``M2`` of the full cloud. So the
+        result is the same with or without a precomputed order. With ``sampling="random"``
+        ``sample_order`` is ignored and both levels draw random subsets.
+
+        Args:
+            points: ``(B, P, 3)``.
+            sample_order: optional ``(B, S)`` long, a farthest-point ordering of each cloud
+                (``farthest_point_sample(points, S)``, e.g. computed once per object).
+
+        Returns:
+            ``(B, M1')`` long into ``P`` and ``(B, M2')`` long into the level-1 centres, with
+            ``M1' = min(M1, P)`` and ``M2' = min(M2, M1')``.
+        """
+        b, p, _ = points.shape
+        if sample_order is not None:
+            if sample_order.dim() != 2 or sample_order.shape[0] != b or sample_order.shape[1] > p:
+                raise ValueError(
+                    f"sample_order must be (B, S) = ({b}, S ≤ {p}) for points {tuple(points.shape)}, "
+                    f"got {tuple(sample_order.shape)}"
+                )
+            if sample_order.dtype != torch.long:
+                raise ValueError(f"sample_order must be torch.long (int64), got {sample_order.dtype}")
+            if sample_order.device != points.device:
+                raise ValueError(f"sample_order is on {sample_order.device}, points on {points.device}")
+        m1 = min(self.sa1.num_centers, p)
+        m2 = min(self.sa2.num_centers, m1)
+        if self.sampling == "random":
+            level1 = random_point_sample(points, m1)
+            # a random subset of the m1 level-1 centres (random_point_sample reads only the shape)
+            return level1, random_point_sample(points[:, :m1], m2)
+        if sample_order is not None and sample_order.shape[1] >= m1:
+            level1 = sample_order[:, :m1]
+        else:
+            level1 = farthest_point_sample(points, m1)
+        return level1, torch.arange(m2, device=points.device).expand(b, m2)
+
+    def forward(self, points: Tensor, normals: Tensor, sample_order: Tensor | None = None) -> PointCloudFeatures:
         """
         Args:
             points: ``(B, P, 3)``.
             normals: ``(B, P, 3)`` unit normals.
+            sample_order: optional ``(B, S)`` long farthest-point ordering of each cloud
+                (``farthest_point_sample(points, S)``); with ``S ≥ M1`` the encoder skips its own
+                FPS and gives the same output as without it. Ignored with ``sampling="random"``.
+                See :meth:`center_indices`.
 
         Returns:
             :class:`PointCloudFeatures`.
@@ -190,8 +253,9 @@ class PointCloudEncoder(nn.Module):
             raise ValueError(
                 f"expected points and normals (B, P, 3), got {tuple(points.shape)} and {tuple(normals.shape)}"
             )
-        c1, f1 = self.sa1(points, normals, self.sampling)
-        c2, f2 = self.sa2(c1, f1, self.sampling)
+        index1, index2 = self.center_indices(points, sample_order)
+        c1, f1 = self.sa1(points, normals, index1)
+        c2, f2 = self.sa2(c1, f1, index2)
         global_feature = self.global_mlp(torch.cat([c2, f2], dim=-1)).amax(dim=1)
         f1 = self.fp2(torch.cat([interpolate_features(c1, c2, f2), f1], dim=-1))
         per_point = self.fp1(torch.cat([interpolate_features(points, c1, f1), points, normals], dim=-1))

@@ -12,13 +12,14 @@ import torch
 from torch import Tensor
 
 from graspgen.body.joints import FOOT_JOINTS
+from graspgen.body.markers import marker_body_frame
 from graspgen.geometry.frames import from_pelvis_tokens
 from graspgen.nn.backbones import (
     LiftUpTransformer,
     MaskedMarkerTransformer,
     SpatioTemporalTransformer,
 )
-from graspgen.nn.losses import InfillingLoss, masked_l1, right_hand_marker_weights, weighted_mse
+from graspgen.nn.losses import POINT_LOSSES, InfillingLoss, masked_l1, right_hand_marker_weights
 from graspgen.pretrain.base import PretrainingModule, random_mask, require_keys
 
 __all__ = ["MaskedMarkerPretraining", "MotionDenoisingPretraining", "LiftUpPretraining"]
@@ -33,6 +34,9 @@ class MaskedMarkerPretraining(PretrainingModule):
 
     Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token; the
     loss is the L1 error on those markers (+ ``all_markers_weight`` × L1 on all markers).
+    Every frame is first put in the marker body frame
+    (:func:`graspgen.body.markers.marker_body_frame`: waist centre at x = y = 0, facing +y), the
+    frame the GraspPoseVAE's refiner uses the pretrained backbone in.
 
     Batch (``FramesDataModule``): ``markers (B, 143, 3)``.
 
@@ -65,12 +69,16 @@ class MaskedMarkerPretraining(PretrainingModule):
         self.all_markers_weight = all_markers_weight
 
     def forward(self, markers: Tensor, mask: Tensor | None = None) -> Tensor:
-        """``(B, N, 3)`` markers, ``(B, N)`` bool hidden mask → ``(B, N, 3)``."""
+        """``(B, N, 3)`` markers (marker body frame), ``(B, N)`` bool hidden mask → ``(B, N, 3)``."""
         return self.backbone(markers, mask)
+
+    def canonical_markers(self, markers: Tensor) -> Tensor:
+        """``(B, N, 3)`` → the same frames in the marker body frame (what the backbone sees)."""
+        return marker_body_frame(markers, self.backbone.marker_set).apply(markers)
 
     def compute_losses(self, batch, generator):
         require_keys(batch, {"markers": "(B, N, 3)"}, type(self).__name__)
-        markers = batch["markers"]
+        markers = self.canonical_markers(batch["markers"])
         mask = random_mask(markers.shape[:2], self.mask_ratio, markers.device, generator)
         inputs = markers
         if self.input_noise_std > 0 and self.training:
@@ -89,7 +97,11 @@ class MotionDenoisingPretraining(PretrainingModule):
     """Generalized Spatio-Temporal Transformer (MotionBERT-style): recover clean clips.
 
     Input: pelvis-token clips ``(B, T, 23, 3)`` corrupted by Gaussian noise (``noise_std``,
-    metres) and with ``round(frame_mask_ratio·T)`` frames per clip replaced by the mask token.
+    metres) and with ``round(frame_mask_ratio·T)`` frames per clip hidden: their tokens are the
+    mask token, and a residual backbone (the default, as in
+    :class:`~graspgen.stages.TemporalInfilling`) adds the linear interpolation of the nearest
+    visible frames for them (:func:`graspgen.geometry.fill_masked_frames`): it learns to correct
+    interpolated frames, the fine-tuning task.
     Loss: ``α·recon + β·vel + γ·accel + δ·pelvis + ζ·foot`` (:class:`graspgen.nn.losses.InfillingLoss`,
     differences along time) between the prediction and the clean clip.
 
@@ -158,13 +170,13 @@ class MotionDenoisingPretraining(PretrainingModule):
 class LiftUpPretraining(PretrainingModule):
     """Generalized LiftUp Transformer: the 22 joints of a frame → its 143 markers.
 
-    Loss: marker-weighted MSE with the right-hand markers × ``right_hand_weight`` (reference 3
-    in pretraining, 2 in fine-tuning).
+    Loss: the paper's marker-weighted L1 (``loss="mse"``: squared error) with the right-hand
+    markers × ``right_hand_weight`` (reference 3 in pretraining, 2 in fine-tuning).
 
     Batch (``FramesDataModule``): ``joints (B, 22, 3)``, ``markers (B, 143, 3)`` (clips
     ``(B, T, 22, 3)`` / ``(B, T, 143, 3)`` work too: every frame on its own).
 
-    Logged terms: ``loss`` (= ``weighted_mse``), ``mse``, ``marker_error`` and
+    Logged terms: ``loss`` (= ``weighted_l1`` or ``weighted_mse``), ``mse``, ``marker_error`` and
     ``right_hand_error`` (mean Euclidean marker error, metres).
 
     Args:
@@ -172,6 +184,7 @@ class LiftUpPretraining(PretrainingModule):
         right_hand_weight: weight of the right-hand markers.
         joint_noise_std: Gaussian noise (metres) on the input joints while training.
         marker_set: which marker set the weights follow (must match the backbone's).
+        loss: ``"l1"`` (the paper's) or ``"mse"``.
         lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
     """
 
@@ -181,12 +194,16 @@ class LiftUpPretraining(PretrainingModule):
         right_hand_weight: float = 3.0,
         joint_noise_std: float = 0.0,
         marker_set: str = "f15_p22",
+        loss: str = "l1",
         lr: float = 1e-3,
         weight_decay: float = 1e-4,
         warmup_steps: int = 0,
         eval_seed: int = 0,
     ) -> None:
         super().__init__(lr, weight_decay, warmup_steps, eval_seed)
+        if loss not in POINT_LOSSES:
+            raise ValueError(f"loss must be one of {tuple(POINT_LOSSES)}, got {loss!r}")
+        self.loss_name = loss
         self._set_backbone(backbone, partial(LiftUpTransformer, marker_set=marker_set))
         weights = right_hand_marker_weights(marker_set, right_hand_weight)
         if weights.shape[0] != self.backbone.num_markers:
@@ -209,7 +226,7 @@ class LiftUpPretraining(PretrainingModule):
         pred = self.backbone(joints)
         if pred.shape != markers.shape:
             raise ValueError(f"markers must be {tuple(pred.shape)} for joints {tuple(joints.shape)}, got {tuple(markers.shape)}")
-        loss = weighted_mse(pred, markers, self.marker_weights)
+        loss = POINT_LOSSES[self.loss_name](pred, markers, self.marker_weights)
         with torch.no_grad():
             err = (pred - markers).norm(dim=-1)
             terms = {
@@ -217,4 +234,4 @@ class LiftUpPretraining(PretrainingModule):
                 "marker_error": err.mean(),
                 "right_hand_error": err[..., self.right_hand].mean(),
             }
-        return {"loss": loss, "weighted_mse": loss.detach(), **terms}
+        return {"loss": loss, f"weighted_{self.loss_name}": loss.detach(), **terms}

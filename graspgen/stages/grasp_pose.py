@@ -3,23 +3,37 @@
 A Transformer-VAE in the object frame (object centroid at x = y = 0, z kept):
 
 - **object encoder** — :class:`graspgen.nn.pointcloud.PointCloudEncoder` over the ``P = 2048``
-  surface points with their normals: per-point features, a global feature and ``M`` compact
-  object tokens (the second-level centres). The object height (centroid z) is embedded and added
-  to the global feature; together they are the *condition*.
+  surface points with their normals: per-point features and a global feature. The object height
+  (centroid z) is embedded and added to the global feature; together they are the *condition*.
+  The *surface tokens* are ``S`` of the object's own surface points (the first ``S`` of its
+  farthest-point order, evenly spread; all ``P`` with ``attention_points=0``): each point's
+  feature plus an embedding of its position.
+- **distance-based attention** (the paper's ``I_w(d) = exp(−w·d)``, GOAL's) — cross-attention
+  from marker tokens to the surface tokens whose logits get ``−w·d``, ``d`` = the distance of
+  the marker to that surface point, ``w > 0`` learnable per head. It is used wherever marker
+  tokens look at the object: the encoder, every **decoder** block (the generating path) and the
+  marker-contact head.
 - **encoder** (training only) — one token per marker from its GT position and GT contact label,
-  plus body-part and marker embeddings; blocks of marker self-attention and *distance-biased*
-  cross-attention to the object tokens, whose logits get ``−w·d`` (the paper's
-  ``I_w(d) = exp(−w·d)``, ``d`` = marker-to-centre distance) → ``μ, log σ²`` of a 16-d latent.
-- **decoder** — 143 learned marker queries plus the latent and the condition, cross-attending to
-  the object tokens → coarse markers; the marker tokens are then refined by the (optionally
-  pretrained) :class:`graspgen.nn.backbones.MaskedMarkerTransformer` (``self.backbone``): its
-  own embedding of the coarse markers plus a zero-initialised projection of the decoder tokens,
-  so a pretrained refiner starts exactly as it was pretrained.
-- **heads** — markers (the refiner's head), marker contact (refined tokens cross-attending to the
-  object tokens with distances from the predicted markers), object contact (per point: its
+  plus body-part and marker embeddings; distance-based blocks with distances from the GT markers
+  → ``μ, log σ²`` of a 16-d latent.
+- **decoder** — 143 learned marker queries plus the latent and the condition. Before each
+  distance-based block the current tokens are read out as a marker estimate (the shared coarse
+  head), whose distances to the surface points bias that block: the body is placed by where its
+  markers are relative to the surface. The final read-out is the *coarse* body.
+- **refiner** — the (optionally pretrained) :class:`graspgen.nn.backbones.MaskedMarkerTransformer`
+  (``self.backbone``) refines the coarse body **in the body-canonical frame it is pretrained
+  in** (:func:`graspgen.body.markers.marker_body_frame`: waist centre at x = y = 0, facing +y,
+  the frame :class:`graspgen.pretrain.MaskedMarkerPretraining` trains in): its own embedding of
+  the canonical coarse markers plus a zero-initialised projection of the decoder tokens (so a
+  pretrained refiner starts exactly as it was pretrained); the result goes back to the grasp frame.
+  The refiner corrects the body's shape; its placement (waist position and heading relative to
+  the object) is the coarse body's, trained through the frame.
+- **heads** — markers (the refiner's head), marker contact (refined tokens, distance-based
+  attention with distances from the predicted markers), object contact (per point: its
   feature, the latent/condition, the features of and distance to its nearest predicted marker).
 
-Losses (SAGA): hand-weighted L1 on markers (finger and palm markers ×3), BCE on object contact
+Losses (SAGA): hand-weighted L1 on markers (finger and palm markers ×3; also on the coarse body,
+weight ``coarse_weight``), BCE on object contact
 (positive weight 3) and on marker contact (positive weight 5), KL with the annealing
 ``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``, and two consistency terms that compare the
 predicted and GT signed distances marker → object and object → marker, gated by the predicted
@@ -38,17 +52,19 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from graspgen.body.markers import load_marker_set
+from graspgen.body.markers import load_marker_set, marker_body_frame
 from graspgen.geometry.surface import marker_to_object_distance, object_to_marker_distance
 from graspgen.metrics import APD
 from graspgen.nn.backbones import MaskedMarkerTransformer
 from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
-from graspgen.nn.pointcloud import PointCloudEncoder, gather_points
-from graspgen.nn.transformer import (
-    CrossAttentionBlock,
-    DistanceBiasedCrossAttentionBlock,
-    FeedForward,
+from graspgen.nn.losses import weighted_l1
+from graspgen.nn.pointcloud import (
+    PointCloudEncoder,
+    farthest_point_sample,
+    gather_points,
+    random_point_sample,
 )
+from graspgen.nn.transformer import DistanceBiasedCrossAttentionBlock, FeedForward
 from graspgen.stages.backbone import StageModule
 
 __all__ = [
@@ -101,15 +117,15 @@ class ObjectContext:
     Attributes:
         points, normals: ``(B, P, 3)`` object frame.
         point_features: ``(B, P, C)``.
-        centers: ``(B, M, 3)`` positions of the object tokens.
-        tokens: ``(B, M, C)`` object tokens (features + position embedding).
+        surface_points: ``(B, S, 3)`` the surface points the distance-based attention attends to.
+        tokens: ``(B, S, C)`` their tokens (point feature + position embedding).
         condition: ``(B, C)`` global feature + height embedding.
     """
 
     points: Tensor
     normals: Tensor
     point_features: Tensor
-    centers: Tensor
+    surface_points: Tensor
     tokens: Tensor
     condition: Tensor
 
@@ -136,9 +152,11 @@ class GraspPoseVAE(StageModule):
         dim: token width of the object encoder, encoder and decoder.
         num_heads: heads of the encoder/decoder attention.
         encoder_depth: distance-biased blocks of the encoder.
-        decoder_depth: cross-attention blocks of the decoder (before the refiner).
+        decoder_depth: distance-based blocks of the decoder (before the refiner).
         mlp_ratio, dropout: of those blocks.
         distance_weight: initial ``w`` of the distance bias ``−w·d`` (5, learnable per head).
+        attention_points: ``S``, the surface points the distance-based attention attends to (the
+            first ``S`` of each object's farthest-point order; 0 = all ``P`` points).
         object_centers, object_neighbors, object_sampling: the point encoder's set-abstraction
             centres per level, kNN size and centre sampling (``"fps"`` keeps :meth:`sample`
             deterministic).
@@ -149,6 +167,9 @@ class GraspPoseVAE(StageModule):
         object_contact_pos_weight, marker_contact_pos_weight: BCE positive weights (3, 5).
         marker_weight, object_contact_weight, marker_contact_weight, consistency_weight: weights
             of the loss terms (KL has its own schedule).
+        coarse_weight: weight of the same hand-weighted L1 on the coarse body (deep
+            supervision: a body-shaped coarse body gives the refiner a well-defined body frame
+            and the decoder's distance-based attention meaningful distances from the start).
         kl_max, kl_anneal_epochs: the KL annealing schedule.
         lr, weight_decay, lr_milestones, lr_gamma: Adam + MultiStepLR (per epoch).
         eval_num_samples: grasps drawn from the prior per validation/test object for the
@@ -174,6 +195,7 @@ class GraspPoseVAE(StageModule):
         mlp_ratio: float = 4.0,
         dropout: float = 0.0,
         distance_weight: float = 5.0,
+        attention_points: int = 512,
         object_centers: Sequence[int] = (512, 128),
         object_neighbors: int = 32,
         object_sampling: str = "fps",
@@ -188,6 +210,7 @@ class GraspPoseVAE(StageModule):
         object_contact_weight: float = 1.0,
         marker_contact_weight: float = 1.0,
         consistency_weight: float = 1.0,
+        coarse_weight: float = 0.5,
         kl_max: float = 0.5,
         kl_anneal_epochs: int = 100,
         lr: float = 5e-4,
@@ -210,6 +233,9 @@ class GraspPoseVAE(StageModule):
         self.latent_dim = latent_dim
         if len(object_centers) != 2:
             raise ValueError(f"object_centers must give the two set-abstraction sizes, got {object_centers}")
+        if attention_points < 0:
+            raise ValueError(f"attention_points must be >= 0 (0 = every object point), got {attention_points}")
+        self.attention_points = int(attention_points)
 
         # object
         self.object_encoder = PointCloudEncoder(
@@ -241,7 +267,9 @@ class GraspPoseVAE(StageModule):
         self.decoder_part = BodyPartEmbedding(markers.part_ids, dim)
         self.decoder_queries = MarkerEmbedding(n, dim)
         self.decoder_blocks = nn.ModuleList(
-            CrossAttentionBlock(dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout)
+            DistanceBiasedCrossAttentionBlock(
+                dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
+            )
             for _ in range(decoder_depth)
         )
         self.decoder_norm = nn.LayerNorm(dim)
@@ -280,9 +308,13 @@ class GraspPoseVAE(StageModule):
         self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     # ---- parts ----------------------------------------------------------------------------
-    def encode_object(self, points: Tensor, normals: Tensor, height: Tensor) -> ObjectContext:
+    def encode_object(
+        self, points: Tensor, normals: Tensor, height: Tensor, sample_order: Tensor | None = None
+    ) -> ObjectContext:
         """Object points and normals ``(B, P, 3)`` (object frame) and height ``(B,)`` →
-        :class:`ObjectContext`."""
+        :class:`ObjectContext`. ``sample_order (B, S')`` (optional, e.g. the DataModule's
+        ``object_sample_order``): each object's farthest-point order, computed once per object
+        instead of in every step; the same result as without it."""
         if points.dim() != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
             raise ValueError(
                 f"object_points and object_normals must both be (B, P, 3), got {tuple(points.shape)} "
@@ -290,36 +322,60 @@ class GraspPoseVAE(StageModule):
             )
         if height.shape != points.shape[:1]:
             raise ValueError(f"object_height must be (B,) = ({points.shape[0]},), got {tuple(height.shape)}")
-        features = self.object_encoder(points, normals)
+        p = points.shape[1]
+        s = p if self.attention_points == 0 else min(self.attention_points, p)
+        if self.object_encoder.sampling == "fps":
+            # one farthest-point order serves the encoder's centres and the surface tokens
+            needed = min(self.object_encoder.sa1.num_centers if s == p else max(s, self.object_encoder.sa1.num_centers), p)
+            if sample_order is None or sample_order.shape[1] < needed:
+                sample_order = farthest_point_sample(points, needed)
+            surface_index = sample_order[:, :s]  # unused when s == p (every point)
+        else:
+            surface_index = random_point_sample(points, s)
+        features = self.object_encoder(points, normals, sample_order=sample_order)
         condition = features.global_feature + self.height_embedding(height.to(points.dtype)[:, None])
-        tokens = features.center_features + self.object_position(features.centers)
-        return ObjectContext(points, normals, features.point_features, features.centers, tokens, condition)
+        if s == p:
+            surface, point_features = points, features.point_features
+        else:
+            surface = gather_points(points, surface_index)
+            point_features = gather_points(features.point_features, surface_index)
+        tokens = point_features + self.object_position(surface)
+        return ObjectContext(points, normals, features.point_features, surface, tokens, condition)
 
     def encode(self, markers: Tensor, marker_contact: Tensor, obj: ObjectContext) -> tuple[Tensor, Tensor]:
         """GT ``markers (B, 143, 3)`` and ``marker_contact (B, 143)`` → ``(μ, log σ²)``, each ``(B, latent)``."""
         x = torch.cat([markers, marker_contact.to(markers.dtype)[..., None]], dim=-1)
         h = self.encoder_input(x) + self.encoder_part() + self.encoder_marker() + obj.condition[:, None]
-        distances = torch.cdist(markers, obj.centers)  # (B, N, M)
+        distances = torch.cdist(markers, obj.surface_points)  # (B, N, S)
         for block in self.encoder_blocks:
             h = block(h, obj.tokens, distances=distances)
         pooled = self.encoder_norm(h).mean(dim=1)
         mu, logvar = self.to_latent(torch.cat([pooled, obj.condition], dim=-1)).chunk(2, dim=-1)
         return mu, logvar.clamp(-10.0, 10.0)
 
+    def refiner_frame(self, coarse: Tensor):
+        """The body-canonical frame the refiner works in, of coarse markers ``(B, 143, 3)``
+        (:func:`graspgen.body.markers.marker_body_frame`). Differentiable: the refiner sees only
+        the body, so where the body stands and faces relative to the object is the coarse
+        body's, learned through this frame."""
+        return marker_body_frame(coarse, self.hparams.marker_set, differentiable=True)
+
     def decode(self, z: Tensor, obj: ObjectContext) -> GraspPoseDecoding:
         """Latents ``(B, latent)`` and the object → :class:`GraspPoseDecoding`."""
         cond = obj.condition + self.latent_embedding(z)  # (B, C)
         h = (self.decoder_queries() + self.decoder_part())[None] + cond[:, None]
         for block in self.decoder_blocks:
-            h = block(h, obj.tokens)
+            estimate = self.coarse_head(self.decoder_norm(h))  # where the markers are so far
+            h = block(h, obj.tokens, distances=torch.cdist(estimate, obj.surface_points))
         h = self.decoder_norm(h)
         coarse = self.coarse_head(h)
-        refined = self.backbone.encode(self.backbone.embed(coarse) + self.to_refiner(h))
-        markers = self.backbone.head(refined)
+        frame = self.refiner_frame(coarse)
+        refined = self.backbone.encode(self.backbone.embed(frame.apply(coarse)) + self.to_refiner(h))
+        markers = frame.invert(self.backbone.head(refined))
 
         # marker contact: refined tokens attend to the object, biased by predicted distances
         q = self.from_refiner(refined) + h
-        q = self.marker_contact_block(q, obj.tokens, distances=torch.cdist(markers, obj.centers))
+        q = self.marker_contact_block(q, obj.tokens, distances=torch.cdist(markers, obj.surface_points))
         marker_logits = self.marker_contact_head(q).squeeze(-1)
 
         # object contact: each point with its nearest predicted marker
@@ -350,6 +406,7 @@ class GraspPoseVAE(StageModule):
         object_normals: Tensor,
         object_height: Tensor,
         sample_posterior: bool = True,
+        object_sample_order: Tensor | None = None,
     ) -> tuple[GraspPoseDecoding, Tensor, Tensor]:
         """Reconstruct GT grasps through the posterior.
 
@@ -357,11 +414,12 @@ class GraspPoseVAE(StageModule):
             markers: ``(B, 143, 3)``; marker_contact: ``(B, 143)``;
             object_points, object_normals: ``(B, P, 3)``; object_height: ``(B,)``.
             sample_posterior: draw ``z ~ q(z|x)`` (training) or take its mean.
+            object_sample_order: ``(B, S')`` precomputed farthest-point orders (optional).
 
         Returns:
             ``(decoding, μ (B, latent), log σ² (B, latent))``.
         """
-        obj = self.encode_object(object_points, object_normals, object_height)
+        obj = self.encode_object(object_points, object_normals, object_height, object_sample_order)
         mu, logvar = self.encode(markers, marker_contact, obj)
         z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample_posterior else mu
         return self.decode(z, obj), mu, logvar
@@ -373,6 +431,7 @@ class GraspPoseVAE(StageModule):
         object_height: Tensor,
         num_samples: int = 1,
         generator: torch.Generator | None = None,
+        object_sample_order: Tensor | None = None,
     ) -> GraspPoseOutput:
         """Draw ``K = num_samples`` grasps per object from the prior ``z ~ N(0, I)``.
 
@@ -383,6 +442,7 @@ class GraspPoseVAE(StageModule):
             num_samples: ``K``.
             generator: the source of the latents (on any device); the same seed gives the same
                 grasps (with ``object_sampling="fps"``).
+            object_sample_order: ``(B, S')`` precomputed farthest-point orders (optional).
 
         Returns:
             :class:`GraspPoseOutput` with markers ``(B, K, 143, 3)``, marker contact
@@ -391,7 +451,8 @@ class GraspPoseVAE(StageModule):
         if num_samples < 1:
             raise ValueError(f"num_samples must be >= 1, got {num_samples}")
         b, p = object_points.shape[:2]
-        obj = self.encode_object(object_points, object_normals, object_height).repeat_interleave(num_samples)
+        obj = self.encode_object(object_points, object_normals, object_height, object_sample_order)
+        obj = obj.repeat_interleave(num_samples)
         z = torch.randn(
             b * num_samples,
             self.latent_dim,
@@ -425,11 +486,14 @@ class GraspPoseVAE(StageModule):
         points, normals = batch["object_points"], batch["object_normals"]
         marker_contact = batch["marker_contact"].to(markers.dtype)
         object_contact = batch["object_contact"].to(markers.dtype)
-        out, mu, logvar = self(markers, marker_contact, points, normals, batch["object_height"], sample_posterior)
+        out, mu, logvar = self(
+            markers, marker_contact, points, normals, batch["object_height"], sample_posterior,
+            batch.get("object_sample_order"),
+        )  # fmt: skip
         hp = self.hparams
 
-        w = self.marker_weights
-        marker_l1 = ((out.markers - markers).abs() * w[:, None]).sum() / (w.sum() * 3 * markers.shape[0])
+        marker_l1 = weighted_l1(out.markers, markers, self.marker_weights)
+        coarse_l1 = weighted_l1(out.coarse_markers, markers, self.marker_weights)
         object_bce = F.binary_cross_entropy_with_logits(
             out.object_contact_logits, object_contact, pos_weight=self.object_pos_weight
         )
@@ -449,6 +513,7 @@ class GraspPoseVAE(StageModule):
         kl_w = self.kl_weight()
         loss = (
             hp.marker_weight * marker_l1
+            + hp.coarse_weight * coarse_l1
             + hp.object_contact_weight * object_bce
             + hp.marker_contact_weight * marker_bce
             + kl_w * kl
@@ -457,6 +522,7 @@ class GraspPoseVAE(StageModule):
         return {
             "loss": loss,
             "marker_l1": marker_l1.detach(),
+            "coarse_l1": coarse_l1.detach(),
             "object_contact_bce": object_bce.detach(),
             "marker_contact_bce": marker_bce.detach(),
             "kl": kl.detach(),
@@ -477,7 +543,10 @@ class GraspPoseVAE(StageModule):
         if stage != "train" and k >= 2:
             device = batch["markers"].device
             generator = torch.Generator(device=device).manual_seed(self.hparams.eval_seed * 1_000_003 + batch_idx)
-            grasps = self.sample(batch["object_points"], batch["object_normals"], batch["object_height"], k, generator)
+            grasps = self.sample(
+                batch["object_points"], batch["object_normals"], batch["object_height"], k, generator,
+                batch.get("object_sample_order"),
+            )  # fmt: skip
             apd = self.metrics[f"{stage}_apd"]
             apd.update(grasps.markers)
             self.log(f"{stage}/apd", apd, on_step=False, on_epoch=True, batch_size=size)
@@ -494,7 +563,10 @@ class GraspPoseVAE(StageModule):
 
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> GraspPoseOutput:
         """One grasp per batch object (``K = 1``) from the prior."""
-        return self.sample(batch["object_points"], batch["object_normals"], batch["object_height"], 1)
+        return self.sample(
+            batch["object_points"], batch["object_normals"], batch["object_height"], 1,
+            object_sample_order=batch.get("object_sample_order"),
+        )  # fmt: skip
 
     def configure_optimizers(self):
         hp = self.hparams

@@ -52,7 +52,9 @@ class TemporalInfilling(StageModule):
             backbone's output layer so that an untrained model returns exactly the linear
             interpolation.
         backbone_residual: the backbone adds its input to its output (``SpatioTemporalTransformer
-            (residual=...)``); must match the pretraining run, whose checkpoint cannot tell.
+            (residual=...)``, True for both this stage and the pretraining backbone, so scratch
+            and pretrained runs differ only in initialisation); a checkpoint whose backbone was
+            built otherwise is refused by the loader.
     """
 
     def __init__(

@@ -17,7 +17,7 @@ from graspgen.body.joints import NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion
 from graspgen.metrics import ADE
 from graspgen.nn.backbones import LiftUpTransformer
-from graspgen.nn.losses import right_hand_marker_weights, weighted_mse
+from graspgen.nn.losses import POINT_LOSSES, right_hand_marker_weights
 from graspgen.stages.backbone import LR_SCHEDULES, StageModule
 
 __all__ = ["LiftUp"]
@@ -28,8 +28,9 @@ class LiftUp(StageModule):
     (``joints (B, 22, 3)``, ``markers (B, 143, 3)``) or on clip batches
     (``joints (B, T, 22, 3)``, ``markers (B, T, 143, 3)``).
 
-    Loss: weighted MSE ``Σ_i w_i ‖m̂_i − m_i‖² / (3·Σ w)`` with the right-hand markers weighted
-    ``right_hand_weight`` (2 in fine-tuning, docs/conventions.md#reference-settings). Validation and test also log the
+    Loss: the paper's weighted L1 ``Σ_i w_i |m̂_i − m_i|₁ / (3·Σ w)`` (``loss="mse"``: the squared
+    error instead) with the right-hand markers weighted ``right_hand_weight`` (2 in fine-tuning,
+    docs/conventions.md#reference-settings). Validation and test also log the
     marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
 
     Args:
@@ -40,6 +41,7 @@ class LiftUp(StageModule):
         center_on_pelvis: the backbone predicts markers relative to the pelvis (must match the
             pretraining run; a checkpoint cannot tell).
         right_hand_weight: loss weight of the 37 right-hand markers.
+        loss: ``"l1"`` (the paper's) or ``"mse"``.
         lr, weight_decay: AdamW.
         lr_schedule: ``"constant"`` or ``"cosine"`` (linear warm-up over ``warmup_fraction`` of
             the run, then cosine decay to 0 over ``max_steps``; on the small synthetic data
@@ -61,6 +63,7 @@ class LiftUp(StageModule):
         dropout: float = 0.0,
         center_on_pelvis: bool = True,
         right_hand_weight: float = 2.0,
+        loss: str = "l1",
         lr: float = 1e-4,
         weight_decay: float = 1e-4,
         lr_schedule: str = "constant",
@@ -71,7 +74,10 @@ class LiftUp(StageModule):
         super().__init__()
         if lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
+        if loss not in POINT_LOSSES:
+            raise ValueError(f"loss must be one of {tuple(POINT_LOSSES)}, got {loss!r}")
         self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.point_loss = POINT_LOSSES[loss]
         self.backbone = LiftUpTransformer(
             num_joints=NUM_JOINTS,
             marker_set=marker_set,
@@ -123,10 +129,10 @@ class LiftUp(StageModule):
 
     # ---- training -------------------------------------------------------------------------
     def compute_losses(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """``{"loss", "weighted_mse"}`` for a batch with ``joints`` and ``markers``."""
+        """``{"loss", "weighted_<l1|mse>"}`` for a batch with ``joints`` and ``markers``."""
         pred = self(batch["joints"])
-        loss = weighted_mse(pred, batch["markers"], self.marker_weights)
-        return {"loss": loss, "weighted_mse": loss.detach(), "_pred": pred}
+        loss = self.point_loss(pred, batch["markers"], self.marker_weights)
+        return {"loss": loss, f"weighted_{self.hparams.loss}": loss.detach(), "_pred": pred}
 
     def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
         terms = self.compute_losses(batch)

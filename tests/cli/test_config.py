@@ -21,8 +21,10 @@ def test_lists_every_bundled_config(capsys):
     names = capsys.readouterr().out.split()
     assert names == list_configs()
     assert "stage_liftup_synthetic" in names and "logger/wandb" in names
-    assert len([n for n in names if n.startswith("stage_")]) == 12
-    assert len([n for n in names if n.startswith("pretrain_")]) == 6
+    # 12 reference stage configs + 6 CPU-sized twins; 6 pretraining configs + 3 twins
+    assert len([n for n in names if n.startswith("stage_")]) == 18
+    assert len([n for n in names if n.startswith("pretrain_")]) == 9
+    assert len([n for n in names if n.endswith("_cpu")]) == 9
 
 
 def test_the_configs_are_the_packaged_ones():

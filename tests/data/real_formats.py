@@ -73,7 +73,7 @@ def write_amass_shape(path: Path, gender: str = "male") -> Path:
 
 def write_amass_tree(root: Path) -> dict[str, Path]:
     """A tiny AMASS root: CMU (G, 120 fps), KIT (N, 60 fps, val), ACCAD (G, 100 fps), shape files,
-    and AMASS's GRAB copy with a train (s1) and an excluded test (s9) subject."""
+    and AMASS's GRAB copy (excluded by default) with a train (s1) and a test (s9, never admitted) subject."""
     files = {
         "CMU/01/01_01_poses.npz": write_amass_smplh(root / "CMU/01/01_01_poses.npz", 40, 120.0, "male", seed=0),
         "CMU/01/shape.npz": write_amass_shape(root / "CMU/01/shape.npz"),

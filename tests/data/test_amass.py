@@ -124,12 +124,16 @@ def test_preprocess_matches_smplx(amass_root, amass_cache, smplx_model_dir):
     markers, joints = _smplx_reference(smplx_model_dir, amass_root / "ACCAD/Female1/jump_poses.npz", times=np.arange(8) / 30)
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
-    # Skips: the motion-less file and AMASS's GRAB test subject, not its train subject.
+    # Skips: the motion-less file and AMASS's copy of GRAB (all of it by default: the test objects).
     names = [s["name"] for s in cache.sequences]
-    assert "GRAB/s1/apple_lift_poses" in names and not any("s9" in n for n in names)
-    assert summary.skipped == {"CMU/01/shape.npz": "no motion (shape-only file)", "GRAB/s9/mug_drink_poses.npz": summary.skipped["GRAB/s9/mug_drink_poses.npz"]}
+    assert not any(n.startswith("GRAB/") for n in names)
+    assert set(summary.skipped) == {"CMU/01/shape.npz", "GRAB/s1/apple_lift_poses.npz", "GRAB/s9/mug_drink_poses.npz"}
+    assert summary.skipped["CMU/01/shape.npz"] == "no motion (shape-only file)"
     assert "GRAB test subject" in summary.skipped["GRAB/s9/mug_drink_poses.npz"]
-    assert set(cache.manifest["sources"]) == {"CMU/01/01_01_poses.npz", "KIT/3/walk_stageii.npz", "ACCAD/Female1/jump_poses.npz", "GRAB/s1/apple_lift_poses.npz"}
+    assert "AMASS copy of GRAB" in summary.skipped["GRAB/s1/apple_lift_poses.npz"] and "--include-grab" in summary.skipped["GRAB/s1/apple_lift_poses.npz"]
+    assert set(cache.manifest["sources"]) == {"CMU/01/01_01_poses.npz", "KIT/3/walk_stageii.npz", "ACCAD/Female1/jump_poses.npz"}
+    extra = cache.manifest["extra"]
+    assert extra["preset"] == "paper" and extra["val_datasets"] == ["HUMAN4D", "KIT"] and extra["include_grab"] is False
     assert set(cache.manifest["extra"]["skipped"]) == set(summary.skipped)
     # Foot contact is stored per frame.
     assert cache.foot_contact.shape == (cache.num_frames, 4)
@@ -208,7 +212,7 @@ def test_interrupt_and_resume_is_byte_identical(amass_root, amass_cache, smplx_m
     assert (tmp_path / "motion" / "progress.json").exists() and not (tmp_path / "motion" / "manifest.json").exists()
     monkeypatch.setattr(MotionCacheWriter, "commit", original)
     summary = preprocess_amass(amass_root, smplx_model_dir, tmp_path, progress=False, log=lambda s: None)
-    assert summary.files == 6 and summary.ok == 4
+    assert summary.files == 6 and summary.ok == 3  # GRAB/s1 is excluded by default too
     for name in ("markers", "joints", "foot_contact", "joint_regressor"):
         assert (full / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
     assert (full / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
@@ -216,7 +220,7 @@ def test_interrupt_and_resume_is_byte_identical(amass_root, amass_cache, smplx_m
 
 def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_model_dir, tmp_path):
     summary = preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
-    assert summary.ok == 4 and summary.skipped == amass_cache[1].skipped
+    assert summary.ok == 3 and summary.skipped == amass_cache[1].skipped
     for name in ("markers", "joints", "foot_contact", "joint_regressor"):
         assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
     assert (amass_cache[0] / "motion" / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
@@ -229,7 +233,7 @@ def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_mod
         ("KIT/3/walk_01.npz", "val"),
         ("HUMAN4D/s1/a.npz", "val"),
         ("GRAB/s9/mug_lift.npz", None),
-        ("GRAB/s1/mug_lift.npz", "train"),
+        ("GRAB/s1/mug_lift.npz", None),  # AMASS's GRAB is excluded by default (it holds the test objects)
         # a --src one level above the sub-datasets still splits by sub-dataset
         ("SMPL-X N/GRAB/s10/mug_lift.npz", None),
         ("amass_smplx/KIT/1/a.npz", "val"),
@@ -239,6 +243,59 @@ def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_mod
 )
 def test_amass_split_finds_the_sub_dataset_in_any_folder(path, expected):
     assert amass_split(path) == expected
+
+
+@pytest.mark.parametrize(
+    "path,paper,everything",
+    [
+        ("HumanEva/S1/a.npz", "train", "train"),
+        ("HUMANEVA/S1/a.npz", "train", "train"),
+        ("ACCAD/Female1/a.npz", "train", "train"),
+        ("DanceDB/20120731/a.npz", "train", "train"),
+        ("Eyes_Japan_Dataset/aita/a.npz", "train", "train"),
+        ("eyes-japan-dataset/aita/a.npz", "train", "train"),
+        ("SMPL-X N/CMU/01/a.npz", "train", "train"),
+        ("HUMAN4D/s1/a.npz", "val", "val"),
+        ("kit/3/a.npz", "val", "val"),
+        ("BMLmovi/Subject_1/a.npz", None, "train"),
+        ("SMPL-X N/TotalCapture/s1/a.npz", None, "train"),
+        ("GRAB/s1/a.npz", None, None),
+        ("GRAB/s10/a.npz", None, None),
+    ],
+)
+def test_amass_presets(path, paper, everything):
+    from graspgen.data.amass import amass_split_reason
+
+    assert amass_split(path) == amass_split(path, preset="paper") == paper
+    assert amass_split(path, preset="all") == everything
+    split, reason = amass_split_reason(path)
+    assert (split is None) == (reason is not None)
+    if path.startswith("BMLmovi"):
+        assert "'BMLmovi' is not in the AMASS preset 'paper'" in reason
+    # include_grab admits AMASS's GRAB subjects, never the GRAB test subjects s9/s10.
+    grab = "train" if path == "GRAB/s1/a.npz" else None if path.startswith("GRAB/") else everything
+    assert amass_split(path, preset="all", include_grab=True) == grab
+    assert amass_split(path, preset="all", include_grab=True, exclude_grab_subjects=()) == grab
+    with pytest.raises(ValueError, match="unknown AMASS preset 'most'"):
+        amass_split(path, preset="most")
+
+
+def test_preprocess_amass_presets(tmp_path, smplx_model_dir):
+    src = tmp_path / "amass"
+    write_amass_smplh(src / "BMLmovi/Subject_1/walk_poses.npz", 12, 120.0, "male", seed=0)
+    write_amass_smplh(src / "CMU/01/01_01_poses.npz", 12, 120.0, "male", seed=1)
+    write_amass_smplh(src / "GRAB/s1/apple_lift_poses.npz", 12, 120.0, "male", seed=2)
+    write_amass_smplh(src / "GRAB/s10/mug_lift_poses.npz", 12, 120.0, "male", seed=3)
+    paper = preprocess_amass(src, smplx_model_dir, tmp_path / "paper", progress=False, fit_regressor=False, log=lambda s: None)
+    assert set(paper.skipped) == {"BMLmovi/Subject_1/walk_poses.npz", "GRAB/s1/apple_lift_poses.npz", "GRAB/s10/mug_lift_poses.npz"}
+    assert "preset 'paper'" in paper.skipped["BMLmovi/Subject_1/walk_poses.npz"]
+    assert [s["name"] for s in MotionCache.open(tmp_path / "paper" / "motion").sequences] == ["CMU/01/01_01_poses"]
+    everything = preprocess_amass(src, smplx_model_dir, tmp_path / "all", preset="all", include_grab=True, progress=False, fit_regressor=False, log=lambda s: None)
+    assert set(everything.skipped) == {"GRAB/s10/mug_lift_poses.npz"}
+    cache = MotionCache.open(tmp_path / "all" / "motion")
+    assert {s["name"]: s["split"] for s in cache.sequences} == {"BMLmovi/Subject_1/walk_poses": "train", "CMU/01/01_01_poses": "train", "GRAB/s1/apple_lift_poses": "train"}
+    assert cache.manifest["extra"]["preset"] == "all" and cache.manifest["extra"]["include_grab"] is True
+    assert set(cache.manifest["extra"]["excluded_grab_subjects"]) == {"s9", "s10"}
 
 
 def test_frame_rates_within_1e4_of_a_stride_pick_source_frames_exactly():

@@ -82,12 +82,112 @@ def test_motion_clips_undo_canonicalisation(tiny_cache_root):
     assert len(dm.datasets["train"]) == 6 + 2 and len(dm.datasets["test"]) == 1
 
 
-def test_val_falls_back_to_test(tiny_cache_root, caplog):
-    dm = MotionClipsDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",))
+def _sequence_of_rows(cache: MotionCache, rows) -> set[str]:
+    return {s["name"] for s in cache.sequences for r in rows if s["start"] <= r < s["start"] + s["length"]}
+
+
+def test_empty_val_is_carved_from_train_never_test(tiny_cache_root, caplog):
+    cache = MotionCache.open(tiny_cache_root / "motion")
+    train_seqs = {s["name"] for s in cache.sequences if s["split"] == "train"}
+    test_seqs = {s["name"] for s in cache.sequences if s["split"] == "test"}
+    dm = FramesDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",))
     with caplog.at_level("INFO", logger="graspgen.data.datamodules"):
         dm.setup("fit")
-    assert "validating on ('test',)" in caplog.text
-    assert len(dm.datasets["val"]) == len(dm.datasets["test"]) == 1
+    assert "never on test" in caplog.text and "--val-subjects s8" in caplog.text and dm.val_carved_from_train
+    val = _sequence_of_rows(cache, dm.datasets["val"].index)
+    train = _sequence_of_rows(cache, dm.datasets["train"].index)
+    # 10 % of 3 train sequences, at least one, taken whole: no sequence on both sides, none from test.
+    assert len(val) == 1 and val <= train_seqs and not val & train and not val & test_seqs
+    assert train | val == train_seqs
+    assert len(dm.datasets["train"]) + len(dm.datasets["val"]) == sum(s["length"] for s in cache.sequences if s["split"] == "train")
+    assert _sequence_of_rows(cache, dm.datasets["test"].index) == test_seqs
+    # Seeded: the same carve every time, whatever the fraction seed.
+    again = FramesDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",), fraction_seed=5)
+    again.setup()
+    np.testing.assert_array_equal(again.datasets["val"].index, dm.datasets["val"].index)
+    # Clips: whole sequences too, so windows of one sequence never sit on both sides.
+    clips = MotionClipsDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",))
+    clips.setup()
+    assert not _sequence_of_rows(cache, clips.datasets["val"].index) & _sequence_of_rows(cache, clips.datasets["train"].index)
+    assert not _sequence_of_rows(cache, clips.datasets["val"].index) & test_seqs
+    # Grasp poses (the tiny cache has no val object): carved by source sequence, never the test object.
+    pose = GraspPoseDataModule(str(tiny_cache_root), batch_size=2)
+    pose.setup()
+    gp = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    val_rows, train_rows = pose.datasets["val"].index, pose.datasets["train"].index
+    assert len(val_rows) == 1 and len(train_rows) == 2 and pose.val_carved_from_train
+    assert {gp.grasps[i]["split"] for i in val_rows} == {"train"}
+    assert not {gp.grasps[i]["sequence"] for i in val_rows} & {gp.grasps[i]["sequence"] for i in train_rows}
+
+
+def test_train_fraction_keeps_a_seeded_share_of_train(tiny_cache_root):
+    cache = MotionCache.open(tiny_cache_root / "motion")
+    full = FramesDataModule(str(tiny_cache_root), batch_size=2)
+    full.setup()
+    # 3 train sequences: 0.5 → 2 of them (rounded), whole; val and test untouched.
+    half = FramesDataModule(str(tiny_cache_root), batch_size=2, train_fraction=0.5, fraction_seed=1)
+    half.setup()
+    kept = _sequence_of_rows(cache, half.datasets["train"].index)
+    assert len(kept) == 2 and kept <= _sequence_of_rows(cache, full.datasets["train"].index)
+    assert len(half.datasets["train"]) == sum(s["length"] for s in cache.sequences if s["name"] in kept)
+    np.testing.assert_array_equal(half.datasets["val"].index, full.datasets["val"].index)
+    np.testing.assert_array_equal(half.datasets["test"].index, full.datasets["test"].index)
+    same = FramesDataModule(str(tiny_cache_root), batch_size=2, train_fraction=0.5, fraction_seed=1)
+    same.setup()
+    np.testing.assert_array_equal(same.datasets["train"].index, half.datasets["train"].index)
+    chosen = set()
+    for seed in range(8):
+        dm = FramesDataModule(str(tiny_cache_root), batch_size=2, train_fraction=0.5, fraction_seed=seed)
+        dm.setup()
+        chosen.add(frozenset(_sequence_of_rows(cache, dm.datasets["train"].index)))
+    assert len(chosen) > 1  # the seed matters
+    # At least one unit; grasp poses by grasp; clips by clip.
+    tiny = FramesDataModule(str(tiny_cache_root), batch_size=2, train_fraction=1e-6)
+    tiny.setup()
+    assert len(_sequence_of_rows(cache, tiny.datasets["train"].index)) == 1
+    pose = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, val_splits=("test",), train_fraction=0.4)
+    pose.setup()
+    assert len(pose.datasets["train"]) == 1  # round(0.4 · 3 train grasps)
+    clips = GraspMotionDataModule(str(tiny_cache_root), batch_size=2, val_splits=("test",), train_fraction=0.5)
+    clips.setup()
+    assert len(clips.datasets["train"]) == 1 and len(clips.datasets["test"]) == 1
+
+
+@pytest.mark.parametrize("cls", [FramesDataModule, MotionClipsDataModule, GraspPoseDataModule, GraspMotionDataModule])
+def test_train_fraction_is_checked_and_typed_for_the_cli(tiny_cache_root, cls):
+    import inspect
+
+    params = inspect.signature(cls.__init__).parameters
+    assert params["train_fraction"].default == 1.0 and params["train_fraction"].annotation in (float, "float")
+    assert params["fraction_seed"].default == 0 and params["fraction_seed"].annotation in (int, "int")
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match=r"train_fraction must be in \(0, 1\]"):
+            cls(str(tiny_cache_root), batch_size=2, train_fraction=bad)
+    dm = cls(str(tiny_cache_root), batch_size=2, train_fraction=0.5, fraction_seed=3)
+    assert dm.hparams["train_fraction"] == 0.5 and dm.hparams["fraction_seed"] == 3
+
+
+def test_object_sample_order_is_the_fps_order_of_the_posed_points(tiny_cache_root):
+    from graspgen.nn.pointcloud import farthest_point_sample
+
+    dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, val_splits=("test",), sample_order_length=64)
+    dm.setup()
+    ds = dm.datasets["train"]
+    assert ds.sample_orders is dm.datasets["test"].sample_orders  # computed once per DataModule
+    assert ds.sample_orders.shape == (2, 64)  # (O, S): once per object
+    for name in ("train", "test"):
+        batch = dm.datasets[name].__getitems__(list(range(len(dm.datasets[name]))))
+        order = batch["object_sample_order"]
+        assert order.dtype == torch.int64 and order.shape == (len(batch["object_id"]), 64)
+        ref = farthest_point_sample(batch["object_points"], 64)
+        for o, r, pts in zip(order, ref, batch["object_points"]):
+            if not torch.equal(o, r):  # a near-tie may flip: then the same point set
+                torch.testing.assert_close(pts[o.sort().values], pts[r.sort().values])
+    # The default S = 512, and 0 turns the key off.
+    assert GraspPoseDataModule(str(tiny_cache_root), batch_size=2).sample_order_length == 512
+    off = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, sample_order_length=0)
+    off.setup()
+    assert "object_sample_order" not in off.datasets["train"][0]
 
 
 def test_grasp_pose_datamodule(tiny_cache_root):
@@ -116,8 +216,8 @@ def test_grasp_pose_datamodule(tiny_cache_root):
 
 
 def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
-    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False)
-    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=True)
+    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",))
+    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=True, val_splits=("test",))
     plain.setup(), aug.setup()
     a, b = plain.datasets["train"].__getitems__([0, 1, 2]), aug.datasets["train"].__getitems__([0, 1, 2])
     assert not torch.allclose(a["markers"], b["markers"], atol=1e-3)
@@ -132,8 +232,8 @@ def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
 @pytest.mark.parametrize("jitter", [0.0, 10.0])
 def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
     """The approach frame is the object frame turned so that the body centroid lies on −y."""
-    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False)
-    approach = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, approach_jitter=jitter)
+    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",))
+    approach = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, approach_jitter=jitter, val_splits=("test",))
     assert approach.frame == "approach"  # the default
     plain.setup(), approach.setup()
     rows = [0, 1, 2]
@@ -155,7 +255,7 @@ def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
 
 
 def test_grasp_motion_datamodule(tiny_cache_root):
-    dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2)
+    dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2, val_splits=("test",))
     batch = _first(dm)
     assert batch["joints"].shape == (2, 61, 22, 3) and batch["tokens"].shape == (2, 61, 23, 3)
     for key in ("start_joints", "end_joints"):

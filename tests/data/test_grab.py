@@ -134,7 +134,9 @@ def test_grasp_poses_match_smplx(grab_root, grab_cache, smplx_model_dir):
     nearest = np.argmin(((points[:, None] - mesh.vertices[None]) ** 2).sum(-1), axis=1)
     np.testing.assert_array_equal(cache.object_contact[rows], d["contact"]["object"][frames][:, nearest] > 0)
     assert (out / "objects" / "mug.ply").read_bytes() == (grab_root / d["object"]["object_mesh"]).read_bytes()
-    assert {g["object"]: g["split"] for g in cache.grasps} == {"mug": "test", "box": "train"}
+    # Objects keep their split; the box grasps of the test subject s9 end a test clip: "holdout".
+    assert {(g["subject"], g["object"], g["split"]) for g in cache.grasps} == {("s1", "mug", "test"), ("s2", "box", "train"), ("s9", "box", "holdout")}
+    assert {o["name"]: o["split"] for o in cache.objects} == {"mug": "test", "box": "train"}
 
 
 def test_grasp_motion_clip_ends_at_the_grasp(grab_root, grab_cache, smplx_model_dir):
@@ -161,10 +163,11 @@ def test_datamodules_read_the_grab_caches(grab_cache):
     pose.setup()
     batch = next(iter(pose.train_dataloader()))
     assert batch["markers"].shape == (4, 143, 3) and batch["object_points"].shape == (4, 2048, 3)
+    assert {pose.datasets["train"].cache.grasps[i]["subject"] for i in pose.datasets["train"].index} == {"s2"}  # no holdout grasp
     motion = GraspMotionDataModule(str(out), batch_size=2, test_splits=("test",))
     motion.setup()
-    batch = next(iter(motion.train_dataloader()))
-    assert batch["joints"].shape == (2, 61, 22, 3) and batch["object_points"].shape == (2, 2048, 3)
+    batch = next(iter(motion.train_dataloader()))  # one train clip: the other one is carved out for val
+    assert batch["joints"].shape == (1, 61, 22, 3) and batch["object_points"].shape == (1, 2048, 3)
     assert motion.object_names == ["box", "mug"]
 
 
@@ -259,15 +262,21 @@ def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model
     assert not (tmp_path / "out" / "grasp_motion" / "manifest.json").exists()  # no clip at all: not finished
 
 
-def test_motion_splits_by_subject_and_warns_when_validating_on_test(grab_root, grab_cache, smplx_model_dir, tmp_path, caplog):
+def test_motion_splits_by_subject_and_carve_val_from_train_without_val_subjects(grab_root, grab_cache, smplx_model_dir, tmp_path, caplog):
     out, _ = grab_cache
-    splits = {s["subject"]: s["split"] for s in MotionCache.open(out / "grasp_motion").sequences}
-    assert splits == {"s1": "train", "s2": "train", "s9": "test"}  # the paper's protocol: no val subjects
+    sequences = MotionCache.open(out / "grasp_motion").sequences
+    splits = {s["subject"]: s["split"] for s in sequences}
+    assert splits == {"s1": "train", "s2": "train", "s9": "test"}  # the default val subject s8 is not in this root
     motion = GraspMotionDataModule(str(out), batch_size=2)
     with caplog.at_level("WARNING", logger="graspgen.data.datamodules"):
         motion.setup()
-    assert "best checkpoint is chosen on test data" in caplog.text
-    assert len(motion.datasets["val"]) == len(motion.datasets["test"]) == 1
+    assert "never on test" in caplog.text and motion.val_carved_from_train
+    # Validation is one of the two train clips, never the test clip; training keeps the other.
+    start = {s["start"]: s for s in sequences}
+    val = {start[int(r)]["name"] for r in motion.datasets["val"].index}
+    train = {start[int(r)]["name"] for r in motion.datasets["train"].index}
+    assert len(val) == 1 and len(train) == 1 and (val | train) == {"s1/mug_lift_1", "s2/box_lift_1"}
+    assert len(motion.datasets["test"]) == 1
 
     held_out = tmp_path / "with_val"
     preprocess_grab(grab_root, smplx_model_dir, held_out, val_subjects=("s2",), progress=False, log=lambda s: None)
@@ -276,6 +285,63 @@ def test_motion_splits_by_subject_and_warns_when_validating_on_test(grab_root, g
     motion = GraspMotionDataModule(str(held_out), batch_size=2)
     motion.setup()
     assert len(motion.datasets["train"]) == 1 and len(motion.datasets["val"]) == 1
+
+
+def test_default_val_is_s8_without_test_objects_or_test_subjects(grab_root, smplx_model_dir, tmp_path, caplog):
+    """Default GRAB splits: val = s8's clips of non-test objects; s8's clip of a test object trains;
+    s9/s10 stay test; a train object's grasps by s9/s10 are "holdout", out of the VAE's train split."""
+    from graspgen.data.grab import (
+        GRAB_MOTION_TEST_SUBJECTS,
+        GRAB_TEST_OBJECTS,
+        grab_grasp_split,
+        grab_subject_split,
+    )
+
+    src = tmp_path / "grab_s8"
+    shutil.copytree(grab_root, src)
+    write_grab_sequence(src, smplx_model_dir, "s8", "box", gender="male", seed=3)
+    write_grab_sequence(src, smplx_model_dir, "s8", "mug", gender="male", seed=4)  # a test object
+    out = tmp_path / "out"
+    preprocess_grab(src, smplx_model_dir, out, progress=False, log=lambda s: None)
+    clips = {s["name"]: s["split"] for s in MotionCache.open(out / "grasp_motion").sequences}
+    assert clips == {"s1/mug_lift_1": "train", "s2/box_lift_1": "train", "s8/box_lift_1": "val", "s8/mug_lift_1": "train", "s9/box_lift_1": "test"}
+    val = [s for s in MotionCache.open(out / "grasp_motion").sequences if s["split"] == "val"]
+    assert val and all(s["subject"] not in GRAB_MOTION_TEST_SUBJECTS and s["object"] not in GRAB_TEST_OBJECTS for s in val)
+    assert json.loads((out / "grasp_motion" / "manifest.json").read_text())["extra"]["val_subjects"] == ["s8"]
+    pose = GraspPoseCache.open(out / "grasp_pose")
+    split_of = {(g["subject"], g["object"]): g["split"] for g in pose.grasps}
+    assert split_of == {("s1", "mug"): "test", ("s2", "box"): "train", ("s8", "box"): "train", ("s8", "mug"): "test", ("s9", "box"): "holdout"}
+    # The grasp-pose VAE never trains on the end grasp of a test clip; every grasp keeps its sequence.
+    test_clips = {n for n, sp in clips.items() if sp == "test"}
+    dm = GraspPoseDataModule(str(out), batch_size=4, sample_order_length=0)
+    with caplog.at_level("WARNING", logger="graspgen.data.datamodules"):
+        dm.setup()
+    for name in ("train", "val"):
+        assert not {pose.grasps[i]["sequence"] for i in dm.datasets[name].index} & test_clips
+    motion = GraspMotionDataModule(str(out), batch_size=2)
+    motion.setup()
+    assert len(motion.datasets["val"]) == 1 and not motion.val_carved_from_train
+    # The split functions themselves.
+    assert grab_subject_split("s8") == "val" and grab_subject_split("s8", object_name="wineglass") == "train"
+    assert grab_subject_split("s10", object_name="apple") == "test" and grab_subject_split("s3", object_name="apple") == "train"
+    assert grab_grasp_split("apple", "s10") == "val" and grab_grasp_split("mug", "s9") == "test" and grab_grasp_split("cup", "s10") == "holdout"
+    assert grab_grasp_split("cup", "s8") == "train"
+
+
+def test_cli_val_subjects_default_and_none():
+    import argparse
+
+    from graspgen.cli.preprocess import add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    base = ["grab", "--src", "x", "--out", "y"]
+    assert parser.parse_args(base).val_subjects == ["s8"]
+    assert parser.parse_args([*base, "--val-subjects"]).val_subjects == []
+    args = parser.parse_args(["amass", "--src", "x", "--out", "y"])
+    assert args.amass_preset == "paper" and args.include_grab is False
+    args = parser.parse_args(["amass", "--src", "x", "--out", "y", "--amass-preset", "all", "--include-grab"])
+    assert args.amass_preset == "all" and args.include_grab is True
 
 
 # ----------------------------------------------------------------------------------------------

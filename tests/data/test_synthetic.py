@@ -148,6 +148,31 @@ def test_tiny_build_has_every_cache_and_split(synthetic_cache_dir):
     assert 0 < extra["acceptance_rate"] <= 1 and extra["accepted"] == len(gp.grasps)
 
 
+def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_cache_dir):
+    """Approaches: synth_s8 is val except its approaches to test objects (train); grasp poses: a
+    train object's grasp by synth_s9/synth_s10 ends a test approach, so it is "holdout"."""
+    from graspgen.data.synthetic.builder import approach_split, grasp_split
+
+    assert approach_split(8, "mug") == "train" and approach_split(8, "camera") == "val" and approach_split(9, "mug") == "test"
+    assert approach_split(3, "wineglass") == "train" and approach_split(10, "camera") == "test"
+    train_kind = next(k for k in OBJECT_KINDS if k not in TEST_OBJECTS and k not in VAL_OBJECTS)
+    assert grasp_split(9, train_kind) == grasp_split(10, train_kind) == "holdout" and grasp_split(8, train_kind) == "train"
+    assert grasp_split(9, "mug") == "test" and grasp_split(10, "camera") == "val"
+    root = Path(synthetic_cache_dir)
+    kind_of = {o["name"]: o["kind"] for o in GraspPoseCache.open(root / "grasp_pose").objects}
+    for s in MotionCache.open(root / "grasp_motion").sequences:
+        assert s["split"] == approach_split(int(s["subject"][len("synth_s") :]), kind_of[s["object"]]), s["name"]
+        if s["split"] == "val":
+            assert s["subject"] == "synth_s8" and kind_of[s["object"]] not in TEST_OBJECTS
+    gp = GraspPoseCache.open(root / "grasp_pose")
+    for g in gp.grasps:
+        assert g["split"] == grasp_split(int(g["subject"][len("synth_s") :]), kind_of[g["object"]]), g["sequence"]
+        assert g["sequence"]  # kept per grasp, so the leak can be checked
+        if g["subject"] in ("synth_s9", "synth_s10"):
+            assert g["split"] != "train"
+    assert {o["split"] for o in gp.objects} <= {"train", "val", "test"}  # objects keep their split
+
+
 def test_accepted_grasps_have_consistent_contacts(synthetic_cache_dir, body):
     root = Path(synthetic_cache_dir)
     gp = GraspPoseCache.open(root / "grasp_pose")

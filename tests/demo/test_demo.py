@@ -5,7 +5,7 @@ from graspgen.demo import DemoSettings, run_demo
 
 def test_demo_end_to_end_on_tiny_data_and_resumes(tmp_path, capsys):
     settings = DemoSettings(size="tiny", pose_steps=2, infill_steps=2, liftup_steps=2, batch_size=4,
-                            num_samples=2, num_clips=1, eval_limit=1, video=False)  # fmt: skip
+                            num_samples=2, eval_num_samples=2, num_clips=1, eval_limit=1, video=False)  # fmt: skip
     summary = run_demo(tmp_path, seed=0, settings=settings, progress=False)
     for name in ("summary.json", "eval/results.json", "eval/results.md", "checkpoints/grasp_pose.ckpt",
                  "checkpoints/infilling.ckpt", "checkpoints/liftup.ckpt", "data/motion/joint_regressor.npy"):  # fmt: skip

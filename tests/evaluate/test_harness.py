@@ -1,7 +1,7 @@
 """``graspgen evaluate`` on tiny checkpoints and the tiny synthetic cache.
 
-The whole-run fixture uses ``--limit 1`` (one test grasp, of one object, so one MeshSDF build,
-reused in-process by the later runs) and ``--limit``-ed motion clips; the baseline rows are then
+The whole-run fixture uses ``--limit 3`` (the first test grasps and motion clips; the MeshSDFs
+are built once and reused in-process by the later runs); the baseline rows are then
 recomputed here from the raw cache arrays with :mod:`graspgen.metrics.functional`, numpy
 interpolation and trimesh's exact signed distance — none of the harness's code paths.
 """
@@ -23,7 +23,10 @@ from graspgen.metrics import functional as F
 
 GRASP_KEYS = {"method", "object", "conditions", "samples", "apd", "contact_ratio_pct", "penetration_cm", "penetration_mean_cm", "penetration_max_cm"}
 MOTION_KEYS = {"method", "clips", "samples_per_clip", "ade_markers_m", "ade_joints_m", "skating_heels", "skating_foot_joints", "pskl_j_pred_to_gt", "pskl_j_gt_to_pred"}
-LIMIT, K = 1, 2
+PLAUSIBILITY_KEYS = {"ade_protocol", "foot_height_cm", "floating_pct", "sinking_pct", "body_penetration_cm", "body_markers_inside", "bone_length_std_cm", "bone_length_max_dev_pct"}
+# three test items per table: the tiny cache's first test clips include some whose end grasp is in
+# the VAE's training split (excluded from the pipeline rows) and at least one that is not
+LIMIT, K = 3, 2
 
 
 def _cli(ckpts: dict, data: str, out: Path, *extra: str, stages=("pose", "infill", "liftup")) -> int:
@@ -55,21 +58,39 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert all(set(r) == GRASP_KEYS for r in grasp["rows"])
     assert {(r["method"], r["object"]) for r in grasp["rows"]} == {(m, o) for m in ("GraspPoseVAE", "ground truth") for o in (*grasp["objects"], "overall")}
     model = _row(grasp["rows"], "GraspPoseVAE", "overall")
-    assert model["conditions"] == LIMIT and model["samples"] == LIMIT * K and model["apd"] > 0
+    n_grasps = min(LIMIT, sum(g["split"] == "test" for g in GraspPoseCache.open(Path(res["data"]) / "grasp_pose").grasps))
+    assert model["conditions"] == n_grasps and model["samples"] == n_grasps * K and model["apd"] > 0
     assert 0 <= model["contact_ratio_pct"] <= 100 and model["penetration_max_cm"] >= model["penetration_mean_cm"] >= 0
     assert _row(grasp["rows"], "ground truth", "overall")["apd"] is None  # one sample per condition
 
     assert motion["num_clips"] == LIMIT and motion["num_frames"] == 61 and motion["num_samples"] == K
-    assert all(set(r) == MOTION_KEYS for r in motion["rows"])
+    assert all(set(r) == MOTION_KEYS | PLAUSIBILITY_KEYS for r in motion["rows"])
     methods = [r["method"] for r in motion["rows"]]
     assert methods[:4] == ["TemporalInfilling + LiftUp", "linear interpolation + LiftUp", "LiftUp of ground-truth joints", "ground truth"]
     assert len(methods) == 6 and methods[4].startswith("pipeline:") and methods[5].startswith("linear interpolation to the sampled")
     gt = _row(motion["rows"], "ground truth")
     assert gt["ade_joints_m"] is None and gt["pskl_j_pred_to_gt"] is None and gt["skating_heels"] is not None
+    kept, leaked = _expected_pipeline_clips(Path(res["data"]), LIMIT)
+    pc = motion["pipeline_clips"]
+    assert pc == {"used": len(kept), "test_clips": LIMIT, "excluded": len(leaked), "excluded_clips": leaked,
+                  "vae_train_splits": ["train"], "grasp_pose": str(Path(res["data"]) / "grasp_pose")}  # fmt: skip
+    assert motion["rows"][4]["clips"] == motion["rows"][5]["clips"] == len(kept) >= 1
     for r in motion["rows"][:2] + motion["rows"][4:]:  # the model rows' values: see test_model_row_*
         assert r["ade_markers_m"] > 0 and r["ade_joints_m"] > 0
     # both pipeline rows score the same K sampled end poses per clip (min-ADE over K)
     assert motion["rows"][4]["samples_per_clip"] == motion["rows"][5]["samples_per_clip"] == K
+    assert motion["rows"][4]["ade_protocol"] == motion["rows"][5]["ade_protocol"] == f"min over K={K} samples"
+    assert all(r["ade_protocol"] == "single deterministic output" for r in motion["rows"][:3]) and gt["ade_protocol"] is None
+    assert "[best of K=2: min-ADE" in methods[4]
+    # the plausibility-over-the-motion columns are there for every row, ground truth and linear interpolation included
+    for r in motion["rows"]:
+        assert r["foot_height_cm"] is not None and 0 <= r["floating_pct"] <= 100 and 0 <= r["sinking_pct"] <= 100
+        assert r["body_penetration_cm"] >= 0 and r["body_markers_inside"] >= 0
+    for r in motion["rows"][:2] + motion["rows"][3:]:  # LiftUp of GT joints: the GT's bones
+        assert r["bone_length_std_cm"] >= 0 and r["bone_length_max_dev_pct"] >= 0
+    assert _row(motion["rows"], "LiftUp of ground-truth joints")["bone_length_std_cm"] is None
+    assert gt["bone_length_std_cm"] == pytest.approx(0, abs=0.05) and gt["floating_pct"] == 0  # recorded bodies are rigid and on the floor
+    assert motion["foot_points"].startswith("foot markers") and motion["thresholds"]["floating_m"] == 0.10
     assert res["regressor"] == str(Path(res["data"]) / "motion" / "joint_regressor.npy")  # graspgen synth saves one
     plaus = motion["plausibility"]
     assert plaus["samples"] == LIMIT * K and 0 <= plaus["fail_any"] <= 1
@@ -80,6 +101,16 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert "## Grasp pose" in md and "## Motion" in md and "| GraspPoseVAE | overall |" in md
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
     assert "### Plausibility of the pipeline's samples" in md
+    assert f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp is in the VAE training split (train)" in md
+    assert "| foot height (cm) | floating (%) ↓ | sinking (%) ↓ | body in object (cm) ↓ |" in md and "| min over K=2 samples |" in md
+
+
+def _expected_pipeline_clips(root: Path, limit: int, train_splits=("train",)) -> tuple[list[str], list[str]]:
+    """Names of the first ``limit`` test clips whose end grasp (the grasp of the same source
+    sequence) is / is not in the VAE's training split, from the raw JSON records."""
+    seen = {g["sequence"] for g in GraspPoseCache.open(root / "grasp_pose").grasps if g["split"] in train_splits}
+    clips = [q for q in MotionCache.open(root / "grasp_motion").sequences if q["split"] == "test"][:limit]
+    return [q["name"] for q in clips if q["name"] not in seen], [q["name"] for q in clips if q["name"] in seen]
 
 
 def test_cli_prints_the_tables(tiny_checkpoints, synthetic_cache_dir, tmp_path, capsys):
@@ -196,14 +227,17 @@ def test_ground_truth_grasp_row_equals_exact_trimesh_distances(full_run, synthet
     pose = GraspPoseCache.open(Path(synthetic_cache_dir) / "grasp_pose")
     rows = [i for i, g in enumerate(pose.grasps) if g["split"] == "test"][:LIMIT]
     hand = load_marker_set("f15_p22").right_hand
+    by_object: dict[int, list] = {}
     for i in rows:
         oid = int(pose.object_id[i])
         mesh = trimesh.load(pose.path / pose.objects[oid]["mesh"], force="mesh", process=False)
         # world = R v + t  ⇒  mesh frame v = Rᵀ (world − t), written with numpy on the raw arrays
         m = np.array(pose.markers[i])[hand].astype(np.float64)
         local = (m - np.array(pose.object_transl[i])) @ np.array(pose.object_rotation[i]).astype(np.float64)
-        d = torch.from_numpy(np.asarray(signed_distance(mesh, local)))[None]
-        pts = torch.from_numpy(local)[None]
+        d = torch.from_numpy(np.asarray(signed_distance(mesh, local)))
+        by_object.setdefault(oid, []).append((torch.from_numpy(local), d))
+    for oid, grasps in by_object.items():  # a per-object row is over all its test grasps
+        pts, d = torch.stack([g[0] for g in grasps]), torch.stack([g[1] for g in grasps])
         row = _row(res["grasp_pose"]["rows"], "ground truth", pose.objects[oid]["name"])
         assert row["contact_ratio_pct"] == pytest.approx(float(F.contact_ratio(pts, d)) * 100, abs=1e-9)
         assert row["penetration_cm"] == pytest.approx(float(F.penetration_depth(pts, d)) * 100, abs=1e-3)
@@ -257,3 +291,114 @@ def test_regressor_sources(synthetic_cache_dir, tmp_path):
     assert torch.allclose(module.weights, torch.as_tensor(fitted.weights, dtype=torch.float32))
     with pytest.raises(FileNotFoundError, match="--regressor .*no joint_regressor.npy"):
         resolve_regressor(root, tmp_path / "missing")
+
+
+def test_leak_filter_matches_synthetic_and_grab_records():
+    from graspgen.evaluate.leakage import clip_keys, split_pipeline_clips
+
+    grasps = [
+        {"sequence": "synth_s9/can_00_grasp_0000_013", "split": "train"},  # synthetic: same name as the clip
+        {"sequence": "synth_s9/camera_00_grasp_0000_030", "split": "val"},
+        {"sequence": "s1/apple_eat_1", "split": "train"},  # GRAB: the sequence's path without .npz
+        {"sequence": "s2/mug_drink_2", "split": "holdout"},
+    ]
+    clips = [
+        {"name": "synth_s9/can_00_grasp_0000_013", "source": "synthetic/approach", "split": "test"},
+        {"name": "synth_s9/camera_00_grasp_0000_030", "source": "synthetic/approach", "split": "test"},
+        {"name": "s1/apple_eat_1", "source": "grab/s1/apple_eat_1.npz", "split": "test"},
+        {"name": "renamed", "source": "grab/s1/apple_eat_1.npz", "split": "test"},  # matched by its source file
+        {"name": "s2/mug_drink_2", "source": "grab/s2/mug_drink_2.npz", "split": "test"},
+    ]
+    assert clip_keys(clips[3]) == {"renamed", "s1/apple_eat_1"} and clip_keys(clips[0]) == {clips[0]["name"]}
+    assert split_pipeline_clips(clips, grasps) == ([1, 4], [0, 2, 3])
+    assert split_pipeline_clips(clips, grasps, ("train", "val")) == ([4], [0, 1, 2, 3])
+    assert split_pipeline_clips(clips, grasps, ("test",)) == ([0, 1, 2, 3, 4], [])
+
+
+def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(tiny_checkpoints, synthetic_cache_dir, tmp_path, monkeypatch):
+    """Make sure a leak exists (the first test clip's end grasp counts as training data), record
+    the start poses the pipeline is asked to generate from, and match them to the test clips."""
+    from graspgen.data.datamodules import GraspMotionDataModule
+    from graspgen.pipeline.pipeline import GraspPipeline
+
+    root = Path(synthetic_cache_dir)
+    first = [q for q in MotionCache.open(root / "grasp_motion").sequences if q["split"] == "test"][0]
+    split = next(g["split"] for g in GraspPoseCache.open(root / "grasp_pose").grasps if g["sequence"] == first["name"])
+    splits = tuple(sorted({"train", split}))
+    kept, leaked = _expected_pipeline_clips(root, LIMIT, splits)
+    assert first["name"] in leaked
+
+    starts = []
+    generate = GraspPipeline.generate
+
+    def recording(self, obj, start_joints, *args, **kwargs):
+        starts.append(start_joints.clone())
+        return generate(self, obj, start_joints, *args, **kwargs)
+
+    monkeypatch.setattr(GraspPipeline, "generate", recording)
+    settings = EvaluationSettings(num_samples=1, limit=LIMIT, progress=False, vae_train_splits=splits)
+    res = run_evaluation(EvaluationInputs(data=str(root), out=str(tmp_path / "o"), pose_ckpt=tiny_checkpoints["pose"], infill_ckpt=tiny_checkpoints["infill"], settings=settings))
+    pc = res["motion"]["pipeline_clips"]
+    assert pc["excluded_clips"] == leaked and pc["used"] == len(kept) and pc["vae_train_splits"] == list(splits)
+    dm = GraspMotionDataModule(str(root / "grasp_motion"))
+    dm.setup("test")
+    test_starts = dm.datasets["test"].__getitems__(list(range(LIMIT)))["start_joints"]
+    names = [q["name"] for q in MotionCache.open(root / "grasp_motion").sequences if q["split"] == "test"][:LIMIT]
+    used = [names[next(i for i in range(LIMIT) if torch.allclose(s, test_starts[i]))] for s in starts]
+    assert used == kept and not set(used) & set(leaked)
+    assert all(r["clips"] == len(kept) for r in res["motion"]["rows"] if r["method"].startswith(("pipeline", "linear interpolation to")))
+    md = (tmp_path / "o" / "results.md").read_text()
+    assert f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded" in md
+
+    # every split counted as training data: no clip is left, the pipeline rows are empty ("—")
+    settings = EvaluationSettings(num_samples=1, limit=LIMIT, progress=False, vae_train_splits=("train", "val", "test", "holdout"))
+    res = run_evaluation(EvaluationInputs(data=str(root), out=str(tmp_path / "all"), pose_ckpt=tiny_checkpoints["pose"], infill_ckpt=tiny_checkpoints["infill"], settings=settings))
+    pipe = [r for r in res["motion"]["rows"] if r["method"].startswith("pipeline")][0]
+    assert pipe["clips"] == 0 and pipe["ade_joints_m"] is None and res["motion"]["pipeline_clips"]["used"] == 0
+
+
+def test_body_distances_follow_the_clip_and_object_frames():
+    """A marker put at the centre of a 20 cm box (object posed differently in every frame, clip in
+    a turned canonical frame) is 10 cm deep; markers outside the box's bounds are not measured."""
+    import trimesh
+
+    from graspgen.evaluate.harness import _body_distances, _pruned_sdf
+    from graspgen.geometry.frames import FloorTransform
+    from graspgen.geometry.rotations import rotation_about_z
+    from graspgen.geometry.sdf import MeshSDF
+    from graspgen.metrics.plausibility import non_hand_markers
+
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2))
+    sdf = MeshSDF.from_trimesh(box)
+    corners = sdf.corners.reshape(-1, 3)
+    entry = (sdf, corners.amin(0), corners.amax(0))
+    t = 4
+    canon = FloorTransform.from_yaw_translation(torch.tensor([0.7]), torch.tensor([[1.0, -2.0, 0.0]]))
+    rot = rotation_about_z(torch.linspace(0, 1, t))[None]  # (1, T, 3, 3) mesh → world
+    transl = torch.tensor([0.5, 0.3, 0.8]) + torch.linspace(0, 0.2, t)[:, None]  # (T, 3)
+    body = torch.nonzero(non_hand_markers()).flatten()
+    world = torch.full((1, 1, t, 143, 3), 5.0)
+    world[0, 0, :, body[0]] = transl  # the box centre in every frame
+    world[0, 0, 2, body[1]] = transl[2] + rot[0, 2] @ torch.tensor([0.09, 0.0, 0.0])  # 1 cm inside, frame 2
+    markers = canon.apply(world.reshape(1, -1, 3)).reshape(world.shape)
+    points, d = _body_distances(canon, rot, transl[None], [entry], body, "cpu")(markers)
+    assert points.shape == (t, len(body), 3) and d.shape == (t, len(body))
+    depth, inside = F.body_object_penetration(points, d)
+    assert float(depth) == pytest.approx((4 * 0.1 + 0.01) / 4, abs=1e-5)
+    assert float(inside) == pytest.approx(5 / 4)
+    # the pruned distances have the exact ones' signs, and equal them inside the bounds
+    q = torch.rand(2000, 3) * 0.6 - 0.3
+    exact, pruned = sdf(q), _pruned_sdf(*entry, q, "cpu")
+    assert torch.equal(exact < 0, pruned < 0) and torch.equal(exact.clamp_max(0), pruned.clamp_max(0))
+    within = (q.abs() <= 0.1).all(-1)
+    assert torch.allclose(pruned[within], exact[within]) and (pruned[~within] <= exact[~within] + 1e-6).all()
+
+
+def test_grasp_batches_hold_one_object_each_and_at_most_batch_size_rows():
+    from graspgen.evaluate.harness import _batches_by_object
+
+    object_ids = np.array([5, 0, 0, 0, 1, 1, 0, 2])
+    rows = sorted(range(len(object_ids)), key=lambda r: (int(object_ids[r]), r))  # as evaluate_grasp_pose sorts them
+    batches = [(oid, b.tolist()) for oid, b in _batches_by_object(rows, object_ids, 2)]
+    assert batches == [(0, [1, 2]), (0, [3, 6]), (1, [4, 5]), (2, [7]), (5, [0])]
+    assert [b for _, b in _batches_by_object(rows, object_ids, 8)] and list(_batches_by_object([], object_ids, 2)) == []

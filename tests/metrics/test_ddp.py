@@ -12,7 +12,18 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
-from graspgen.metrics import ADE, APD, PSKL, ContactRatio, FootSkating, MinADE, PenetrationDepth
+from graspgen.metrics import (
+    ADE,
+    APD,
+    PSKL,
+    BodyObjectPenetration,
+    BoneLengthConsistency,
+    ContactRatio,
+    FootHeight,
+    FootSkating,
+    MinADE,
+    PenetrationDepth,
+)
 
 # Uneven shards on purpose: rank 0 gets 2 sequences, rank 1 gets 5.
 SHARDS = [slice(0, 2), slice(2, 7)]
@@ -31,6 +42,7 @@ def make_data() -> dict[str, torch.Tensor]:
         "multi": torch.randn(7, 3, 10, 6, 3, generator=g),
         "feet": torch.randn(7, 10, 4, 3, generator=g) * 0.05,
         "points": torch.randn(7, 40, 3, generator=g) * 0.05,
+        "skeleton": torch.randn(7, 10, 22, 3, generator=g),
     }
 
 
@@ -46,6 +58,11 @@ def evaluate(data: dict[str, torch.Tensor], index: slice) -> dict[str, float]:
     contact.update(d["points"], sphere_sdf)
     pen.update(d["points"], sphere_sdf)
     pskl.update(d["pred"], d["target"])
+    feet, body, bones = FootHeight(), BodyObjectPenetration(), BoneLengthConsistency()
+    feet.update(d["feet"])
+    body.update(d["points"], sphere_sdf)
+    bones.update(d["skeleton"])
+    fh, bp, bl = feet.compute(), body.compute(), bones.compute()
     depths = pen.compute()
     kl = pskl.compute()
     return {
@@ -59,6 +76,13 @@ def evaluate(data: dict[str, torch.Tensor], index: slice) -> dict[str, float]:
         "max_depth": float(depths["max_depth"]),
         "pskl_pred_gt": float(kl[0]),
         "pskl_gt_pred": float(kl[1]),
+        "foot_height": float(fh["mean_height"]),
+        "floating": float(fh["floating"]),
+        "sinking": float(fh["sinking"]),
+        "body_depth": float(bp["depth"]),
+        "body_inside": float(bp["inside"]),
+        "bone_std": float(bl["std"]),
+        "bone_deviation": float(bl["max_deviation"]),
     }
 
 

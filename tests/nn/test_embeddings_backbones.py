@@ -84,6 +84,14 @@ def test_spatio_temporal_transformer():
         model(torch.randn(1, 61, 22, 3))
     residual = SpatioTemporalTransformer(dim=16, depth=1, num_heads=2, residual=True)
     torch.testing.assert_close(residual(x) - x, residual.head(residual.encode(residual.embed(x))))
+    # with the residual, hidden frames get the interpolation of their visible neighbours as base
+    from graspgen.geometry import fill_masked_frames
+
+    head = residual.head(residual.encode(residual.embed(x, frame_mask)))
+    torch.testing.assert_close(residual(x, frame_mask) - head, fill_masked_frames(x, frame_mask))
+    token_mask = torch.zeros(2, 61, 23, dtype=torch.bool)
+    token_mask[:, 10:15, 4] = True
+    _changes_only(lambda c: residual(c, token_mask), x, (slice(None), slice(10, 15), 4), slice(None))
 
 
 def test_liftup_transformer():

@@ -9,6 +9,7 @@ from graspgen.nn.losses import (
     pelvis_token_weights,
     right_hand_marker_weights,
     time_difference,
+    weighted_l1,
     weighted_mse,
 )
 
@@ -32,6 +33,8 @@ def test_weighted_mse_and_masked_l1_by_hand():
     # (1·1 + 3·4) / (W=4 · M=1 · D=1)
     torch.testing.assert_close(weighted_mse(pred, target, torch.tensor([1.0, 3.0])), torch.tensor(3.25))
     torch.testing.assert_close(weighted_mse(pred, target), torch.tensor(2.5))
+    # L1: (1·1 + 3·2) / 4
+    torch.testing.assert_close(weighted_l1(pred, target, torch.tensor([1.0, 3.0])), torch.tensor(1.75))
     with pytest.raises(ValueError, match="weights"):
         weighted_mse(pred, target, torch.ones(3))
     pred = torch.zeros(1, 3, 2)

@@ -76,7 +76,7 @@ def test_motion_denoising_overfits_one_batch():
 
 def test_liftup_overfits_one_batch():
     first, last = overfit(tiny_liftup_task(), frames_batch(), 200)
-    assert last < 0.1 * first, (first, last)
+    assert last < 0.15 * first, (first, last)  # L1: the error itself falls by that factor
 
 
 def test_masked_marker_loss_is_l1_on_masked_markers():
@@ -84,11 +84,12 @@ def test_masked_marker_loss_is_l1_on_masked_markers():
     batch = frames_batch(3)
     terms = task.compute_losses(batch, torch.Generator().manual_seed(5))
     mask = random_mask((3, 143), 0.2, torch.device("cpu"), torch.Generator().manual_seed(5))
-    pred = task(batch["markers"], mask)
-    expected = (pred - batch["markers"]).abs()[mask].mean()
+    markers = task.canonical_markers(batch["markers"])  # the loss is in the marker body frame
+    pred = task(markers, mask)
+    expected = (pred - markers).abs()[mask].mean()
     torch.testing.assert_close(terms["masked_l1"], expected)
     torch.testing.assert_close(terms["loss"], expected)
-    torch.testing.assert_close(terms["all_l1"], (pred - batch["markers"]).abs().mean())
+    torch.testing.assert_close(terms["all_l1"], (pred - markers).abs().mean())
 
 
 def test_motion_loss_matches_infilling_loss():
@@ -104,15 +105,14 @@ def test_motion_loss_matches_infilling_loss():
 
 
 def test_liftup_loss_weights_right_hand():
-    task = tiny_liftup_task(right_hand_weight=3.0).eval()
     batch = frames_batch(2)
-    terms = task.compute_losses(batch, None)
-    pred = task(batch["joints"])
-    sq = ((pred - batch["markers"]) ** 2).sum(-1)  # (B, 143)
     w = torch.ones(143)
     w[list(range(64, 79)) + list(range(121, 143))] = 3.0
-    expected = (sq * w).sum() / (w.sum() * 2 * 3)
-    torch.testing.assert_close(terms["loss"], expected)
+    for loss, power in (("l1", 1), ("mse", 2)):
+        task = tiny_liftup_task(right_hand_weight=3.0, loss=loss).eval()
+        terms = task.compute_losses(batch, None)
+        err = ((task(batch["joints"]) - batch["markers"]).abs() ** power).sum(-1)  # (B, 143)
+        torch.testing.assert_close(terms["loss"], (err * w).sum() / (w.sum() * 2 * 3))
 
 
 def test_missing_batch_key_is_a_clear_error():
@@ -138,7 +138,7 @@ class _ListDataset(Dataset):
     [
         (tiny_marker_task, frames_batch, ["masked_l1", "all_l1", "masked_error"]),
         (tiny_motion_task, clips_batch, ["recon", "vel", "accel", "pelvis", "foot", "mpjpe", "masked_mpjpe"]),
-        (tiny_liftup_task, frames_batch, ["weighted_mse", "mse", "marker_error", "right_hand_error"]),
+        (tiny_liftup_task, frames_batch, ["weighted_l1", "mse", "marker_error", "right_hand_error"]),
     ],
 )
 def test_trainer_logs_every_term_and_backbone_reloads(tmp_path, make_task, make_batch, terms):

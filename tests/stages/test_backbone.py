@@ -29,7 +29,7 @@ from tests.stages.conftest import (
 # (stage factory, pretraining module with the matching tiny backbone)
 PAIRS = {
     "vae": (tiny_vae, lambda: MaskedMarkerPretraining(backbone=MaskedMarkerTransformer(dim=16, depth=1, num_heads=2))),
-    "infilling": (lambda **kw: tiny_infilling(backbone_residual=False, **kw), lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2))),
+    "infilling": (tiny_infilling, lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2))),
     "liftup": (tiny_liftup, lambda: LiftUpPretraining(backbone=LiftUpTransformer(dim=16, depth=1, num_heads=2, decoder_depth=1))),
 }
 
@@ -42,6 +42,20 @@ def _save_pretraining(module: L.LightningModule, path) -> str:
             p.add_(torch.randn_like(p) * 0.1)
     torch.save({"state_dict": module.state_dict(), "hyper_parameters": dict(module.hparams)}, path)
     return str(path)
+
+
+@pytest.mark.parametrize("name", sorted(PAIRS))
+def test_scratch_and_pretrained_stages_differ_only_in_initialisation(name, tmp_path):
+    """Same parameter names and shapes, same buffers and hyperparameters: loading a pretrained
+    backbone changes weights, never the architecture (e.g. infilling's residual)."""
+    make_stage, make_pretraining = PAIRS[name]
+    path = _save_pretraining(make_pretraining(), tmp_path / "pre.ckpt")
+    scratch, pretrained = make_stage(), make_stage(backbone_ckpt=path)
+    shapes = lambda m: {k: tuple(v.shape) for k, v in m.state_dict().items()}  # noqa: E731
+    assert shapes(scratch) == shapes(pretrained)
+    assert dict(scratch.hparams) == dict(pretrained.hparams)
+    assert scratch.backbone.config == pretrained.backbone.config
+    assert any(not torch.equal(a, b) for a, b in zip(scratch.backbone.state_dict().values(), pretrained.backbone.state_dict().values()))
 
 
 @pytest.mark.parametrize("name", sorted(PAIRS))
@@ -82,13 +96,12 @@ def test_wrong_sizes_name_the_mismatched_keys(tmp_path):
 
 
 def test_settings_no_weight_reveals_must_match(tmp_path):
-    """MotionDenoisingPretraining's backbone is not residual; a residual stage backbone would
-    misread its output, although every weight shape fits."""
-    pre = PAIRS["infilling"][1]()
-    assert pre.backbone.residual is False
+    """A backbone pretrained without the residual would be misread by a residual stage backbone,
+    although every weight shape fits."""
+    pre = MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2, residual=False))
     path = _save_pretraining(pre, tmp_path / "pre.ckpt")
     with pytest.raises(BackboneCheckpointError, match=r"setting mismatches: residual \(checkpoint False, model True\)"):
-        tiny_infilling(backbone_ckpt=path, backbone_residual=True)
+        tiny_infilling(backbone_ckpt=path)
     # dropout may differ in a fine-tune
     assert tiny_infilling(backbone_ckpt=path, backbone_residual=False, dropout=0.1).backbone.config["dropout"] == 0.1
 
@@ -124,7 +137,7 @@ def test_unsafe_checkpoint_is_refused_without_running_code(tmp_path):
 
 def test_freeze_backbone(tmp_path):
     path = _save_pretraining(PAIRS["infilling"][1](), tmp_path / "pre.ckpt")
-    model = tiny_infilling(backbone_ckpt=path, freeze_backbone=True, backbone_residual=False)
+    model = tiny_infilling(backbone_ckpt=path, freeze_backbone=True)
     assert all(not p.requires_grad for p in model.backbone.parameters())
     model.train()
     assert model.training and not model.backbone.training
@@ -167,7 +180,7 @@ def _frame_batches():
     "cls, kwargs, pair, batches",
     [
         (GraspPoseVAE, TINY_VAE, "vae", _grasp_batches),
-        (TemporalInfilling, {**TINY_INFILLING, "backbone_residual": False}, "infilling", _clip_batches),
+        (TemporalInfilling, TINY_INFILLING, "infilling", _clip_batches),
         (LiftUp, TINY_LIFTUP, "liftup", _frame_batches),
     ],
     ids=["vae", "infilling", "liftup"],

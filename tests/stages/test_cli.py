@@ -143,15 +143,16 @@ def test_grab_config_mirrors_the_synthetic_one(stage, pretrained):
 def test_pretrained_configs_match_the_pretraining_backbone_sizes(stage):
     """The stage's backbone sizes in each *_pretrained config equal the pretraining config's."""
     task = {"grasp_pose": "masked_marker", "infilling": "motion_denoising", "liftup": "liftup"}[stage]
-    for data, source in (("synthetic", "synthetic"), ("grab", "amass")):
-        stage_args = yaml.safe_load((CONFIGS / f"stage_{stage}_{data}_pretrained.yaml").read_text())["model"]["init_args"]
-        backbone = yaml.safe_load((CONFIGS / f"pretrain_{task}_{source}.yaml").read_text())["model"]["init_args"]["backbone"]["init_args"]
-        assert f"pretrain_{task}_{source}" in stage_args["backbone_ckpt"]
+    # (stage data, pretraining data, suffix): the reference configs and their CPU-sized twins
+    for data, source, twin in (("synthetic", "synthetic", ""), ("grab", "amass", ""), ("synthetic", "synthetic", "_cpu")):
+        stage_args = yaml.safe_load((CONFIGS / f"stage_{stage}_{data}_pretrained{twin}.yaml").read_text())["model"]["init_args"]
+        backbone = yaml.safe_load((CONFIGS / f"pretrain_{task}_{source}{twin}.yaml").read_text())["model"]["init_args"]["backbone"]["init_args"]
+        assert stage_args["backbone_ckpt"] == f"runs/pretrain_{task}_{source}{twin}/checkpoints/last.ckpt"
         if stage == "grasp_pose":
             pairs = {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"}
         elif stage == "infilling":
             pairs = {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "mlp_ratio": "mlp_ratio"}
-            assert stage_args["backbone_residual"] == backbone.get("residual", False)
+            assert stage_args["backbone_residual"] == backbone.get("residual", True)
         else:
             pairs = {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "decoder_depth": "decoder_depth"}
         for ours, theirs in pairs.items():

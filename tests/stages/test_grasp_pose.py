@@ -114,12 +114,18 @@ def test_hand_markers_weigh_three_times():
     assert torch.all(w[body] == 1) and int(body.sum()) == 143 - 30 - 44
 
 
-def test_overfits_one_batch(grasp_batch):
+def test_overfits_one_batch(synthetic_cache_dir):
+    """Four real grasps of the synthetic cache (bodies, so the refiner's body frame is defined)."""
+    from graspgen.data import GraspPoseDataModule
+
+    dm = GraspPoseDataModule(synthetic_cache_dir, batch_size=4)
+    dm.setup()
+    grasp_batch = next(iter(dm.train_dataloader()))
     torch.manual_seed(0)
     model = tiny_vae(kl_max=0.01, dim=32, refiner_dim=32)
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     first = None
-    for _ in range(150):
+    for _ in range(200):
         terms = model.compute_losses(grasp_batch, sample_posterior=False)
         opt.zero_grad()
         terms["loss"].backward()
@@ -132,3 +138,84 @@ def test_overfits_one_batch(grasp_batch):
     assert last["marker_l1"] < 0.2 * first["marker_l1"]
     assert last["marker_contact_bce"] < 0.5 * first["marker_contact_bce"]
     assert last["object_contact_bce"] < 0.5 * first["object_contact_bce"]
+
+
+def test_decoder_output_changes_with_its_distance_weights(grasp_batch):
+    """The distance-based attention is in the generating path: changing the decoder blocks'
+    ``w`` changes the sampled markers (with the encoder and contact head untouched)."""
+    model = tiny_vae().eval()
+    args = (grasp_batch["object_points"], grasp_batch["object_normals"], grasp_batch["object_height"], 2)
+    with torch.no_grad():
+        before = model.sample(*args, generator=torch.Generator().manual_seed(3)).markers
+        for block in model.decoder_blocks:
+            block.cross_attn.raw_distance_weight.add_(3.0)
+        after = model.sample(*args, generator=torch.Generator().manual_seed(3)).markers
+    assert (before - after).abs().max() > 1e-4
+
+
+def test_distance_attention_attends_to_object_surface_points(grasp_batch):
+    model = tiny_vae(attention_points=64)
+    points = grasp_batch["object_points"]
+    obj = model.encode_object(points, grasp_batch["object_normals"], grasp_batch["object_height"])
+    assert obj.surface_points.shape == (2, 64, 3) and obj.tokens.shape[:2] == (2, 64)
+    # every attended point is one of the object's own surface points (not a pooled centre)
+    nearest = torch.cdist(obj.surface_points, points, compute_mode="donot_use_mm_for_euclid_dist").min(dim=-1).values
+    assert nearest.max() == 0
+    every = tiny_vae(attention_points=0).encode_object(points, grasp_batch["object_normals"], grasp_batch["object_height"])
+    assert torch.equal(every.surface_points, points)
+
+
+def test_precomputed_sample_order_gives_the_same_losses(grasp_batch):
+    from graspgen.nn.pointcloud import farthest_point_sample
+
+    model = tiny_vae(attention_points=48).eval()
+    order = farthest_point_sample(grasp_batch["object_points"], 64)
+    with torch.no_grad():
+        a = model.compute_losses(grasp_batch, sample_posterior=False)
+        b = model.compute_losses({**grasp_batch, "object_sample_order": order}, sample_posterior=False)
+    for key in ("marker_l1", "object_contact_bce", "marker_contact_bce"):
+        torch.testing.assert_close(a[key], b[key])
+
+
+def test_refiner_sees_the_frame_it_was_pretrained_in(synthetic_cache_dir):
+    """The refiner's input on grasp batches (approach frame: the body ~0.4 m from the object
+    centroid, turned ±35°) has the statistics of masked-marker pretraining's input (frames of the
+    motion cache): waist centre at the origin, facing +y, the same marker centroid."""
+    from graspgen.body.markers import marker_body_frame
+    from graspgen.data import FramesDataModule, GraspPoseDataModule
+    from graspgen.pretrain import MaskedMarkerPretraining
+
+    seen = {}
+
+    def capture(name):
+        return lambda module, args: seen.setdefault(name, args[0].detach())
+
+    vae = tiny_vae().eval()
+    vae.backbone.input_proj.register_forward_pre_hook(capture("vae"))
+    grasps = GraspPoseDataModule(synthetic_cache_dir, batch_size=64)
+    grasps.setup()
+    batch = next(iter(grasps.train_dataloader()))
+    # the coarse body of a trained decoder is the GT body: feed the GT markers as the coarse body
+    vae.coarse_head.register_forward_hook(lambda module, args, out: batch["markers"] if out.shape == batch["markers"].shape else out)
+    with torch.no_grad():
+        vae.compute_losses(batch, sample_posterior=False)
+    task = MaskedMarkerPretraining(backbone=vae.backbone.__class__(dim=16, depth=1, num_heads=2))
+    task.backbone.input_proj.register_forward_pre_hook(capture("pretraining"))
+    frames = FramesDataModule(synthetic_cache_dir, batch_size=256)
+    frames.setup()
+    with torch.no_grad():
+        task.compute_losses(next(iter(frames.train_dataloader())), None)
+
+    raw = batch["markers"]
+    assert raw.mean(dim=1)[:, :2].norm(dim=-1).mean() > 0.2  # the grasp frame itself is far off
+    stats = {}
+    for name, markers in seen.items():
+        frame = marker_body_frame(markers)
+        stats[name] = (
+            frame.translation[:, :2].norm(dim=-1).max(),  # waist centre |xy|
+            frame.yaw.abs().max(),  # heading off +y
+            markers.mean(dim=1)[:, :2].mean(dim=0),  # marker centroid xy
+        )
+    for name in seen:
+        assert stats[name][0] < 1e-4 and stats[name][1] < 1e-3, name
+    assert (stats["vae"][2] - stats["pretraining"][2]).norm() < 0.05

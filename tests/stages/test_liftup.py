@@ -63,9 +63,17 @@ def test_right_hand_markers_weigh_twice():
     a, b = target.clone(), target.clone()
     a[0, 70, 0] = 1.0  # right finger
     b[0, 3, 0] = 1.0  # body
-    from graspgen.nn.losses import weighted_mse
-
-    assert float(weighted_mse(a, target, model.marker_weights)) == pytest.approx(2 * float(weighted_mse(b, target, model.marker_weights)))
+    assert float(model.point_loss(a, target, model.marker_weights)) == pytest.approx(2 * float(model.point_loss(b, target, model.marker_weights)))
+    # the paper's L1 by default: twice the error costs twice (the MSE option: four times)
+    assert model.hparams.loss == "l1"
+    target2 = torch.zeros(1, 143, 3)
+    c = target2.clone()
+    c[0, 3, 0] = 2.0
+    assert float(model.point_loss(c, target2, model.marker_weights)) == pytest.approx(2 * float(model.point_loss(b, target, model.marker_weights)))
+    mse = tiny_liftup(loss="mse")
+    assert float(mse.point_loss(c, target2, mse.marker_weights)) == pytest.approx(4 * float(mse.point_loss(b, target, mse.marker_weights)))
+    with pytest.raises(ValueError, match="loss must be one of"):
+        tiny_liftup(loss="huber")
 
 
 def test_overfits_one_batch():

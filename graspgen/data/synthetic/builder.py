@@ -13,8 +13,11 @@ attempts) draws from its own generator seeded by ``(seed, part, index)``, so an 
 resumes from the writers' ``progress.json`` and produces byte-identical arrays.
 
 Splits: motions and approaches by subject (``synth_s1`` … ``synth_s7`` train, ``synth_s8`` val,
-``synth_s9``/``synth_s10`` test, like GRAB's s9/s10); grasp poses by object type (test: mug,
-wineglass, binoculars; val: camera; the rest train), like GRAB's held-out objects.
+``synth_s9``/``synth_s10`` test, like GRAB's s9/s10; an approach of ``synth_s8`` to a test object
+goes to train, since validation must not see the test objects); grasp poses by object type (test:
+mug, wineglass, binoculars; val: camera; the rest train), like GRAB's held-out objects, except
+that a grasp of a train object by a test subject is ``"holdout"`` (it is the end grasp of a test
+approach, so the grasp-pose VAE must not train on it).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import trimesh
 
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.cache import GraspPoseCacheWriter, MotionCacheWriter, object_seed
+from graspgen.data.grab import HOLDOUT_SPLIT
 from graspgen.data.synthetic.approach import GraspPose, approach_motion, render_grasp_pose
 from graspgen.data.synthetic.grasps import evaluate_contacts, optimise_grasps, sample_scene
 from graspgen.data.synthetic.motions import MOTION_KINDS, generate_motion
@@ -38,7 +42,7 @@ from graspgen.data.synthetic.objects import OBJECT_KINDS, SyntheticObject, make_
 from graspgen.geometry.mesh import sample_surface
 from graspgen.geometry.rotations import rotation_about_z
 
-__all__ = ["SIZES", "SynthSize", "build_synthetic", "object_split", "subject_split", "subject_betas", "build_objects"]
+__all__ = ["SIZES", "SynthSize", "build_synthetic", "object_split", "subject_split", "approach_split", "grasp_split", "subject_betas", "build_objects"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,22 @@ def object_split(kind: str) -> str:
 def subject_split(subject: int) -> str:
     """Motion split of synthetic subject 1–10: 1–7 train, 8 val, 9–10 test."""
     return "test" if subject >= 9 else "val" if subject == 8 else "train"
+
+
+def approach_split(subject: int, kind: str) -> str:
+    """Split of an approach clip (grasp_motion) of ``subject`` to an object of type ``kind``: the
+    subject's split, except that the val subject's approaches to a test object go to train
+    (validation picks checkpoints, so it must not see the test objects)."""
+    split = subject_split(subject)
+    return "train" if split == "val" and kind in TEST_OBJECTS else split
+
+
+def grasp_split(subject: int, kind: str) -> str:
+    """Split of a grasp pose: its object type's split, except that a grasp of a train object by a
+    test subject (9, 10) is ``"holdout"``: it ends a test approach clip, so it must not train
+    the grasp-pose VAE."""
+    split = object_split(kind)
+    return HOLDOUT_SPLIT if split == "train" and subject_split(subject) == "test" else split
 
 
 def subject_betas(seed: int, subject: int) -> np.ndarray:
@@ -304,7 +324,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                 if not gp.is_done(key):
                     gp.add_grasp(
                         markers[i], joints[i], ev["marker_contact"][i], obj.name, transl[i], rot[i], ev["object_contact"][i],
-                        sequence=name, frame=0, subject=f"synth_s{subject}",
+                        sequence=name, frame=0, subject=f"synth_s{subject}", split=grasp_split(subject, obj.kind),
                     )  # fmt: skip
                 if not gm.is_done(key):
                     motion, info = approach_motion(body, poses[i], transl[i, :2], np.random.default_rng([seed, _PART_GRASPS, k, i]))
@@ -313,7 +333,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                         object_transl=np.repeat(transl[i][None], len(motion.joints), 0),
                         object_rotation=np.repeat(rot[i][None], len(motion.joints), 0),
                         source="synthetic/approach", subject=f"synth_s{subject}", gender="neutral",
-                        split=subject_split(subject), object=obj.name, grasp_frame=len(motion.joints) - 1, **info,
+                        split=approach_split(subject, obj.kind), object=obj.name, grasp_frame=len(motion.joints) - 1, **info,
                     )  # fmt: skip
             note = json.dumps({"attempts": len(scenes), "accepted": n_acc, "per_kind": batch_kind, "penetration": batch_pen, "fingers": batch_fingers})
             attempts += len(scenes)
