@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from graspgen._files import _umask
 from graspgen.ablation.sizes import AblationSizes
 
 __all__ = [
@@ -210,6 +211,7 @@ def write_json_atomic(path: Path, obj) -> None:
     """``obj`` as JSON at ``path``: a temp file in the same folder, then ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; results are for reading
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(obj, f, indent=1, allow_nan=False, default=_json_default)

@@ -76,3 +76,26 @@ def test_unknown_names_raise(f15):
         load_marker_set("f99")
     with pytest.raises(KeyError, match="XYZ"):
         f15.index("XYZ")
+
+
+def test_marker_body_frame_matches_the_joint_frame_of_a_posed_body():
+    """Waist centre at the origin and facing +y, like canonicalize_motion on the joints: a body
+    turned by any yaw and moved on the floor comes back to the same canonical markers."""
+    import math
+
+    from graspgen.body.markers import marker_body_frame
+    from graspgen.body.procedural import ProceduralBody
+    from graspgen.geometry import FloorTransform, canonicalize_motion
+
+    out = ProceduralBody()(torch.tensor([[0.0, 0.0, 0.4]]), torch.zeros(1, 63))
+    markers, joints = out.markers, out.joints[:, :22]
+    frame = marker_body_frame(markers)
+    canonical = frame.apply(markers)
+    waist = [load_marker_set().index(n) for n in ("LFWT", "LBWT", "RFWT", "RBWT", "MFWT", "MBWT")]
+    torch.testing.assert_close(canonical[:, waist, :2].mean(dim=1), torch.zeros(1, 2), atol=1e-5, rtol=0)
+    joint_frame = canonicalize_motion(joints[:, None])[1]
+    assert abs(float(frame.yaw - joint_frame.yaw)) < math.radians(3)  # the same heading as the hips'
+    moved = FloorTransform.from_yaw_translation(torch.tensor([2.1]), torch.tensor([[0.7, -1.3, 0.0]])).invert(markers)
+    torch.testing.assert_close(marker_body_frame(moved).apply(moved), canonical, atol=1e-5, rtol=0)
+    with pytest.raises(ValueError, match=r"\(B, 143, 3\)"):
+        marker_body_frame(markers[:, :100])
