@@ -2,7 +2,9 @@
 
 1. builds the ``small`` synthetic caches (a stand-in for GRAB/AMASS, docs/synthetic.md);
 2. fits the marker → joint regressor on the synthetic motions;
-3. trains the three stages briefly on the CPU (or GPU) — GraspPoseVAE, TemporalInfilling, LiftUp;
+3. trains the three stages briefly on the CPU (or GPU) — GraspPoseVAE (grasp poses),
+   TemporalInfilling and LiftUp (the frames of the grasping motions, whose reaching poses the
+   walking-and-turning motion cache lacks);
 4. chains them in a :class:`GraspPipeline`, saved as one bundle (``out/checkpoints/``, what
    ``graspgen generate --checkpoints`` reads), and generates K grasping motions towards held-out
    test objects from the start poses of test clips, and towards a can from four sides;
@@ -65,8 +67,10 @@ def _device() -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
-def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, ckpt_dir: Path, log_dir: Path, progress: bool):
-    """Train ``make_module()`` for ``steps`` steps, or load the checkpoint a previous run left."""
+def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, ckpt_dir: Path, log_dir: Path, progress: bool, seed: int = 0):
+    """Train ``make_module()`` for ``steps`` steps, or load the checkpoint a previous run left.
+
+    Seeded here, so a stage trains the same whether the others were trained or reused in this run."""
     import lightning as L
     from lightning.pytorch.loggers import CSVLogger
 
@@ -76,6 +80,7 @@ def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, c
 
         print(f"  {name}: reusing {ckpt}")
         return load_stage_checkpoint(module_cls, ckpt)
+    L.seed_everything(seed, verbose=False)
     module = make_module()
     start = time.perf_counter()
     common = dict(accelerator=_accelerator(), devices=1, enable_progress_bar=progress, enable_model_summary=False)
@@ -139,17 +144,17 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         lambda: GraspPoseVAE(dim=32, encoder_depth=1, decoder_depth=1, refiner_dim=32, refiner_depth=2, object_centers=(64, 16), attention_points=128,
                              object_neighbors=16, marker_weight=10.0, kl_max=0.005, kl_anneal_epochs=40, lr=2e-3,
                              lr_milestones=(45, 60), lr_gamma=0.3),
-        GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress,
+        GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress, seed,
     )  # fmt: skip
     infill = _train_or_load(
         "infilling", TemporalInfilling,
         lambda: TemporalInfilling(dim=32, depth=2, num_heads=4, lr=1e-3),
-        GraspMotionDataModule(str(data), batch_size=s.batch_size), s.infill_steps, ckpts, logs, progress,
+        GraspMotionDataModule(str(data), batch_size=s.batch_size), s.infill_steps, ckpts, logs, progress, seed,
     )  # fmt: skip
     liftup = _train_or_load(
         "liftup", LiftUp,
         lambda: LiftUp(dim=64, depth=3, decoder_depth=1, lr=2e-3, lr_schedule="cosine"),
-        FramesDataModule(str(data), batch_size=s.batch_size), s.liftup_steps, ckpts, logs, progress,
+        FramesDataModule(str(data / "grasp_motion"), batch_size=s.batch_size), s.liftup_steps, ckpts, logs, progress, seed,
     )  # fmt: skip
     reference = BodyReference.from_motion_cache(data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose")
     pipeline = GraspPipeline(
