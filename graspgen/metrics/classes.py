@@ -74,9 +74,7 @@ class ADE(_SumMetric):
         self._sum_state("count")
 
     def update(self, pred: Tensor, target: Tensor) -> None:
-        F._check("pred", pred, 4, "(B, T, N, 3)")
-        F._same_shape(pred, target)
-        distance = (pred.double() - target.double()).norm(dim=-1)
+        distance = F.displacement_errors(pred, target)
         self.distance_sum += distance.sum()
         self.count += distance.numel()
 
@@ -212,7 +210,7 @@ class PenetrationDepth(_SumMetric):
         self._sum_state("samples")
 
     def update(self, points: Tensor, sdf: F.SignedDistance) -> None:
-        depth = (-F.signed_distances(points, sdf)).clamp_min(0)  # (B, P)
+        depth = F.penetration_depths(points, sdf)  # (B, P)
         self.depth_sum += depth.sum()
         self.mean_depth_sum += depth.mean(-1).sum()
         self.max_depth_sum += depth.amax(-1).sum()

@@ -18,6 +18,8 @@ from torch import Tensor
 
 __all__ = [
     "ade",
+    "displacement_errors",
+    "penetration_depths",
     "apd",
     "body_object_penetration",
     "body_penetration_sums",
@@ -101,6 +103,19 @@ def apd_per_condition(samples: Tensor) -> Tensor:
     return dist[:, i, j].mean(-1)
 
 
+def displacement_errors(pred: Tensor, target: Tensor) -> Tensor:
+    """Per-point displacement ‖x̂ − x‖₂ of ``(B, T, N, 3)`` markers or joints → ``(B, T, N)``
+    metres, float64 (what :func:`ade` averages and :class:`~graspgen.metrics.ADE` sums).
+
+    >>> import torch
+    >>> displacement_errors(torch.zeros(1, 1, 2, 3), torch.tensor([[[[3.0, 4.0, 0.0], [0.0, 0.0, 1.0]]]]))
+    tensor([[[5., 1.]]], dtype=torch.float64)
+    """
+    _check("pred", pred, 4, "(B, T, N, 3)")
+    _same_shape(pred, target)
+    return (pred.double() - target.double()).norm(dim=-1)
+
+
 def ade(pred: Tensor, target: Tensor) -> Tensor:
     """Average displacement error: mean over B, T, N of ‖x̂ − x‖₂.
 
@@ -109,10 +124,12 @@ def ade(pred: Tensor, target: Tensor) -> Tensor:
 
     Returns:
         ``()`` metres, float64.
+
+    >>> import torch
+    >>> ade(torch.zeros(1, 2, 1, 3), torch.tensor([[[[0.0, 0.0, 1.0]], [[0.0, 3.0, 4.0]]]]))
+    tensor(3., dtype=torch.float64)
     """
-    _check("pred", pred, 4, "(B, T, N, 3)")
-    _same_shape(pred, target)
-    return (pred.double() - target.double()).norm(dim=-1).mean()
+    return displacement_errors(pred, target).mean()
 
 
 def min_ade(pred: Tensor, target: Tensor) -> Tensor:
@@ -282,7 +299,9 @@ def contact_ratio(points: Tensor, sdf: SignedDistance, threshold: float = 0.003)
     return (signed_distances(points, sdf).abs() < threshold).double().mean()
 
 
-def _depths(points: Tensor, sdf: SignedDistance) -> Tensor:
+def penetration_depths(points: Tensor, sdf: SignedDistance) -> Tensor:
+    """Per-point depth inside the object, ``max(0, −signed distance)``: ``(B, P, 3)`` →
+    ``(B, P)`` metres (what the penetration metrics sum, average or take the max of)."""
     return (-signed_distances(points, sdf)).clamp_min(0)
 
 
@@ -295,17 +314,17 @@ def penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
     Returns:
         ``()`` metres (the tables report cm), float64.
     """
-    return _depths(points, sdf).sum(-1).mean()
+    return penetration_depths(points, sdf).sum(-1).mean()
 
 
 def mean_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
     """Mean over B of the mean over all P points of max(0, −signed distance); ``()`` metres."""
-    return _depths(points, sdf).mean()
+    return penetration_depths(points, sdf).mean()
 
 
 def max_penetration_depth(points: Tensor, sdf: SignedDistance) -> Tensor:
     """Mean over B of the deepest point's max(0, −signed distance); ``()`` metres."""
-    return _depths(points, sdf).amax(-1).mean()
+    return penetration_depths(points, sdf).amax(-1).mean()
 
 
 # ----------------------------------------------------------------------------------------------
