@@ -30,7 +30,7 @@ from torch import Tensor
 from graspgen.body.joints import JOINT_NAMES, JOINT_PARENTS, NUM_JOINTS
 from graspgen.body.markers import MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
-from graspgen.geometry.rotations import axis_angle_to_matrix
+from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix
 
 __all__ = [
     "ProceduralBody",
@@ -40,8 +40,6 @@ __all__ = [
     "NUM_ALL_JOINTS",
     "NUM_SHAPE_PARAMS",
     "FINGER_NAMES",
-    "euler_to_matrix",
-    "matrix_to_euler",
 ]
 
 FINGER_NAMES: tuple[str, ...] = ("index", "middle", "pinky", "ring", "thumb")
@@ -381,30 +379,6 @@ def _capsule_template(rings: int = 4, segments: int = 10) -> tuple[np.ndarray, n
     for s in range(segments):
         faces.append((top, last[s], last[(s + 1) % segments]))
     return np.array(dirs), np.array(along), np.array(faces)
-
-
-# ---------------------------------------------------------------------------------------------
-# rotations
-
-
-def euler_to_matrix(angles: Tensor) -> Tensor:
-    """``R = Rz(γ) · Ry(β) · Rx(α)`` from ``angles (..., 3) = (α, β, γ)`` → ``(..., 3, 3)``."""
-    a, b, g = angles.unbind(-1)
-    ca, sa, cb, sb, cg, sg = a.cos(), a.sin(), b.cos(), b.sin(), g.cos(), g.sin()
-    rows = [
-        cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,
-        sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,
-        -sb, cb * sa, cb * ca,
-    ]  # fmt: skip
-    return torch.stack(rows, dim=-1).reshape(*angles.shape[:-1], 3, 3)
-
-
-def matrix_to_euler(matrix: Tensor) -> Tensor:
-    """Inverse of :func:`euler_to_matrix` for ``β ∈ (−π/2, π/2)``: ``(..., 3, 3)`` → ``(..., 3)``."""
-    beta = torch.asin((-matrix[..., 2, 0]).clamp(-1.0, 1.0))
-    alpha = torch.atan2(matrix[..., 2, 1], matrix[..., 2, 2])
-    gamma = torch.atan2(matrix[..., 1, 0], matrix[..., 0, 0])
-    return torch.stack([alpha, beta, gamma], dim=-1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -125,7 +125,8 @@ def fit_procedural(
     Returns:
         :class:`ProceduralFit` (K = 1 for unbatched input).
     """
-    from graspgen.body.procedural import ProceduralBody, euler_to_matrix, matrix_to_euler
+    from graspgen.body.procedural import ProceduralBody
+    from graspgen.geometry.rotations import euler_to_matrix, matrix_to_euler
 
     target_all, batched = check_markers(markers)
     saved = torch.get_num_threads()

@@ -18,7 +18,9 @@ from graspgen.geometry.interpolation import fill_masked_frames, linear_interpola
 from graspgen.geometry.mesh import as_trimesh, sample_surface, signed_distance
 from graspgen.geometry.rotations import (
     axis_angle_to_matrix,
+    euler_to_matrix,
     matrix_to_axis_angle,
+    matrix_to_euler,
     matrix_to_rot6d,
     rot6d_to_matrix,
     rotation_about_z,
@@ -43,6 +45,8 @@ __all__ = [
     "object_frame",
     "rot6d_to_matrix",
     "rotation_about_z",
+    "euler_to_matrix",
+    "matrix_to_euler",
     "sample_surface",
     "signed_distance",
     "to_pelvis_tokens",

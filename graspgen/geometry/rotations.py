@@ -16,6 +16,8 @@ __all__ = [
     "matrix_to_rot6d",
     "rot6d_to_matrix",
     "rotation_about_z",
+    "euler_to_matrix",
+    "matrix_to_euler",
 ]
 
 
@@ -123,3 +125,24 @@ def rotation_about_z(angle: Tensor) -> Tensor:
     c, s = torch.cos(angle), torch.sin(angle)
     o, i = torch.zeros_like(angle), torch.ones_like(angle)
     return torch.stack([c, -s, o, s, c, o, o, o, i], dim=-1).reshape(*angle.shape, 3, 3)
+
+
+def euler_to_matrix(angles: Tensor) -> Tensor:
+    """``R = Rz(γ) · Ry(β) · Rx(α)`` from ``angles (..., 3) = (α, β, γ)`` → ``(..., 3, 3)``
+    (the procedural body's joint-angle convention)."""
+    a, b, g = angles.unbind(-1)
+    ca, sa, cb, sb, cg, sg = a.cos(), a.sin(), b.cos(), b.sin(), g.cos(), g.sin()
+    rows = [
+        cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,
+        sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,
+        -sb, cb * sa, cb * ca,
+    ]  # fmt: skip
+    return torch.stack(rows, dim=-1).reshape(*angles.shape[:-1], 3, 3)
+
+
+def matrix_to_euler(matrix: Tensor) -> Tensor:
+    """Inverse of :func:`euler_to_matrix` for ``β ∈ (−π/2, π/2)``: ``(..., 3, 3)`` → ``(..., 3)``."""
+    beta = torch.asin((-matrix[..., 2, 0]).clamp(-1.0, 1.0))
+    alpha = torch.atan2(matrix[..., 2, 1], matrix[..., 2, 2])
+    gamma = torch.atan2(matrix[..., 1, 0], matrix[..., 0, 0])
+    return torch.stack([alpha, beta, gamma], dim=-1)

@@ -14,10 +14,8 @@ from graspgen.body.procedural import (
     NUM_ALL_JOINTS,
     ProceduralBody,
     capsule_distance,
-    euler_to_matrix,
-    matrix_to_euler,
 )
-from graspgen.geometry.rotations import axis_angle_to_matrix
+from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_euler
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from graspgen.body.procedural import ProceduralBody, euler_to_matrix
+from graspgen.body.procedural import ProceduralBody
+from graspgen.geometry.rotations import euler_to_matrix
 
 __all__ = [
     "smoothstep",

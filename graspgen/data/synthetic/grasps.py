@@ -353,7 +353,7 @@ def optimise_grasps(
         root = torch.cat([torch.zeros(b, 1, 2), (body_yaw + yaw_delta)[:, None, None]], dim=-1)
         angles = torch.cat([root, angles[:, 1:]], dim=1)
         out, rot, reach = pose_body(body, angles, pelvis, legs, betas)
-        from graspgen.body.procedural import matrix_to_euler
+        from graspgen.geometry.rotations import matrix_to_euler
 
         all_angles = matrix_to_euler(rot)
         knee = out.all_joints[:, [4, 5]] - (out.all_joints[:, [1, 2]] + out.all_joints[:, [7, 8]]) / 2

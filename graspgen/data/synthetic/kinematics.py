@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from graspgen.body.procedural import ProceduralBody, ProceduralOutput, euler_to_matrix
-from graspgen.geometry.rotations import rotation_about_z
+from graspgen.body.procedural import ProceduralBody, ProceduralOutput
+from graspgen.geometry.rotations import euler_to_matrix, rotation_about_z
 
 __all__ = ["LegTargets", "pose_body", "leg_ik", "flat_foot_rotation", "heading_vector", "LEGS"]
 

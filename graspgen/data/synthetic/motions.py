@@ -71,7 +71,7 @@ class MotionSample:
 
 def render_choreography(body: ProceduralBody, ch: Choreography, kind: str = "") -> MotionSample:
     """Kinematics of a choreography (legs by IK, pelvis lowered where the feet would be out of reach)."""
-    from graspgen.body.procedural import matrix_to_euler
+    from graspgen.geometry.rotations import matrix_to_euler
 
     t = ch.angles.shape[0]
     angles = torch.from_numpy(ch.angles).float()
