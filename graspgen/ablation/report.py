@@ -18,6 +18,7 @@ from graspgen.ablation.runner import (
     write_json_atomic,
 )
 from graspgen.ablation.sizes import AblationSizes
+from graspgen.data.cache import atomic_write_text
 
 __all__ = ["COLUMNS", "summarise", "write_report", "plot_curves"]
 
@@ -250,7 +251,5 @@ def write_report(out: Path, sizes: AblationSizes, plan: list[RunSpec], runs: dic
     }
     write_json_atomic(out / "results.json", report)
     md = _markdown(sizes, plan, runs, meta)
-    tmp = out / ".results.md.tmp"
-    tmp.write_text(md)
-    os.replace(tmp, out / "results.md")
+    atomic_write_text(out / "results.md", md)
     return report

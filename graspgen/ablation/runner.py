@@ -27,7 +27,6 @@ import math
 import os
 import platform
 import sys
-import tempfile
 import time
 import traceback
 import warnings
@@ -36,8 +35,8 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from graspgen._files import _umask
 from graspgen.ablation.sizes import AblationSizes
+from graspgen.data.cache import atomic_write_json
 
 __all__ = [
     "STAGES",
@@ -208,17 +207,9 @@ def build_datamodule(stage: str, data: Path, s: AblationSizes, fraction: float =
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    """``obj`` as JSON at ``path``: a temp file in the same folder, then ``os.replace``."""
+    """``obj`` as JSON at ``path`` (folders made), written atomically; NaN is refused."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; results are for reading
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1, allow_nan=False, default=_json_default)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    atomic_write_json(path, obj, allow_nan=False, default=_json_default)
 
 
 def _json_default(x):

@@ -108,6 +108,12 @@ class MarkerSet:
         return self.groups["toes"]
 
 
+@cache
+def _waist_indices(marker_set: str) -> dict[str, tuple[int, ...]]:
+    ms = load_marker_set(marker_set)
+    return {k: tuple(ms.index(n) for n in names) for k, names in WAIST_MARKERS.items()}
+
+
 def marker_body_frame(markers: Tensor, marker_set: MarkerSet | str = "f15_p22", differentiable: bool = False) -> FloorTransform:
     """The body-canonical frame of marker-only bodies: the centre of the six waist markers at
     x = y = 0 (z kept), facing +y (the left → right waist direction turned onto +x).
@@ -129,7 +135,7 @@ def marker_body_frame(markers: Tensor, marker_set: MarkerSet | str = "f15_p22", 
     if markers.dim() != 3 or markers.shape[1:] != (len(ms), 3):
         raise ValueError(f"markers must be (B, {len(ms)}, 3) for marker set {ms.name!r}, got {tuple(markers.shape)}")
     with torch.set_grad_enabled(differentiable and torch.is_grad_enabled()):
-        side = {k: markers[:, [ms.index(n) for n in names]].mean(dim=1) for k, names in WAIST_MARKERS.items()}
+        side = {k: markers[:, list(index)].mean(dim=1) for k, index in _waist_indices(ms.name).items()}
         origin = (side["left"] + side["right"] + side["middle"]) / 3  # the six markers' mean
         return body_frame(origin, side["left"], side["right"])
 

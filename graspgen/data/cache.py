@@ -101,9 +101,9 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     os.replace(tmp, path)
 
 
-def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
-    """``json.dumps(obj, indent=1)`` written atomically."""
-    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=False) + "\n")
+def atomic_write_json(path: str | os.PathLike, obj: Any, **dumps_kwargs: Any) -> None:
+    """``json.dumps(obj, indent=1, **dumps_kwargs)`` written atomically."""
+    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=False, **dumps_kwargs) + "\n")
 
 
 def file_sha256(path: str | os.PathLike, chunk: int = 1 << 20) -> str:

@@ -326,7 +326,8 @@ class GraspPoseVAE(StageModule):
         s = p if self.attention_points == 0 else min(self.attention_points, p)
         if self.object_encoder.sampling == "fps":
             # one farthest-point order serves the encoder's centres and the surface tokens
-            needed = min(self.object_encoder.sa1.num_centers if s == p else max(s, self.object_encoder.sa1.num_centers), p)
+            centers = self.object_encoder.sa1.num_centers
+            needed = min(centers if s == p else max(s, centers), p)
             if sample_order is None or sample_order.shape[1] < needed:
                 sample_order = farthest_point_sample(points, needed)
             surface_index = sample_order[:, :s]  # unused when s == p (every point)
