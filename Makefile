@@ -42,6 +42,7 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check graspgen tests benchmarks examples
+	$(VENV)/bin/ruff format --check graspgen tests benchmarks examples
 
 clean:
 	rm -rf $(VENV) demo_out ablation .pytest_cache

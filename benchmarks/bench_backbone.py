@@ -79,7 +79,9 @@ def bench_attention(batch: int, repeats: int, device: torch.device) -> None:
         t_full.append(fwd_bwd_seconds(full, x))
     t_fact, t_full = min(t_fact), min(t_full)
     params = sum(p.numel() for p in factorised.parameters())
-    print(f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} ({params / 1e6:.2f} M params, {device.type}, best of {repeats})")
+    print(
+        f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} ({params / 1e6:.2f} M params, {device.type}, best of {repeats})"
+    )
     print(f"  factorised (spatial J + temporal T) : {t_fact * 1e3:9.1f} ms/iter")
     print(f"  all T*J tokens (reference)          : {t_full * 1e3:9.1f} ms/iter")
     print(f"  speed-up                            : {t_full / t_fact:9.2f}x  (target >= 3x)")
@@ -87,20 +89,33 @@ def bench_attention(batch: int, repeats: int, device: torch.device) -> None:
 
 def _frames(b: int, device) -> dict[str, Tensor]:
     joints = torch.randn(b, 22, 3, device=device) * 0.3
-    return {"joints": joints, "markers": joints[:, torch.arange(143) % 22] + 0.05 * torch.randn(b, 143, 3, device=device)}
+    return {
+        "joints": joints,
+        "markers": joints[:, torch.arange(143) % 22] + 0.05 * torch.randn(b, 143, 3, device=device),
+    }
 
 
 def _clips(b: int, device) -> dict[str, Tensor]:
-    joints = torch.randn(b, 1, 22, 3, device=device) * 0.3 + torch.cumsum(0.01 * torch.randn(b, 61, 22, 3, device=device), 1)
+    joints = torch.randn(b, 1, 22, 3, device=device) * 0.3 + torch.cumsum(
+        0.01 * torch.randn(b, 61, 22, 3, device=device), 1
+    )
     return {"tokens": to_pelvis_tokens(joints), "foot_contact": torch.rand(b, 61, 4, device=device) > 0.5}
 
 
 def bench_tasks(repeats: int, device: torch.device, frame_batch: int, clip_batch: int) -> None:
-    print(f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading, best of {repeats})")
+    print(
+        f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading, best of {repeats})"
+    )
     tasks = [
         ("MaskedMarkerPretraining (E=64, 6 layers)", MaskedMarkerPretraining(), _frames, frame_batch, "frames"),
         ("LiftUpPretraining (E=64, 6+2 layers)", LiftUpPretraining(), _frames, frame_batch, "frames"),
-        ("MotionDenoisingPretraining (C=128, depth 5)", MotionDenoisingPretraining(), _clips, clip_batch, "61-frame clips"),
+        (
+            "MotionDenoisingPretraining (C=128, depth 5)",
+            MotionDenoisingPretraining(),
+            _clips,
+            clip_batch,
+            "61-frame clips",
+        ),
     ]
     for name, task, make, batch_size, unit in tasks:
         task = task.to(device).train()

@@ -68,7 +68,7 @@ def data_spec(config: dict, root: Path) -> dict:
     spec = yaml.safe_load(yaml.safe_dump(config["data"]))
     cache = spec["init_args"]["cache_dir"]
     assert cache.startswith("cache/synthetic"), cache
-    spec["init_args"]["cache_dir"] = str(root) + cache[len("cache/synthetic"):]
+    spec["init_args"]["cache_dir"] = str(root) + cache[len("cache/synthetic") :]
     spec["init_args"]["num_workers"] = 0
     return spec
 
@@ -122,7 +122,11 @@ def steps_per_epoch(config: dict, root: Path) -> int:
 
 def medium_scale(config: dict) -> float:
     cache = config["data"]["init_args"]["cache_dir"].rstrip("/")
-    return MEDIUM_SCALE["grasp"] if cache.endswith(("grasp_motion", "grasp_pose")) or "Grasp" in config["data"]["class_path"] else MEDIUM_SCALE["motion"]
+    return (
+        MEDIUM_SCALE["grasp"]
+        if cache.endswith(("grasp_motion", "grasp_pose")) or "Grasp" in config["data"]["class_path"]
+        else MEDIUM_SCALE["motion"]
+    )
 
 
 def fmt_time(seconds: float) -> str:
@@ -139,7 +143,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3, help="timed steps per config (after 1 warm-up step)")
     # 1 thread: on a shared, loaded 2-core machine 2 threads contend and run up to 30x slower
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--data", default=str(REPO / "demo_out" / "data"), help="a small synthetic build (built if missing)")
+    parser.add_argument(
+        "--data", default=str(REPO / "demo_out" / "data"), help="a small synthetic build (built if missing)"
+    )
     parser.add_argument("--only", nargs="*", default=[], help="config name patterns, e.g. '*_cpu'")
     args = parser.parse_args()
     if args.steps < 3:
@@ -183,12 +189,18 @@ def main() -> None:
             budget, total_small, total_medium = f"{max_steps} steps", per_step * max_steps, per_step * max_steps
         else:
             epochs = t.get("max_epochs") or 1000
-            budget, total_small, total_medium = f"{epochs} epochs", per_step * epochs * small, per_step * epochs * medium
+            budget, total_small, total_medium = (
+                f"{epochs} epochs",
+                per_step * epochs * small,
+                per_step * epochs * medium,
+            )
         note = " (= scratch)" if reused else ""
         print(f"{path.stem:44s} {config['data']['init_args'].get('batch_size', '?'):>5} {per_step:7.3f} {small:14d} {medium:8d} "
               f"{budget:>16s} {fmt_time(total_small):>11s} {fmt_time(total_medium):>12s}{note}", flush=True)  # fmt: skip
-    print("*_amass / *_grab configs: the same models and batches as their synthetic twins (same s/step); "
-          "their steps per epoch depend on the licensed data.")
+    print(
+        "*_amass / *_grab configs: the same models and batches as their synthetic twins (same s/step); "
+        "their steps per epoch depend on the licensed data."
+    )
     if tmp is not None:
         tmp.cleanup()
 

@@ -42,7 +42,9 @@ def _write_amass(root: Path, n: int, frames: int) -> int:
     from tests.data.real_formats import write_amass_smplh
 
     for i in range(n):
-        write_amass_smplh(root / "CMU" / f"{i:02d}" / f"{i:02d}_01_poses.npz", frames, 120.0, ("male", "female")[i % 2], seed=i)
+        write_amass_smplh(
+            root / "CMU" / f"{i:02d}" / f"{i:02d}_01_poses.npz", frames, 120.0, ("male", "female")[i % 2], seed=i
+        )
     return n * frames
 
 
@@ -63,7 +65,12 @@ def _loader_vs_training(tmp: Path, batch: int = 64, train_batch: int = 8, steps:
     w = MotionCacheWriter(tmp / "motion", source="synthetic")
     for i in range(60):
         t = 300
-        w.add_sequence(f"s{i}", rng.normal(size=(t, 143, 3)).astype(np.float32), rng.normal(size=(t, 22, 3)).astype(np.float32), split="train")
+        w.add_sequence(
+            f"s{i}",
+            rng.normal(size=(t, 143, 3)).astype(np.float32),
+            rng.normal(size=(t, 22, 3)).astype(np.float32),
+            split="train",
+        )
     w.finish()
     dm = MotionClipsDataModule(str(tmp), batch_size=batch, stride=5)
     dm.setup()
@@ -105,7 +112,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         for i, g in enumerate(("NEUTRAL", "MALE", "FEMALE")):
-            write_test_smplx_model(tmp / "smplx_models" / "smplx" / f"SMPLX_{g}.npz", seed=i, num_shape_columns=400 if i == 0 else 20)
+            write_test_smplx_model(
+                tmp / "smplx_models" / "smplx" / f"SMPLX_{g}.npz", seed=i, num_shape_columns=400 if i == 0 else 20
+            )
         results = {}
         for name, n in (("small", args.small), ("large", args.large)):
             src_frames = _write_amass(tmp / f"amass_{name}", n, args.frames)
@@ -120,7 +129,9 @@ def main() -> None:
         s, lg = results["small"], results["large"]
         print(f"peak RSS large/small: {lg['peak_kb'] / s['peak_kb']:.2f}x for {args.large / args.small:.0f}x the data")
         loader_rate, train_rate = _loader_vs_training(tmp)
-        print(f"MotionClipsDataModule: {loader_rate:.0f} samples/s; TemporalInfilling training step: {train_rate:.2f} samples/s; loader/training = {loader_rate / train_rate:.1f}x")
+        print(
+            f"MotionClipsDataModule: {loader_rate:.0f} samples/s; TemporalInfilling training step: {train_rate:.2f} samples/s; loader/training = {loader_rate / train_rate:.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -41,7 +41,9 @@ def bench_grid() -> None:
         "synthetic mug": make_object("mug", "mug", np.random.default_rng(0)).mesh(),
     }
     print("## GridSDF vs trimesh.proximity.signed_distance (10,000 points within 2 cm, 1 thread)")
-    print("| mesh | faces | grid | build (s) | GridSDF (ms) | MeshSDF (ms) | trimesh (ms) | vs trimesh | vs MeshSDF | max err ≤2 cm (mm) |")
+    print(
+        "| mesh | faces | grid | build (s) | GridSDF (ms) | MeshSDF (ms) | trimesh (ms) | vs trimesh | vs MeshSDF | max err ≤2 cm (mm) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, mesh in meshes.items():
         t0 = time.perf_counter()
@@ -56,7 +58,9 @@ def bench_grid() -> None:
         t_tri, _ = best_of(lambda p, m=mesh: trimesh.proximity.signed_distance(m, p), pts)
         near = ref.abs() <= 0.02
         err = float((d - ref)[near].abs().max()) * 1000
-        print(f"| {name} | {len(mesh.faces)} | {tuple(grid.values.shape)} @ {grid.spacing * 1000:.1f} mm | {build:.2f} | {t_grid * 1000:.2f} | {t_exact * 1000:.0f} | {t_tri * 1000:.0f} | {t_tri / t_grid:.0f}× | {t_exact / t_grid:.0f}× | {err:.3f} |")
+        print(
+            f"| {name} | {len(mesh.faces)} | {tuple(grid.values.shape)} @ {grid.spacing * 1000:.1f} mm | {build:.2f} | {t_grid * 1000:.2f} | {t_exact * 1000:.0f} | {t_tri * 1000:.0f} | {t_tri / t_grid:.0f}× | {t_exact / t_grid:.0f}× | {err:.3f} |"
+        )
 
 
 def best_of(fn, x, repeats: int = 3):
@@ -73,7 +77,16 @@ def best_of(fn, x, repeats: int = 3):
 def adam_baseline(model, markers: torch.Tensor, steps: int = 300) -> torch.Tensor:
     """The plain loop: Adam (lr 0.01) on all parameters from zero pose (centroid translation), markers only."""
     t = markers.shape[0]
-    p = {n: torch.zeros(t, d, requires_grad=True) for n, d in (("global_orient", 3), ("body_pose", 63), ("left_hand_pose", 45), ("right_hand_pose", 45), ("jaw_pose", 3))}
+    p = {
+        n: torch.zeros(t, d, requires_grad=True)
+        for n, d in (
+            ("global_orient", 3),
+            ("body_pose", 63),
+            ("left_hand_pose", 45),
+            ("right_hand_pose", 45),
+            ("jaw_pose", 3),
+        )
+    }
     with torch.no_grad():  # translation start: marker centroid minus the rest pose's
         rest = model(global_orient=torch.zeros(1, 3), body_pose=torch.zeros(1, 63)).markers.mean(1)
     p["transl"] = (markers.mean(1) - rest).clone().requires_grad_(True)
@@ -109,13 +122,17 @@ def bench_fit(frames: int) -> None:
         t0 = time.perf_counter()
         err = adam_baseline(model, markers)
         t_adam = time.perf_counter() - t0
-        print(f"| baseline: Adam 300 steps, markers only | {t_adam:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | – |")
+        print(
+            f"| baseline: Adam 300 steps, markers only | {t_adam:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | – |"
+        )
         t0 = time.perf_counter()
         fit = fit_smplx(markers, str(root))
         t_fit = time.perf_counter() - t0
         je = (fit.joints[0] - joints).norm(dim=-1)
         err = (fit.markers[0] - markers).norm(dim=-1)
-        print(f"| fit_smplx (rigid start, body, all; L-BFGS) | {t_fit:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | {float(je.mean()) * 100:.2f} |")
+        print(
+            f"| fit_smplx (rigid start, body, all; L-BFGS) | {t_fit:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | {float(je.mean()) * 100:.2f} |"
+        )
         print(f"time ratio fit_smplx / Adam baseline: {t_fit / t_adam:.2f}")
 
 

@@ -38,7 +38,9 @@ def main() -> None:
     ap.add_argument("--smplx-dir", default=None)
     ap.add_argument("--batch", type=int, default=1024)
     ap.add_argument("--reps", type=int, default=3)
-    ap.add_argument("--threads", type=int, default=1, help="torch threads for both paths (1, as in the preprocessing workers)")
+    ap.add_argument(
+        "--threads", type=int, default=1, help="torch threads for both paths (1, as in the preprocessing workers)"
+    )
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     tmp = None

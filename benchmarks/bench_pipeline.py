@@ -43,7 +43,16 @@ def best_time(fn, repeats: int, device: str) -> float:
     return min(times)
 
 
-def steps(pipe: GraspPipeline, obj: GraspObject, start: torch.Tensor, k: int, oversample: int, reference: BodyReference, device: str, repeats: int) -> dict[str, float]:
+def steps(
+    pipe: GraspPipeline,
+    obj: GraspObject,
+    start: torch.Tensor,
+    k: int,
+    oversample: int,
+    reference: BodyReference,
+    device: str,
+    repeats: int,
+) -> dict[str, float]:
     """Best-of times of each step of ``generate`` for K motions, run as ``generate`` runs them."""
     drawn = k * oversample
     points, normals = obj.points[None], obj.normals[None]
@@ -66,12 +75,18 @@ def steps(pipe: GraspPipeline, obj: GraspObject, start: torch.Tensor, k: int, ov
     joints = pipe.infill.infill(starts, grasp_joints)
     markers_t = blend_into(pipe.liftup.lift(joints), grasp, pipe.blend_frames)
     return {
-        "sample": best_time(lambda: pipe.pose.sample(local, local_normals, height, num_samples=drawn, generator=g), repeats, device),
+        "sample": best_time(
+            lambda: pipe.pose.sample(local, local_normals, height, num_samples=drawn, generator=g), repeats, device
+        ),
         "place+rank": best_time(rank, repeats, device),
         "regress": best_time(lambda: pipe.marker_to_joints(grasp), repeats, device),
         "infill": best_time(lambda: pipe.infill.infill(starts, grasp_joints), repeats, device),
-        "lift+blend": best_time(lambda: blend_into(pipe.liftup.lift(joints), grasp, pipe.blend_frames), repeats, device),
-        "checks": best_time(lambda: check_motion(joints, markers_t, obj.points, obj.normals, reference), repeats, device),
+        "lift+blend": best_time(
+            lambda: blend_into(pipe.liftup.lift(joints), grasp, pipe.blend_frames), repeats, device
+        ),
+        "checks": best_time(
+            lambda: check_motion(joints, markers_t, obj.points, obj.normals, reference), repeats, device
+        ),
     }
 
 
@@ -88,8 +103,14 @@ def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {dev}, best of {args.repeats}")
     w = torch.rand(22, 143)
     with torch.no_grad():
-        pipe = GraspPipeline(GraspPoseVAE(), TemporalInfilling(), LiftUp(), MarkerToJoints(w / w.sum(1, keepdim=True))).eval().to(dev)
-        obj = GraspObject.from_mesh(trimesh.creation.cylinder(radius=0.04, height=0.1), position=(0.0, 0.0, 0.8)).to(dev)
+        pipe = (
+            GraspPipeline(GraspPoseVAE(), TemporalInfilling(), LiftUp(), MarkerToJoints(w / w.sum(1, keepdim=True)))
+            .eval()
+            .to(dev)
+        )
+        obj = GraspObject.from_mesh(trimesh.creation.cylinder(radius=0.04, height=0.1), position=(0.0, 0.0, 0.8)).to(
+            dev
+        )
         start, _ = pipe.standing_start(obj.to("cpu"), 1.0, 0.0)
         start = start.to(dev)
         reference = pipe._reference(start[None].cpu(), None)
@@ -97,16 +118,24 @@ def main() -> None:
         for k in (1, args.throughput_k):
             t = steps(pipe, obj, start[None], k, 4, reference, dev, args.repeats)
             total = sum(t.values())
-            g = lambda: torch.Generator(device=dev).manual_seed(0)  # noqa: E731
-            whole = best_time(lambda: pipe.generate(obj, start, num_samples=k, generator=g(), warn=False), args.repeats, dev)  # noqa: B023
-            single = best_time(lambda: pipe.generate(obj, start, num_samples=k, oversample=1, generator=g(), warn=False), args.repeats, dev)  # noqa: B023
+
+            def g():
+                return torch.Generator(device=dev).manual_seed(0)
+
+            def run(k=k, oversample=4):
+                return pipe.generate(obj, start, num_samples=k, oversample=oversample, generator=g(), warn=False)
+
+            whole = best_time(run, args.repeats, dev)
+            single = best_time(lambda: run(oversample=1), args.repeats, dev)
             parts = ", ".join(f"{name} {v * 1e3:.1f} ms" for name, v in t.items())
             print(f"K={k:<3d} steps: {parts}")
             print(f"K={k:<3d} generate (oversample 4): {whole * 1e3:9.1f} ms = {k / whole:7.2f} motions/s "
                   f"(sum of steps {total * 1e3:.1f} ms, ratio {whole / total:.2f}); oversample 1: {single * 1e3:9.1f} ms; "
                   f"ranking costs {whole / single:.2f}x (place+rank alone {t['place+rank'] / whole:.1%} of the call)")  # fmt: skip
         lift_frames = args.throughput_k * 61
-        t_lift = best_time(lambda: pipe.liftup.lift(torch.zeros(args.throughput_k, 61, 22, 3, device=dev) + start), args.repeats, dev)
+        t_lift = best_time(
+            lambda: pipe.liftup.lift(torch.zeros(args.throughput_k, 61, 22, 3, device=dev) + start), args.repeats, dev
+        )
         print(f"LiftUp alone: {lift_frames / t_lift:.0f} frames/s at K={args.throughput_k}")
 
 

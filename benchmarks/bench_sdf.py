@@ -35,31 +35,25 @@ def main() -> None:
     import argparse
 
     parser = argparse.ArgumentParser(description="MeshSDF vs trimesh signed distance")
-    parser.add_argument("--repeats", type=int, default=2, help="best of N for both (trimesh on the dense mesh: ~20-60 s a call)")
+    parser.add_argument(
+        "--repeats", type=int, default=2, help="best of N for both (trimesh on the dense mesh: ~20-60 s a call)"
+    )
     repeats = parser.parse_args().repeats
     torch.set_num_threads(1)
     from graspgen.data.synthetic.objects import make_object
 
     meshes = {
         "icosphere r=8cm": trimesh.creation.icosphere(subdivisions=4, radius=0.08),
-        "torus R=6cm r=2cm": trimesh.creation.torus(
-            0.06, 0.02, major_sections=64, minor_sections=40
-        ),
+        "torus R=6cm r=2cm": trimesh.creation.torus(0.06, 0.02, major_sections=64, minor_sections=40),
         "capsule r=3cm h=10cm": trimesh.creation.capsule(0.1, 0.03),
         "box 10x20x5 cm": trimesh.creation.box((0.1, 0.2, 0.05)),
-        "synthetic mug (marching tetrahedra)": make_object(
-            "mug", "mug", np.random.default_rng(0)
-        ).mesh(),
+        "synthetic mug (marching tetrahedra)": make_object("mug", "mug", np.random.default_rng(0)).mesh(),
     }
     print(
         f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}, best of {repeats} for both"
     )
-    print(
-        "10,000 points within 5 cm of the surface (surface samples moved along the normal by U(-5, 5) cm)"
-    )
-    print(
-        "| mesh | faces | build (s) | MeshSDF query (s) | trimesh (s) | speed-up | max abs error (m) |"
-    )
+    print("10,000 points within 5 cm of the surface (surface samples moved along the normal by U(-5, 5) cm)")
+    print("| mesh | faces | build (s) | MeshSDF query (s) | trimesh (s) | speed-up | max abs error (m) |")
     print("|---|---|---|---|---|---|---|")
     for name, mesh in meshes.items():
         points = near_surface_points(mesh, 10_000, band=0.05)

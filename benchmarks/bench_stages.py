@@ -58,16 +58,22 @@ def main() -> None:
         k = args.samples
         g = torch.Generator().manual_seed(0)
         joint = best_time(lambda: vae.sample(points, normals, height, k, generator=g), args.repeats)
-        separate = best_time(lambda: [vae.sample(points, normals, height, 1, generator=g) for _ in range(k)], args.repeats)
-        print(f"GraspPoseVAE.sample  K={k} in one call: {joint * 1e3:8.1f} ms ({k / joint:7.1f} grasps/s); "
-              f"{k} calls of K=1: {separate * 1e3:8.1f} ms; ratio {separate / joint:5.2f}x")
+        separate = best_time(
+            lambda: [vae.sample(points, normals, height, 1, generator=g) for _ in range(k)], args.repeats
+        )
+        print(
+            f"GraspPoseVAE.sample  K={k} in one call: {joint * 1e3:8.1f} ms ({k / joint:7.1f} grasps/s); "
+            f"{k} calls of K=1: {separate * 1e3:8.1f} ms; ratio {separate / joint:5.2f}x"
+        )
 
         infill = TemporalInfilling().eval()
         start, end = standing(args.batch), standing(args.batch)
         refined = best_time(lambda: infill.infill(start, end), args.repeats)
         linear = best_time(lambda: linear_interpolation(start, end, 61), args.repeats)
-        print(f"TemporalInfilling.infill B={args.batch}: {refined * 1e3:8.1f} ms ({args.batch / refined:7.1f} motions/s); "
-              f"linear interpolation: {linear * 1e3:8.3f} ms; refinement costs {refined / linear:8.0f}x")
+        print(
+            f"TemporalInfilling.infill B={args.batch}: {refined * 1e3:8.1f} ms ({args.batch / refined:7.1f} motions/s); "
+            f"linear interpolation: {linear * 1e3:8.3f} ms; refinement costs {refined / linear:8.0f}x"
+        )
 
         liftup = LiftUp().eval()
         motion = linear_interpolation(start, end, 61)  # (B, 61, 22, 3)
@@ -75,8 +81,10 @@ def main() -> None:
         canonical = canonicalize_motion(motion.reshape(-1, 1, 22, 3))[0][:, 0]
         world = best_time(lambda: liftup.lift(motion), args.repeats)
         bare = best_time(lambda: liftup.backbone(canonical), args.repeats)
-        print(f"LiftUp.lift B={args.batch}xT=61: {world * 1e3:8.1f} ms ({frames / world:8.0f} frames/s); "
-              f"bare backbone: {bare * 1e3:8.1f} ms; frame handling overhead {world / bare:5.2f}x")
+        print(
+            f"LiftUp.lift B={args.batch}xT=61: {world * 1e3:8.1f} ms ({frames / world:8.0f} frames/s); "
+            f"bare backbone: {bare * 1e3:8.1f} ms; frame handling overhead {world / bare:5.2f}x"
+        )
 
 
 if __name__ == "__main__":

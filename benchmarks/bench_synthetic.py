@@ -59,7 +59,12 @@ def bench_fk(repeats: int = 30, batch: int = 64) -> dict:
 
     ours = run(lambda: body.forward_angles(a).markers)
     naive = run(lambda: _naive_fk(body, a))
-    return {"batch": batch, "level_batched_ms": round(1000 * ours, 2), "naive_ms": round(1000 * naive, 2), "speedup": round(naive / ours, 2)}
+    return {
+        "batch": batch,
+        "level_batched_ms": round(1000 * ours, 2),
+        "naive_ms": round(1000 * naive, 2),
+        "speedup": round(naive / ours, 2),
+    }
 
 
 def bench_build(size: str, seed: int = 0) -> dict:
@@ -104,8 +109,21 @@ def main() -> None:
         per_motion = r["motion_seconds"] / s.motions
         per_attempt = (r["grasp_seconds"] - r["object_seconds"]) / (s.grasp_batches * s.attempts_per_batch)
         per_object = r["object_seconds"] / (11 * s.instances_per_kind)
-        est = per_motion * m.motions + per_attempt * m.grasp_batches * m.attempts_per_batch + per_object * 11 * m.instances_per_kind
-        print(json.dumps({"size": "medium", "estimated_seconds": round(est, 1), "budget_s": BUDGET_S["medium"], "ratio_to_budget": round(est / BUDGET_S["medium"], 3)}))
+        est = (
+            per_motion * m.motions
+            + per_attempt * m.grasp_batches * m.attempts_per_batch
+            + per_object * 11 * m.instances_per_kind
+        )
+        print(
+            json.dumps(
+                {
+                    "size": "medium",
+                    "estimated_seconds": round(est, 1),
+                    "budget_s": BUDGET_S["medium"],
+                    "ratio_to_budget": round(est / BUDGET_S["medium"], 3),
+                }
+            )
+        )
 
 
 if __name__ == "__main__":

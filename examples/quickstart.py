@@ -70,11 +70,15 @@ def main(bundle: str = "demo_out/pipeline", out: str = "quickstart_out") -> int:
         title="quickstart: walk to the mug and grasp it (best sample)",
     )
 
-    print(f"{motion.num_samples} motions, {motion.num_frames} frames at {motion.fps:g} fps -> {path}, {out_dir / 'motion.png'}")
+    print(
+        f"{motion.num_samples} motions, {motion.num_frames} frames at {motion.fps:g} fps -> {path}, {out_dir / 'motion.png'}"
+    )
     print(f"start pelvis {start_joints[0].numpy().round(2)}, mug centroid {mug.centroid.numpy().round(2)}")
     for k, (score, report) in enumerate(zip(motion.metadata["scores"], motion.metadata["plausibility"], strict=True)):
         failed = ", ".join(report["failed"]) or "none"
-        print(f"  sample {k}: score {score['score']:.3f}, hand-mug distance {report['final_hand_distance'] * 100:.1f} cm, failed checks: {failed}")
+        print(
+            f"  sample {k}: score {score['score']:.3f}, hand-mug distance {report['final_hand_distance'] * 100:.1f} cm, failed checks: {failed}"
+        )
     for w in caught:
         print(f"  warning: {w.message}")
     return 0

@@ -64,7 +64,9 @@ def make_mug() -> trimesh.Trimesh:
 def generate(pipe: GraspPipeline, mug: GraspObject, start):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PlausibilityWarning)  # compared below instead
-        return pipe.generate(mug, start, num_samples=NUM_SAMPLES, generator=torch.Generator().manual_seed(SEED)).to("cpu")
+        return pipe.generate(mug, start, num_samples=NUM_SAMPLES, generator=torch.Generator().manual_seed(SEED)).to(
+            "cpu"
+        )
 
 
 def jerk(joints: Tensor, fps: float) -> float:
@@ -94,8 +96,20 @@ def main(bundle: str = "demo_out/pipeline", out: str = "swap_stage_out") -> int:
     learned.save(out_dir / "learned.npz")
     swapped.save(out_dir / "min_jerk.npz")
     fig_kwargs = {"object_vertices": mug.vertices, "object_faces": mug.faces}
-    render_motion_strip(out_dir / "learned.png", joints=learned.joints[0], markers=learned.markers[0], title="learned infiller", **fig_kwargs)
-    render_motion_strip(out_dir / "min_jerk.png", joints=swapped.joints[0], markers=swapped.markers[0], title="minimum-jerk infiller", **fig_kwargs)
+    render_motion_strip(
+        out_dir / "learned.png",
+        joints=learned.joints[0],
+        markers=learned.markers[0],
+        title="learned infiller",
+        **fig_kwargs,
+    )
+    render_motion_strip(
+        out_dir / "min_jerk.png",
+        joints=swapped.joints[0],
+        markers=swapped.markers[0],
+        title="minimum-jerk infiller",
+        **fig_kwargs,
+    )
 
     same_grasps = torch.equal(learned.grasp_markers, swapped.grasp_markers)
     between = (learned.joints[:, 1:-1] - swapped.joints[:, 1:-1]).norm(dim=-1).mean()

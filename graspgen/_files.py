@@ -18,7 +18,9 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], compressed: bool = True, what: str = "file") -> Path:
+def atomic_write_npz(
+    path: str | os.PathLike, arrays: dict[str, np.ndarray], compressed: bool = True, what: str = "file"
+) -> Path:
     """Write ``arrays`` as an ``.npz`` at ``path`` atomically, readable like any new file
     (``mkstemp`` alone would leave it 0600).
 

@@ -67,7 +67,17 @@ def _device() -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
-def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, ckpt_dir: Path, log_dir: Path, progress: bool, seed: int = 0):
+def _train_or_load(
+    name: str,
+    module_cls,
+    make_module,
+    datamodule,
+    steps: int,
+    ckpt_dir: Path,
+    log_dir: Path,
+    progress: bool,
+    seed: int = 0,
+):
     """Train ``make_module()`` for ``steps`` steps, or load the checkpoint a previous run left.
 
     Seeded here, so a stage trains the same whether the others were trained or reused in this run."""
@@ -100,7 +110,9 @@ def _train_or_load(name: str, module_cls, make_module, datamodule, steps: int, c
     return module.cpu().eval()
 
 
-def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoSettings | None = None, progress: bool = True) -> dict:
+def run_demo(
+    out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoSettings | None = None, progress: bool = True
+) -> dict:
     """Run the demo into ``out`` and return its summary (also written to ``out/summary.json``)."""
     import lightning as L
 
@@ -156,7 +168,9 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
         lambda: LiftUp(dim=64, depth=3, decoder_depth=1, lr=2e-3, lr_schedule="cosine"),
         FramesDataModule(str(data / "grasp_motion"), batch_size=s.batch_size), s.liftup_steps, ckpts, logs, progress, seed,
     )  # fmt: skip
-    reference = BodyReference.from_motion_cache(data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose")
+    reference = BodyReference.from_motion_cache(
+        data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose"
+    )
     pipeline = GraspPipeline(
         pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights),
         reference=reference, standing_body=_standing_body(MotionCache.open(data / "grasp_motion")),
@@ -164,8 +178,12 @@ def run_demo(out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoS
     pipeline.save(ckpts, training_data={"synthetic": str(data), "size": s.size, "seed": seed},
                   settings={"steps": {"grasp_pose": s.pose_steps, "infilling": s.infill_steps, "liftup": s.liftup_steps}})  # fmt: skip
 
-    print(f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips and a can from 4 sides -> {out}")
-    rendered = _generate_and_render(pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out)
+    print(
+        f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips and a can from 4 sides -> {out}"
+    )
+    rendered = _generate_and_render(
+        pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out
+    )
     sides = _four_sides(pipeline, s, seed, out)
     rendered += sides.pop("rendered")
 
@@ -211,14 +229,27 @@ def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> lis
     with ``video``, ``<stem>_motion.mp4``; returns the file names."""
     from graspgen.viz import render_grasps, render_motion_strip, render_motion_video
 
-    obj = dict(object_vertices=motion.object_vertices, object_faces=motion.object_faces, object_points=motion.object_points if motion.object_vertices is None else None)
+    obj = dict(
+        object_vertices=motion.object_vertices,
+        object_faces=motion.object_faces,
+        object_points=motion.object_points if motion.object_vertices is None else None,
+    )
     files = [f"{stem}_grasps.png", f"{stem}_motion.png"]
     render_grasps(out / files[0], motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **obj,
                   titles=[f"sample {k}: score {sc['score']:.2f}" for k, sc in enumerate(motion.metadata["scores"])])  # fmt: skip
-    render_motion_strip(out / files[1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], title=title)
+    render_motion_strip(
+        out / files[1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], title=title
+    )
     if video:
         files.append(f"{stem}_motion.mp4")
-        render_motion_video(out / files[-1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], progress=False)
+        render_motion_video(
+            out / files[-1],
+            motion.joints[0],
+            motion.markers[0],
+            **obj,
+            marker_contact=motion.marker_contact[0],
+            progress=False,
+        )
     return files
 
 
@@ -252,11 +283,22 @@ def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out
             torch.from_numpy(np.asarray(mesh.faces, dtype=np.int64)),
             name=clip["object"],
         )
-        motion = pipeline.generate(obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False).to("cpu")
+        motion = pipeline.generate(obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False).to(
+            "cpu"
+        )
         stem = f"clip{i}_{clip['object']}"
-        written += _render_motion(motion, stem, out, f"generated approach and grasp (sample 0): {clip['object']}", video=s.video and i == 0)
+        written += _render_motion(
+            motion, stem, out, f"generated approach and grasp (sample 0): {clip['object']}", video=s.video and i == 0
+        )
         written.append(f"{stem}_ground_truth.png")
-        render_motion_strip(out / written[-1], gt_joints, gt_markers, obj.vertices, obj.faces, title=f"ground-truth clip: {clip['object']}")
+        render_motion_strip(
+            out / written[-1],
+            gt_joints,
+            gt_markers,
+            obj.vertices,
+            obj.faces,
+            title=f"ground-truth clip: {clip['object']}",
+        )
     return written
 
 
@@ -270,7 +312,9 @@ def _four_sides(pipeline, s: DemoSettings, seed: int, out: Path) -> dict:
     from graspgen.metrics.plausibility import foot_height, hand_object_distance
     from graspgen.pipeline import GraspObject
 
-    can = GraspObject.from_mesh(trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, 0.8), name="can")
+    can = GraspObject.from_mesh(
+        trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, 0.8), name="can"
+    )
     pipeline = pipeline.to(_device())
     generator = torch.Generator().manual_seed(seed)
     report = {"object": "can r=3.5 cm h=14 cm on a 0.8 m table, starts 1 m away facing it", "sides": [], "rendered": []}
@@ -290,7 +334,9 @@ def _four_sides(pipeline, s: DemoSettings, seed: int, out: Path) -> dict:
             "failed_checks": [p["failed"] for p in motion.metadata["plausibility"]],
         })  # fmt: skip
         if angle == 0.0:
-            report["rendered"] += _render_motion(motion, "can", out, "generated approach and grasp: can, start 1 m at +x", video=False)
+            report["rendered"] += _render_motion(
+                motion, "can", out, "generated approach and grasp: can, start 1 m at +x", video=False
+            )
     hands = [h for side in report["sides"] for h in side["final_hand_distance_cm"]]
     report["median_final_hand_distance_cm"] = float(np.median(hands))
     print(f"  can from 4 sides: median final right hand–can distance {report['median_final_hand_distance_cm']:.1f} cm, "

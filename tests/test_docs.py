@@ -26,15 +26,33 @@ SKIPPED: list[tuple[str, str]] = [
     (r"^make demo$", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
     (r"^make test$", "runs this test suite"),
     (r"^make ablation$", "the whole pretraining ablation (≤ 60 min); tests/ablation runs it at --size tiny"),
-    (r"^graspgen ablate( |$)", "the pretraining ablation (minutes to an hour); tests/ablation runs `graspgen ablate --size tiny` end to end"),
+    (
+        r"^graspgen ablate( |$)",
+        "the pretraining ablation (minutes to an hour); tests/ablation runs `graspgen ablate --size tiny` end to end",
+    ),
     (r"^pip install ", "installs packages (network)"),
     (r"^graspgen demo ", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
-    (r"^graspgen preprocess (amass|grab) ", "needs the licensed AMASS / GRAB and SMPL-X files; tests/data runs the preprocessors on files written in their formats"),
-    (r"^graspgen fit-body .*--smplx-dir", "needs the licensed SMPL-X model files; tests/fitting fits a test model in their layout"),
-    (r"^graspgen evaluate .*--data cache/grab ", "needs a GRAB cache (licensed); README's evaluate runs the same tool on the synthetic cache"),
+    (
+        r"^graspgen preprocess (amass|grab) ",
+        "needs the licensed AMASS / GRAB and SMPL-X files; tests/data runs the preprocessors on files written in their formats",
+    ),
+    (
+        r"^graspgen fit-body .*--smplx-dir",
+        "needs the licensed SMPL-X model files; tests/fitting fits a test model in their layout",
+    ),
+    (
+        r"^graspgen evaluate .*--data cache/grab ",
+        "needs a GRAB cache (licensed); README's evaluate runs the same tool on the synthetic cache",
+    ),
     (r"^graspgen fit --config examples/configs/\S+_amass\.yaml", "needs an AMASS cache (licensed) and 4 GPUs"),
-    (r"^(\.venv/bin/)?python benchmarks/bench_configs\.py", "times every synthetic config (≈ 20 min on a 2-core CPU); tests/stages/test_config_costs.py checks the configs' cost lines"),
-    (r"^torchrun ", "launches 2 processes; tests/cli/test_main.py::test_single_command_ddp_launches_both_ranks runs DDP"),
+    (
+        r"^(\.venv/bin/)?python benchmarks/bench_configs\.py",
+        "times every synthetic config (≈ 20 min on a 2-core CPU); tests/stages/test_config_costs.py checks the configs' cost lines",
+    ),
+    (
+        r"^torchrun ",
+        "launches 2 processes; tests/cli/test_main.py::test_single_command_ddp_launches_both_ranks runs DDP",
+    ),
 ]
 
 # command prefixes (first words) that can run on the built-in data
@@ -81,7 +99,9 @@ def test_every_documented_command_is_run_or_skipped():
 
 def test_the_parser_joins_lines_and_drops_comments(tmp_path):
     md = tmp_path / "x.md"
-    md.write_text("text\n```bash\n# a comment\ngraspgen fit --config a.yaml \\\n    --x 1   # trailing\n\n```\n```\nnot bash\n```\n")
+    md.write_text(
+        "text\n```bash\n# a comment\ngraspgen fit --config a.yaml \\\n    --x 1   # trailing\n\n```\n```\nnot bash\n```\n"
+    )
     assert bash_commands(md) == ["graspgen fit --config a.yaml --x 1"]
 
 
@@ -166,7 +186,9 @@ def test_stages_and_bodies_doc_commands_run(bundle, workdir):
     assert not (workdir / "lightning_logs").exists()
     assert len(_run_file("docs/bodies.md", bundle, workdir)) == 1
     assert len(_run_file("docs/pretraining.md", bundle, workdir)) == 6
-    assert (workdir / "runs" / "pretrain_liftup_synthetic" / "checkpoints" / "last.ckpt").is_file()  # what its `test` read
+    assert (
+        workdir / "runs" / "pretrain_liftup_synthetic" / "checkpoints" / "last.ckpt"
+    ).is_file()  # what its `test` read
 
 
 @pytest.mark.slow  # ~35 s (README: a synthetic build, generate, render, fit-body, evaluate) and ~11 s

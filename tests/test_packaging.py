@@ -43,9 +43,13 @@ def test_wheel_holds_the_package_data(wheel):
     assert "graspgen/__main__.py" in names
     assert "graspgen/body/data/smplx_markerset.json" in names
     assert "graspgen/body/data/SAGA-LICENSE.txt" in names
-    source = sorted(p.relative_to(REPO / "graspgen" / "configs").as_posix() for p in (REPO / "graspgen" / "configs").rglob("*.yaml"))
+    source = sorted(
+        p.relative_to(REPO / "graspgen" / "configs").as_posix() for p in (REPO / "graspgen" / "configs").rglob("*.yaml")
+    )
     assert len(source) >= 19, "graspgen/configs is missing or incomplete"
-    packaged = sorted(n.removeprefix("graspgen/configs/") for n in names if n.startswith("graspgen/configs/") and n.endswith(".yaml"))
+    packaged = sorted(
+        n.removeprefix("graspgen/configs/") for n in names if n.startswith("graspgen/configs/") and n.endswith(".yaml")
+    )
     assert packaged == source
     assert "logger/wandb.yaml" in packaged
 

@@ -41,7 +41,12 @@ COLUMNS: dict[str, list[tuple[str, str, float, int]]] = {
         ("test/ade_right_hand", "right-hand marker ADE (cm) ↓", 100.0, 2),
     ],
 }
-LOSS_LABELS = {"full": "full loss", "no_acc": "− L_acc (γ = 0)", "no_foot": "− L_foot (ζ = 0)", "no_acc_foot": "− L_acc − L_foot"}
+LOSS_LABELS = {
+    "full": "full loss",
+    "no_acc": "− L_acc (γ = 0)",
+    "no_foot": "− L_foot (ζ = 0)",
+    "no_acc_foot": "− L_acc − L_foot",
+}
 _INIT_LABELS = {"scratch": "from scratch", "pretrained": "pretrained"}
 
 
@@ -76,7 +81,9 @@ def summarise(runs: dict[str, dict], sizes: AblationSizes) -> dict:
             for init in ("scratch", "pretrained"):
                 sel = _select(runs, kind="finetune", stage=stage, init=init, fraction=float(fraction), loss="full")
                 rows[f"{init}@{fraction:g}"] = {
-                    key: dict(zip(("mean", "std", "n"), st)) if (st := _stats([r["test"].get(key) for r in sel])) else None
+                    key: dict(zip(("mean", "std", "n"), st))
+                    if (st := _stats([r["test"].get(key) for r in sel]))
+                    else None
                     for key, *_ in COLUMNS[stage]
                 } | {"seeds": sorted(r["spec"]["seed"] for r in sel)}
         out[stage] = rows
@@ -90,10 +97,12 @@ def summarise(runs: dict[str, dict], sizes: AblationSizes) -> dict:
 
 
 def _paired(runs: dict[str, dict], stage: str, fraction: float, key: str) -> str:
-    """"pretrained − scratch" of the headline metric, paired by seed."""
+    """ "pretrained − scratch" of the headline metric, paired by seed."""
     pairs = []
     for r in _select(runs, kind="finetune", stage=stage, init="pretrained", fraction=fraction, loss="full"):
-        other = _select(runs, kind="finetune", stage=stage, init="scratch", fraction=fraction, loss="full", seed=r["spec"]["seed"])
+        other = _select(
+            runs, kind="finetune", stage=stage, init="scratch", fraction=fraction, loss="full", seed=r["spec"]["seed"]
+        )
         if other and r["test"].get(key) is not None and other[0]["test"].get(key) is not None:
             pairs.append((r["test"][key] - other[0]["test"][key]) * 100)
     if not pairs:
@@ -107,7 +116,10 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
     lines = ["# Generalized pretraining ablation (synthetic data)", ""]
     pre = {stage: runs.get(f"pretrain-{stage}") for stage in STAGES}
     any_ft = {stage: next(iter(_select(runs, kind="finetune", stage=stage, fraction=1.0)), None) for stage in STAGES}
-    small_ft = {stage: next(iter(_select(runs, kind="finetune", stage=stage, fraction=min(sizes.fractions))), None) for stage in STAGES}
+    small_ft = {
+        stage: next(iter(_select(runs, kind="finetune", stage=stage, fraction=min(sizes.fractions))), None)
+        for stage in STAGES
+    }
     lines += [
         f"- command: `{meta['command']}`",
         f"- date: {meta['date']}; machine: {meta['machine']}",
@@ -144,7 +156,11 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         timing.append(f"{STAGE_CLASSES[stage]} pretraining {pre_s if pre_s is not None else '—'} s, fine-tune "
                       + (f"{sum(ft) / len(ft):.1f} s mean over {len(ft)}" if ft else "—"))  # fmt: skip
     lines += ["", "Wall time per run (as each run measured it, with its share of the CPUs): " + "; ".join(timing) + "."]
-    lines += ["", "Mean ± std over seeds (sample std; a single seed shows the value alone). ↓ lower is better, ↑ higher.", ""]
+    lines += [
+        "",
+        "Mean ± std over seeds (sample std; a single seed shows the value alone). ↓ lower is better, ↑ higher.",
+        "",
+    ]
     titles = {
         "grasp_pose": "GraspPoseVAE (refiner pretrained by masked-marker modelling)",
         "infilling": "TemporalInfilling (backbone pretrained by motion denoising)",
@@ -186,7 +202,11 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         sel = _select(runs, kind="finetune", stage="infilling", init="pretrained", fraction=1.0, loss=loss)
         cells = " | ".join(_cell([r["test"].get(k) for r in sel], sc, d) for k, _, sc, d in cols)
         lines.append(f"| {label} | {cells} | {len(sel)} |")
-    lines += ["", "The full-loss row is the pretrained 100 % run of the table above (α, β, γ, δ, ζ = 0.6, 0.1, 0.05, 0.1, 0.15).", ""]
+    lines += [
+        "",
+        "The full-loss row is the pretrained 100 % run of the table above (α, β, γ, δ, ζ = 0.6, 0.1, 0.05, 0.1, 0.15).",
+        "",
+    ]
     lines += ["## Validation curves", "", "![validation curves](val_curves.png)", "",
               "Validation metric of each stage on the val split (VAE: posterior-mean reconstruction ADE; infilling: joint ADE; "
               "LiftUp: marker ADE) against the optimiser step, mean over seeds with a ±1 std band.", ""]  # fmt: skip
@@ -205,7 +225,9 @@ def plot_curves(path: Path, sizes: AblationSizes, runs: dict[str, dict]) -> None
     import numpy as np
 
     fractions = list(sizes.fractions)
-    fig, axes = plt.subplots(len(fractions), len(STAGES), figsize=(4.2 * len(STAGES), 3.2 * len(fractions)), squeeze=False, dpi=100)
+    fig, axes = plt.subplots(
+        len(fractions), len(STAGES), figsize=(4.2 * len(STAGES), 3.2 * len(fractions)), squeeze=False, dpi=100
+    )
     colours = {"scratch": "#d62728", "pretrained": "#1f77b4"}
     for i, fraction in enumerate(fractions):
         for j, stage in enumerate(STAGES):

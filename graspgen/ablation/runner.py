@@ -55,9 +55,18 @@ _log = logging.getLogger(__name__)
 
 STAGES = ("grasp_pose", "infilling", "liftup")
 STAGE_CLASSES = {"grasp_pose": "GraspPoseVAE", "infilling": "TemporalInfilling", "liftup": "LiftUp"}
-PRETRAINING_CLASSES = {"grasp_pose": "MaskedMarkerPretraining", "infilling": "MotionDenoisingPretraining", "liftup": "LiftUpPretraining"}
+PRETRAINING_CLASSES = {
+    "grasp_pose": "MaskedMarkerPretraining",
+    "infilling": "MotionDenoisingPretraining",
+    "liftup": "LiftUpPretraining",
+}
 # the paper's Table "ablation" rows: (gamma = weight of L_acc, zeta = weight of L_foot) set to 0
-LOSS_VARIANTS = {"full": {}, "no_acc": {"gamma": 0.0}, "no_foot": {"zeta": 0.0}, "no_acc_foot": {"gamma": 0.0, "zeta": 0.0}}
+LOSS_VARIANTS = {
+    "full": {},
+    "no_acc": {"gamma": 0.0},
+    "no_foot": {"zeta": 0.0},
+    "no_acc_foot": {"gamma": 0.0, "zeta": 0.0},
+}
 # the validation metric of each stage's curves (logged by the stage itself; metres)
 VAL_METRIC = {"grasp_pose": "val/recon_ade", "infilling": "val/ade", "liftup": "val/ade"}
 
@@ -127,7 +136,9 @@ def pose_lr_milestones(s: AblationSizes, train_size: int) -> tuple[int, ...]:
     return (first, max(first + 1, round(0.85 * epochs)))
 
 
-def build_stage(stage: str, s: AblationSizes, backbone_ckpt: str | None = None, loss: str = "full", train_size: int | None = None):
+def build_stage(
+    stage: str, s: AblationSizes, backbone_ckpt: str | None = None, loss: str = "full", train_size: int | None = None
+):
     """The stage module for ``stage`` at sizes ``s``; ``backbone_ckpt`` is the only argument
     that differs between a scratch and a pretrained run (``train_size``, the fine-tuning
     split's, sets the VAE's per-epoch schedule; the same for both).
@@ -182,7 +193,9 @@ def build_pretraining(stage: str, s: AblationSizes):
     return LiftUpPretraining(backbone=backbone, lr=s.liftup_pretrain_lr, warmup_steps=warmup)
 
 
-def build_datamodule(stage: str, data: Path, s: AblationSizes, fraction: float = 1.0, seed: int = 0, pretrain: bool = False):
+def build_datamodule(
+    stage: str, data: Path, s: AblationSizes, fraction: float = 1.0, seed: int = 0, pretrain: bool = False
+):
     """The DataModule of a run: pretraining on ``<data>/motion``; fine-tuning GraspPoseVAE on
     ``grasp_pose``, TemporalInfilling and LiftUp on ``grasp_motion`` (LiftUp on its frames)."""
     from graspgen.data import (
@@ -198,7 +211,9 @@ def build_datamodule(stage: str, data: Path, s: AblationSizes, fraction: float =
     if stage == "grasp_pose":
         return GraspPoseDataModule(str(data / "grasp_pose"), s.batch_size, train_fraction=fraction, fraction_seed=seed)
     if stage == "infilling":
-        return GraspMotionDataModule(str(data / "grasp_motion"), s.batch_size, train_fraction=fraction, fraction_seed=seed)
+        return GraspMotionDataModule(
+            str(data / "grasp_motion"), s.batch_size, train_fraction=fraction, fraction_seed=seed
+        )
     return FramesDataModule(str(data / "grasp_motion"), s.batch_size, train_fraction=fraction, fraction_seed=seed)
 
 
@@ -230,7 +245,9 @@ def _quiet() -> None:
     logging.getLogger("lightning.fabric").setLevel(logging.ERROR)
     logging.getLogger("graspgen.data.datamodules").setLevel(logging.ERROR)
     warnings.filterwarnings("ignore", module="lightning")
-    warnings.filterwarnings("ignore", message=".*(LeafSpec|logging interval|does not have many workers|num_workers|GPU available).*")
+    warnings.filterwarnings(
+        "ignore", message=".*(LeafSpec|logging interval|does not have many workers|num_workers|GPU available).*"
+    )
 
 
 def _trainer(s: AblationSizes, steps: int, callbacks=(), val_every: int | None = None):
@@ -451,7 +468,9 @@ def run_ablation(
     t0 = time.perf_counter()
     say = print if progress else (lambda *a, **k: None)
 
-    say(f"[ablate] synthetic data at {root} (built at size {s.data_size!r}, seed 0, where not finished; a finished build is reused)")
+    say(
+        f"[ablate] synthetic data at {root} (built at size {s.data_size!r}, seed 0, where not finished; a finished build is reused)"
+    )
     build_synthetic(root, size=s.data_size, seed=0, progress=progress)
     build_s = time.perf_counter() - t0
     data_info = data_summary(root)
@@ -516,7 +535,9 @@ def run_ablation(
     else:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init, initargs=(threads,)) as pool:
+        with ProcessPoolExecutor(
+            max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init, initargs=(threads,)
+        ) as pool:
             running: dict[Future, RunSpec] = {}
             while queue or running:
                 for spec in [q for q in queue if blocked(q)]:

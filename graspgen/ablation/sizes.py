@@ -92,7 +92,9 @@ class AblationSizes:
         return int(getattr(self, {"grasp_pose": "pose", "infilling": "infill", "liftup": "liftup"}[stage] + "_steps"))
 
     def pretrain_steps(self, stage: str) -> int:
-        return int(getattr(self, {"grasp_pose": "pose", "infilling": "infill", "liftup": "liftup"}[stage] + "_pretrain_steps"))
+        return int(
+            getattr(self, {"grasp_pose": "pose", "infilling": "infill", "liftup": "liftup"}[stage] + "_pretrain_steps")
+        )
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -124,24 +126,76 @@ class AblationSizes:
 # many more steps, for one GPU.
 SIZES: dict[str, AblationSizes] = {
     "tiny": AblationSizes(
-        name="tiny", data_size="tiny", seeds=1, batch_size=4, pretrain_batch_size=8, val_points=1, val_batches=1,
-        test_batches=1, pose_eval_conditions=1, pose_eval_samples=2,
-        pose_dim=16, pose_object_centers=(16, 8), pose_object_neighbors=8, pose_attention_points=16, pose_refiner_dim=16, pose_refiner_depth=1,
-        pose_pretrain_steps=4, pose_steps=4, infill_dim=16, infill_depth=1, infill_pretrain_steps=4, infill_steps=4,
-        liftup_dim=16, liftup_depth=1, liftup_pretrain_steps=4, liftup_steps=4, jobs=1,
+        name="tiny",
+        data_size="tiny",
+        seeds=1,
+        batch_size=4,
+        pretrain_batch_size=8,
+        val_points=1,
+        val_batches=1,
+        test_batches=1,
+        pose_eval_conditions=1,
+        pose_eval_samples=2,
+        pose_dim=16,
+        pose_object_centers=(16, 8),
+        pose_object_neighbors=8,
+        pose_attention_points=16,
+        pose_refiner_dim=16,
+        pose_refiner_depth=1,
+        pose_pretrain_steps=4,
+        pose_steps=4,
+        infill_dim=16,
+        infill_depth=1,
+        infill_pretrain_steps=4,
+        infill_steps=4,
+        liftup_dim=16,
+        liftup_depth=1,
+        liftup_pretrain_steps=4,
+        liftup_steps=4,
+        jobs=1,
     ),  # fmt: skip
     "medium": AblationSizes(),
     "gpu": AblationSizes(
-        name="gpu", data_size="medium", batch_size=64, pretrain_batch_size=256, val_points=20, val_batches=16,
-        test_batches=None, pose_eval_conditions=None, pose_eval_samples=8,
-        pose_dim=64, pose_encoder_depth=2, pose_decoder_depth=2, pose_object_centers=(512, 128), pose_object_neighbors=32,
+        name="gpu",
+        data_size="medium",
+        batch_size=64,
+        pretrain_batch_size=256,
+        val_points=20,
+        val_batches=16,
+        test_batches=None,
+        pose_eval_conditions=None,
+        pose_eval_samples=8,
+        pose_dim=64,
+        pose_encoder_depth=2,
+        pose_decoder_depth=2,
+        pose_object_centers=(512, 128),
+        pose_object_neighbors=32,
         pose_attention_points=512,
-        pose_refiner_dim=64, pose_refiner_depth=6, pose_refiner_heads=4, pose_kl_max=0.05, pose_marker_weight=10.0,
-        pose_lr=5e-4, pose_pretrain_lr=1e-3, pose_pretrain_steps=20000, pose_steps=6000,
-        infill_dim=128, infill_depth=5, infill_heads=8, infill_lr=3e-4, infill_pretrain_lr=5e-4,
-        infill_pretrain_steps=20000, infill_steps=4000,
-        liftup_dim=64, liftup_depth=6, liftup_heads=4, liftup_decoder_depth=2, liftup_lr=5e-4, liftup_pretrain_lr=1e-3,
-        liftup_pretrain_steps=20000, liftup_steps=6000, jobs=1,
+        pose_refiner_dim=64,
+        pose_refiner_depth=6,
+        pose_refiner_heads=4,
+        pose_kl_max=0.05,
+        pose_marker_weight=10.0,
+        pose_lr=5e-4,
+        pose_pretrain_lr=1e-3,
+        pose_pretrain_steps=20000,
+        pose_steps=6000,
+        infill_dim=128,
+        infill_depth=5,
+        infill_heads=8,
+        infill_lr=3e-4,
+        infill_pretrain_lr=5e-4,
+        infill_pretrain_steps=20000,
+        infill_steps=4000,
+        liftup_dim=64,
+        liftup_depth=6,
+        liftup_heads=4,
+        liftup_decoder_depth=2,
+        liftup_lr=5e-4,
+        liftup_pretrain_lr=1e-3,
+        liftup_pretrain_steps=20000,
+        liftup_steps=6000,
+        jobs=1,
     ),  # fmt: skip
 }
 

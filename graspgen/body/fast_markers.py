@@ -116,7 +116,9 @@ class MarkerSMPLX(BodyModel):
             ids = torch.cat([ids, torch.as_tensor(np.asarray(vertex_ids), dtype=torch.long)])
         num_vertices = m.v_template.shape[0]
         if num_vertices != m.shapedirs.shape[0]:
-            raise ValueError(f"{self.model_path}: v_template has {num_vertices} vertices, the model's blend shapes have {m.shapedirs.shape[0]}")
+            raise ValueError(
+                f"{self.model_path}: v_template has {num_vertices} vertices, the model's blend shapes have {m.shapedirs.shape[0]}"
+            )
         if int(ids.max()) >= num_vertices:
             raise ValueError(f"{self.model_path}: vertex id {int(ids.max())} out of range for {num_vertices} vertices")
 
@@ -167,7 +169,9 @@ class MarkerSMPLX(BodyModel):
         """
         b = global_orient.shape[0]
         dtype, device = self.shapedirs.dtype, self.shapedirs.device
-        pose = smplx_full_pose(self, b, global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose)
+        pose = smplx_full_pose(
+            self, b, global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose
+        )
         if betas is None:
             betas = torch.zeros(b, self.num_betas, dtype=dtype, device=device)
         elif betas.dim() == 1:
@@ -180,7 +184,11 @@ class MarkerSMPLX(BodyModel):
             joints = joints + transl[:, None]
             points = points + transl[:, None]
         n = self.num_markers_posed
-        return BodyOutput(joints=joints[:, :NUM_JOINTS], markers=points[:, :n], vertices=points[:, n:] if points.shape[1] > n else None)
+        return BodyOutput(
+            joints=joints[:, :NUM_JOINTS],
+            markers=points[:, :n],
+            vertices=points[:, n:] if points.shape[1] > n else None,
+        )
 
     def pose_points(self, shape: Tensor, pose: Tensor) -> tuple[Tensor, Tensor]:
         """Linear blend skinning of the kept vertices.

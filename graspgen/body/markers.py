@@ -114,7 +114,9 @@ def _waist_indices(marker_set: str) -> dict[str, tuple[int, ...]]:
     return {k: tuple(ms.index(n) for n in names) for k, names in WAIST_MARKERS.items()}
 
 
-def marker_body_frame(markers: Tensor, marker_set: MarkerSet | str = "f15_p22", differentiable: bool = False) -> FloorTransform:
+def marker_body_frame(
+    markers: Tensor, marker_set: MarkerSet | str = "f15_p22", differentiable: bool = False
+) -> FloorTransform:
     """The body-canonical frame of marker-only bodies: the centre of the six waist markers at
     x = y = 0 (z kept), facing +y (the left → right waist direction turned onto +x).
 

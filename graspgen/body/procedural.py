@@ -44,7 +44,9 @@ __all__ = [
 
 FINGER_NAMES: tuple[str, ...] = ("index", "middle", "pinky", "ring", "thumb")
 _HAND_JOINTS = tuple(f"{f}{k}" for f in FINGER_NAMES for k in (1, 2, 3))
-ALL_JOINT_NAMES: tuple[str, ...] = JOINT_NAMES + tuple(f"left_{j}" for j in _HAND_JOINTS) + tuple(f"right_{j}" for j in _HAND_JOINTS)
+ALL_JOINT_NAMES: tuple[str, ...] = (
+    JOINT_NAMES + tuple(f"left_{j}" for j in _HAND_JOINTS) + tuple(f"right_{j}" for j in _HAND_JOINTS)
+)
 NUM_ALL_JOINTS = len(ALL_JOINT_NAMES)  # 52
 NUM_SHAPE_PARAMS = 4
 
@@ -439,7 +441,9 @@ class ProceduralBody(BodyModel):
         self.register_buffer("capsule_bones", torch.tensor([c[0] for c in caps], dtype=torch.long), persistent=False)
         self.register_buffer("capsule_start", torch.tensor([c[1] for c in caps], dtype=torch.float32), persistent=False)
         self.register_buffer("capsule_end", torch.tensor([c[2] for c in caps], dtype=torch.float32), persistent=False)
-        self.register_buffer("capsule_radius", torch.tensor([c[3] for c in caps], dtype=torch.float32), persistent=False)
+        self.register_buffer(
+            "capsule_radius", torch.tensor([c[3] for c in caps], dtype=torch.float32), persistent=False
+        )
         child = torch.tensor([c[4] for c in caps], dtype=torch.long)
         self.register_buffer("_capsule_child", child.clamp_min(0), persistent=False)
         self.register_buffer("_capsule_has_child", (child >= 0)[:, None], persistent=False)
@@ -457,7 +461,9 @@ class ProceduralBody(BodyModel):
         self._levels = [[j for j in range(NUM_ALL_JOINTS) if depth[j] == d] for d in range(max(depth) + 1)]
         order = [j for level in self._levels for j in level]
         self._order_pos = {j: i for i, j in enumerate(order)}
-        self.register_buffer("_inverse_order", torch.tensor([self._order_pos[j] for j in range(NUM_ALL_JOINTS)]), persistent=False)
+        self.register_buffer(
+            "_inverse_order", torch.tensor([self._order_pos[j] for j in range(NUM_ALL_JOINTS)]), persistent=False
+        )
 
     # -- names and limits
     @staticmethod
@@ -498,7 +504,9 @@ class ProceduralBody(BodyModel):
         if betas.dim() == 1:
             betas = betas.expand(batch, -1)
         if betas.shape[-1] != NUM_SHAPE_PARAMS:
-            raise ValueError(f"betas must be (B, {NUM_SHAPE_PARAMS}) (height, legs, arms, girth), got {tuple(betas.shape)}")
+            raise ValueError(
+                f"betas must be (B, {NUM_SHAPE_PARAMS}) (height, legs, arms, girth), got {tuple(betas.shape)}"
+            )
         height = 1 + 0.05 * betas[:, 0]
         legs = 1 + 0.04 * betas[:, 1:2] * self._leg_mask
         arms = 1 + 0.04 * betas[:, 2:3] * self._arm_mask
@@ -563,7 +571,12 @@ class ProceduralBody(BodyModel):
             vertices = self.skin_vertices(p_all, g_all, betas)
             faces = self.faces
         return ProceduralOutput(
-            joints=p_all[:, :NUM_JOINTS], markers=markers, vertices=vertices, all_joints=p_all, rotations=g_all, faces=faces
+            joints=p_all[:, :NUM_JOINTS],
+            markers=markers,
+            vertices=vertices,
+            all_joints=p_all,
+            rotations=g_all,
+            faces=faces,
         )
 
     def forward_angles(
@@ -612,7 +625,9 @@ class ProceduralBody(BodyModel):
         return self.forward_rotations(axis_angle_to_matrix(aa), transl, betas, return_vertices)
 
     # -- skin
-    def capsules(self, all_joints: Tensor, rotations: Tensor, betas: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
+    def capsules(
+        self, all_joints: Tensor, rotations: Tensor, betas: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
         """World capsules of posed bodies.
 
         Args:
@@ -637,7 +652,9 @@ class ProceduralBody(BodyModel):
         length = axis.norm(dim=-1, keepdim=True).clamp_min(1e-9)
         x = axis / length
         # An orthonormal frame per capsule with x along its axis.
-        helper = torch.where((x[..., 2:].abs() < 0.9), torch.tensor([0.0, 0.0, 1.0]).to(x), torch.tensor([0.0, 1.0, 0.0]).to(x))
+        helper = torch.where(
+            (x[..., 2:].abs() < 0.9), torch.tensor([0.0, 0.0, 1.0]).to(x), torch.tensor([0.0, 1.0, 0.0]).to(x)
+        )
         y = torch.nn.functional.normalize(torch.cross(helper, x, dim=-1), dim=-1)
         z = torch.cross(x, y, dim=-1)
         frame = torch.stack([x, y, z], dim=-1)  # (B, C, 3, 3) columns

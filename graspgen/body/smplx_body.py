@@ -117,7 +117,9 @@ class SMPLXBody(BodyModel):
         self.marker_set: MarkerSet = load_marker_set(marker_set)
         num_vertices = self.smplx.v_template.shape[0]
         if int(self.marker_set.vertex_ids.max()) >= num_vertices:
-            raise ValueError(f"{self.model_path}: v_template has {num_vertices} vertices, fewer than marker set {marker_set!r} needs")
+            raise ValueError(
+                f"{self.model_path}: v_template has {num_vertices} vertices, fewer than marker set {marker_set!r} needs"
+            )
         self.register_buffer("marker_vertex_ids", self.marker_set.vertex_ids.clone(), persistent=False)
 
     @property
@@ -199,7 +201,9 @@ class SMPLXBody(BodyModel):
         expression = zeros(m.num_expression_coeffs) if expression is None else expression
         shape = torch.cat([betas, expression], dim=-1)
         shapedirs = torch.cat([m.shapedirs, m.expr_dirs], dim=-1)
-        vertices, joints = lbs(shape, full_pose, m.v_template, shapedirs, m.posedirs, m.J_regressor, m.parents, m.lbs_weights)
+        vertices, joints = lbs(
+            shape, full_pose, m.v_template, shapedirs, m.posedirs, m.J_regressor, m.parents, m.lbs_weights
+        )
         vertices = vertices + transl[:, None]
         joints = joints[:, :NUM_JOINTS] + transl[:, None]
         markers = vertices[:, self.marker_vertex_ids]

@@ -26,12 +26,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="ablation", help="output folder (default: ablation/; rerun to resume)")
     parser.add_argument("--size", choices=sorted(SIZES), default="medium",
                         help="tiny: the test (≲ 1 min); medium: ≤ 60 min on 2 CPU cores (default); gpu: reference model sizes, many more steps")  # fmt: skip
-    parser.add_argument("--data", default=None, help="synthetic cache root to use (default: <out>/data, built at the preset's size)")
+    parser.add_argument(
+        "--data", default=None, help="synthetic cache root to use (default: <out>/data, built at the preset's size)"
+    )
     parser.add_argument("--seeds", type=int, default=None, help="fine-tuning seeds 0..N-1 (default: the preset's, 3)")
-    parser.add_argument("--fractions", type=_fractions, default=None, help="comma-separated training fractions (default 1,0.1)")
+    parser.add_argument(
+        "--fractions", type=_fractions, default=None, help="comma-separated training fractions (default 1,0.1)"
+    )
     parser.add_argument("--jobs", type=int, default=None, help="runs in parallel processes (default: the preset's)")
     parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: CPUs / jobs)")
-    parser.add_argument("--steps-scale", type=float, default=None, help="multiply every pretraining and fine-tuning step count")
+    parser.add_argument(
+        "--steps-scale", type=float, default=None, help="multiply every pretraining and fine-tuning step count"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no per-run lines or progress bars")
 
 
@@ -63,5 +69,7 @@ def run(args: argparse.Namespace) -> int:
         fields = [f.name for f in dataclasses.fields(sizes) if f.name.endswith("_steps")]
         sizes = dataclasses.replace(sizes, **{k: max(1, round(getattr(sizes, k) * args.steps_scale)) for k in fields})
     command = _command_line(args)
-    report = run_ablation(out=args.out, sizes=sizes, data=args.data, threads=args.threads, progress=not args.no_progress, command=command)
+    report = run_ablation(
+        out=args.out, sizes=sizes, data=args.data, threads=args.threads, progress=not args.no_progress, command=command
+    )
     return 1 if report["meta"]["failures"] else 0

@@ -17,7 +17,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--liftup-steps", type=int, default=d.liftup_steps)
     parser.add_argument("--batch-size", type=int, default=d.batch_size)
     parser.add_argument("--num-samples", type=int, default=d.num_samples, help="motions per test clip (K)")
-    parser.add_argument("--eval-num-samples", type=int, default=d.eval_num_samples, help="K of the evaluation's learned rows (best of K)")
+    parser.add_argument(
+        "--eval-num-samples",
+        type=int,
+        default=d.eval_num_samples,
+        help="K of the evaluation's learned rows (best of K)",
+    )
     parser.add_argument("--num-clips", type=int, default=d.num_clips, help="test clips to generate and render for")
     parser.add_argument("--eval-limit", type=int, default=d.eval_limit, help="test items per evaluation table (0: all)")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4")

@@ -15,7 +15,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose-ckpt", default=None, help="GraspPoseVAE checkpoint")
     parser.add_argument("--infill-ckpt", default=None, help="TemporalInfilling checkpoint")
     parser.add_argument("--liftup-ckpt", default=None, help="LiftUp checkpoint")
-    parser.add_argument("--data", required=True, help="cache root holding grasp_pose/ and grasp_motion/ (docs/cache-format.md)")
+    parser.add_argument(
+        "--data", required=True, help="cache root holding grasp_pose/ and grasp_motion/ (docs/cache-format.md)"
+    )
     parser.add_argument("--out", required=True, help="output folder for results.json and results.md")
     parser.add_argument(
         "--num-samples", type=int, default=10,
@@ -23,9 +25,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch-size", type=int, default=8, help="conditions per forward pass")
-    parser.add_argument("--limit", type=int, default=None, help="only the first N test items of each table (quick runs)")
+    parser.add_argument(
+        "--limit", type=int, default=None, help="only the first N test items of each table (quick runs)"
+    )
     parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
-    parser.add_argument("--regressor", default=None, help="joint_regressor.npy (or its folder) for the pipeline rows; default: the cache's, else fitted in memory")
+    parser.add_argument(
+        "--regressor",
+        default=None,
+        help="joint_regressor.npy (or its folder) for the pipeline rows; default: the cache's, else fitted in memory",
+    )
     parser.add_argument(
         "--vae-train-splits", default="train",
         help="comma-separated grasp_pose splits the VAE was trained on (default train); test clips whose end grasp "

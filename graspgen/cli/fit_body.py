@@ -23,12 +23,24 @@ PROG = "graspgen fit-body"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", help="motion.npz (graspgen generate) or a .npy of markers (T, 143, 3) / (K, T, 143, 3)")
-    parser.add_argument("--smplx-dir", default=os.environ.get("GRASPGEN_SMPLX_DIR"), help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR; without it the procedural body is fitted")
-    parser.add_argument("--gender", default="neutral", choices=("neutral", "male", "female"), help="SMPL-X model (default: %(default)s)")
-    parser.add_argument("--fps", type=float, default=None, help="frame rate written to the files (default: the motion file's, else 30)")
+    parser.add_argument(
+        "input", help="motion.npz (graspgen generate) or a .npy of markers (T, 143, 3) / (K, T, 143, 3)"
+    )
+    parser.add_argument(
+        "--smplx-dir",
+        default=os.environ.get("GRASPGEN_SMPLX_DIR"),
+        help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR; without it the procedural body is fitted",
+    )
+    parser.add_argument(
+        "--gender", default="neutral", choices=("neutral", "male", "female"), help="SMPL-X model (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--fps", type=float, default=None, help="frame rate written to the files (default: the motion file's, else 30)"
+    )
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--meshes", action="store_true", help="also write per-frame .ply meshes and a .glb of the grasp frame")
+    parser.add_argument(
+        "--meshes", action="store_true", help="also write per-frame .ply meshes and a .glb of the grasp frame"
+    )
     parser.add_argument("--samples", type=int, nargs="*", default=None, help="which samples k to fit (default: all)")
     parser.add_argument("--no-contact", action="store_true", help="ignore the motion file's object and contacts")
     parser.add_argument("--quiet", action="store_true", help="no per-sample progress lines")
@@ -123,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
         report["samples"][str(k)] = {"mean_marker_error_m": float(err.mean()), "max_marker_error_m": float(worst.max()),
                                      "seconds": fit.info["samples"][0]["seconds"], "files": [str(p) for p in written[:3]] + ([f"... {len(written) - 3} more"] if len(written) > 3 else [])}  # fmt: skip
         if not args.quiet:
-            print(f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, worst {float(worst.max()) * 100:.2f} cm -> {written[0]}")
+            print(
+                f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, worst {float(worst.max()) * 100:.2f} cm -> {written[0]}"
+            )
     (out / "fit.json").write_text(json.dumps(report, indent=2))
     return 0

@@ -22,15 +22,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "prints a summary per sample."
     )
     g = parser.add_argument_group("object")
-    g.add_argument("--object", required=True, metavar="MESH", help="object mesh (anything trimesh reads), world coordinates: metres, z-up, floor z = 0")
+    g.add_argument(
+        "--object",
+        required=True,
+        metavar="MESH",
+        help="object mesh (anything trimesh reads), world coordinates: metres, z-up, floor z = 0",
+    )
     g.add_argument("--object-position", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="move the mesh so that the bottom centre of its bounding box is at X Y Z (e.g. 0 0 0.8: on a 0.8 m table)")  # fmt: skip
-    g.add_argument("--num-points", type=int, default=2048, help="object surface samples (default 2048, what the models are trained with)")
+    g.add_argument(
+        "--num-points",
+        type=int,
+        default=2048,
+        help="object surface samples (default 2048, what the models are trained with)",
+    )
 
     g = parser.add_argument_group("start pose (a file, or a built-in standing pose)")
-    g.add_argument("--start-pose", metavar="FILE.npy", default=None, help="(22, 3) joints or (143, 3) markers, world (a plain .npy, no pickles)")
-    g.add_argument("--start-distance", type=float, default=None, metavar="D", help="standing pose D m from the object centroid (default 1.0)")
-    g.add_argument("--start-angle", type=float, default=None, metavar="DEG", help="... at DEG degrees counter-clockwise from +x (default 0)")
+    g.add_argument(
+        "--start-pose",
+        metavar="FILE.npy",
+        default=None,
+        help="(22, 3) joints or (143, 3) markers, world (a plain .npy, no pickles)",
+    )
+    g.add_argument(
+        "--start-distance",
+        type=float,
+        default=None,
+        metavar="D",
+        help="standing pose D m from the object centroid (default 1.0)",
+    )
+    g.add_argument(
+        "--start-angle",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="... at DEG degrees counter-clockwise from +x (default 0)",
+    )
 
     g = parser.add_argument_group("models (a bundle folder, or the three checkpoints and a regressor)")
     g.add_argument("--checkpoints", metavar="DIR", default=None,
@@ -46,12 +73,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--placement", choices=("facing", "sampled"), default="facing",
                    help="facing: each grasp turned to the side of the object that faces the start (default); sampled: as sampled")  # fmt: skip
-    g.add_argument("--oversample", type=int, default=4, metavar="N", help="grasps drawn per kept grasp; the best K are kept (default 4)")
+    g.add_argument(
+        "--oversample",
+        type=int,
+        default=4,
+        metavar="N",
+        help="grasps drawn per kept grasp; the best K are kept (default 4)",
+    )
     g.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     g.add_argument("--body", choices=("procedural", "smplx"), default=None,
                    help="also fit a body surface to the markers (saved in motion.npz, drawn in the pictures): the built-in "
                         "procedural body, or SMPL-X from --smplx-dir (docs/bodies.md)")  # fmt: skip
-    g.add_argument("--smplx-dir", default=None, metavar="DIR", help="SMPL-X model folder for --body smplx (default $GRASPGEN_SMPLX_DIR)")
+    g.add_argument(
+        "--smplx-dir",
+        default=None,
+        metavar="DIR",
+        help="SMPL-X model folder for --body smplx (default $GRASPGEN_SMPLX_DIR)",
+    )
 
     g = parser.add_argument_group("output")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -84,7 +122,9 @@ def _check_args(args: argparse.Namespace) -> None:
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise GenerateError(f"--out {args.out}: exists and is not a folder")
     if args.start_pose is not None and (args.start_distance is not None or args.start_angle is not None):
-        raise GenerateError("--start-pose cannot be combined with --start-distance/--start-angle (they place the built-in standing pose)")
+        raise GenerateError(
+            "--start-pose cannot be combined with --start-distance/--start-angle (they place the built-in standing pose)"
+        )
     if args.start_distance is not None and args.start_distance <= 0:
         raise GenerateError(f"--start-distance must be > 0 metres, got {args.start_distance}")
     separate = {"--pose-ckpt": args.pose_ckpt, "--infill-ckpt": args.infill_ckpt, "--liftup-ckpt": args.liftup_ckpt}
@@ -93,12 +133,18 @@ def _check_args(args: argparse.Namespace) -> None:
         raise GenerateError(f"give either --checkpoints DIR or {', '.join(separate)}, not both")
     if args.checkpoints is None:
         if not given:
-            raise GenerateError("no models: give --checkpoints DIR (a bundle, e.g. demo_out/pipeline) or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor")
+            raise GenerateError(
+                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/pipeline) or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
+            )
         missing = [k for k, v in separate.items() if v is None]
         if missing:
-            raise GenerateError(f"missing {', '.join(missing)} (the three stage checkpoints go together, with --regressor)")
+            raise GenerateError(
+                f"missing {', '.join(missing)} (the three stage checkpoints go together, with --regressor)"
+            )
         if args.regressor is None:
-            raise GenerateError("--pose-ckpt/--infill-ckpt/--liftup-ckpt need --regressor (joint_regressor.npy or a cache folder holding it)")
+            raise GenerateError(
+                "--pose-ckpt/--infill-ckpt/--liftup-ckpt need --regressor (joint_regressor.npy or a cache folder holding it)"
+            )
 
 
 def load_start_pose(path: str | Path, num_samples: int = 1):
@@ -116,12 +162,16 @@ def load_start_pose(path: str | Path, num_samples: int = 1):
     try:
         data = np.load(path, allow_pickle=False)
     except ValueError as e:  # object arrays need pickle
-        raise GenerateError(f"--start-pose {path}: refusing to read pickled data ({e}); save a plain numeric array with np.save") from e
+        raise GenerateError(
+            f"--start-pose {path}: refusing to read pickled data ({e}); save a plain numeric array with np.save"
+        ) from e
     except Exception as e:
         raise GenerateError(f"--start-pose {path}: not a readable .npy file ({type(e).__name__}: {e})") from e
     if not isinstance(data, np.ndarray):  # an .npz archive
         data.close()
-        raise GenerateError(f"--start-pose {path}: an .npz archive; give one .npy array of (22, 3) joints or (143, 3) markers")
+        raise GenerateError(
+            f"--start-pose {path}: an .npz archive; give one .npy array of (22, 3) joints or (143, 3) markers"
+        )
     if not (np.issubdtype(data.dtype, np.floating) or np.issubdtype(data.dtype, np.integer)):
         raise GenerateError(f"--start-pose {path}: dtype {data.dtype} is not numeric")
     shape = data.shape
@@ -145,7 +195,9 @@ def load_pipeline(args: argparse.Namespace):
 
     device = args.device
     if args.checkpoints is None:
-        return GraspPipeline.from_checkpoints(args.pose_ckpt, args.infill_ckpt, args.liftup_ckpt, args.regressor, map_location=device)
+        return GraspPipeline.from_checkpoints(
+            args.pose_ckpt, args.infill_ckpt, args.liftup_ckpt, args.regressor, map_location=device
+        )
     d = Path(args.checkpoints)
     if not d.is_dir():
         raise GenerateError(f"--checkpoints {d}: no such folder")
@@ -184,7 +236,9 @@ def _run(args: argparse.Namespace) -> int:
 
     from graspgen.pipeline import GraspObject, PlausibilityWarning
 
-    obj = GraspObject.from_mesh(args.object, num_points=args.num_points, position=args.object_position)  # surface samples: seed 0
+    obj = GraspObject.from_mesh(
+        args.object, num_points=args.num_points, position=args.object_position
+    )  # surface samples: seed 0
     pipe = load_pipeline(args)
     if start is None:
         distance = 1.0 if args.start_distance is None else args.start_distance

@@ -84,7 +84,9 @@ class GraspgenLightningCLI(LightningCLI):
             sys.stderr.write(f"error: --ckpt_path {ckpt_path} is a {stage} checkpoint, but the model is {configured}\n")
             raise SystemExit(2)
         try:
-            self.config = self.parser.parse_object({sub: {"model": {"class_path": class_path, "init_args": hparams}}}, self.config)
+            self.config = self.parser.parse_object(
+                {sub: {"model": {"class_path": class_path, "init_args": hparams}}}, self.config
+            )
         except SystemExit:
             sys.stderr.write(f"Parsing of ckpt_path hyperparameters failed ({ckpt_path} as {class_path})!\n")
             raise
@@ -112,4 +114,3 @@ class GraspgenLightningCLI(LightningCLI):
                 "checkpoint.filename": "best-{epoch}-{step}",
             }
         )
-

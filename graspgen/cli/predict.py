@@ -76,7 +76,9 @@ def prediction_arrays(prediction, default_name: str = "prediction") -> dict[str,
 
     add(default_name, prediction)
     if not arrays:
-        raise TypeError(f"the predict_step output ({type(prediction).__name__}) holds no tensors or numeric arrays to write")
+        raise TypeError(
+            f"the predict_step output ({type(prediction).__name__}) holds no tensors or numeric arrays to write"
+        )
     return arrays
 
 
@@ -89,7 +91,9 @@ class NpzPredictionWriter(BasePredictionWriter):
         overwrite: replace files of an earlier run; otherwise an existing file is an error.
     """
 
-    def __init__(self, output_dir: str | None = None, batch_keys: Sequence[str] = DEFAULT_BATCH_KEYS, overwrite: bool = True) -> None:
+    def __init__(
+        self, output_dir: str | None = None, batch_keys: Sequence[str] = DEFAULT_BATCH_KEYS, overwrite: bool = True
+    ) -> None:
         super().__init__(write_interval="batch")
         self.output_dir = output_dir
         self.batch_keys = tuple(batch_keys)
@@ -111,7 +115,9 @@ class NpzPredictionWriter(BasePredictionWriter):
             self.resolve_dir(trainer).mkdir(parents=True, exist_ok=True)
             self.written = []
 
-    def write_on_batch_end(self, trainer, pl_module, prediction, batch_indices, batch, batch_idx: int, dataloader_idx: int) -> None:
+    def write_on_batch_end(
+        self, trainer, pl_module, prediction, batch_indices, batch, batch_idx: int, dataloader_idx: int
+    ) -> None:
         arrays = prediction_arrays(prediction, PREDICTION_NAMES.get(type(pl_module).__name__, "prediction"))
         if batch_indices is not None and len(batch_indices) and "batch_indices" not in arrays:
             arrays["batch_indices"] = np.asarray(list(batch_indices), dtype=np.int64)
@@ -122,7 +128,9 @@ class NpzPredictionWriter(BasePredictionWriter):
                     arrays[f"batch_{key}"] = array
         path = self.resolve_dir(trainer) / self.file_name(trainer, batch_idx, dataloader_idx)
         if path.exists() and not self.overwrite:
-            raise FileExistsError(f"{path} exists (from an earlier run?); pass --predictions.overwrite true or another --predictions.output_dir")
+            raise FileExistsError(
+                f"{path} exists (from an earlier run?); pass --predictions.overwrite true or another --predictions.output_dir"
+            )
         _atomic_savez(path, arrays)
         self.written.append(path)
 

@@ -27,15 +27,37 @@ from graspgen.data.grab import (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", choices=("amass", "grab"), help="which dataset --src holds")
-    parser.add_argument("--src", required=True, help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/, or its grab/ folder as GRAB's own scripts take it)")
-    parser.add_argument("--smplx-dir", default=os.environ.get("GRASPGEN_SMPLX_DIR"), help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR")
-    parser.add_argument("--out", required=True, help="cache root; AMASS writes <out>/motion, GRAB <out>/grasp_motion, <out>/grasp_pose, <out>/objects")
-    parser.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2) - 1), help="worker processes (default: CPU count - 1)")
+    parser.add_argument(
+        "--src",
+        required=True,
+        help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/, or its grab/ folder as GRAB's own scripts take it)",
+    )
+    parser.add_argument(
+        "--smplx-dir",
+        default=os.environ.get("GRASPGEN_SMPLX_DIR"),
+        help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="cache root; AMASS writes <out>/motion, GRAB <out>/grasp_motion, <out>/grasp_pose, <out>/objects",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=max(1, (os.cpu_count() or 2) - 1),
+        help="worker processes (default: CPU count - 1)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="rebuild caches that are already finished")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-regressor", action="store_true", help="do not fit the marker-to-joint regressor")
     amass = parser.add_argument_group("AMASS")
-    amass.add_argument("--val-datasets", nargs="*", default=list(AMASS_VAL_DATASETS), help="AMASS sub-datasets of the val split (default: %(default)s)")
+    amass.add_argument(
+        "--val-datasets",
+        nargs="*",
+        default=list(AMASS_VAL_DATASETS),
+        help="AMASS sub-datasets of the val split (default: %(default)s)",
+    )
     amass.add_argument(
         "--amass-preset", choices=AMASS_PRESETS, default="paper",
         help=f"'paper': train on {', '.join(AMASS_PAPER_TRAIN_DATASETS)} and skip the other non-val sub-datasets; 'all': every non-val sub-dataset trains (default: %(default)s)",
@@ -45,16 +67,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"admit AMASS's copy of GRAB (excluded by default: it holds the grasp test objects); its subjects {'/'.join(GRAB_TEST_SUBJECTS)} are never admitted",
     )  # fmt: skip
     grab = parser.add_argument_group("GRAB")
-    grab.add_argument("--grasp-stride", type=int, default=4, help="keep every n-th 120 fps grasp frame (default: %(default)s)")
-    grab.add_argument("--lift-threshold", type=float, default=0.005, help="metres the object must rise to count as lifted (default: %(default)s)")
-    grab.add_argument("--test-subjects", nargs="*", default=list(GRAB_MOTION_TEST_SUBJECTS), help="motion test subjects (default: %(default)s)")
+    grab.add_argument(
+        "--grasp-stride", type=int, default=4, help="keep every n-th 120 fps grasp frame (default: %(default)s)"
+    )
+    grab.add_argument(
+        "--lift-threshold",
+        type=float,
+        default=0.005,
+        help="metres the object must rise to count as lifted (default: %(default)s)",
+    )
+    grab.add_argument(
+        "--test-subjects",
+        nargs="*",
+        default=list(GRAB_MOTION_TEST_SUBJECTS),
+        help="motion test subjects (default: %(default)s)",
+    )
     grab.add_argument(
         "--val-subjects", nargs="*", default=list(GRAB_MOTION_VAL_SUBJECTS),
         help="motion val subjects held out of training (default: %(default)s; their clips of a test object go to train; "
         "pass the flag alone for none, then the DataModules carve val out of train)",
     )  # fmt: skip
-    grab.add_argument("--test-objects", nargs="*", default=list(GRAB_TEST_OBJECTS), help="grasp-pose test objects (default: %(default)s)")
-    grab.add_argument("--val-objects", nargs="*", default=list(GRAB_VAL_OBJECTS), help="grasp-pose val objects (default: %(default)s)")
+    grab.add_argument(
+        "--test-objects",
+        nargs="*",
+        default=list(GRAB_TEST_OBJECTS),
+        help="grasp-pose test objects (default: %(default)s)",
+    )
+    grab.add_argument(
+        "--val-objects", nargs="*", default=list(GRAB_VAL_OBJECTS), help="grasp-pose val objects (default: %(default)s)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,7 +110,12 @@ def run(args: argparse.Namespace) -> int:
     except SMPLXModelNotFoundError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    common = {"workers": args.workers, "progress": not args.no_progress, "overwrite": args.overwrite, "fit_regressor": not args.no_regressor}
+    common = {
+        "workers": args.workers,
+        "progress": not args.no_progress,
+        "overwrite": args.overwrite,
+        "fit_regressor": not args.no_regressor,
+    }
     if args.dataset == "amass":
         summary = preprocess_amass(
             args.src, args.smplx_dir, args.out, val_datasets=tuple(args.val_datasets),

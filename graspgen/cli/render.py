@@ -39,7 +39,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     suffix = out.suffix.lower()
     if suffix not in (*PICTURE_SUFFIXES, *VIDEO_SUFFIXES):
-        return error(f"--out {out}: unsupported file type {out.suffix or '(none)'!r}; use .png (strip), .gif or .mp4 (video)")
+        return error(
+            f"--out {out}: unsupported file type {out.suffix or '(none)'!r}; use .png (strip), .gif or .mp4 (video)"
+        )
     if args.panels < 1:
         return error(f"--panels must be >= 1, got {args.panels}")
     if Path(args.motion).is_file() and not zipfile.is_zipfile(args.motion):
@@ -49,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     except (FileNotFoundError, MotionFileError) as e:
         return error(str(e))
     if not 0 <= args.sample < motion.num_samples:
-        return error(f"--sample {args.sample} out of range: {args.motion} holds {motion.num_samples} samples (0..{motion.num_samples - 1})")
+        return error(
+            f"--sample {args.sample} out of range: {args.motion} holds {motion.num_samples} samples (0..{motion.num_samples - 1})"
+        )
     try:
         if suffix in PICTURE_SUFFIXES:
             render_strip(out, motion, args.sample, num_panels=args.panels)

@@ -14,9 +14,20 @@ import json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("part", nargs="?", choices=("all", "motions", "grasps"), default="all", help="what to build (default: all)")
-    parser.add_argument("--out", required=True, help="cache root folder (gets motion/ with joint_regressor.npy, grasp_pose/, grasp_motion/, objects/)")
-    parser.add_argument("--size", choices=("tiny", "small", "medium"), default="small", help="tiny: tests (seconds); small: demo; medium: benchmarks")
+    parser.add_argument(
+        "part", nargs="?", choices=("all", "motions", "grasps"), default="all", help="what to build (default: all)"
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="cache root folder (gets motion/ with joint_regressor.npy, grasp_pose/, grasp_motion/, objects/)",
+    )
+    parser.add_argument(
+        "--size",
+        choices=("tiny", "small", "medium"),
+        default="small",
+        help="tiny: tests (seconds); small: demo; medium: benchmarks",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (same seed → identical caches)")
     parser.add_argument("--overwrite", action="store_true", help="rebuild caches that are already finished")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -26,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from graspgen.data.synthetic import build_synthetic
 
     parts = ("motions", "grasps") if args.part == "all" else (args.part,)
-    stats = build_synthetic(args.out, size=args.size, seed=args.seed, parts=parts, progress=not args.no_progress, overwrite=args.overwrite)
+    stats = build_synthetic(
+        args.out, size=args.size, seed=args.seed, parts=parts, progress=not args.no_progress, overwrite=args.overwrite
+    )
     print(json.dumps(stats, indent=1))
     return 0

@@ -9,12 +9,21 @@ from __future__ import annotations
 
 TOOLS: dict[str, tuple[str, str]] = {
     "demo": ("graspgen.cli.demo", "run the end-to-end demo on the built-in synthetic data"),
-    "ablate": ("graspgen.cli.ablate", "the generalized-pretraining ablation on the synthetic data: scratch vs pretrained per stage (results.md)"),
-    "generate": ("graspgen.cli.generate", "K grasping motions towards an object mesh from a start pose (motion.npz + pictures)"),
+    "ablate": (
+        "graspgen.cli.ablate",
+        "the generalized-pretraining ablation on the synthetic data: scratch vs pretrained per stage (results.md)",
+    ),
+    "generate": (
+        "graspgen.cli.generate",
+        "K grasping motions towards an object mesh from a start pose (motion.npz + pictures)",
+    ),
     "render": ("graspgen.cli.render", "a picture (.png) or video (.gif/.mp4) of one sample of a motion file"),
     "evaluate": ("graspgen.cli.evaluate", "the paper's grasp-pose and motion tables, with baselines, on a test split"),
     "synth": ("graspgen.cli.synth", "build the built-in synthetic caches (tiny|small|medium)"),
     "preprocess": ("graspgen.cli.preprocess", "build caches from your AMASS or GRAB download"),
     "config": ("graspgen.cli.config", "list the bundled LightningCLI configs, print one or write it to a file (--out)"),
-    "fit-body": ("graspgen.cli.fit_body", "fit SMPL-X (or the procedural body) to generated markers: AMASS-layout .npz, .ply/.glb meshes"),
+    "fit-body": (
+        "graspgen.cli.fit_body",
+        "fit SMPL-X (or the procedural body) to generated markers: AMASS-layout .npz, .ply/.glb meshes",
+    ),
 }

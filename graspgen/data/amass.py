@@ -198,8 +198,16 @@ def read_amass(path: str | os.PathLike) -> SMPLXParams | None:
             root = _frames(_array(data, "root_orient", path, (None, 3)), t, path, "root_orient")
             body = _frames(_array(data, "pose_body", path, (None, 63)), t, path, "pose_body")
             hands = _frames(_array(data, "pose_hand", path, (None, 90)), t, path, "pose_hand")
-            jaw = _frames(_array(data, "pose_jaw", path, (None, 3)), t, path, "pose_jaw") if "pose_jaw" in keys else zeros3
-            eyes = _frames(_array(data, "pose_eye", path, (None, 6)), t, path, "pose_eye") if "pose_eye" in keys else np.zeros((t, 6))
+            jaw = (
+                _frames(_array(data, "pose_jaw", path, (None, 3)), t, path, "pose_jaw")
+                if "pose_jaw" in keys
+                else zeros3
+            )
+            eyes = (
+                _frames(_array(data, "pose_eye", path, (None, 6)), t, path, "pose_eye")
+                if "pose_eye" in keys
+                else np.zeros((t, 6))
+            )
             lh, rh, leye, reye = hands[:, :45], hands[:, 45:], eyes[:, :3], eyes[:, 3:]
         else:
             poses = _frames(_array(data, "poses", path, (None, None)), t, path, "poses")
@@ -207,11 +215,21 @@ def read_amass(path: str | os.PathLike) -> SMPLXParams | None:
                 root, body, lh, rh = poses[:, :3], poses[:, 3:66], poses[:, 66:111], poses[:, 111:156]
                 jaw = leye = reye = zeros3
             elif poses.shape[1] == 165:  # SMPL-X without the split keys
-                root, body, jaw, leye, reye = poses[:, :3], poses[:, 3:66], poses[:, 66:69], poses[:, 69:72], poses[:, 72:75]
+                root, body, jaw, leye, reye = (
+                    poses[:, :3],
+                    poses[:, 3:66],
+                    poses[:, 66:69],
+                    poses[:, 69:72],
+                    poses[:, 72:75],
+                )
                 lh, rh = poses[:, 75:120], poses[:, 120:165]
             else:
-                raise SourceFileError(path, "poses", f"expected shape (T, 156) (SMPL+H) or (T, 165) (SMPL-X), got {poses.shape}")
-    return SMPLXParams(root, body, lh, rh, jaw, leye, reye, trans, betas, gender, fps, v_template=v_template, body_model=body_model)
+                raise SourceFileError(
+                    path, "poses", f"expected shape (T, 156) (SMPL+H) or (T, 165) (SMPL-X), got {poses.shape}"
+                )
+    return SMPLXParams(
+        root, body, lh, rh, jaw, leye, reye, trans, betas, gender, fps, v_template=v_template, body_model=body_model
+    )
 
 
 def _body_model(data, keys: set, path) -> str:
@@ -248,7 +266,13 @@ def _shape(data, keys: set, path, body_model: str) -> tuple[np.ndarray, np.ndarr
     return betas, None
 
 
-def resample_indices(num_frames: int, src_fps: float, dst_fps: float = TARGET_FPS, end_time: float | None = None, num_out: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def resample_indices(
+    num_frames: int,
+    src_fps: float,
+    dst_fps: float = TARGET_FPS,
+    end_time: float | None = None,
+    num_out: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where the frames of a ``dst_fps`` grid fall in a ``src_fps`` sequence.
 
     By default the grid starts at the first frame and covers the sequence; with ``end_time``
@@ -265,7 +289,11 @@ def resample_indices(num_frames: int, src_fps: float, dst_fps: float = TARGET_FP
     if abs(ratio - round(ratio)) < STRIDE_TOLERANCE and round(ratio) >= 1:
         ratio = float(round(ratio))  # 120.00004577636719 fps (real AMASS files) → every 4th frame, exactly
     if end_time is None:
-        k = (num_frames - 1) // int(ratio) + 1 if ratio.is_integer() else int(np.floor((num_frames - 1) / ratio + 1e-6)) + 1
+        k = (
+            (num_frames - 1) // int(ratio) + 1
+            if ratio.is_integer()
+            else int(np.floor((num_frames - 1) / ratio + 1e-6)) + 1
+        )
         t = np.arange(k) * ratio
     else:
         t = end_time * src_fps - np.arange(num_out - 1, -1, -1) * ratio
@@ -304,7 +332,14 @@ def _slerp_axis_angle(aa: np.ndarray, i0: np.ndarray, i1: np.ndarray, w: np.ndar
     return out
 
 
-def resample_params(params: SMPLXParams, i0: np.ndarray, i1: np.ndarray, w: np.ndarray, fps: float = TARGET_FPS, hands_axis_angle: bool = True) -> SMPLXParams:
+def resample_params(
+    params: SMPLXParams,
+    i0: np.ndarray,
+    i1: np.ndarray,
+    w: np.ndarray,
+    fps: float = TARGET_FPS,
+    hands_axis_angle: bool = True,
+) -> SMPLXParams:
     """Resample every per-frame field at the grid of :func:`resample_indices`.
 
     Axis-angle fields (and the hands when ``hands_axis_angle``) are interpolated by quaternion
@@ -340,7 +375,17 @@ def pose_markers(model, params: SMPLXParams, chunk: int = 1024) -> tuple[np.ndar
     with torch.no_grad():
         for s in range(0, params.num_frames, chunk):
             sl = slice(s, s + chunk)
-            names = ("global_orient", "body_pose", "transl", "left_hand_pose", "right_hand_pose", "jaw_pose", "leye_pose", "reye_pose", "expression")
+            names = (
+                "global_orient",
+                "body_pose",
+                "transl",
+                "left_hand_pose",
+                "right_hand_pose",
+                "jaw_pose",
+                "leye_pose",
+                "reye_pose",
+                "expression",
+            )
             out = model(betas=betas, **{n: rows(n, sl) for n in names})
             markers.append(out.markers.numpy())
             joints.append(out.joints.numpy())
@@ -382,9 +427,15 @@ def amass_split_reason(
         excluded = {s.lower() for s in (*exclude_grab_subjects, *GRAB_TEST_SUBJECTS)}
         subject = folders[at + 1].lower() if at + 1 < len(folders) else ""
         if subject in excluded:
-            return None, f"AMASS copy of a GRAB test subject ({'/'.join(GRAB_TEST_SUBJECTS)}), excluded from pretraining"
+            return (
+                None,
+                f"AMASS copy of a GRAB test subject ({'/'.join(GRAB_TEST_SUBJECTS)}), excluded from pretraining",
+            )
         if not include_grab:
-            return None, "AMASS copy of GRAB, excluded from pretraining by default (it holds the held-out grasp test objects; --include-grab admits subjects other than s9/s10)"
+            return (
+                None,
+                "AMASS copy of GRAB, excluded from pretraining by default (it holds the held-out grasp test objects; --include-grab admits subjects other than s9/s10)",
+            )
         return "train", None
     if dataset in val:
         return "val", None

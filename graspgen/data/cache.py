@@ -145,7 +145,9 @@ class _NpyAppender:
             self._file.write(_npy_header(self.dtype, (0, *self.tail)))
         else:
             if not self.partial.is_file() or self.partial.stat().st_size < resume_bytes:
-                raise CacheFormatError(f"{self.partial}: cannot resume, file is missing or shorter than the {resume_bytes} bytes recorded in progress.json")
+                raise CacheFormatError(
+                    f"{self.partial}: cannot resume, file is missing or shorter than the {resume_bytes} bytes recorded in progress.json"
+                )
             self._file = open(self.partial, "r+b")
             self._file.truncate(resume_bytes)
             self._file.seek(resume_bytes)
@@ -154,7 +156,9 @@ class _NpyAppender:
     def append(self, rows: np.ndarray, key: str) -> None:
         rows = np.asarray(rows)
         if rows.shape[1:] != self.tail:
-            raise CacheFormatError(f"{self.path.name}: {key} must have shape (L, {', '.join(map(str, self.tail))}), got {rows.shape}")
+            raise CacheFormatError(
+                f"{self.path.name}: {key} must have shape (L, {', '.join(map(str, self.tail))}), got {rows.shape}"
+            )
         self._file.write(np.ascontiguousarray(rows, dtype=self.dtype).tobytes())
         self.rows += rows.shape[0]
 
@@ -186,7 +190,9 @@ class _JsonlAppender:
             self._file = open(self.partial, "wb")
         else:
             if not self.partial.is_file() or self.partial.stat().st_size < resume_bytes:
-                raise CacheFormatError(f"{self.partial}: cannot resume, file is missing or shorter than recorded in progress.json")
+                raise CacheFormatError(
+                    f"{self.partial}: cannot resume, file is missing or shorter than recorded in progress.json"
+                )
             self._file = open(self.partial, "r+b")
             self._file.truncate(resume_bytes)
             self._file.seek(resume_bytes)
@@ -317,17 +323,22 @@ class CacheWriter:
         manifest = self.out_dir / "manifest.json"
         if manifest.exists():
             if not overwrite:
-                raise FileExistsError(f"{self.out_dir} already holds a finished cache ({manifest}); pass overwrite=True to replace it")
+                raise FileExistsError(
+                    f"{self.out_dir} already holds a finished cache ({manifest}); pass overwrite=True to replace it"
+                )
             manifest.unlink()
         progress_path = self.out_dir / "progress.json"
         progress = None
         if resume and progress_path.is_file():
             progress = json.loads(progress_path.read_text())
             if progress.get("kind") != kind or set(progress.get("offsets", {})) != set(arrays) | set(records):
-                raise CacheFormatError(f"{progress_path}: records a {progress.get('kind')!r} cache with other files; remove it or pass resume=False")
+                raise CacheFormatError(
+                    f"{progress_path}: records a {progress.get('kind')!r} cache with other files; remove it or pass resume=False"
+                )
         offsets = progress["offsets"] if progress else {}
         self._arrays = {
-            name: _NpyAppender(self.out_dir / f"{name}.npy", tail, dtype, offsets.get(name)) for name, (tail, dtype) in arrays.items()
+            name: _NpyAppender(self.out_dir / f"{name}.npy", tail, dtype, offsets.get(name))
+            for name, (tail, dtype) in arrays.items()
         }
         self._records = {name: _JsonlAppender(self.out_dir / f"{name}.json", offsets.get(name)) for name in records}
         self._sources: dict[str, str] = dict(progress["sources"]) if progress else {}
@@ -518,30 +529,44 @@ class MotionCacheWriter(CacheWriter):
         joints = np.asarray(joints)
         length = markers.shape[0] if markers.ndim == 3 else -1
         if markers.ndim != 3 or markers.shape[1:] != (NUM_MARKERS, 3) or length < 1:
-            raise CacheFormatError(f"sequence {name!r}: markers must have shape (L, {NUM_MARKERS}, 3) with L ≥ 1, got {markers.shape}")
+            raise CacheFormatError(
+                f"sequence {name!r}: markers must have shape (L, {NUM_MARKERS}, 3) with L ≥ 1, got {markers.shape}"
+            )
         if joints.shape != (length, NUM_JOINTS, 3):
-            raise CacheFormatError(f"sequence {name!r}: joints must have shape ({length}, {NUM_JOINTS}, 3), got {joints.shape}")
+            raise CacheFormatError(
+                f"sequence {name!r}: joints must have shape ({length}, {NUM_JOINTS}, 3), got {joints.shape}"
+            )
         if not (np.isfinite(markers).all() and np.isfinite(joints).all()):
             raise CacheFormatError(f"sequence {name!r}: markers/joints contain NaN or inf")
         if foot_contact is None:
             foot_contact = foot_contact_labels(markers, fps=self.fps, marker_set=self.marker_set)
         foot_contact = np.asarray(foot_contact)
         if foot_contact.shape != (length, 4):
-            raise CacheFormatError(f"sequence {name!r}: foot_contact must have shape ({length}, 4), got {foot_contact.shape}")
+            raise CacheFormatError(
+                f"sequence {name!r}: foot_contact must have shape ({length}, 4), got {foot_contact.shape}"
+            )
         _check_split(split, f"sequence {name!r}")
         arrays = {"markers": markers, "joints": joints, "foot_contact": foot_contact.astype(bool)}
         if self.grasp_motion:
             if object_transl is None or object_rotation is None:
-                raise CacheFormatError(f"sequence {name!r}: a grasp_motion cache needs object_transl (L, 3) and object_rotation (L, 3, 3)")
+                raise CacheFormatError(
+                    f"sequence {name!r}: a grasp_motion cache needs object_transl (L, 3) and object_rotation (L, 3, 3)"
+                )
             object_transl, object_rotation = np.asarray(object_transl), np.asarray(object_rotation)
             if object_transl.shape != (length, 3):
-                raise CacheFormatError(f"sequence {name!r}: object_transl must have shape ({length}, 3), got {object_transl.shape}")
+                raise CacheFormatError(
+                    f"sequence {name!r}: object_transl must have shape ({length}, 3), got {object_transl.shape}"
+                )
             if object_rotation.shape != (length, 3, 3):
-                raise CacheFormatError(f"sequence {name!r}: object_rotation must have shape ({length}, 3, 3), got {object_rotation.shape}")
+                raise CacheFormatError(
+                    f"sequence {name!r}: object_rotation must have shape ({length}, 3, 3), got {object_rotation.shape}"
+                )
             arrays["object_transl"] = object_transl
             arrays["object_rotation"] = object_rotation
         elif object_transl is not None or object_rotation is not None:
-            raise CacheFormatError(f"sequence {name!r}: object pose given to a plain motion cache (use grasp_motion=True)")
+            raise CacheFormatError(
+                f"sequence {name!r}: object pose given to a plain motion cache (use grasp_motion=True)"
+            )
         record = {
             "name": name,
             "source": source,
@@ -607,7 +632,9 @@ class GraspPoseCacheWriter(CacheWriter):
         """``{object name: id}`` of the objects added so far."""
         return dict(self._object_ids)
 
-    def add_object(self, name: str, points: np.ndarray, normals: np.ndarray, mesh_path: str, split: str, **meta: Any) -> int:
+    def add_object(
+        self, name: str, points: np.ndarray, normals: np.ndarray, mesh_path: str, split: str, **meta: Any
+    ) -> int:
         """Add an object (once) and return its id.
 
         Args:
@@ -621,7 +648,9 @@ class GraspPoseCacheWriter(CacheWriter):
             raise ValueError(f"object {name!r} already added (id {self._object_ids[name]})")
         p = (self.num_points, 3)
         if np.shape(points) != p or np.shape(normals) != p:
-            raise CacheFormatError(f"object {name!r}: points and normals must have shape {p}, got {np.shape(points)} and {np.shape(normals)}")
+            raise CacheFormatError(
+                f"object {name!r}: points and normals must have shape {p}, got {np.shape(points)} and {np.shape(normals)}"
+            )
         _check_split(split, f"object {name!r}")
         self._append(
             {},
@@ -685,7 +714,9 @@ class GraspPoseCacheWriter(CacheWriter):
         for key, (value, shape) in shapes.items():
             value = np.asarray(value)
             if value.shape != shape:
-                raise CacheFormatError(f"grasp {sequence!r} frame {frame}: {key} must have shape {shape}, got {value.shape}")
+                raise CacheFormatError(
+                    f"grasp {sequence!r} frame {frame}: {key} must have shape {shape}, got {value.shape}"
+                )
             if value.dtype.kind == "f" and not np.isfinite(value).all():
                 raise CacheFormatError(f"grasp {sequence!r} frame {frame}: {key} contains NaN or inf")
             arrays[key] = value[None]
@@ -693,12 +724,27 @@ class GraspPoseCacheWriter(CacheWriter):
         if split is None:
             split = self._object_splits[oid]
         _check_split(split, f"grasp {sequence!r}")
-        record = {"sequence": sequence, "frame": int(frame), "subject": subject, "object": names[oid], "split": split, **meta}
+        record = {
+            "sequence": sequence,
+            "frame": int(frame),
+            "subject": subject,
+            "object": names[oid],
+            "split": split,
+            **meta,
+        }
         self._append(arrays, {"grasps": record})
         return record
 
     def finish(self, extra: dict | None = None, sources: dict | None = None) -> Path:
-        grasp_arrays = ("markers", "joints", "marker_contact", "object_id", "object_transl", "object_rotation", "object_contact")
+        grasp_arrays = (
+            "markers",
+            "joints",
+            "marker_contact",
+            "object_id",
+            "object_transl",
+            "object_rotation",
+            "object_contact",
+        )
         self._check_rows(grasp_arrays)
         self._check_rows(("object_points", "object_normals"))
         num = self.num_rows
@@ -727,7 +773,11 @@ def read_manifest(cache_dir: str | os.PathLike, kinds: tuple[str, ...] | None = 
     """
     path = Path(cache_dir) / "manifest.json"
     if not path.is_file():
-        hint = " (an unfinished cache: progress.json is there; rerun the preprocessor to resume)" if (Path(cache_dir) / "progress.json").exists() else ""
+        hint = (
+            " (an unfinished cache: progress.json is there; rerun the preprocessor to resume)"
+            if (Path(cache_dir) / "progress.json").exists()
+            else ""
+        )
         raise CacheFormatError(f"{path}: missing; {cache_dir} is not a finished graspgen cache{hint}")
     try:
         manifest = json.loads(path.read_text())
@@ -737,7 +787,9 @@ def read_manifest(cache_dir: str | os.PathLike, kinds: tuple[str, ...] | None = 
         if key not in manifest:
             raise CacheFormatError(f"{path}: key {key!r} missing")
     if manifest["format_version"] != FORMAT_VERSION:
-        raise CacheFormatError(f"{path}: format_version {manifest['format_version']}, this graspgen reads version {FORMAT_VERSION}")
+        raise CacheFormatError(
+            f"{path}: format_version {manifest['format_version']}, this graspgen reads version {FORMAT_VERSION}"
+        )
     if kinds is not None and manifest["kind"] not in kinds:
         raise CacheFormatError(f"{path}: cache kind is {manifest['kind']!r}, expected {' or '.join(map(repr, kinds))}")
     return manifest
@@ -827,7 +879,9 @@ class MotionCache:
         row = 0
         for s in sequences:
             if s["start"] != row or s["length"] < 1:
-                raise CacheFormatError(f"{d / 'sequences.json'}: sequence {s['name']!r} starts at {s['start']} with length {s['length']}, expected start {row}")
+                raise CacheFormatError(
+                    f"{d / 'sequences.json'}: sequence {s['name']!r} starts at {s['start']} with length {s['length']}, expected start {row}"
+                )
             row += s["length"]
         if row != f:
             raise CacheFormatError(f"{d / 'sequences.json'}: sequences cover {row} rows, manifest num_frames is {f}")
@@ -848,7 +902,10 @@ class MotionCache:
     def starts_lengths(self, splits: tuple[str, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(S,)`` start rows and ``(S,)`` lengths of the sequences in ``splits`` (all when ``None``)."""
         sel = [s for s in self.sequences if splits is None or s["split"] in splits]
-        return (np.array([s["start"] for s in sel], dtype=np.int64), np.array([s["length"] for s in sel], dtype=np.int64))
+        return (
+            np.array([s["start"] for s in sel], dtype=np.int64),
+            np.array([s["length"] for s in sel], dtype=np.int64),
+        )
 
 
 @dataclass
@@ -907,7 +964,9 @@ class GraspPoseCache:
             raise CacheFormatError(f"{d / 'grasps.json'}: {len(grasps)} entries, manifest num_frames is {g}")
         ids = np.asarray(cache.object_id)
         if g and (ids.min() < 0 or ids.max() >= o):
-            raise CacheFormatError(f"{d / 'object_id.npy'}: object ids must lie in [0, {o}) (objects.json has {o} entries)")
+            raise CacheFormatError(
+                f"{d / 'object_id.npy'}: object ids must lie in [0, {o}) (objects.json has {o} entries)"
+            )
         return cache
 
     @property
@@ -923,4 +982,3 @@ def open_cache(cache_dir: str | os.PathLike) -> MotionCache | GraspPoseCache:
     """Open any cache folder with the reader its manifest asks for."""
     kind = read_manifest(cache_dir)["kind"]
     return GraspPoseCache.open(cache_dir) if kind == "grasp_pose" else MotionCache.open(cache_dir)
-

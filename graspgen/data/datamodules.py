@@ -77,7 +77,9 @@ def resolve_cache_dir(cache_dir: str | os.PathLike, kinds: tuple[str, ...]) -> P
     for kind in kinds:
         if (root / kind / "manifest.json").is_file():
             return root / kind
-    raise CacheFormatError(f"{root}: no finished cache of kind {' or '.join(kinds)} (looked for {root}/manifest.json and {root}/<kind>/manifest.json)")
+    raise CacheFormatError(
+        f"{root}: no finished cache of kind {' or '.join(kinds)} (looked for {root}/manifest.json and {root}/<kind>/manifest.json)"
+    )
 
 
 def clip_window_starts(starts: np.ndarray, lengths: np.ndarray, clip_length: int, stride: int) -> np.ndarray:
@@ -220,7 +222,15 @@ class GraspMotionDataset(MotionClipsDataset):
         object_points: ``(O, P, 3)`` object surface points in the object mesh frame.
     """
 
-    def __init__(self, cache_path: Path, index: np.ndarray, object_of_row: np.ndarray, object_points: np.ndarray, clip_length: int = 61, train: bool = False) -> None:
+    def __init__(
+        self,
+        cache_path: Path,
+        index: np.ndarray,
+        object_of_row: np.ndarray,
+        object_points: np.ndarray,
+        clip_length: int = 61,
+        train: bool = False,
+    ) -> None:
         super().__init__(cache_path, index, clip_length, train)
         self.object_of_row = np.asarray(object_of_row, dtype=np.int64)
         self.object_points = np.asarray(object_points, dtype=np.float32)
@@ -298,7 +308,9 @@ class GraspPoseDataset(_BatchedDataset):
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         if sample_order_length < 0:
-            raise ValueError(f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}")
+            raise ValueError(
+                f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}"
+            )
         self.yaw_augmentation = yaw_augmentation
         self.frame = frame
         self.approach_jitter = float(approach_jitter)
@@ -306,7 +318,9 @@ class GraspPoseDataset(_BatchedDataset):
         self.sample_orders: np.ndarray | None = None
         if self.sample_order_length > 0:
             if sample_orders is None:
-                sample_orders = object_sample_orders(GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length)
+                sample_orders = object_sample_orders(
+                    GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length
+                )
             sample_orders = np.asarray(sample_orders, dtype=np.int64)
             if sample_orders.ndim != 2:
                 raise ValueError(f"sample_orders must have shape (O, S), got {sample_orders.shape}")
@@ -382,7 +396,9 @@ VAL_CARVE_FRACTION = 0.1  # share of the train sequences carved out for validati
 VAL_CARVE_SEED = 0  # fixed: the carved val split does not change with fraction_seed
 
 
-def _seeded_subset(units: np.ndarray, fraction: float, seed: int, at_least: int = 1, at_most: int | None = None) -> np.ndarray:
+def _seeded_subset(
+    units: np.ndarray, fraction: float, seed: int, at_least: int = 1, at_most: int | None = None
+) -> np.ndarray:
     """Sorted positions into ``units (U,)`` of a seeded random ``round(fraction · U)`` of them,
     clamped to ``[at_least, at_most]`` (and to U)."""
     n = len(units)
@@ -435,7 +451,9 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
     ) -> None:
         super().__init__()
         if not (isinstance(train_fraction, (int, float)) and 0 < train_fraction <= 1):
-            raise ValueError(f"train_fraction must be in (0, 1] (the share of the train split kept), got {train_fraction!r}")
+            raise ValueError(
+                f"train_fraction must be in (0, 1] (the share of the train split kept), got {train_fraction!r}"
+            )
         self.cache_dir = cache_dir
         self.batch_size = batch_size
         self.num_workers = num_workers
@@ -560,7 +578,17 @@ class FramesDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
+        super().__init__(
+            cache_dir,
+            batch_size,
+            num_workers,
+            train_splits,
+            val_splits,
+            test_splits,
+            pin_memory,
+            train_fraction,
+            fraction_seed,
+        )
         if frame_stride < 1:
             raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
         self.frame_stride = frame_stride
@@ -609,7 +637,17 @@ class MotionClipsDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
+        super().__init__(
+            cache_dir,
+            batch_size,
+            num_workers,
+            train_splits,
+            val_splits,
+            test_splits,
+            pin_memory,
+            train_fraction,
+            fraction_seed,
+        )
         self.clip_length, self.stride, self.eval_stride = clip_length, stride, eval_stride
         self.save_hyperparameters()
 
@@ -665,14 +703,26 @@ class GraspPoseDataModule(_CacheDataModule):
         fraction_seed: int = 0,
         sample_order_length: int = 512,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
+        super().__init__(
+            cache_dir,
+            batch_size,
+            num_workers,
+            train_splits,
+            val_splits,
+            test_splits,
+            pin_memory,
+            train_fraction,
+            fraction_seed,
+        )
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         self.frame = frame
         self.yaw_augmentation = yaw_augmentation
         self.approach_jitter = approach_jitter
         if sample_order_length < 0:
-            raise ValueError(f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}")
+            raise ValueError(
+                f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}"
+            )
         self.sample_order_length = int(sample_order_length)
         self._sample_orders: np.ndarray | None = None
         self.save_hyperparameters()
@@ -680,7 +730,11 @@ class GraspPoseDataModule(_CacheDataModule):
     def _select(self, splits):
         cache = GraspPoseCache.open(self.cache_path)
         split_of_grasp = np.array([g["split"] for g in cache.grasps])
-        return np.flatnonzero(np.isin(split_of_grasp, list(splits))).astype(np.int64) if len(split_of_grasp) else np.zeros(0, np.int64)
+        return (
+            np.flatnonzero(np.isin(split_of_grasp, list(splits))).astype(np.int64)
+            if len(split_of_grasp)
+            else np.zeros(0, np.int64)
+        )
 
     def _groups(self, units):
         """The source sequence of each grasp: neighbouring grasp frames of one sequence are nearly the
@@ -694,7 +748,9 @@ class GraspPoseDataModule(_CacheDataModule):
         if self.sample_order_length == 0:
             return None
         if self._sample_orders is None:
-            self._sample_orders = object_sample_orders(GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length)
+            self._sample_orders = object_sample_orders(
+                GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length
+            )
         return self._sample_orders
 
     def _make(self, units, train):
@@ -704,7 +760,9 @@ class GraspPoseDataModule(_CacheDataModule):
         )  # fmt: skip
 
 
-def load_object_table(cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048) -> tuple[list[str], np.ndarray]:
+def load_object_table(
+    cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048
+) -> tuple[list[str], np.ndarray]:
     """Object surface points ``(O, P, 3)`` for the named objects, in the object mesh frame.
 
     Looks in ``objects_cache`` (a grasp_pose cache; default the sibling ``../grasp_pose``) and
@@ -730,9 +788,15 @@ def load_object_table(cache_path: Path, names: list[str], objects_cache: str | N
         for name in missing:
             mesh_path = cache_path.parent / "objects" / f"{name}.ply"
             if not mesh_path.is_file():
-                raise CacheFormatError(f"{cache_path}: object {name!r} is in no grasp_pose cache ({pose_dir}) and its mesh {mesh_path} is missing")
-            table[name] = sample_surface(trimesh.load(mesh_path, force="mesh", process=False), num_points, seed=object_seed(name))[0]
-    return names, np.stack([table[n] for n in names]).astype(np.float32) if names else np.zeros((0, num_points, 3), np.float32)
+                raise CacheFormatError(
+                    f"{cache_path}: object {name!r} is in no grasp_pose cache ({pose_dir}) and its mesh {mesh_path} is missing"
+                )
+            table[name] = sample_surface(
+                trimesh.load(mesh_path, force="mesh", process=False), num_points, seed=object_seed(name)
+            )[0]
+    return names, np.stack([table[n] for n in names]).astype(np.float32) if names else np.zeros(
+        (0, num_points, 3), np.float32
+    )
 
 
 class GraspMotionDataModule(_CacheDataModule):
@@ -768,7 +832,17 @@ class GraspMotionDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(cache_dir, batch_size, num_workers, train_splits, val_splits, test_splits, pin_memory, train_fraction, fraction_seed)
+        super().__init__(
+            cache_dir,
+            batch_size,
+            num_workers,
+            train_splits,
+            val_splits,
+            test_splits,
+            pin_memory,
+            train_fraction,
+            fraction_seed,
+        )
         self.clip_length = clip_length
         self.objects_cache = objects_cache
         self.object_names: list[str] = []
@@ -782,7 +856,9 @@ class GraspMotionDataModule(_CacheDataModule):
         path = self.cache_path
         cache = MotionCache.open(path, kinds=("grasp_motion",))
         if self._object_points is None:
-            self.object_names, self._object_points = load_object_table(path, [s.get("object", "") for s in cache.sequences], self.objects_cache)
+            self.object_names, self._object_points = load_object_table(
+                path, [s.get("object", "") for s in cache.sequences], self.objects_cache
+            )
         ids = {n: i for i, n in enumerate(self.object_names)}
         rows, objects = [], []
         for u in units:
@@ -792,4 +868,11 @@ class GraspMotionDataModule(_CacheDataModule):
                 continue  # shorter than a clip before the grasp
             rows.append(end - self.clip_length + 1)
             objects.append(ids[s.get("object", "")])
-        return GraspMotionDataset(path, np.array(rows, np.int64), np.array(objects, np.int64), self._object_points, self.clip_length, train=train)
+        return GraspMotionDataset(
+            path,
+            np.array(rows, np.int64),
+            np.array(objects, np.int64),
+            self._object_points,
+            self.clip_length,
+            train=train,
+        )

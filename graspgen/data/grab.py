@@ -175,7 +175,11 @@ def _read_member(fp, path, key: str):
     try:
         obj = RestrictedUnpickler(fp).load()
     except pickle.UnpicklingError as e:
-        raise SourceFileError(path, key, f"refused: its pickle asks for something other than arrays, dicts, lists, strings or numbers ({e})") from None
+        raise SourceFileError(
+            path,
+            key,
+            f"refused: its pickle asks for something other than arrays, dicts, lists, strings or numbers ({e})",
+        ) from None
     except Exception as e:  # truncated or corrupt pickle
         raise SourceFileError(path, key, f"cannot be unpickled ({type(e).__name__}: {e})") from None
     if not isinstance(obj, np.ndarray):
@@ -317,7 +321,9 @@ def read_grab(path: str | os.PathLike, grab_root: str | os.PathLike) -> GrabSequ
     transl = _arr(d, path, "body.params.transl", (None, 3))
     t = transl.shape[0]
     if "n_frames" in d and int(np.asarray(d["n_frames"])) != t:
-        raise SourceFileError(path, "n_frames", f"is {int(np.asarray(d['n_frames']))} but body.params.transl has {t} frames")
+        raise SourceFileError(
+            path, "n_frames", f"is {int(np.asarray(d['n_frames']))} but body.params.transl has {t} frames"
+        )
     p = "body.params."
     params = SMPLXParams(
         global_orient=_arr(d, path, p + "global_orient", (t, 3)),
@@ -340,7 +346,11 @@ def read_grab(path: str | os.PathLike, grab_root: str | os.PathLike) -> GrabSequ
     obj_transl = _arr(d, path, "object.params.transl", (t, 3))
     body_contact = _arr(d, path, "contact.body", (t, None), dtype=np.int64)
     if body_contact.shape[1] != len(subject_mesh.vertices):
-        raise SourceFileError(path, "body.vtemp", f"subject mesh has {len(subject_mesh.vertices)} vertices, contact.body has {body_contact.shape[1]}")
+        raise SourceFileError(
+            path,
+            "body.vtemp",
+            f"subject mesh has {len(subject_mesh.vertices)} vertices, contact.body has {body_contact.shape[1]}",
+        )
     object_contact = _arr(d, path, "contact.object", (t, len(obj_mesh.vertices)), dtype=np.int64)
     # GRAB poses row vectors: v_world = v @ R(global_orient) + t  ⇒  column convention R(global_orient)ᵀ.
     rotation = Rotation.from_rotvec(obj_orient).as_matrix().transpose(0, 2, 1)
@@ -382,7 +392,9 @@ def grab_subject_split(
     return "train"
 
 
-def grab_object_split(name: str, test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS, val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS) -> str:
+def grab_object_split(
+    name: str, test_objects: tuple[str, ...] = GRAB_TEST_OBJECTS, val_objects: tuple[str, ...] = GRAB_VAL_OBJECTS
+) -> str:
     """Grasp-pose split of a GRAB object: held-out test and val objects, the rest train."""
     return "test" if name in test_objects else "val" if name in val_objects else "train"
 

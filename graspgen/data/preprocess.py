@@ -65,7 +65,16 @@ from graspgen.data.grab import (
     read_grab,
 )
 
-__all__ = ["FileResult", "PreprocessSummary", "preprocess_amass", "preprocess_grab", "process_amass_file", "process_grab_file", "find_source_files", "grab_root"]
+__all__ = [
+    "FileResult",
+    "PreprocessSummary",
+    "preprocess_amass",
+    "preprocess_grab",
+    "process_amass_file",
+    "process_grab_file",
+    "find_source_files",
+    "grab_root",
+]
 
 CLIP_LENGTH = 61
 # What GRAB's save_grab_vertices.py writes beside the sequences: vertex arrays, not sequences.
@@ -123,7 +132,10 @@ class PreprocessSummary:
         lines += [f"  BROKEN  {v}" for v in self.broken.values()]
         lines += [f"  warning: {w}" for w in self.warnings]
         for cache, err in self.regressor_error.items():
-            lines.append(f"  marker→joint regressor ({cache}): " + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in err.items() if k.endswith("mpjpe")))
+            lines.append(
+                f"  marker→joint regressor ({cache}): "
+                + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in err.items() if k.endswith("mpjpe"))
+            )
         return "\n".join(lines)
 
 
@@ -148,7 +160,12 @@ def _model(smplx_dir: str, gender: str, **kwargs):
     """A :class:`MarkerSMPLX`, cached per process (a GRAB subject mesh keys by its file)."""
     from graspgen.body.fast_markers import MarkerSMPLX
 
-    key = (smplx_dir, gender, tuple(sorted((k, v) for k, v in kwargs.items() if k != "v_template")), kwargs.get("_template_key"))
+    key = (
+        smplx_dir,
+        gender,
+        tuple(sorted((k, v) for k, v in kwargs.items() if k != "v_template")),
+        kwargs.get("_template_key"),
+    )
     if key not in _MODELS:
         if len(_MODELS) > 16:
             _MODELS.clear()
@@ -205,12 +222,21 @@ def _process_amass(
         return FileResult(key, "skipped", "no motion (shape-only file)")
     i0, i1, w = resample_indices(params.num_frames, params.fps, TARGET_FPS)
     p30 = resample_params(params, i0, i1, w)
-    if params.v_template is None:  # as many betas as the file has (16 for SMPL-X, 10 for SMPL+H) and the model file allows
+    if (
+        params.v_template is None
+    ):  # as many betas as the file has (16 for SMPL-X, 10 for SMPL+H) and the model file allows
         model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True, num_betas=len(params.betas))
     else:  # MoSh++ without shape fitting: the file's own template
         try:
             template_key = (key, hash(params.v_template.tobytes()))
-            model = _model(smplx_dir, params.gender, use_pca=False, flat_hand_mean=True, v_template=params.v_template, _template_key=template_key)
+            model = _model(
+                smplx_dir,
+                params.gender,
+                use_pca=False,
+                flat_hand_mean=True,
+                v_template=params.v_template,
+                _template_key=template_key,
+            )
         except (ValueError, RuntimeError) as e:
             raise SourceFileError(path, "v_template", f"does not fit the SMPL-X model ({e})") from e
     markers, joints = pose_markers(model, p30)
@@ -308,8 +334,20 @@ def _process_grab(
         rotvec = Rotation.from_matrix(seq.object_rotation).as_rotvec()
         rotation = Rotation.from_rotvec(_slerp_axis_angle(rotvec, i0, i1, w)).as_matrix()
         transl = (1 - w)[:, None] * seq.object_transl[i0] + w[:, None] * seq.object_transl[i1]
-        arrays = {"markers": markers, "joints": joints, "object_transl": transl.astype(np.float32), "object_rotation": rotation.astype(np.float32)}
-        record = {"name": name, **base, "split": grab_subject_split(seq.subject, test_subjects, val_subjects, seq.object_name, test_objects), "object": seq.object_name, "grasp_frame": CLIP_LENGTH - 1, "source_grasp_frame": grasp}
+        arrays = {
+            "markers": markers,
+            "joints": joints,
+            "object_transl": transl.astype(np.float32),
+            "object_rotation": rotation.astype(np.float32),
+        }
+        record = {
+            "name": name,
+            **base,
+            "split": grab_subject_split(seq.subject, test_subjects, val_subjects, seq.object_name, test_objects),
+            "object": seq.object_name,
+            "grasp_frame": CLIP_LENGTH - 1,
+            "source_grasp_frame": grasp,
+        }
         result.sequences.append((arrays, record))
     else:
         result.note = f"grasp at {end_time:.2f} s, too early for a {(CLIP_LENGTH - 1) / TARGET_FPS:.0f} s clip: no grasp_motion clip"
@@ -333,8 +371,24 @@ def _process_grab(
             "object_rotation": seq.object_rotation[f].astype(np.float32),
             "object_contact": object_contact[k],
         }
-        result.grasps.append((arrays, {"sequence": name, "frame": int(f), "subject": seq.subject, "object": seq.object_name, "split": grasp_split}))
-    result.objects[seq.object_name] = {"points": points, "normals": normals, "mesh_file": str(seq.object_mesh_path), "split": split}
+        result.grasps.append(
+            (
+                arrays,
+                {
+                    "sequence": name,
+                    "frame": int(f),
+                    "subject": seq.subject,
+                    "object": seq.object_name,
+                    "split": grasp_split,
+                },
+            )
+        )
+    result.objects[seq.object_name] = {
+        "points": points,
+        "normals": normals,
+        "mesh_file": str(seq.object_mesh_path),
+        "split": split,
+    }
     return result
 
 
@@ -483,7 +537,12 @@ def preprocess_amass(
                     bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
                 bar.update(1)
         excluded = list(dict.fromkeys((*exclude_grab_subjects, *GRAB_TEST_SUBJECTS)))
-        extra = {"preset": preset, "val_datasets": list(val_datasets), "include_grab": bool(include_grab), "excluded_grab_subjects": excluded}
+        extra = {
+            "preset": preset,
+            "val_datasets": list(val_datasets),
+            "include_grab": bool(include_grab),
+            "excluded_grab_subjects": excluded,
+        }
         if summary.warnings:
             extra["warnings"] = list(summary.warnings)
         _finish(writer, summary, "motion", extra, fit_regressor, log)
@@ -527,8 +586,15 @@ def preprocess_grab(
     src, prefix = grab_root(src)
     summary = PreprocessSummary()
     keys = [prefix + k for k in find_source_files(src / prefix, exclude_dirs=("tools",))]
-    motion = _open_writer(lambda: MotionCacheWriter(out / "grasp_motion", source="grab", grasp_motion=True), out / "grasp_motion", overwrite, log)
-    pose = _open_writer(lambda: GraspPoseCacheWriter(out / "grasp_pose", source="grab"), out / "grasp_pose", overwrite, log)
+    motion = _open_writer(
+        lambda: MotionCacheWriter(out / "grasp_motion", source="grab", grasp_motion=True),
+        out / "grasp_motion",
+        overwrite,
+        log,
+    )
+    pose = _open_writer(
+        lambda: GraspPoseCacheWriter(out / "grasp_pose", source="grab"), out / "grasp_pose", overwrite, log
+    )
     writers = [w for w in (motion, pose) if w is not None]
     if not writers:
         summary.rows["grasp_motion"] = summary.rows["grasp_pose"] = -1
@@ -560,17 +626,37 @@ def preprocess_grab(
                 if motion is not None and not motion.is_done(res.key):
                     for arrays, rec in res.sequences:
                         rec = dict(rec)
-                        motion.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], object_transl=arrays["object_transl"], object_rotation=arrays["object_rotation"], **rec)
+                        motion.add_sequence(
+                            rec.pop("name"),
+                            arrays["markers"],
+                            arrays["joints"],
+                            object_transl=arrays["object_transl"],
+                            object_rotation=arrays["object_rotation"],
+                            **rec,
+                        )
                     motion.commit(res.key, res.sha256, res.status, res.note)
                 if pose is not None and not pose.is_done(res.key):
                     for name, obj in res.objects.items():
                         if name not in pose.object_ids:
                             _copy_atomic(Path(obj["mesh_file"]), out / "objects" / f"{name}.ply")
-                            pose.add_object(name, obj["points"], obj["normals"], mesh_path=f"../objects/{name}.ply", split=obj["split"])
+                            pose.add_object(
+                                name,
+                                obj["points"],
+                                obj["normals"],
+                                mesh_path=f"../objects/{name}.ply",
+                                split=obj["split"],
+                            )
                     for arrays, rec in res.grasps:
                         rec = dict(rec)
                         pose.add_grasp(
-                            arrays["markers"], arrays["joints"], arrays["marker_contact"], rec.pop("object"), arrays["object_transl"], arrays["object_rotation"], arrays["object_contact"], **rec
+                            arrays["markers"],
+                            arrays["joints"],
+                            arrays["marker_contact"],
+                            rec.pop("object"),
+                            arrays["object_transl"],
+                            arrays["object_rotation"],
+                            arrays["object_contact"],
+                            **rec,
                         )
                     pose.commit(res.key, res.sha256, res.status, res.note)
                 _record_status(summary, res.key, {"status": res.status, "note": res.note})
@@ -579,11 +665,23 @@ def preprocess_grab(
                 elif res.note:
                     bar.write(f"note: {res.key}: {res.note}")
                 bar.update(1)
-        extra = {"grasp_stride": grasp_stride, "lift_threshold": lift_threshold, "test_subjects": list(test_subjects), "val_subjects": list(val_subjects)}
+        extra = {
+            "grasp_stride": grasp_stride,
+            "lift_threshold": lift_threshold,
+            "test_subjects": list(test_subjects),
+            "val_subjects": list(val_subjects),
+        }
         if motion is not None:
             _finish(motion, summary, "grasp_motion", extra, fit_regressor, log)
         if pose is not None:
-            _finish(pose, summary, "grasp_pose", {**extra, "test_objects": list(test_objects), "val_objects": list(val_objects)}, fit_regressor, log)
+            _finish(
+                pose,
+                summary,
+                "grasp_pose",
+                {**extra, "test_objects": list(test_objects), "val_objects": list(val_objects)},
+                fit_regressor,
+                log,
+            )
     finally:
         for w in writers:
             w.close()

@@ -62,7 +62,16 @@ class JointRegressor:
         with open(tmp, "wb") as f:
             np.save(f, self.weights.astype(np.float32))
         os.replace(tmp, d / REGRESSOR_FILE)
-        atomic_write_json(d / REGRESSOR_INFO, {"shape": list(self.weights.shape), "rows": self.rows, "ridge": self.ridge, "errors": self.errors, "rows_sum_to_one": True})
+        atomic_write_json(
+            d / REGRESSOR_INFO,
+            {
+                "shape": list(self.weights.shape),
+                "rows": self.rows,
+                "ridge": self.ridge,
+                "errors": self.errors,
+                "rows_sum_to_one": True,
+            },
+        )
 
     @classmethod
     def load(cls, cache_dir: str | os.PathLike) -> JointRegressor:

@@ -47,7 +47,9 @@ def linear_baseline(start_joints: Tensor, end_joints: Tensor, num_frames: int) -
         ``(B, T, 22, 3)``, frame 0 = start and frame T−1 = end exactly.
     """
     if start_joints.shape != end_joints.shape or start_joints.dim() != 3:
-        raise ValueError(f"start_joints {tuple(start_joints.shape)} and end_joints {tuple(end_joints.shape)} must both be (B, J, 3)")
+        raise ValueError(
+            f"start_joints {tuple(start_joints.shape)} and end_joints {tuple(end_joints.shape)} must both be (B, J, 3)"
+        )
     return linear_interpolation(start_joints, end_joints, num_frames)
 
 

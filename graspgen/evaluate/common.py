@@ -46,7 +46,9 @@ class EvaluationSettings:
     def __post_init__(self) -> None:
         self.vae_train_splits = tuple(self.vae_train_splits)
         if not self.vae_train_splits:
-            raise EvaluationError("vae_train_splits must name at least one split (the VAE's training split, e.g. train)")
+            raise EvaluationError(
+                "vae_train_splits must name at least one split (the VAE's training split, e.g. train)"
+            )
         if self.num_samples < 1:
             raise EvaluationError(f"num_samples must be >= 1, got {self.num_samples}")
         if self.batch_size < 1:
@@ -86,7 +88,6 @@ def load_stage(stage_cls: type, path: str | os.PathLike, flag: str, device: str 
     except StageCheckpointError as e:
         raise EvaluationError(f"{flag} {p}: not a loadable {stage_cls.__name__} checkpoint ({e})") from e
     return module.to(device).eval()
-
 
 
 # Building a MeshSDF for a ~50k-face mesh takes seconds; repeated evaluations in one process

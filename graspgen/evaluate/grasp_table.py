@@ -26,7 +26,13 @@ __all__ = ["evaluate_grasp_pose"]
 def _grasp_metrics(threshold: float) -> dict:
     from graspgen.metrics import APD, ContactRatio, PenetrationDepth
 
-    return {"apd": APD(), "contact": ContactRatio(threshold=threshold), "penetration": PenetrationDepth(), "conditions": 0, "samples": 0}
+    return {
+        "apd": APD(),
+        "contact": ContactRatio(threshold=threshold),
+        "penetration": PenetrationDepth(),
+        "conditions": 0,
+        "samples": 0,
+    }
 
 
 def _grasp_row(method: str, obj: str, m: dict, with_apd: bool) -> dict:
@@ -44,8 +50,9 @@ def _grasp_row(method: str, obj: str, m: dict, with_apd: bool) -> dict:
     }
 
 
-
-def _batches_by_object(rows: Sequence[int], object_ids: np.ndarray, batch_size: int) -> Iterator[tuple[int, np.ndarray]]:
+def _batches_by_object(
+    rows: Sequence[int], object_ids: np.ndarray, batch_size: int
+) -> Iterator[tuple[int, np.ndarray]]:
     """Consecutive runs of ``rows`` (sorted by object) of one object each, at most ``batch_size``
     long: ``(object id, rows (n,) int64)`` — one object per batch, so one SDF per batch."""
     start = 0
@@ -84,7 +91,9 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
         raise EvaluationError(f"{pose_dir / 'grasps.json'}: no grasps in the test split")
     object_ids = np.asarray(cache.object_id)
     rows = sorted(rows, key=lambda r: (int(object_ids[r]), r))  # one object per batch: one SDF
-    dataset = GraspPoseDataset(pose_dir, np.asarray(rows, np.int64), train=False, frame=getattr(vae, "grasp_frame", "object"))
+    dataset = GraspPoseDataset(
+        pose_dir, np.asarray(rows, np.int64), train=False, frame=getattr(vae, "grasp_frame", "object")
+    )
     hand = load_marker_set(cache.manifest["marker_set"]).right_hand
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
@@ -128,5 +137,9 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
                 metrics[("GraspPoseVAE", obj)]["apd"].update(samples)
         bar.update(b)
     bar.close()
-    table = [_grasp_row(m, o, metrics[(m, o)], with_apd=(m == "GraspPoseVAE" and k >= 2)) for m in methods for o in (*names, "overall")]
+    table = [
+        _grasp_row(m, o, metrics[(m, o)], with_apd=(m == "GraspPoseVAE" and k >= 2))
+        for m in methods
+        for o in (*names, "overall")
+    ]
     return {"num_samples": k, "hand_points": f"right-hand markers ({len(hand)})", "objects": names, "rows": table}

@@ -22,7 +22,6 @@ All numbers come from :mod:`graspgen.metrics` (sum-reduced torchmetrics, so batc
 change them). Results are deterministic for a seed.
 """
 
-
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
@@ -95,7 +94,9 @@ def run_evaluation(inputs: EvaluationInputs) -> dict:
 
     s = inputs.settings
     if not (inputs.pose_ckpt or inputs.infill_ckpt):
-        raise EvaluationError("nothing to evaluate: give --pose-ckpt (grasp-pose table) and/or --infill-ckpt (motion table)")
+        raise EvaluationError(
+            "nothing to evaluate: give --pose-ckpt (grasp-pose table) and/or --infill-ckpt (motion table)"
+        )
     root = Path(inputs.data)
     if not root.is_dir():
         raise FileNotFoundError(f"--data {root}: no such folder")
@@ -112,7 +113,9 @@ def run_evaluation(inputs: EvaluationInputs) -> dict:
     torch.manual_seed(s.seed)
     np.random.seed(s.seed)
     pose = load_stage(GraspPoseVAE, inputs.pose_ckpt, "--pose-ckpt", s.device) if inputs.pose_ckpt else None
-    infill = load_stage(TemporalInfilling, inputs.infill_ckpt, "--infill-ckpt", s.device) if inputs.infill_ckpt else None
+    infill = (
+        load_stage(TemporalInfilling, inputs.infill_ckpt, "--infill-ckpt", s.device) if inputs.infill_ckpt else None
+    )
     liftup = load_stage(LiftUp, inputs.liftup_ckpt, "--liftup-ckpt", s.device) if inputs.liftup_ckpt else None
 
     skipped: dict[str, str] = {}

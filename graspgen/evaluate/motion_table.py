@@ -41,14 +41,30 @@ class _MotionSetup:
 
 
 # The metric families a row can have (``_MotionRow(columns=...)``).
-ALL_MOTION_COLUMNS = ("ade_markers", "ade_joints", "skating_heels", "skating_foot_joints", "pskl", "foot_height", "body_penetration", "bones")
+ALL_MOTION_COLUMNS = (
+    "ade_markers",
+    "ade_joints",
+    "skating_heels",
+    "skating_foot_joints",
+    "pskl",
+    "foot_height",
+    "body_penetration",
+    "bones",
+)
 SINGLE_OUTPUT = "single deterministic output"
 
 
 class _MotionRow:
     """Accumulates one motion-table row over batches of clips."""
 
-    def __init__(self, method: str, setup: _MotionSetup, columns: tuple[str, ...], num_samples: int = 1, protocol: str | None = SINGLE_OUTPUT) -> None:
+    def __init__(
+        self,
+        method: str,
+        setup: _MotionSetup,
+        columns: tuple[str, ...],
+        num_samples: int = 1,
+        protocol: str | None = SINGLE_OUTPUT,
+    ) -> None:
         from graspgen.metrics import (
             PSKL,
             BodyObjectPenetration,
@@ -58,7 +74,13 @@ class _MotionRow:
             MinADE,
         )
 
-        self.method, self.columns, self.num_samples, self.setup, self.protocol = method, columns, num_samples, setup, protocol
+        self.method, self.columns, self.num_samples, self.setup, self.protocol = (
+            method,
+            columns,
+            num_samples,
+            setup,
+            protocol,
+        )
         self.clips = 0
         self.has_markers = False
         self.ade_markers, self.ade_joints = MinADE(), MinADE()
@@ -247,7 +269,11 @@ def _clip_object_sdfs(motion_dir: Path, pose_dir: Path | None, device: str):
 
     def get(name: str) -> tuple:
         if name not in table:
-            sdf = _mesh_sdf(pose_dir, records[name], device) if name in records else _mesh_sdf(motion_dir, {"name": name}, device)
+            sdf = (
+                _mesh_sdf(pose_dir, records[name], device)
+                if name in records
+                else _mesh_sdf(motion_dir, {"name": name}, device)
+            )
             corners = sdf.corners.reshape(-1, 3).float().cpu()
             table[name] = (sdf, corners.amin(0), corners.amax(0))
         return table[name]
@@ -310,7 +336,9 @@ def evaluate_motion(
     num_frames, fps = dataset.clip_length, cache.fps
     marker_set = load_marker_set(cache.manifest["marker_set"])
     body = torch.nonzero(non_hand_markers(cache.manifest["marker_set"])).flatten()
-    setup = _MotionSetup(num_frames, fps, marker_set.heels, marker_set.feet, "markers" if liftup is not None else "joints")
+    setup = _MotionSetup(
+        num_frames, fps, marker_set.heels, marker_set.feet, "markers" if liftup is not None else "joints"
+    )
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
     object_sdf = _clip_object_sdfs(motion_dir, pose_dir if (pose_dir / "manifest.json").is_file() else None, device)
@@ -323,8 +351,15 @@ def evaluate_motion(
         "linear": _MotionRow(f"linear interpolation{lift}", setup, marker_cols + joint_cols),
     }
     if liftup is not None:
-        rows["lift_gt"] = _MotionRow("LiftUp of ground-truth joints", setup, ("ade_markers", "skating_heels", "foot_height", "body_penetration"))
-    rows["gt"] = _MotionRow("ground truth", setup, ("skating_heels", "skating_foot_joints", "foot_height", "body_penetration", "bones"), protocol=None)
+        rows["lift_gt"] = _MotionRow(
+            "LiftUp of ground-truth joints", setup, ("ade_markers", "skating_heels", "foot_height", "body_penetration")
+        )
+    rows["gt"] = _MotionRow(
+        "ground truth",
+        setup,
+        ("skating_heels", "skating_foot_joints", "foot_height", "body_penetration", "bones"),
+        protocol=None,
+    )
     pipeline = pose is not None and regressor is not None
     clip_records = _test_clip_records(cache, dataset.index[:count], num_frames)
     kept, excluded = list(range(count)), []
@@ -334,15 +369,29 @@ def evaluate_motion(
         from graspgen.pipeline.pipeline import GraspPipeline
 
         if not (pose_dir / "manifest.json").is_file():
-            raise EvaluationError(f"{pose_dir}: no grasp_pose cache to check the pipeline rows' clips against the VAE's training split")
-        kept, excluded = split_pipeline_clips(clip_records, GraspPoseCache.open(pose_dir).grasps, settings.vae_train_splits)
+            raise EvaluationError(
+                f"{pose_dir}: no grasp_pose cache to check the pipeline rows' clips against the VAE's training split"
+            )
+        kept, excluded = split_pipeline_clips(
+            clip_records, GraspPoseCache.open(pose_dir).grasps, settings.vae_train_splits
+        )
         reference = BodyReference.from_motion_cache(motion_dir, grasp_motion_dir=motion_dir, grasp_pose_dir=pose_dir)
-        chain = GraspPipeline(pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device), reference=reference).eval()
+        chain = GraspPipeline(
+            pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device), reference=reference
+        ).eval()
         normals_table = torch.from_numpy(_object_normals(motion_dir, dm.object_names, dataset.object_points))
         protocol = f"min over K={k} samples"
         suffix = f" [best of K={k}: min-ADE; other columns over all K]"
-        rows["pipeline"] = _MotionRow(f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}", setup, marker_cols + joint_cols, k, protocol)
-        rows["pipeline_linear"] = _MotionRow(f"linear interpolation to the sampled grasps{lift}{suffix}", setup, marker_cols + joint_cols, k, protocol)
+        rows["pipeline"] = _MotionRow(
+            f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}",
+            setup,
+            marker_cols + joint_cols,
+            k,
+            protocol,
+        )
+        rows["pipeline_linear"] = _MotionRow(
+            f"linear interpolation to the sampled grasps{lift}{suffix}", setup, marker_cols + joint_cols, k, protocol
+        )
 
     def load(idx: list[int]):
         """The batch of test clips ``idx`` and its ``body_distance``."""
@@ -361,11 +410,23 @@ def evaluate_motion(
         gt_joints, gt_markers = batch["joints"], batch["markers"]  # (B, T, 22, 3), (B, T, 143, 3)
         s, e = batch["start_joints"].to(device), batch["end_joints"].to(device)
         model_joints = infill.infill(s, e)
-        rows["model"].update(MotionCandidate(model_joints[:, None], _unsqueeze(lifted(liftup, model_joints))), gt_joints, gt_markers, dist)
+        rows["model"].update(
+            MotionCandidate(model_joints[:, None], _unsqueeze(lifted(liftup, model_joints))),
+            gt_joints,
+            gt_markers,
+            dist,
+        )
         linear = linear_baseline(s, e, num_frames)
-        rows["linear"].update(MotionCandidate(linear[:, None], _unsqueeze(lifted(liftup, linear))), gt_joints, gt_markers, dist)
+        rows["linear"].update(
+            MotionCandidate(linear[:, None], _unsqueeze(lifted(liftup, linear))), gt_joints, gt_markers, dist
+        )
         if liftup is not None:
-            rows["lift_gt"].update(MotionCandidate(gt_joints[:, None], _unsqueeze(lifted(liftup, gt_joints.to(device)))), gt_joints, gt_markers, dist)
+            rows["lift_gt"].update(
+                MotionCandidate(gt_joints[:, None], _unsqueeze(lifted(liftup, gt_joints.to(device)))),
+                gt_joints,
+                gt_markers,
+                dist,
+            )
         rows["gt"].update(ground_truth(gt_joints, gt_markers), gt_joints, gt_markers, dist)
         bar.update(len(idx))
     plausibility: list[dict] = []
@@ -378,7 +439,13 @@ def evaluate_motion(
         rot = torch.from_numpy(np.array(cache.object_rotation[last]))  # (B, 3, 3) mesh → world
         normals = normals_table[batch["object_id"]] @ rot.transpose(1, 2) @ canon.rotation.transpose(1, 2)
         motions = [
-            chain.generate((batch["object_points"][i], normals[i]), batch["start_joints"][i], num_samples=k, generator=generator, warn=False)
+            chain.generate(
+                (batch["object_points"][i], normals[i]),
+                batch["start_joints"][i],
+                num_samples=k,
+                generator=generator,
+                warn=False,
+            )
             for i in range(len(idx))
         ]
         plausibility += [r for m in motions for r in m.metadata["plausibility"]]
@@ -397,10 +464,22 @@ def evaluate_motion(
         "fps": fps,
         "num_samples": k if pipeline else 1,
         "end_pose": "ground-truth start and end joints of each test clip"
-        + ("; pipeline rows: sampled grasp poses (placed facing the start, best of 4 by physical score) → regressor" if pipeline else ""),
-        "foot_points": "foot markers (heels, toes, MT1/5)" if setup.foot_source == "markers" else "foot joints (7, 8, 10, 11)",
-        "body_points": f"non-hand markers ({len(body)})" + ("" if liftup is not None else "; ground truth only (no LiftUp)"),
-        "thresholds": {"floating_m": MF.FLOATING_HEIGHT, "sinking_m": MF.SINKING_HEIGHT, "inside_margin_m": MF.INSIDE_MARGIN, "short_bone_m": MF.SHORT_BONE},
+        + (
+            "; pipeline rows: sampled grasp poses (placed facing the start, best of 4 by physical score) → regressor"
+            if pipeline
+            else ""
+        ),
+        "foot_points": "foot markers (heels, toes, MT1/5)"
+        if setup.foot_source == "markers"
+        else "foot joints (7, 8, 10, 11)",
+        "body_points": f"non-hand markers ({len(body)})"
+        + ("" if liftup is not None else "; ground truth only (no LiftUp)"),
+        "thresholds": {
+            "floating_m": MF.FLOATING_HEIGHT,
+            "sinking_m": MF.SINKING_HEIGHT,
+            "inside_margin_m": MF.INSIDE_MARGIN,
+            "short_bone_m": MF.SHORT_BONE,
+        },
         "pipeline_clips": {
             "used": len(kept),
             "test_clips": count,
@@ -422,7 +501,15 @@ def summarise_plausibility(reports: list[dict]) -> dict:
     if not reports:
         return {}
     n = len(reports)
-    numeric = ("bone_length_error", "shoulder_width_error", "foot_height_start", "foot_height_end", "peak_pelvis_speed", "final_hand_distance", "body_markers_inside")
+    numeric = (
+        "bone_length_error",
+        "shoulder_width_error",
+        "foot_height_start",
+        "foot_height_end",
+        "peak_pelvis_speed",
+        "final_hand_distance",
+        "body_markers_inside",
+    )
     out = {"samples": n, **{f"mean_{key}": sum(r[key] for r in reports) / n for key in numeric}}
     out["fail_any"] = sum(bool(r["failed"]) for r in reports) / n
     names = sorted({f for r in reports for f in r["failed"]})

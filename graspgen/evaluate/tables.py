@@ -127,7 +127,9 @@ def render_markdown(results: dict) -> str:
             out += [
                 "",
                 f"pipeline rows: {pc['used']} of {pc['test_clips']} test clips; {pc['excluded']} excluded because their end grasp "
-                f"is in the VAE training split ({splits})" + (f": {', '.join(pc['excluded_clips'])}" if pc["excluded_clips"] else "") + ".",
+                f"is in the VAE training split ({splits})"
+                + (f": {', '.join(pc['excluded_clips'])}" if pc["excluded_clips"] else "")
+                + ".",
             ]
     plaus = (motion or {}).get("plausibility")
     if plaus:

@@ -46,7 +46,9 @@ def write_mesh(path: str | os.PathLike, vertices, faces) -> Path:
     return _atomic_bytes(path, mesh.export(file_type=path.suffix.lstrip(".").lower()))
 
 
-def write_frame_meshes(folder: str | os.PathLike, vertices, faces, object_vertices=None, object_faces=None, frames=None) -> list[Path]:
+def write_frame_meshes(
+    folder: str | os.PathLike, vertices, faces, object_vertices=None, object_faces=None, frames=None
+) -> list[Path]:
     """``<folder>/frame_<t>.ply`` for the body of each frame, and ``<folder>/object.ply`` (the
     object is static in the world frame) when an object mesh is given.
 
@@ -70,7 +72,9 @@ def write_frame_meshes(folder: str | os.PathLike, vertices, faces, object_vertic
 _Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
-def write_scene_glb(path: str | os.PathLike, body_vertices, body_faces, object_vertices=None, object_faces=None, y_up: bool = True) -> Path:
+def write_scene_glb(
+    path: str | os.PathLike, body_vertices, body_faces, object_vertices=None, object_faces=None, y_up: bool = True
+) -> Path:
     """A ``.glb`` scene with the body (grey) and, when given, the object (orange).
 
     Args:

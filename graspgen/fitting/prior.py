@@ -46,7 +46,9 @@ class GaussianPosePrior:
         self.precision_factor = torch.as_tensor(np.asarray(precision_factor), dtype=torch.float32)
         d = self.mean.shape[0]
         if d != BODY_POSE_DIM or self.precision_factor.shape != (d, d):
-            raise ValueError(f"GaussianPosePrior: mean must be ({BODY_POSE_DIM},) and precision_factor ({BODY_POSE_DIM}, {BODY_POSE_DIM}), got {tuple(self.mean.shape)} and {tuple(self.precision_factor.shape)}")
+            raise ValueError(
+                f"GaussianPosePrior: mean must be ({BODY_POSE_DIM},) and precision_factor ({BODY_POSE_DIM}, {BODY_POSE_DIM}), got {tuple(self.mean.shape)} and {tuple(self.precision_factor.shape)}"
+            )
         self.source = source
 
     @classmethod
@@ -62,7 +64,9 @@ class GaussianPosePrior:
         """
         x = np.asarray(body_poses, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != BODY_POSE_DIM or len(x) < 2:
-            raise ValueError(f"GaussianPosePrior.fit: body_poses must be (N, {BODY_POSE_DIM}) with N >= 2, got {x.shape}")
+            raise ValueError(
+                f"GaussianPosePrior.fit: body_poses must be (N, {BODY_POSE_DIM}) with N >= 2, got {x.shape}"
+            )
         if not np.isfinite(x).all():
             raise ValueError("GaussianPosePrior.fit: body_poses contain NaN or inf")
         mean = x.mean(0)
@@ -93,7 +97,12 @@ class GaussianPosePrior:
         return 0.5 * (z * z).mean(-1)
 
     def save(self, path: str | os.PathLike) -> Path:
-        arrays = {"mean": self.mean.numpy(), "precision_factor": self.precision_factor.numpy(), "source": np.asarray(self.source), "format": np.asarray(POSE_PRIOR_FORMAT)}
+        arrays = {
+            "mean": self.mean.numpy(),
+            "precision_factor": self.precision_factor.numpy(),
+            "source": np.asarray(self.source),
+            "format": np.asarray(POSE_PRIOR_FORMAT),
+        }
         return atomic_write_npz(path, arrays, compressed=False, what="pose prior file")
 
     @classmethod

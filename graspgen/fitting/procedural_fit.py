@@ -77,7 +77,15 @@ class ProceduralFit:
         ts = np.arange(self.num_frames) if frames is None else np.atleast_1d(np.arange(self.num_frames)[frames])
         idx = torch.as_tensor(ts, dtype=torch.long)
         with torch.no_grad():
-            out = [body.forward_angles(self.angles[kk, idx], self.transl[kk, idx], self.betas[kk].expand(len(idx), -1), return_vertices=True).vertices for kk in ks]
+            out = [
+                body.forward_angles(
+                    self.angles[kk, idx],
+                    self.transl[kk, idx],
+                    self.betas[kk].expand(len(idx), -1),
+                    return_vertices=True,
+                ).vertices
+                for kk in ks
+            ]
         v = torch.stack(out)
         return v[0] if k is not None else v
 
@@ -159,12 +167,21 @@ def fit_procedural(
                 u = u_start.clone().requires_grad_(True)
                 transl = transl0.clone().requires_grad_(True)
                 betas = torch.zeros(4, requires_grad=True)
-                e = _lbfgs([root, transl, u], _energy_fn(body, target, root, u, transl, betas, feet, smoothness, range_prior, betas_weight, floor), iterations // 4, 50)
+                e = _lbfgs(
+                    [root, transl, u],
+                    _energy_fn(
+                        body, target, root, u, transl, betas, feet, smoothness, range_prior, betas_weight, floor
+                    ),
+                    iterations // 4,
+                    50,
+                )
                 if best is None or e < best[0]:
                     best = (e, root, u, transl, betas)
             _, root, u, transl, betas = best
 
-            energy = _energy_fn(body, target, root, u, transl, betas, feet, smoothness, range_prior, betas_weight, floor)
+            energy = _energy_fn(
+                body, target, root, u, transl, betas, feet, smoothness, range_prior, betas_weight, floor
+            )
             _lbfgs([root, transl, u, betas], energy, iterations, 100)
             with torch.no_grad():
                 a = _angles(body, root, u)
@@ -172,10 +189,28 @@ def fit_procedural(
                 a[:, 0] = matrix_to_euler(euler_to_matrix(a[:, 0]))
                 out = body.forward_angles(a, transl, betas.expand(t, -1))
                 err = (out.markers - target).norm(dim=-1)
-            results.append({"angles": a, "transl": transl.detach(), "betas": betas.detach(), "markers": out.markers, "joints": out.joints, "mean": err.mean(-1), "max": err.amax(-1)})
-            info["samples"].append({"seconds": time.perf_counter() - t0, "mean_marker_error_m": float(err.mean()), "max_marker_error_m": float(err.max())})
+            results.append(
+                {
+                    "angles": a,
+                    "transl": transl.detach(),
+                    "betas": betas.detach(),
+                    "markers": out.markers,
+                    "joints": out.joints,
+                    "mean": err.mean(-1),
+                    "max": err.amax(-1),
+                }
+            )
+            info["samples"].append(
+                {
+                    "seconds": time.perf_counter() - t0,
+                    "mean_marker_error_m": float(err.mean()),
+                    "max_marker_error_m": float(err.max()),
+                }
+            )
             if verbose:
-                print(f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, max {float(err.max()) * 100:.2f} cm")
+                print(
+                    f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, max {float(err.max()) * 100:.2f} cm"
+                )
         info["seconds"] = time.perf_counter() - start_time
     finally:
         torch.set_num_threads(saved)

@@ -92,16 +92,22 @@ def check_markers(markers, name: str = "markers") -> tuple[Tensor, bool]:
     Raises:
         MarkerInputError: wrong shape, fewer than 1 frame, NaN or inf (names ``name``).
     """
-    x = torch.as_tensor(np.asarray(markers.detach().cpu() if isinstance(markers, Tensor) else markers), dtype=torch.float32)
+    x = torch.as_tensor(
+        np.asarray(markers.detach().cpu() if isinstance(markers, Tensor) else markers), dtype=torch.float32
+    )
     shape = tuple(x.shape)
     if x.dim() == 3:
         batched, x = False, x[None]
     elif x.dim() == 4:
         batched = True
     else:
-        raise MarkerInputError(f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3), got {tuple(x.shape)}")
+        raise MarkerInputError(
+            f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3), got {tuple(x.shape)}"
+        )
     if x.shape[-2:] != (NUM_MARKERS, 3) or x.shape[0] < 1 or x.shape[1] < 1:
-        raise MarkerInputError(f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3) (the f15_p22 marker set), got {shape}")
+        raise MarkerInputError(
+            f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3) (the f15_p22 marker set), got {shape}"
+        )
     if not torch.isfinite(x).all():
         bad = (~torch.isfinite(x)).any(-1).nonzero()[0].tolist()
         if not batched:
@@ -190,7 +196,14 @@ class BodyFit:
                 p = self.params(kk)
                 ts = list(range(self.num_frames))
                 if frames is not None:
-                    ts = [ts[i] for i in (frames if isinstance(frames, (list, tuple)) else np.atleast_1d(np.arange(self.num_frames)[frames]))]
+                    ts = [
+                        ts[i]
+                        for i in (
+                            frames
+                            if isinstance(frames, (list, tuple))
+                            else np.atleast_1d(np.arange(self.num_frames)[frames])
+                        )
+                    ]
                 parts = []
                 for s in range(0, len(ts), chunk):
                     idx = torch.tensor(ts[s : s + chunk])
@@ -287,7 +300,9 @@ class _Problem:
             hands = torch.cat([p["left_hand_pose"], p["right_hand_pose"]], -1)
             parts["hand_pose_velocity"] = w.hand_pose_velocity * (hands[1:] - hands[:-1]).square().sum(-1).mean()
         if t > 2:
-            parts["joint_acceleration"] = w.joint_acceleration * (j[2:] - 2 * j[1:-1] + j[:-2]).square().sum((-1, -2)).mean()
+            parts["joint_acceleration"] = (
+                w.joint_acceleration * (j[2:] - 2 * j[1:-1] + j[:-2]).square().sum((-1, -2)).mean()
+            )
         hands = torch.cat([p["left_hand_pose"], p["right_hand_pose"]], -1)
         parts["body_prior"] = w.body_prior * self.prior(p["body_pose"]).mean() * 63
         parts["hand_prior"] = w.hand_prior * (hands.square().sum(-1) + p["jaw_pose"].square().sum(-1)).mean()
@@ -320,7 +335,15 @@ def _rigid_start(model, target: Tensor, betas: Tensor) -> dict[str, Tensor]:
         j0 = rest.joints[:, 0]
         transl = tr - j0 + (r @ j0[..., None])[..., 0]
         orient = matrix_to_axis_angle(r)
-    return {"global_orient": orient, "body_pose": z(63), "left_hand_pose": z(45), "right_hand_pose": z(45), "jaw_pose": z(3), "transl": transl, "betas": betas.clone()}
+    return {
+        "global_orient": orient,
+        "body_pose": z(63),
+        "left_hand_pose": z(45),
+        "right_hand_pose": z(45),
+        "jaw_pose": z(3),
+        "transl": transl,
+        "betas": betas.clone(),
+    }
 
 
 def _marker_stats(model, p: dict[str, Tensor], target: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -403,11 +426,15 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
         prior = GaussianPosePrior.load(prior)
     contacts = None
     if contact is not None:
-        c = torch.as_tensor(np.asarray(contact.detach().cpu() if isinstance(contact, Tensor) else contact), dtype=torch.float32)
+        c = torch.as_tensor(
+            np.asarray(contact.detach().cpu() if isinstance(contact, Tensor) else contact), dtype=torch.float32
+        )
         if c.shape == (NUM_MARKERS,):
             c = c.expand(k_total, -1)
         if c.shape != (k_total, NUM_MARKERS):
-            raise ValueError(f"contact: expected marker contact probabilities of shape ({NUM_MARKERS},) or ({k_total}, {NUM_MARKERS}), got {tuple(c.shape)}")
+            raise ValueError(
+                f"contact: expected marker contact probabilities of shape ({NUM_MARKERS},) or ({k_total}, {NUM_MARKERS}), got {tuple(c.shape)}"
+            )
         if not torch.isfinite(c).all():
             raise ValueError("contact: contains NaN or inf")
         contacts = c
@@ -421,7 +448,12 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
         body = SMPLXBody(model_dir, gender=gender, use_pca=False, flat_hand_mean=True)
     extra = None
     if object_sdf is not None and hand_vertex_count > 0:
-        extra = np.concatenate([_hand_vertex_ids(body, _LEFT_HAND_JOINTS, hand_vertex_count), _hand_vertex_ids(body, _RIGHT_HAND_JOINTS, hand_vertex_count)])
+        extra = np.concatenate(
+            [
+                _hand_vertex_ids(body, _LEFT_HAND_JOINTS, hand_vertex_count),
+                _hand_vertex_ids(body, _RIGHT_HAND_JOINTS, hand_vertex_count),
+            ]
+        )
     model = MarkerSMPLX.from_body(body, vertex_ids=extra)
     model.num_extra_vertices = 0 if extra is None else len(extra)
     for b in model.buffers():
@@ -429,12 +461,28 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
     build_s = time.perf_counter() - start_time
 
     results: list[dict[str, Tensor]] = []
-    info: dict = {"prior": prior.source, "weights": asdict(weights), "schedule": asdict(schedule), "model_build_s": build_s, "samples": []}
+    info: dict = {
+        "prior": prior.source,
+        "weights": asdict(weights),
+        "schedule": asdict(schedule),
+        "model_build_s": build_s,
+        "samples": [],
+    }
     previous: dict[str, Tensor] | None = None
     for k in range(k_total):
         t0 = time.perf_counter()
         target = target_all[k]
-        problem = _Problem(model, target, weights, prior, None if contacts is None else contacts[k], object_sdf, grasp_frames, contact_threshold, hand_vertex_count)
+        problem = _Problem(
+            model,
+            target,
+            weights,
+            prior,
+            None if contacts is None else contacts[k],
+            object_sdf,
+            grasp_frames,
+            contact_threshold,
+            hand_vertex_count,
+        )
         betas0 = torch.zeros(body.num_betas)
         start = _rigid_start(model, target, betas0)
         warm = False
@@ -448,7 +496,12 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
         if not warm:
             # Stage 2: body (global orientation, translation, body pose, betas), hands flat.
             body_params = [p["global_orient"], p["transl"], p["body_pose"], p["betas"]]
-            _lbfgs(body_params, lambda problem=problem, p=p: problem.energy(p, grasp=False), schedule.body_iterations, schedule.history_size)
+            _lbfgs(
+                body_params,
+                lambda problem=problem, p=p: problem.energy(p, grasp=False),
+                schedule.body_iterations,
+                schedule.history_size,
+            )
         # Stage 3: everything, every term.
         iters = schedule.warm_iterations if warm else schedule.full_iterations
         _lbfgs(list(p.values()), lambda problem=problem, p=p: problem.energy(p), iters, schedule.history_size)
@@ -461,9 +514,19 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
         m, j, mean_err, max_err = _marker_stats(model, p, target)
         p["_markers"], p["_joints"], p["_mean"], p["_max"] = m, j, mean_err, max_err
         elapsed = time.perf_counter() - t0
-        info["samples"].append({"seconds": elapsed, "warm_start": warm, "terms": terms, "mean_marker_error_m": float(mean_err.mean()), "max_marker_error_m": float(max_err.max())})
+        info["samples"].append(
+            {
+                "seconds": elapsed,
+                "warm_start": warm,
+                "terms": terms,
+                "mean_marker_error_m": float(mean_err.mean()),
+                "max_marker_error_m": float(max_err.max()),
+            }
+        )
         if verbose:
-            print(f"sample {k}: {elapsed:.1f} s, mean marker error {float(mean_err.mean()) * 100:.2f} cm, max {float(max_err.max()) * 100:.2f} cm{' (warm start)' if warm else ''}")
+            print(
+                f"sample {k}: {elapsed:.1f} s, mean marker error {float(mean_err.mean()) * 100:.2f} cm, max {float(max_err.max()) * 100:.2f} cm{' (warm start)' if warm else ''}"
+            )
     info["seconds"] = time.perf_counter() - start_time
 
     def stack(name: str) -> Tensor:

@@ -48,7 +48,9 @@ def _mesh_arrays(mesh, faces=None) -> tuple[np.ndarray, np.ndarray]:
         elif isinstance(mesh, (tuple, list)) and len(mesh) == 2:
             v, f = mesh
         else:
-            raise TypeError(f"GridSDF.from_mesh: expected a trimesh.Trimesh or a (vertices (V, 3), faces (F, 3)) pair, got {type(mesh).__name__}")
+            raise TypeError(
+                f"GridSDF.from_mesh: expected a trimesh.Trimesh or a (vertices (V, 3), faces (F, 3)) pair, got {type(mesh).__name__}"
+            )
     else:
         v, f = mesh, faces
     v = np.asarray(v.detach().cpu() if isinstance(v, Tensor) else v, dtype=np.float64)
@@ -56,7 +58,9 @@ def _mesh_arrays(mesh, faces=None) -> tuple[np.ndarray, np.ndarray]:
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
         raise ValueError(f"GridSDF.from_mesh: vertices must have shape (V, 3) with V > 0, got {v.shape}")
     if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or f.dtype.kind not in "iu":
-        raise ValueError(f"GridSDF.from_mesh: faces must be integer indices of shape (F, 3) with F > 0, got {f.shape} {f.dtype}")
+        raise ValueError(
+            f"GridSDF.from_mesh: faces must be integer indices of shape (F, 3) with F > 0, got {f.shape} {f.dtype}"
+        )
     if not np.isfinite(v).all():
         raise ValueError("GridSDF.from_mesh: vertices contain NaN or inf")
     return v, f.astype(np.int64)
@@ -105,10 +109,16 @@ class GridSDF(nn.Module):
 
     def __init__(self, values, origin, spacing: float) -> None:
         super().__init__()
-        values = torch.as_tensor(np.asarray(values.detach().cpu() if isinstance(values, Tensor) else values), dtype=torch.float32)
-        origin = torch.as_tensor(np.asarray(origin.detach().cpu() if isinstance(origin, Tensor) else origin), dtype=torch.float32)
+        values = torch.as_tensor(
+            np.asarray(values.detach().cpu() if isinstance(values, Tensor) else values), dtype=torch.float32
+        )
+        origin = torch.as_tensor(
+            np.asarray(origin.detach().cpu() if isinstance(origin, Tensor) else origin), dtype=torch.float32
+        )
         if values.dim() != 3 or min(values.shape) < 2:
-            raise ValueError(f"GridSDF: values must have shape (X, Y, Z) with every size >= 2, got {tuple(values.shape)}")
+            raise ValueError(
+                f"GridSDF: values must have shape (X, Y, Z) with every size >= 2, got {tuple(values.shape)}"
+            )
         if origin.shape != (3,):
             raise ValueError(f"GridSDF: origin must have shape (3,), got {tuple(origin.shape)}")
         if not (spacing > 0 and math.isfinite(spacing)):
@@ -176,7 +186,10 @@ class GridSDF(nn.Module):
             new = spacing * (np.prod(dims) / max_nodes) ** (1 / 3) * 1.01
             while int(np.prod(dims_for(new))) > max_nodes:
                 new *= 1.05
-            warnings.warn(f"GridSDF.from_mesh: a {spacing * 1000:.2f} mm grid would have {int(np.prod(dims))} nodes (> max_nodes={max_nodes}); using {new * 1000:.2f} mm", stacklevel=2)
+            warnings.warn(
+                f"GridSDF.from_mesh: a {spacing * 1000:.2f} mm grid would have {int(np.prod(dims))} nodes (> max_nodes={max_nodes}); using {new * 1000:.2f} mm",
+                stacklevel=2,
+            )
             spacing, coarse_spacing = new, new * _COARSE_FACTOR
             dims = dims_for(spacing)
         cdims = (dims - 1) // _COARSE_FACTOR + 1
@@ -219,7 +232,9 @@ class GridSDF(nn.Module):
     @property
     def upper_corner(self) -> Tensor:
         """``(3,)`` position of the last node."""
-        return self.origin + self.spacing * torch.tensor([d - 1 for d in self.values.shape], dtype=self.origin.dtype, device=self.origin.device)
+        return self.origin + self.spacing * torch.tensor(
+            [d - 1 for d in self.values.shape], dtype=self.origin.dtype, device=self.origin.device
+        )
 
     def forward(self, points: Tensor) -> Tensor:
         """Signed distance, negative inside.

@@ -46,7 +46,9 @@ def fill_masked_frames(clips: Tensor, mask: Tensor) -> Tensor:
         ``(B, T, ...)``; visible frames unchanged.
     """
     if mask.shape != clips.shape[:2] or mask.dtype != torch.bool:
-        raise ValueError(f"mask must be a bool (B, T) = {tuple(clips.shape[:2])} tensor, got {mask.dtype} {tuple(mask.shape)}")
+        raise ValueError(
+            f"mask must be a bool (B, T) = {tuple(clips.shape[:2])} tensor, got {mask.dtype} {tuple(mask.shape)}"
+        )
     b, t = mask.shape
     frames = torch.arange(t, device=clips.device).expand(b, t)
     visible = ~mask

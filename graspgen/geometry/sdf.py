@@ -46,9 +46,7 @@ def _dot(a: Tensor, b: Tensor) -> Tensor:
     Written out with ``addcmul``: on CPU this is several times faster than ``linalg.vecdot`` or
     ``(a * b).sum(-1)``, whose reductions over a length-3 axis dominate the query time.
     """
-    return torch.addcmul(
-        torch.addcmul(a[..., 0] * b[..., 0], a[..., 1], b[..., 1]), a[..., 2], b[..., 2]
-    )
+    return torch.addcmul(torch.addcmul(a[..., 0] * b[..., 0], a[..., 1], b[..., 1]), a[..., 2], b[..., 2])
 
 
 def closest_point_on_triangles(p: Tensor, a: Tensor, b: Tensor, c: Tensor) -> tuple[Tensor, Tensor]:
@@ -127,9 +125,7 @@ def _pseudonormals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     for k in range(3):
         e1 = tri[:, (k + 1) % 3] - tri[:, k]
         e2 = tri[:, (k + 2) % 3] - tri[:, k]
-        cosang = (e1 * e2).sum(1) / np.maximum(
-            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300
-        )
+        cosang = (e1 * e2).sum(1) / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
         angle = np.arccos(np.clip(cosang, -1.0, 1.0))
         np.add.at(vertex_n, faces[:, k], face_n * angle[:, None])
 
@@ -158,9 +154,7 @@ def _ragged_pairs(counts: Tensor) -> tuple[Tensor, Tensor]:
     return row, local
 
 
-def _segment_argmin(
-    values: Tensor, row: Tensor, tri: Tensor, num_rows: int
-) -> tuple[Tensor, Tensor]:
+def _segment_argmin(values: Tensor, row: Tensor, tri: Tensor, num_rows: int) -> tuple[Tensor, Tensor]:
     """Per row, the minimum of ``values (K,)`` and the triangle id ``tri (K,)`` attaining it, ``(M,)`` each."""
     low = torch.full((num_rows,), math.inf, dtype=values.dtype, device=values.device)
     low = low.scatter_reduce(0, row, values, reduce="amin")
@@ -236,9 +230,7 @@ def _build_tree(corners: Tensor, leaf_size: int) -> tuple[Tensor, Tensor, Tensor
         axis = (hi - lo).argmax(-1)
         extent = (hi - lo).gather(1, axis[:, None])[:, 0]
         coord = c.gather(1, axis[node][:, None])[:, 0] - lo.gather(1, axis[:, None])[:, 0][node]
-        key = node.double() + coord / (
-            extent[node] * 1.001 + 1e-30
-        )  # node, then coordinate in [0, 1)
+        key = node.double() + coord / (extent[node] * 1.001 + 1e-30)  # node, then coordinate in [0, 1)
         order = order[torch.argsort(key)]
 
     face_cross = torch.linalg.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
@@ -249,25 +241,16 @@ def _build_tree(corners: Tensor, leaf_size: int) -> tuple[Tensor, Tensor, Tensor
         n_nodes = 2**level
         tri = corners[order]  # (F, 3, 3) in tree order
         counts = (starts[1:] - starts[:-1]).to(tri.dtype)
-        centre = (
-            torch.zeros(n_nodes, 3, dtype=tri.dtype).index_add_(0, node, centroid[order])
-            / counts[:, None]
-        )
+        centre = torch.zeros(n_nodes, 3, dtype=tri.dtype).index_add_(0, node, centroid[order]) / counts[:, None]
         normal = torch.zeros(n_nodes, 3, dtype=tri.dtype).index_add_(0, node, face_cross[order])
         norm = normal.norm(dim=-1, keepdim=True)
         fallback = torch.tensor([0.0, 0.0, 1.0], dtype=tri.dtype).expand_as(normal)
-        normal = torch.where(
-            norm > 1e-12 * counts[:, None].clamp_min(1), normal / norm.clamp_min(1e-300), fallback
-        )
+        normal = torch.where(norm > 1e-12 * counts[:, None].clamp_min(1), normal / norm.clamp_min(1e-300), fallback)
         offset = tri - centre[node][:, None]  # (F, 3, 3) vertices relative to their node's centre
         h = _dot(offset, normal[node][:, None])
         s = (_dot(offset, offset) - h * h).clamp_min(0).sqrt()
-        thickness = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(
-            0, node, h.abs().amax(-1), reduce="amax"
-        )
-        radius = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(
-            0, node, s.amax(-1), reduce="amax"
-        )
+        thickness = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, h.abs().amax(-1), reduce="amax")
+        radius = torch.zeros(n_nodes, dtype=tri.dtype).scatter_reduce(0, node, s.amax(-1), reduce="amax")
         all_bounds.append(torch.cat([centre, normal, radius[:, None], thickness[:, None]], dim=1))
         all_reps.append(order[(starts[:-1] + starts[1:]) // 2])
     return order, torch.cat(all_bounds), torch.cat(all_reps), depth
@@ -302,34 +285,22 @@ class MeshSDF(nn.Module):
         if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
             raise ValueError(f"MeshSDF: faces must have shape (F, 3) with F > 0, got {f.shape}")
         if f.min() < 0 or f.max() >= len(v):
-            raise ValueError(
-                f"MeshSDF: face indices must lie in [0, {len(v) - 1}], got [{f.min()}, {f.max()}]"
-            )
+            raise ValueError(f"MeshSDF: face indices must lie in [0, {len(v) - 1}], got [{f.min()}, {f.max()}]")
         if not np.isfinite(v).all():
             raise ValueError("MeshSDF: vertices contain NaN or inf")
         if leaf_size < 2 or chunk_size < 1:
-            raise ValueError(
-                f"MeshSDF: need leaf_size >= 2 and chunk_size >= 1, got {leaf_size}, {chunk_size}"
-            )
+            raise ValueError(f"MeshSDF: need leaf_size >= 2 and chunk_size >= 1, got {leaf_size}, {chunk_size}")
         self.chunk_size = int(chunk_size)
         corners = torch.from_numpy(v[f])
         order, bounds, representative, depth = _build_tree(corners, leaf_size)
         self.depth = depth
         self.register_buffer("corners", corners.float(), persistent=False)  # (F, 3, 3)
-        self.register_buffer(
-            "face_bounds", _face_pucks(corners).T.float().contiguous(), persistent=False
-        )  # (8, F)
-        self.register_buffer(
-            "normals", torch.from_numpy(_pseudonormals(v, f)).float(), persistent=False
-        )
+        self.register_buffer("face_bounds", _face_pucks(corners).T.float().contiguous(), persistent=False)  # (8, F)
+        self.register_buffer("normals", torch.from_numpy(_pseudonormals(v, f)).float(), persistent=False)
         self.register_buffer("order", order, persistent=False)  # (F,) triangles in tree order
-        self.register_buffer(
-            "node_bounds", bounds.T.float().contiguous(), persistent=False
-        )  # (8, 2^(D+1) − 1)
+        self.register_buffer("node_bounds", bounds.T.float().contiguous(), persistent=False)  # (8, 2^(D+1) − 1)
         self.register_buffer("node_representative", representative, persistent=False)
-        self.register_buffer(
-            "leaf_starts", _level_boundaries(len(f), depth), persistent=False
-        )  # (2^D + 1,)
+        self.register_buffer("leaf_starts", _level_boundaries(len(f), depth), persistent=False)  # (2^D + 1,)
 
     @classmethod
     def from_trimesh(cls, mesh, **kwargs) -> MeshSDF:
@@ -345,26 +316,15 @@ class MeshSDF(nn.Module):
         Returns:
             ``(...)`` signed distances in metres, same dtype; differentiable w.r.t. ``points``.
         """
-        if (
-            not torch.is_tensor(points)
-            or points.shape[-1:] != (3,)
-            or not points.is_floating_point()
-        ):
+        if not torch.is_tensor(points) or points.shape[-1:] != (3,) or not points.is_floating_point():
             shape = tuple(points.shape) if torch.is_tensor(points) else type(points).__name__
-            raise ValueError(
-                f"MeshSDF: points must be a floating tensor of shape (..., 3), got {shape}"
-            )
+            raise ValueError(f"MeshSDF: points must be a floating tensor of shape (..., 3), got {shape}")
         if points.device != self.corners.device:
-            raise ValueError(
-                f"MeshSDF: points are on {points.device} but the SDF is on {self.corners.device}"
-            )
+            raise ValueError(f"MeshSDF: points are on {points.device} but the SDF is on {self.corners.device}")
         shape = points.shape[:-1]
         q = points.reshape(-1, 3)
         with torch.no_grad():
-            parts = [
-                self._closest(q[i : i + self.chunk_size].detach())
-                for i in range(0, len(q), self.chunk_size)
-            ]
+            parts = [self._closest(q[i : i + self.chunk_size].detach()) for i in range(0, len(q), self.chunk_size)]
         if not parts:
             return q.new_zeros(shape)
         closest = torch.cat([p[0] for p in parts])
@@ -397,9 +357,7 @@ class MeshSDF(nn.Module):
         # Leaves: exact distances to their triangles.
         counts = self.leaf_starts[node + 1] - self.leaf_starts[node]
         pair, local = _ragged_pairs(counts)
-        tri = self.order.index_select(
-            0, self.leaf_starts.index_select(0, node).index_select(0, pair) + local
-        )
+        tri = self.order.index_select(0, self.leaf_starts.index_select(0, node).index_select(0, pair) + local)
         row = row.index_select(0, pair)
         # A triangle's own bounding disk is a cheap last filter before the exact distances.
         lower = _puck_distance(q_rows.index_select(1, row), self.face_bounds.to(dtype), tri)
@@ -416,7 +374,5 @@ class MeshSDF(nn.Module):
         side = torch.where((offset * normal).sum(-1, keepdim=True) < 0, -1.0, 1.0).to(dtype)
         unit_normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(torch.finfo(dtype).tiny)
         # On the surface the offset has no direction: the pseudonormal is the gradient there.
-        direction = torch.where(
-            dist > 1e-12, side * offset / dist.clamp_min(torch.finfo(dtype).tiny), unit_normal
-        )
+        direction = torch.where(dist > 1e-12, side * offset / dist.clamp_min(torch.finfo(dtype).tiny), unit_normal)
         return closest, direction

@@ -117,9 +117,7 @@ class PSKL(_SumMetric):
 
     higher_is_better = False
 
-    def __init__(
-        self, num_frames: int = 61, num_joints: int = 22, order: int = 2, **kwargs
-    ) -> None:
+    def __init__(self, num_frames: int = 61, num_joints: int = 22, order: int = 2, **kwargs) -> None:
         super().__init__(**kwargs)
         if num_frames <= order:
             raise ValueError(f"PSKL: need num_frames > order, got {num_frames} and {order}")
@@ -145,9 +143,7 @@ class PSKL(_SumMetric):
         self.count += target.shape[0] * (self.num_frames - self.order)
 
     def compute(self) -> tuple[Tensor, Tensor]:
-        return F.pskl_from_spectra(
-            self.power_pred, self.power_target, self.target_sum, self.target_sq_sum, self.count
-        )
+        return F.pskl_from_spectra(self.power_pred, self.power_target, self.target_sum, self.target_sq_sum, self.count)
 
 
 class FootSkating(_SumMetric):
@@ -155,9 +151,7 @@ class FootSkating(_SumMetric):
 
     higher_is_better = False
 
-    def __init__(
-        self, fps: float = 30.0, height: float = 0.05, speed: float = 0.075, **kwargs
-    ) -> None:
+    def __init__(self, fps: float = 30.0, height: float = 0.05, speed: float = 0.075, **kwargs) -> None:
         super().__init__(**kwargs)
         self.fps, self.height, self.speed = fps, height, speed
         self._sum_state("skating")

@@ -68,9 +68,7 @@ def _check(name: str, x: Tensor, ndim: int, layout: str) -> None:
 
 def _same_shape(pred: Tensor, target: Tensor) -> None:
     if pred.shape != target.shape:
-        raise ValueError(
-            f"pred {tuple(pred.shape)} and target {tuple(target.shape)} must have the same shape"
-        )
+        raise ValueError(f"pred {tuple(pred.shape)} and target {tuple(target.shape)} must have the same shape")
 
 
 def apd(samples: Tensor) -> Tensor:
@@ -96,9 +94,7 @@ def apd_per_condition(samples: Tensor) -> Tensor:
     if k < 2:
         raise ValueError(f"APD needs at least 2 samples per condition, got K={k}")
     flat = samples.reshape(c, k, -1).double()
-    dist = torch.cdist(
-        flat, flat, compute_mode="donot_use_mm_for_euclid_dist"
-    )  # exact, no Gram trick
+    dist = torch.cdist(flat, flat, compute_mode="donot_use_mm_for_euclid_dist")  # exact, no Gram trick
     i, j = torch.triu_indices(k, k, offset=1, device=samples.device)
     return dist[:, i, j].mean(-1)
 
@@ -149,12 +145,8 @@ def min_ade_per_sequence(pred: Tensor, target: Tensor) -> Tensor:
     _check("pred", pred, 5, "(B, K, T, N, 3)")
     _check("target", target, 4, "(B, T, N, 3)")
     if pred.shape[:1] + pred.shape[2:] != target.shape:
-        raise ValueError(
-            f"pred {tuple(pred.shape)} must be target {tuple(target.shape)} with a K axis at dim 1"
-        )
-    per_sample = (
-        (pred.double() - target.double().unsqueeze(1)).norm(dim=-1).mean(dim=(2, 3))
-    )  # (B, K)
+        raise ValueError(f"pred {tuple(pred.shape)} must be target {tuple(target.shape)} with a K axis at dim 1")
+    per_sample = (pred.double() - target.double().unsqueeze(1)).norm(dim=-1).mean(dim=(2, 3))  # (B, K)
     return per_sample.amin(dim=1)
 
 
@@ -168,9 +160,7 @@ def _difference(x: Tensor, order: int) -> Tensor:
     return torch.diff(x, n=order, dim=1) if order else x
 
 
-def pskl_spectra(
-    pred: Tensor, target: Tensor, order: int = 2
-) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+def pskl_spectra(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """The sums PSKL is computed from (so they can be accumulated over batches and processes).
 
     Args:
@@ -254,9 +244,7 @@ def foot_skating_counts(
     return skating.sum(), skating.numel()
 
 
-def foot_skating(
-    feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075
-) -> Tensor:
+def foot_skating(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> Tensor:
     """Fraction of (sample, step t = 1..T−1, foot) where the foot is low and slides.
 
     A step skates when min(z_{t−1}, z_t) ≤ ``height`` (near the floor, z = 0) and the horizontal
@@ -279,9 +267,7 @@ def signed_distances(points: Tensor, sdf: SignedDistance) -> Tensor:
     d = sdf(points) if callable(sdf) else sdf
     if not torch.is_tensor(d) or d.shape != points.shape[:2]:
         shape = tuple(d.shape) if torch.is_tensor(d) else type(d).__name__
-        raise ValueError(
-            f"sdf must give signed distances of shape {tuple(points.shape[:2])}, got {shape}"
-        )
+        raise ValueError(f"sdf must give signed distances of shape {tuple(points.shape[:2])}, got {shape}")
     return d.double()
 
 
@@ -416,9 +402,7 @@ def _bone_index(num_joints: int, parents) -> tuple[list[int], list[int]]:
     return [p for p, _ in bones], [c for _, c in bones]
 
 
-def bone_length_sums(
-    joints: Tensor, parents=None, short_bone: float = SHORT_BONE
-) -> tuple[Tensor, Tensor, int, int]:
+def bone_length_sums(joints: Tensor, parents=None, short_bone: float = SHORT_BONE) -> tuple[Tensor, Tensor, int, int]:
     """``(Σ_{b,bone} std_t, Σ_b max deviation, #(b, bone), #b)`` for ``joints (B, T, J, 3)``
     (see :func:`bone_length_consistency`)."""
     _check("joints", joints, 4, "(B, T, J, 3)")
@@ -431,9 +415,7 @@ def bone_length_sums(
     return std.sum(), dev.sum(), std.numel(), dev.numel()
 
 
-def bone_length_consistency(
-    joints: Tensor, parents=None, short_bone: float = SHORT_BONE
-) -> tuple[Tensor, Tensor]:
+def bone_length_consistency(joints: Tensor, parents=None, short_bone: float = SHORT_BONE) -> tuple[Tensor, Tensor]:
     """Do the bones keep their length over the motion?
 
     With L_{btk} the length of bone k (parent → child of the kinematic tree) in frame t of motion b:

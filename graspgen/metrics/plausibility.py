@@ -95,7 +95,9 @@ def proportion_error(joints: Tensor, reference: BodyReference) -> tuple[Tensor, 
     return bones, (shoulder_width(joints) / reference.shoulder_width - 1).abs()
 
 
-def body_markers_inside(markers: Tensor, points: Tensor, normals: Tensor, margin: float = 0.005, marker_set: str = "f15_p22") -> Tensor:
+def body_markers_inside(
+    markers: Tensor, points: Tensor, normals: Tensor, margin: float = 0.005, marker_set: str = "f15_p22"
+) -> Tensor:
     """``(B, 143, 3)`` → ``(B,)`` int: markers other than the hands' (:func:`non_hand_markers`)
     that lie more than ``margin`` inside the object."""
     body = markers[:, non_hand_markers(marker_set).to(markers.device)]
@@ -137,7 +139,9 @@ class BodyReference:
         return cls(bone_lengths(joints).tolist(), float(shoulder_width(joints)), source=source, **kw)
 
     @classmethod
-    def from_motion_cache(cls, cache_dir, grasp_motion_dir=None, grasp_pose_dir=None, max_frames: int = 20000) -> BodyReference:
+    def from_motion_cache(
+        cls, cache_dir, grasp_motion_dir=None, grasp_pose_dir=None, max_frames: int = 20000
+    ) -> BodyReference:
         """Statistics of a motion cache (train split), with the clip ranges of a grasp_motion
         cache and the object heights of a grasp_pose cache when given."""
         import numpy as np
@@ -146,7 +150,11 @@ class BodyReference:
 
         cache = MotionCache.open(cache_dir, kinds=("motion", "grasp_motion"))
         starts, lengths = cache.starts_lengths(("train",))
-        rows = np.concatenate([np.arange(s, s + n) for s, n in zip(starts, lengths)]) if len(starts) else np.arange(cache.num_frames)
+        rows = (
+            np.concatenate([np.arange(s, s + n) for s, n in zip(starts, lengths)])
+            if len(starts)
+            else np.arange(cache.num_frames)
+        )
         rows = rows[:: max(1, len(rows) // max_frames)]
         joints = torch.from_numpy(np.array(cache.joints[rows])).double()
         markers = torch.from_numpy(np.array(cache.markers[rows])).double()

@@ -128,9 +128,7 @@ class MultiHeadAttention(nn.Module):
         k = self._heads(self.k_proj(context))
         v = self._heads(self.v_proj(context))
         mask, empty = build_attention_bias(key_padding_mask, attn_bias, num_queries, q.dtype)
-        out = F.scaled_dot_product_attention(
-            q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0
-        )
+        out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0)
         if empty is not None:
             out = out.masked_fill(empty, 0.0)
         out = out.transpose(1, 2).reshape(batch, num_queries, self.dim)
@@ -228,9 +226,7 @@ class DistanceBiasedCrossAttention(MultiHeadAttention):
         """
         expected = (query.shape[0], query.shape[1], context.shape[1])
         if distances.shape != expected:
-            raise ValueError(
-                f"distances must have shape (B, Lq, Lk) = {expected}, got {tuple(distances.shape)}"
-            )
+            raise ValueError(f"distances must have shape (B, Lq, Lk) = {expected}, got {tuple(distances.shape)}")
         weight = self.distance_weight.to(distances.dtype)
         bias = -weight[None, :, None, None] * distances[:, None]  # (B, H, Lq, Lk)
         return super().forward(query, context, key_padding_mask=key_padding_mask, attn_bias=bias)

@@ -155,9 +155,7 @@ class SpatioTemporalTransformer(nn.Module):
         self.mask_token = MaskToken(dim)
         self.joint_embedding = JointEmbedding(num_tokens, dim)
         self.frame_embedding = FrameEmbedding(max_frames, dim)
-        self.layers = nn.ModuleList(
-            DualStreamBlock(dim, num_heads, mlp_ratio, dropout) for _ in range(depth)
-        )
+        self.layers = nn.ModuleList(DualStreamBlock(dim, num_heads, mlp_ratio, dropout) for _ in range(depth))
         self.norm = nn.LayerNorm(dim)
         self.head = nn.Linear(dim, out_dim)
 
@@ -171,9 +169,7 @@ class SpatioTemporalTransformer(nn.Module):
             ``(B, T, J, C)``.
         """
         if x.dim() != 4 or x.shape[2] != self.num_tokens or x.shape[3] != self.in_dim:
-            raise ValueError(
-                f"expected clips (B, T, {self.num_tokens}, {self.in_dim}), got {tuple(x.shape)}"
-            )
+            raise ValueError(f"expected clips (B, T, {self.num_tokens}, {self.in_dim}), got {tuple(x.shape)}")
         t = x.shape[1]
         if t > self.max_frames:
             raise ValueError(f"clip has {t} frames, the model was built for at most {self.max_frames}")
@@ -188,9 +184,7 @@ class SpatioTemporalTransformer(nn.Module):
             h = layer(h, frame_padding_mask)
         return self.norm(h)
 
-    def forward(
-        self, x: Tensor, mask: Tensor | None = None, frame_padding_mask: Tensor | None = None
-    ) -> Tensor:
+    def forward(self, x: Tensor, mask: Tensor | None = None, frame_padding_mask: Tensor | None = None) -> Tensor:
         """
         Args:
             x: ``(B, T, J, in_dim)`` (e.g. noisy pelvis-token clips).

@@ -253,6 +253,8 @@ class InfillingLoss(nn.Module):
             "token_weights", pelvis_token_weights(num_joints, pelvis_token_weight, leg_weight), persistent=False
         )
 
-    def forward(self, pred_tokens: Tensor, target_tokens: Tensor, foot_contact: Tensor | None = None) -> InfillingLossTerms:
+    def forward(
+        self, pred_tokens: Tensor, target_tokens: Tensor, foot_contact: Tensor | None = None
+    ) -> InfillingLossTerms:
         """``(B, T, J + 1, 3)`` twice (+ ``(B, T, 4)`` bool contacts) → :class:`InfillingLossTerms`."""
         return infilling_loss(pred_tokens, target_tokens, foot_contact, self.token_weights, **self.weights)

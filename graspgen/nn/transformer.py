@@ -27,9 +27,7 @@ class FeedForward(nn.Module):
     def __init__(self, dim: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
         hidden = int(round(dim * mlp_ratio))
-        self.net = nn.Sequential(
-            nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim)
-        )
+        self.net = nn.Sequential(nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden, dim))
 
     def forward(self, x: Tensor) -> Tensor:
         """``(..., C)`` → ``(..., C)``."""
@@ -54,9 +52,7 @@ class TransformerBlock(nn.Module):
         self.ffn = FeedForward(dim, mlp_ratio, dropout)
         self.drop = nn.Dropout(dropout)
 
-    def forward(
-        self, x: Tensor, key_padding_mask: Tensor | None = None, attn_bias: Tensor | None = None
-    ) -> Tensor:
+    def forward(self, x: Tensor, key_padding_mask: Tensor | None = None, attn_bias: Tensor | None = None) -> Tensor:
         """
         Args:
             x: ``(B, L, C)``.
@@ -73,13 +69,9 @@ class TransformerBlock(nn.Module):
 class TransformerEncoder(nn.Module):
     """A stack of :class:`TransformerBlock` followed by a final LayerNorm; ``(B, L, C)``."""
 
-    def __init__(
-        self, dim: int, depth: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0
-    ) -> None:
+    def __init__(self, dim: int, depth: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
-        self.layers = nn.ModuleList(
-            TransformerBlock(dim, num_heads, mlp_ratio, dropout) for _ in range(depth)
-        )
+        self.layers = nn.ModuleList(TransformerBlock(dim, num_heads, mlp_ratio, dropout) for _ in range(depth))
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, x: Tensor, key_padding_mask: Tensor | None = None) -> Tensor:
@@ -148,9 +140,7 @@ class CrossAttentionBlock(nn.Module):
         if self.self_attn is not None:
             query = query + self.drop(self.self_attn(self.norm_self(query), query_padding_mask))
         context = self.norm_context(context)
-        query = query + self.drop(
-            self._cross(self.norm_query(query), context, key_padding_mask, **kwargs)
-        )
+        query = query + self.drop(self._cross(self.norm_query(query), context, key_padding_mask, **kwargs))
         return query + self.drop(self.ffn(self.norm_ffn(query)))
 
 
@@ -226,8 +216,7 @@ class LearnedQueryDecoder(nn.Module):
         super().__init__()
         self.queries = nn.Parameter(torch.nn.init.trunc_normal_(torch.empty(num_queries, dim), std=0.02))
         self.layers = nn.ModuleList(
-            CrossAttentionBlock(dim, num_heads, context_dim, mlp_ratio, dropout, self_attention)
-            for _ in range(depth)
+            CrossAttentionBlock(dim, num_heads, context_dim, mlp_ratio, dropout, self_attention) for _ in range(depth)
         )
         self.norm = nn.LayerNorm(dim)
 
@@ -237,4 +226,3 @@ class LearnedQueryDecoder(nn.Module):
         for layer in self.layers:
             query = layer(query, context, key_padding_mask)
         return self.norm(query)
-

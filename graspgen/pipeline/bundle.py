@@ -43,7 +43,9 @@ def _atomic_npy(path: Path, array: np.ndarray) -> None:
     os.replace(tmp, path)
 
 
-def save_bundle(pipeline, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None) -> Path:
+def save_bundle(
+    pipeline, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None
+) -> Path:
     """Write ``pipeline`` into ``directory`` (created; files replaced atomically, manifest last).
 
     Args:
@@ -68,7 +70,9 @@ def save_bundle(pipeline, directory: str | os.PathLike, training_data: dict | No
         stages[role] = {"class": f"{type(module).__module__}.{type(module).__qualname__}", "file": name}
     weights = getattr(pipeline.marker_to_joints, "weights", None)
     if weights is None:
-        raise TypeError(f"cannot save a marker→joint regressor of type {type(pipeline.marker_to_joints).__name__} (no .weights)")
+        raise TypeError(
+            f"cannot save a marker→joint regressor of type {type(pipeline.marker_to_joints).__name__} (no .weights)"
+        )
     _atomic_npy(d / REGRESSOR, weights.detach().cpu().float().numpy())
     if pipeline.standing_body is not None:
         standing = {"joints": pipeline.standing_body[0].tolist(), "markers": pipeline.standing_body[1].tolist()}
@@ -77,7 +81,12 @@ def save_bundle(pipeline, directory: str | os.PathLike, training_data: dict | No
     manifest = {
         "format": BUNDLE_FORMAT,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "versions": {"graspgen": graspgen.__version__, "torch": torch.__version__, "lightning": lightning.__version__, "python": platform.python_version()},
+        "versions": {
+            "graspgen": graspgen.__version__,
+            "torch": torch.__version__,
+            "lightning": lightning.__version__,
+            "python": platform.python_version(),
+        },
         "stages": stages,
         "regressor": REGRESSOR,
         "training_data": training_data or {},
@@ -112,10 +121,14 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
         except json.JSONDecodeError as e:
             raise BundleError(f"{d / 'manifest.json'}: not JSON ({e})") from e
         if manifest.get("format") != BUNDLE_FORMAT:
-            raise BundleError(f"{d / 'manifest.json'}: key 'format' is {manifest.get('format')!r}, expected {BUNDLE_FORMAT!r}")
+            raise BundleError(
+                f"{d / 'manifest.json'}: key 'format' is {manifest.get('format')!r}, expected {BUNDLE_FORMAT!r}"
+            )
     missing = [n for n in (*STAGE_FILES.values(), REGRESSOR) if not (d / n).is_file()]
     if missing:
-        raise FileNotFoundError(f"pipeline bundle {d}: missing {', '.join(missing)} (a bundle holds {', '.join([*STAGE_FILES.values(), REGRESSOR])})")
+        raise FileNotFoundError(
+            f"pipeline bundle {d}: missing {', '.join(missing)} (a bundle holds {', '.join([*STAGE_FILES.values(), REGRESSOR])})"
+        )
     reference = BodyReference.from_dict(manifest["reference"]) if manifest.get("reference") else None
     standing = manifest.get("standing_body")
     standing_body = (torch.tensor(standing["joints"]), torch.tensor(standing["markers"])) if standing else None
@@ -129,5 +142,9 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
         blend_frames=int(settings.get("blend_frames", 10)),
         fps=float(settings.get("fps", 30.0)),
     )
-    pipe.info = {"bundle": str(d), "versions": manifest.get("versions", {}), "training_data": manifest.get("training_data", {})}
+    pipe.info = {
+        "bundle": str(d),
+        "versions": manifest.get("versions", {}),
+        "training_data": manifest.get("training_data", {}),
+    }
     return pipe

@@ -112,7 +112,16 @@ class GraspMotion:
         return out
 
     # ---- file format ----------------------------------------------------------------------
-    _ARRAYS = ("markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points", "start_joints")
+    _ARRAYS = (
+        "markers",
+        "joints",
+        "grasp_markers",
+        "grasp_joints",
+        "marker_contact",
+        "object_contact",
+        "object_points",
+        "start_joints",
+    )
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write one ``.npz`` (compressed) atomically; returns the path.
@@ -156,7 +165,9 @@ class GraspMotion:
             with np.load(path, allow_pickle=False) as f:
                 data = {k: f[k] for k in f.files}
         except ValueError as e:  # object arrays need pickle, which is never allowed here
-            raise MotionFileError(f"{path}: refusing to read pickled data ({e}); a graspgen motion file holds numeric and string arrays only") from e
+            raise MotionFileError(
+                f"{path}: refusing to read pickled data ({e}); a graspgen motion file holds numeric and string arrays only"
+            ) from e
         except Exception as e:
             raise MotionFileError(f"{path}: not a readable .npz file ({type(e).__name__}: {e})") from e
         fmt = str(data.get("format", ""))
@@ -176,21 +187,30 @@ class GraspMotion:
         }
         for key, shape in expected.items():
             if shape is None or tuple(t[key].shape) != shape:
-                raise MotionFileError(f"{path}: key {key!r} has shape {tuple(t[key].shape)}, expected {shape or '(K, T, 143, 3)'}")
+                raise MotionFileError(
+                    f"{path}: key {key!r} has shape {tuple(t[key].shape)}, expected {shape or '(K, T, 143, 3)'}"
+                )
         try:
             metadata = json.loads(str(data["metadata"]))
         except json.JSONDecodeError as e:
             raise MotionFileError(f"{path}: key 'metadata' is not JSON ({e})") from e
         mesh = {}
         if "object_vertices" in data and "object_faces" in data:
-            mesh = {"object_vertices": torch.from_numpy(data["object_vertices"]), "object_faces": torch.from_numpy(data["object_faces"]).long()}
+            mesh = {
+                "object_vertices": torch.from_numpy(data["object_vertices"]),
+                "object_faces": torch.from_numpy(data["object_faces"]).long(),
+            }
         if "body_model" in data:
             mesh["body_model"] = str(data["body_model"])
-            mesh["body_params"] = {k[len("body_param_") :]: torch.from_numpy(v) for k, v in data.items() if k.startswith("body_param_")}
+            mesh["body_params"] = {
+                k[len("body_param_") :]: torch.from_numpy(v) for k, v in data.items() if k.startswith("body_param_")
+            }
             if "body_vertices" in data and "body_faces" in data:
                 bv = torch.from_numpy(data["body_vertices"])
                 if bv.dim() != 4 or bv.shape[:2] != (k_, frames):
-                    raise MotionFileError(f"{path}: key 'body_vertices' has shape {tuple(bv.shape)}, expected ({k_}, {frames}, V, 3)")
+                    raise MotionFileError(
+                        f"{path}: key 'body_vertices' has shape {tuple(bv.shape)}, expected ({k_}, {frames}, V, 3)"
+                    )
                 mesh["body_vertices"], mesh["body_faces"] = bv, torch.from_numpy(data["body_faces"]).long()
         return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
 

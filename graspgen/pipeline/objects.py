@@ -60,7 +60,9 @@ class GraspObject:
         if self.points.dim() != 2 or self.points.shape[-1] != 3 or len(self.points) == 0:
             raise ValueError(f"object points must be (P, 3) with P > 0, got {tuple(self.points.shape)}")
         if self.normals.shape != self.points.shape:
-            raise ValueError(f"object normals must be {tuple(self.points.shape)} like the points, got {tuple(self.normals.shape)}")
+            raise ValueError(
+                f"object normals must be {tuple(self.points.shape)} like the points, got {tuple(self.normals.shape)}"
+            )
         if not (torch.isfinite(self.points).all() and torch.isfinite(self.normals).all()):
             raise ValueError("object points/normals contain NaN or inf")
 
@@ -120,7 +122,9 @@ class GraspObject:
             label = label or path.stem
             mesh = loaded
         if not isinstance(mesh, trimesh.Trimesh):
-            raise TypeError(f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}")
+            raise TypeError(
+                f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}"
+            )
         if len(mesh.faces) == 0 or mesh.area <= 0:
             where = f" {label}" if label else ""
             raise ValueError(f"object mesh{where}: it has no faces or zero area (an empty mesh)")
@@ -177,7 +181,9 @@ class GraspObject:
             if path is not None and path.is_file():
                 sdf = GridSDF.load(path)
             else:
-                sdf = GridSDF.from_mesh((self.vertices.detach().cpu().numpy(), self.faces.detach().cpu().numpy()), spacing=spacing)
+                sdf = GridSDF.from_mesh(
+                    (self.vertices.detach().cpu().numpy(), self.faces.detach().cpu().numpy()), spacing=spacing
+                )
                 if path is not None:
                     sdf.save(path)
             self.__dict__["_grid_sdf"] = sdf

@@ -134,10 +134,15 @@ class GraspPipeline(nn.Module):
             for stage_cls, path in ((GraspPoseVAE, pose_ckpt), (TemporalInfilling, infill_ckpt), (LiftUp, liftup_ckpt))
         ]
         pipe = cls(*stages, load_regressor(regressor), **kwargs).to(map_location).eval()
-        pipe.info = {"checkpoints": {"pose": str(pose_ckpt), "infill": str(infill_ckpt), "liftup": str(liftup_ckpt)}, "regressor": str(regressor)}
+        pipe.info = {
+            "checkpoints": {"pose": str(pose_ckpt), "infill": str(infill_ckpt), "liftup": str(liftup_ckpt)},
+            "regressor": str(regressor),
+        }
         return pipe
 
-    def save(self, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None) -> Path:
+    def save(
+        self, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None
+    ) -> Path:
         """Write the pipeline as one bundle folder (see :mod:`graspgen.pipeline.bundle`)."""
         from graspgen.pipeline.bundle import save_bundle
 
@@ -172,12 +177,16 @@ class GraspPipeline(nn.Module):
         """
         if isinstance(start_pose, dict):
             if body_model is None:
-                raise ValueError("start_pose given as body-model parameters: pass body_model= (e.g. graspgen.body.SMPLXBody(model_dir))")
+                raise ValueError(
+                    "start_pose given as body-model parameters: pass body_model= (e.g. graspgen.body.SMPLXBody(model_dir))"
+                )
             params = {k: as_tensor(v, f"start_pose[{k!r}]") for k, v in start_pose.items()}
             params = {k: v[None] if v.dim() == 1 else v for k, v in params.items()}
             with torch.no_grad():
                 out = body_model(**params)
-            return self._check_start(out.joints, "start_pose joints"), self._check_start(out.markers, "start_pose markers")
+            return self._check_start(out.joints, "start_pose joints"), self._check_start(
+                out.markers, "start_pose markers"
+            )
         x = as_tensor(start_pose, "start_pose")
         given = tuple(x.shape)
         if x.dim() == 2:
@@ -221,11 +230,15 @@ class GraspPipeline(nn.Module):
         notes = []
         lowest = float(obj.points[:, 2].min())
         if lowest < -0.02:
-            raise ValueError(f"the object lies below the floor (lowest surface point z = {lowest:.3f} m; the floor is z = 0, z-up)")
+            raise ValueError(
+                f"the object lies below the floor (lowest surface point z = {lowest:.3f} m; the floor is z = 0, z-up)"
+            )
         height = float(obj.centroid[2])
         low, high = reference.object_height_range
         if not (low - 0.15 <= height <= high + 0.15):
-            notes.append(f"object centroid height {height:.2f} m is outside what the training grasps reach ({low:.2f}–{high:.2f} m): out of reach")
+            notes.append(
+                f"object centroid height {height:.2f} m is outside what the training grasps reach ({low:.2f}–{high:.2f} m): out of reach"
+            )
         dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
         if float(dist.max()) > reference.max_start_distance + 0.25:
             notes.append(
@@ -236,7 +249,9 @@ class GraspPipeline(nn.Module):
             notes.append(f"start pelvis only {float(dist.min()):.2f} m from the object centroid (standing in it?)")
         feet = start_joints[:, [7, 8, 10, 11], 2].amin(dim=-1)
         if float(feet.min()) < -0.05 or float(feet.max()) > 0.25:
-            notes.append(f"the start pose is not standing on the floor (lowest foot joint z = {float(feet.min()):.3f} m)")
+            notes.append(
+                f"the start pose is not standing on the floor (lowest foot joint z = {float(feet.min()):.3f} m)"
+            )
         for note in notes:
             warnings.warn(note, PlausibilityWarning, stacklevel=4)
         return notes
@@ -294,7 +309,9 @@ class GraspPipeline(nn.Module):
         start_joints, start_markers = self.start_from(start_pose, body_model)
         k, s = num_samples, len(start_joints)
         if s not in (1, k):
-            raise ValueError(f"start_pose has a batch of {s}: give one start pose or one per motion (num_samples = {k})")
+            raise ValueError(
+                f"start_pose has a batch of {s}: give one start pose or one per motion (num_samples = {k})"
+            )
         reference = self._reference(start_joints, start_markers)
         with warnings.catch_warnings():
             if not warn:
@@ -306,7 +323,9 @@ class GraspPipeline(nn.Module):
         start_j = start_joints.to(device)
         per_start = k // s  # kept grasps per start pose
         drawn = per_start * oversample
-        grasp, contact_m, contact_o, scores = self._sample_grasps(dev_obj, start_j, drawn, per_start, placement, reference, generator)
+        grasp, contact_m, contact_o, scores = self._sample_grasps(
+            dev_obj, start_j, drawn, per_start, placement, reference, generator
+        )
         starts = start_j.expand(k, -1, -1) if s == 1 else start_j
         grasp_joints = self.marker_to_joints(grasp)
         joints = self.infill.infill(starts, grasp_joints)
@@ -316,11 +335,17 @@ class GraspPipeline(nn.Module):
         if start_markers is not None:
             markers = blend_into(markers, start_markers.to(device).expand(k, -1, -1), self.blend_frames, at="start")
 
-        plausibility = check_motion(joints, markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps)
+        plausibility = check_motion(
+            joints, markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps
+        )
         failing = [(i, r["failed"]) for i, r in enumerate(plausibility) if r["failed"]]
         if warn and failing:
             text = "; ".join(f"sample {i}: {', '.join(f)}" for i, f in failing)
-            warnings.warn(f"{len(failing)} of {k} generated motions fail plausibility checks ({text})", PlausibilityWarning, stacklevel=3)
+            warnings.warn(
+                f"{len(failing)} of {k} generated motions fail plausibility checks ({text})",
+                PlausibilityWarning,
+                stacklevel=3,
+            )
         metadata = {
             **self.info,
             "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "blend_frames": self.blend_frames,
@@ -360,7 +385,15 @@ class GraspPipeline(nn.Module):
             else:
                 sdf = obj.grid_sdf() if obj.vertices is not None else None
                 fit = fit_smplx(markers.detach().cpu(), model_dir, contact=contact.detach().cpu(), object_sdf=sdf)
-                names = ("betas", "global_orient", "body_pose", "left_hand_pose", "right_hand_pose", "jaw_pose", "transl")
+                names = (
+                    "betas",
+                    "global_orient",
+                    "body_pose",
+                    "left_hand_pose",
+                    "right_hand_pose",
+                    "jaw_pose",
+                    "transl",
+                )
         device = markers.device
         return {
             "body_model": body,
@@ -369,7 +402,16 @@ class GraspPipeline(nn.Module):
             "body_params": {n: getattr(fit, n).detach().to(device) for n in names},
         }
 
-    def _sample_grasps(self, obj: GraspObject, start_joints: Tensor, drawn: int, keep: int, placement: str, reference: BodyReference, generator):
+    def _sample_grasps(
+        self,
+        obj: GraspObject,
+        start_joints: Tensor,
+        drawn: int,
+        keep: int,
+        placement: str,
+        reference: BodyReference,
+        generator,
+    ):
         """``drawn`` grasps per start pose, placed and ranked; the best ``keep`` of each.
 
         Returns ``(markers (S·keep, 143, 3), marker contact (S·keep, 143), object contact
@@ -395,7 +437,11 @@ class GraspPipeline(nn.Module):
         best = score.argsort(dim=1, stable=True)[:, :keep]  # (S, keep)
         rows = (best + torch.arange(s, device=best.device)[:, None] * drawn).reshape(-1)
         scores = [
-            {**{name: float(v[r]) for name, v in terms.items()}, "placement_turn_deg": math.degrees(float(yaw[r])), "rank_of": drawn}
+            {
+                **{name: float(v[r]) for name, v in terms.items()},
+                "placement_turn_deg": math.degrees(float(yaw[r])),
+                "rank_of": drawn,
+            }
             for r in rows.tolist()
         ]
         return (
@@ -426,5 +472,7 @@ def load_regressor(regressor) -> nn.Module:
         weights = np.load(path, allow_pickle=False)
         source = str(path)
     if weights.shape != (NUM_JOINTS, len(load_marker_set())):
-        raise ValueError(f"{source}: a marker→joint regressor must be ({NUM_JOINTS}, {len(load_marker_set())}), got {weights.shape}")
+        raise ValueError(
+            f"{source}: a marker→joint regressor must be ({NUM_JOINTS}, {len(load_marker_set())}), got {weights.shape}"
+        )
     return MarkerToJoints(weights)

@@ -93,7 +93,9 @@ def grasp_scores(
     w = weights or RankingWeights()
     ms = load_marker_set(marker_set)
     m = len(markers)
-    d = marker_to_object_distance(markers, object_points.to(markers).expand(m, -1, -1), object_normals.to(markers).expand(m, -1, -1))
+    d = marker_to_object_distance(
+        markers, object_points.to(markers).expand(m, -1, -1), object_normals.to(markers).expand(m, -1, -1)
+    )
     hand = d[:, ms.right_hand].abs()
     hand_gap = hand.topk(min(3, hand.shape[1]), dim=1, largest=False).values.mean(dim=1)
     penetration = (-d).clamp_min(0).sum(dim=1)
@@ -145,7 +147,9 @@ def blend_into(markers: Tensor, target: Tensor, frames: int, at: str = "end") ->
     return torch.cat([target[:, None], out[:, 1:]], dim=1)
 
 
-def standing_pose(centre: Tensor, distance: float = 1.0, angle_deg: float = 0.0, body: tuple[Tensor, Tensor] | None = None) -> tuple[Tensor, Tensor]:
+def standing_pose(
+    centre: Tensor, distance: float = 1.0, angle_deg: float = 0.0, body: tuple[Tensor, Tensor] | None = None
+) -> tuple[Tensor, Tensor]:
     """A standing body placed ``distance`` metres (horizontally) from ``centre`` at the angle
     ``angle_deg`` (counter-clockwise from +x), facing it.
 

@@ -225,7 +225,9 @@ class LiftUpPretraining(PretrainingModule):
             joints = joints + self.joint_noise_std * _randn_like(joints, generator)
         pred = self.backbone(joints)
         if pred.shape != markers.shape:
-            raise ValueError(f"markers must be {tuple(pred.shape)} for joints {tuple(joints.shape)}, got {tuple(markers.shape)}")
+            raise ValueError(
+                f"markers must be {tuple(pred.shape)} for joints {tuple(joints.shape)}, got {tuple(markers.shape)}"
+            )
         loss = POINT_LOSSES[self.loss_name](pred, markers, self.marker_weights)
         with torch.no_grad():
             err = (pred - markers).norm(dim=-1)

@@ -94,7 +94,9 @@ class StageModule(L.LightningModule):
         if schedule == "constant":
             return optimizer
         total = int(self.trainer.estimated_stepping_batches)
-        scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: cosine_warmup_factor(step, total, warmup_fraction))
+        scheduler = torch.optim.lr_scheduler.LambdaLR(
+            optimizer, lambda step: cosine_warmup_factor(step, total, warmup_fraction)
+        )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     def log_terms(self, stage: str, terms: Mapping[str, Tensor], batch_size: int) -> None:

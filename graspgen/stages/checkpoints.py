@@ -56,7 +56,9 @@ def save_stage_checkpoint(module: nn.Module, path: str | os.PathLike) -> Path:
     return path
 
 
-def load_stage_checkpoint(stage_cls: type, path: str | os.PathLike, map_location: str | torch.device = "cpu") -> nn.Module:
+def load_stage_checkpoint(
+    stage_cls: type, path: str | os.PathLike, map_location: str | torch.device = "cpu"
+) -> nn.Module:
     """Rebuild a ``stage_cls`` from a checkpoint, in eval mode on ``map_location``.
 
     Raises:
@@ -80,7 +82,9 @@ def load_stage_checkpoint(stage_cls: type, path: str | os.PathLike, map_location
     try:
         module = stage_cls(**hparams)
     except (TypeError, ValueError) as e:
-        raise StageCheckpointError(f"{path}: its hyperparameters do not build a {stage_cls.__name__} ({e}); is it a checkpoint of another stage?") from e
+        raise StageCheckpointError(
+            f"{path}: its hyperparameters do not build a {stage_cls.__name__} ({e}); is it a checkpoint of another stage?"
+        ) from e
     try:
         result = module.load_state_dict(ckpt["state_dict"], strict=False)
     except RuntimeError as e:  # shape mismatches

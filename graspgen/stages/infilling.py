@@ -131,9 +131,7 @@ class TemporalInfilling(StageModule):
         """Refine pelvis-token clips ``(B, T, 23, 3)`` → ``(B, T, 23, 3)``; frames 0 and T−1
         are returned unchanged."""
         if tokens.dim() != 4 or tokens.shape[1:] != (self.num_frames, NUM_JOINTS + 1, 3):
-            raise ValueError(
-                f"tokens must be (B, {self.num_frames}, {NUM_JOINTS + 1}, 3), got {tuple(tokens.shape)}"
-            )
+            raise ValueError(f"tokens must be (B, {self.num_frames}, {NUM_JOINTS + 1}, 3), got {tuple(tokens.shape)}")
         correction = self.backbone(tokens) - tokens
         return tokens + correction * self.inner_frames
 
@@ -152,7 +150,11 @@ class TemporalInfilling(StageModule):
             ``(B, T, 22, 3)`` world joints; frame 0 equals ``start_joints`` and frame T−1
             equals ``end_joints`` exactly.
         """
-        if start_joints.shape != end_joints.shape or start_joints.dim() != 3 or start_joints.shape[1:] != (NUM_JOINTS, 3):
+        if (
+            start_joints.shape != end_joints.shape
+            or start_joints.dim() != 3
+            or start_joints.shape[1:] != (NUM_JOINTS, 3)
+        ):
             raise ValueError(
                 f"start_joints and end_joints must both be (B, {NUM_JOINTS}, 3), got "
                 f"{tuple(start_joints.shape)} and {tuple(end_joints.shape)}"
@@ -192,7 +194,9 @@ class TemporalInfilling(StageModule):
         size = batch["joints"].shape[0]
         self.log_terms(stage, terms, size)
         if stage != "train":
-            self._update_metrics(stage, batch["joints"], from_pelvis_tokens(pred.detach()), from_pelvis_tokens(linear), size)
+            self._update_metrics(
+                stage, batch["joints"], from_pelvis_tokens(pred.detach()), from_pelvis_tokens(linear), size
+            )
         return terms["loss"]
 
     def _update_metrics(self, stage: str, target: Tensor, pred: Tensor, linear: Tensor, size: int) -> None:

@@ -93,9 +93,7 @@ class LiftUp(StageModule):
         self.register_buffer(
             "marker_weights", right_hand_marker_weights(marker_set, right_hand_weight), persistent=False
         )
-        self.register_buffer(
-            "right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False
-        )
+        self.register_buffer("right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False)
         # marker ADE over all markers and over the right hand (sum-reduced: exact over batches/DDP)
         self.metrics = torch.nn.ModuleDict(
             {f"{stage}_{name}": ADE() for stage in ("val", "test") for name in ("ade", "ade_right_hand")}
@@ -120,7 +118,9 @@ class LiftUp(StageModule):
             ``(B, T, 143, 3)`` (or ``(B, 143, 3)``) world markers.
         """
         if joints.dim() not in (3, 4) or joints.shape[-2:] != (NUM_JOINTS, 3):
-            raise ValueError(f"joints must be (B, T, {NUM_JOINTS}, 3) or (B, {NUM_JOINTS}, 3), got {tuple(joints.shape)}")
+            raise ValueError(
+                f"joints must be (B, T, {NUM_JOINTS}, 3) or (B, {NUM_JOINTS}, 3), got {tuple(joints.shape)}"
+            )
         lead = joints.shape[:-2]
         frames = joints.reshape(-1, 1, NUM_JOINTS, 3)
         canonical, transform = canonicalize_motion(frames)  # one transform per frame

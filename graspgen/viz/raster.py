@@ -295,10 +295,16 @@ def shadow_map(triangles: np.ndarray, origin: np.ndarray, shape: tuple[int, int]
     return _box_blur(_box_blur(cover, r), r).astype(np.float32)
 
 
-def lowest_surface(triangles: np.ndarray | None, origin, shape, res: float, base: np.ndarray | None = None) -> np.ndarray:
+def lowest_surface(
+    triangles: np.ndarray | None, origin, shape, res: float, base: np.ndarray | None = None
+) -> np.ndarray:
     """``(ny, nx)`` height of the lowest surface above each floor texel (``inf`` where none)."""
     ny, nx = shape
-    key = np.full(nx * ny, -np.inf, np.float32) if base is None else np.where(np.isfinite(base), -base, -np.inf).astype(np.float32).ravel()
+    key = (
+        np.full(nx * ny, -np.inf, np.float32)
+        if base is None
+        else np.where(np.isfinite(base), -base, -np.inf).astype(np.float32).ravel()
+    )
     tri = np.full(nx * ny, -1, np.int32)
     tri[np.isfinite(key)] = 0
     if triangles is not None and len(triangles):
@@ -397,14 +403,16 @@ class Backdrop:
             inside = (alpha[..., 0] > 0) & (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
             local = np.nonzero(inside.ravel())[0]
             self.shadow_pix = local + r0 * width
-            self.shadow_texel = (j.ravel()[local].astype(np.int64) * nx + i.ravel()[local])
+            self.shadow_texel = j.ravel()[local].astype(np.int64) * nx + i.ravel()[local]
             self.shadow_weight = floor_colour.reshape(-1, 3)[local]
             self.shadow_origin, self.shadow_shape, self.shadow_res = lo, (ny, nx), shadow_res
 
     def add_static_shadow(self, triangles: np.ndarray) -> None:
         """Geometry that casts the same shadow on every frame (the object)."""
         if len(self.shadow_pix):
-            self.shadow_base = lowest_surface(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, self.shadow_base)
+            self.shadow_base = lowest_surface(
+                triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, self.shadow_base
+            )
 
     def with_shadow(self, triangles: np.ndarray | None) -> np.ndarray:
         """The backdrop image ``(H, W, 3)`` uint8 with the drop shadow of ``triangles`` (and of
@@ -415,7 +423,9 @@ class Backdrop:
         image = self._image8.copy()
         if len(self.shadow_pix) == 0:
             return image
-        value = shadow_map(triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, base=self.shadow_base).ravel()
+        value = shadow_map(
+            triangles, self.shadow_origin, self.shadow_shape, self.shadow_res, base=self.shadow_base
+        ).ravel()
         value = value[self.shadow_texel]
         dark = np.nonzero(value > 1e-3)[0]
         flat = image.reshape(-1, 3)

@@ -84,7 +84,9 @@ def _facing(joints: np.ndarray | None, markers: np.ndarray | None, target: np.nd
             from graspgen.body.markers import load_marker_set
 
             ms = load_marker_set("f15_p22")
-            forward = _horizontal(np.cross([0.0, 0.0, 1.0], markers[-1, ms.index("RFWT")] - markers[-1, ms.index("LFWT")]))
+            forward = _horizontal(
+                np.cross([0.0, 0.0, 1.0], markers[-1, ms.index("RFWT")] - markers[-1, ms.index("LFWT")])
+            )
     to_target = None
     if target is not None and pelvis is not None and np.linalg.norm((target - pelvis)[:2]) > 0.1:
         to_target = _horizontal(target - pelvis)
@@ -336,7 +338,9 @@ def render_frame(joints=None, markers=None, object_vertices=None, object_faces=N
     _check_any("render_frame", j, m, verts, pts, None if mesh is None else mesh[0])
     if camera is None:
         camera = scene_camera(j, m if m is not None or mesh is None else mesh[0], verts, pts, size=size)
-    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts, None if mesh is None else mesh[0]), floor=floor)
+    stage = _Stage(
+        camera, size, verts, faces, pts, _bounds(j, m, verts, pts, None if mesh is None else mesh[0]), floor=floor
+    )
     return stage.render(_body(j, m, contact, mesh), frame_label)
 
 
@@ -474,7 +478,9 @@ def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | No
         verts, pts = _np(scene.get("object_vertices")), _np(scene.get("object_points"))
         _check_any("render_grid", j, m, verts, pts)
         camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim)
-        image = render_frame(j, m, verts, scene.get("object_faces"), pts, scene.get("marker_contact"), camera=camera, size=size)
+        image = render_frame(
+            j, m, verts, scene.get("object_faces"), pts, scene.get("marker_contact"), camera=camera, size=size
+        )
         panels.append(_titled(image, title or " "))
     return _save_png(path, _sheet(panels, columns))
 
@@ -549,7 +555,9 @@ def render_motion_strip(path, joints, markers=None, object_vertices=None, object
         body_vertices, body_faces: ``(T, V, 3)``, ``(F, 3)`` a fitted body surface per frame,
             drawn instead of the capsule body.
     """
-    j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
+    j, m, verts, faces, pts, contact, t = _motion(
+        joints, markers, object_vertices, object_faces, object_points, marker_contact
+    )
     bv, bf = _np(body_vertices), _faces(body_faces)
     frames = np.linspace(0, t - 1, num_panels).round().astype(int)
     camera = scene_camera(j, m, verts, pts, size=size)
@@ -557,7 +565,9 @@ def render_motion_strip(path, joints, markers=None, object_vertices=None, object
     panels = []
     for f in frames:
         mesh = None if bv is None or bf is None else (bv[f], bf)
-        body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames), mesh)
+        body = _body(
+            None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames), mesh
+        )
         panels.append(stage.render(body, f"frame {f + 1}/{t}"))
     return _save_png(path, _sheet(panels, num_panels, title=title, gap=3))
 
@@ -576,7 +586,9 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
     import imageio.v2 as imageio
     from tqdm.auto import tqdm
 
-    j, m, verts, faces, pts, contact, t = _motion(joints, markers, object_vertices, object_faces, object_points, marker_contact)
+    j, m, verts, faces, pts, contact, t = _motion(
+        joints, markers, object_vertices, object_faces, object_points, marker_contact
+    )
     bv, bf = _np(body_vertices), _faces(body_faces)
     px = _pixels(size)
     camera = scene_camera(j, m, verts, pts, size=(px, px))
@@ -592,7 +604,12 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
         with imageio.get_writer(tmp, **kwargs) as writer:
             for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
                 mesh = None if bv is None or bf is None else (bv[f], bf)
-                body = _body(None if j is None else j[f], None if m is None else m[f], _contact_for(contact, f, t, contact_frames), mesh)
+                body = _body(
+                    None if j is None else j[f],
+                    None if m is None else m[f],
+                    _contact_for(contact, f, t, contact_frames),
+                    mesh,
+                )
                 writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
         os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
         os.replace(tmp, path)

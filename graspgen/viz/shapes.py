@@ -187,8 +187,16 @@ def capsules(a, b, ra, rb, colour, group: int = BODY, u=None, ra_v=None, rb_v=No
     r_ax = np.minimum(r_u, r_v)
     sp, cp = np.sin(v_phi)[None], np.cos(v_phi)[None]
     ct, st = np.cos(v_theta)[None], np.sin(v_theta)[None]
-    offset = (r_ax * sp)[..., None] * axis[:, None] + (r_u * cp * ct)[..., None] * u[:, None] + (r_v * cp * st)[..., None] * v[:, None]
-    normal = (sp / r_ax)[..., None] * axis[:, None] + (cp * ct / r_u)[..., None] * u[:, None] + (cp * st / r_v)[..., None] * v[:, None]
+    offset = (
+        (r_ax * sp)[..., None] * axis[:, None]
+        + (r_u * cp * ct)[..., None] * u[:, None]
+        + (r_v * cp * st)[..., None] * v[:, None]
+    )
+    normal = (
+        (sp / r_ax)[..., None] * axis[:, None]
+        + (cp * ct / r_u)[..., None] * u[:, None]
+        + (cp * st / r_v)[..., None] * v[:, None]
+    )
     nv = len(v_end)
     verts = (centre + offset).reshape(-1, 3)
     normals = _unit(normal).reshape(-1, 3)
@@ -296,7 +304,9 @@ def _palm_slab(points: np.ndarray, normal: np.ndarray, thickness: float, colour)
         k = np.arange(n)
         faces = np.stack([np.zeros(n, int), 1 + k, 1 + (k + 1) % n], 1)
         normals = np.broadcast_to(sign * normal, face_v.shape).copy()
-        parts.append(Part(face_v, normals, np.broadcast_to(np.asarray(colour, float), face_v.shape).copy(), faces, HAND, False))
+        parts.append(
+            Part(face_v, normals, np.broadcast_to(np.asarray(colour, float), face_v.shape).copy(), faces, HAND, False)
+        )
     parts.append(capsules(rim, np.roll(rim, -1, 0), r, r, colour, HAND, segments=10, rings=2))
     return parts
 
@@ -327,9 +337,22 @@ def _hand(markers: np.ndarray, wrist: np.ndarray, side: str, contact: np.ndarray
     if contact is not None:
         # Finger markers sit on the chains' axes: their spheres are a little thicker than the fingers.
         idx = [i for chain in lay["chains"] for i in chain]
-        parts.append(spheres(markers[idx], 0.0115 + 0.0025 * contact[idx], contact_colour(contact[idx]), CONTACT, segments=10, rings=3))
+        parts.append(
+            spheres(
+                markers[idx],
+                0.0115 + 0.0025 * contact[idx],
+                contact_colour(contact[idx]),
+                CONTACT,
+                segments=10,
+                rings=3,
+            )
+        )
         idx = lay["palm"] + lay["back"]
-        parts.append(spheres(markers[idx], 0.005 + 0.004 * contact[idx], contact_colour(contact[idx]), CONTACT, segments=8, rings=2))
+        parts.append(
+            spheres(
+                markers[idx], 0.005 + 0.004 * contact[idx], contact_colour(contact[idx]), CONTACT, segments=8, rings=2
+            )
+        )
     return parts
 
 
@@ -457,7 +480,9 @@ def simplify(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.n
     return new_v, f
 
 
-def body_mesh_parts(vertices: np.ndarray, faces: np.ndarray, markers: np.ndarray | None = None, contact: np.ndarray | None = None) -> list[Part]:
+def body_mesh_parts(
+    vertices: np.ndarray, faces: np.ndarray, markers: np.ndarray | None = None, contact: np.ndarray | None = None
+) -> list[Part]:
     """A fitted body surface (SMPL-X or the procedural skin), smooth-shaded in the body colour;
     with ``contact (143,)`` the hand markers of ``markers (143, 3)`` in contact (p ≥ 0.3) as
     small coloured spheres on it."""
@@ -468,7 +493,16 @@ def body_mesh_parts(vertices: np.ndarray, faces: np.ndarray, markers: np.ndarray
     if markers is not None and contact is not None and len(markers) == 143:
         hot = np.nonzero(np.asarray(contact) >= 0.3)[0]
         if len(hot):
-            parts.append(spheres(np.asarray(markers, float)[hot], 0.006, contact_colour(np.asarray(contact)[hot]), CONTACT, segments=8, rings=2))
+            parts.append(
+                spheres(
+                    np.asarray(markers, float)[hot],
+                    0.006,
+                    contact_colour(np.asarray(contact)[hot]),
+                    CONTACT,
+                    segments=8,
+                    rings=2,
+                )
+            )
     return [p for p in parts if p is not None]
 
 

@@ -13,7 +13,9 @@ from graspgen.cli.main import main
 
 
 def _ablate(out, data, *extra: str) -> int:
-    return main(["ablate", "--size", "tiny", "--seeds", "1", "--out", str(out), "--data", data, "--threads", "1", *extra])
+    return main(
+        ["ablate", "--size", "tiny", "--seeds", "1", "--out", str(out), "--data", data, "--threads", "1", *extra]
+    )
 
 
 def _finite_numbers(d: dict) -> list[str]:
@@ -65,15 +67,29 @@ def test_ablate_tiny_end_to_end_and_rerun_skips(synthetic_cache_dir, tmp_path, c
             assert scratch["hparams"] == pretrained["hparams"]
             assert scratch["steps"] == pretrained["steps"] and scratch["split_sizes"] == pretrained["split_sizes"]
             assert scratch["backbone_ckpt"] is None and pretrained["backbone_ckpt"].endswith(f"{stage}.ckpt")
-        backbone = {k[len("backbone."):]: v for k, v in runs[f"{stage}-scratch-f100-s0"]["param_shapes"].items() if k.startswith("backbone.")}
+        backbone = {
+            k[len("backbone.") :]: v
+            for k, v in runs[f"{stage}-scratch-f100-s0"]["param_shapes"].items()
+            if k.startswith("backbone.")
+        }
         assert backbone == runs[f"pretrain-{stage}"]["backbone_shapes"]
         # 10 % of the training split, at least one item
-        assert runs[f"{stage}-scratch-f010-s0"]["split_sizes"]["train"] < runs[f"{stage}-scratch-f100-s0"]["split_sizes"]["train"]
+        assert (
+            runs[f"{stage}-scratch-f010-s0"]["split_sizes"]["train"]
+            < runs[f"{stage}-scratch-f100-s0"]["split_sizes"]["train"]
+        )
     assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["gamma"] == 0.0
     assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["zeta"] == 0.0
 
     md = (out / "results.md").read_text()
-    for heading in ("GraspPoseVAE", "TemporalInfilling", "LiftUp", "Infilling loss ablation", "linear interpolation", "− L_foot"):
+    for heading in (
+        "GraspPoseVAE",
+        "TemporalInfilling",
+        "LiftUp",
+        "Infilling loss ablation",
+        "linear interpolation",
+        "− L_foot",
+    ):
         assert heading in md
     assert "runs finished: 18 of 18" in md and "graspgen ablate" in md
 

@@ -42,7 +42,15 @@ def test_matches_smplx(smplx_model_dir, gender, use_pca, flat_hand_mean, templat
         base = np.load(f"{smplx_model_dir}/smplx/SMPLX_{gender.upper()}.npz")["v_template"]
         v_template = (base + np.random.default_rng(3).normal(scale=0.01, size=base.shape)).astype(np.float32)
     extra = np.array([0, 5, 9000])
-    fast = MarkerSMPLX(smplx_model_dir, gender=gender, use_pca=use_pca, num_pca_comps=24, flat_hand_mean=flat_hand_mean, v_template=v_template, vertex_ids=extra)
+    fast = MarkerSMPLX(
+        smplx_model_dir,
+        gender=gender,
+        use_pca=use_pca,
+        num_pca_comps=24,
+        flat_hand_mean=flat_hand_mean,
+        v_template=v_template,
+        vertex_ids=extra,
+    )
     kwargs = {"v_template": torch.from_numpy(v_template)} if template else {}
     ref_model = smplx.create(
         smplx_model_dir, "smplx", gender=gender, ext="npz", use_pca=use_pca, num_pca_comps=24,

@@ -97,7 +97,9 @@ def test_named_markers_are_where_their_names_say(body):
 def test_left_and_right_markers_mirror_in_rest_pose(body):
     ms = body.marker_set
     m = body.forward_angles(torch.zeros(1, NUM_ALL_JOINTS, 3)).markers[0]
-    pairs = [(i, ms.index("R" + n[1:])) for i, n in enumerate(ms.names) if n.startswith("L") and "R" + n[1:] in ms.names]
+    pairs = [
+        (i, ms.index("R" + n[1:])) for i, n in enumerate(ms.names) if n.startswith("L") and "R" + n[1:] in ms.names
+    ]
     assert len(pairs) > 40
     mirror = torch.tensor([-1.0, 1.0, 1.0])
     for li, ri in pairs:
@@ -156,7 +158,14 @@ def test_fk_is_differentiable_gradcheck():
 def test_axis_angle_forward_matches_rotation_forward(body):
     g = torch.Generator().manual_seed(3)
     aa = (torch.rand(2, NUM_ALL_JOINTS, 3, generator=g) - 0.5) * 0.8
-    out = body(aa[:, 0], aa[:, 1:22].reshape(2, 63), torch.zeros(2, 3), None, aa[:, 22:37].reshape(2, 45), aa[:, 37:].reshape(2, 45))
+    out = body(
+        aa[:, 0],
+        aa[:, 1:22].reshape(2, 63),
+        torch.zeros(2, 3),
+        None,
+        aa[:, 22:37].reshape(2, 45),
+        aa[:, 37:].reshape(2, 45),
+    )
     ref = body.forward_rotations(axis_angle_to_matrix(aa))
     torch.testing.assert_close(out.markers, ref.markers)
     with pytest.raises(ValueError, match="body_pose"):
@@ -173,12 +182,17 @@ def test_euler_round_trip_and_limits(body):
     u = torch.randn(4, NUM_ALL_JOINTS, 3) * 4
     inside = body.angles_from_unconstrained(u)
     assert bool(body.within_limits(inside).all())
-    torch.testing.assert_close(body.angles_from_unconstrained(body.unconstrained_from_angles(inside, margin=1e-6)), inside, atol=1e-4, rtol=0)
+    torch.testing.assert_close(
+        body.angles_from_unconstrained(body.unconstrained_from_angles(inside, margin=1e-6)), inside, atol=1e-4, rtol=0
+    )
     # Knees only bend backwards; left limits mirror the right ones.
     knee = body.joint_index("right_knee")
     assert float(body.angle_limits[knee, 0, 1]) == 0.0 and float(body.angle_limits[knee, 0, 0]) < -2.0
     for name in ("shoulder", "hip", "elbow", "index2", "thumb1"):
-        r, left = body.angle_limits[body.joint_index(f"right_{name}")], body.angle_limits[body.joint_index(f"left_{name}")]
+        r, left = (
+            body.angle_limits[body.joint_index(f"right_{name}")],
+            body.angle_limits[body.joint_index(f"left_{name}")],
+        )
         torch.testing.assert_close(left[0], r[0])
         torch.testing.assert_close(left[1:], -r[1:].flip(-1))
 

@@ -52,7 +52,9 @@ def test_accepts_any_batch_size_and_subject_template(smplx_model_dir):
     for b in (1, 5):
         out = body(torch.zeros(b, 3), torch.zeros(b, 63))
         # zero pose, zero shape: markers are the template's vertices
-        torch.testing.assert_close(out.markers, torch.from_numpy(v_template)[body.marker_set.vertex_ids].expand(b, -1, -1))
+        torch.testing.assert_close(
+            out.markers, torch.from_numpy(v_template)[body.marker_set.vertex_ids].expand(b, -1, -1)
+        )
 
 
 def test_rigid_motion_of_the_root(smplx_model_dir):

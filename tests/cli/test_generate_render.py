@@ -50,7 +50,9 @@ def test_generate_writes_motion_pictures_and_video(generated, mug, capsys):
     assert motion.object_points.shape == (2048, 3) and motion.object_vertices is not None
     # the mesh was moved: bottom centre of its bounding box at (0.3, 0.2, 0.8)
     lo, hi = motion.object_vertices.amin(0), motion.object_vertices.amax(0)
-    assert torch.allclose(torch.stack([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]), torch.tensor([0.3, 0.2, 0.8]), atol=1e-5)
+    assert torch.allclose(
+        torch.stack([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]), torch.tensor([0.3, 0.2, 0.8]), atol=1e-5
+    )
     # the standing start 1.2 m from the object centroid at +90 degrees (on its +y side)
     centroid = motion.object_points.mean(0)
     pelvis = motion.joints[0, 0, 0]
@@ -111,7 +113,10 @@ def test_checkpoints_folder_without_regressor_needs_one(tiny_bundle, mug, tmp_pa
         (folder / name).write_bytes((tiny_bundle / name).read_bytes())
     assert _generate(folder, mug, tmp_path / "a", "--no-pictures") == 2
     assert "--regressor" in capsys.readouterr().err
-    assert _generate(folder, mug, tmp_path / "b", "--no-pictures", "--regressor", str(tiny_bundle / "joint_regressor.npy")) == 0
+    assert (
+        _generate(folder, mug, tmp_path / "b", "--no-pictures", "--regressor", str(tiny_bundle / "joint_regressor.npy"))
+        == 0
+    )
     assert (tmp_path / "b" / "motion.npz").is_file()
 
 
@@ -127,17 +132,39 @@ def _bad_inputs(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "pickled start": (["--start-pose", str(tmp_path / "pickled.npy")], "refusing to read pickled data"),
         "missing start": (["--start-pose", str(tmp_path / "nope.npy")], "nope.npy: no such file"),
         "nan start": (["--start-pose", str(tmp_path / "nan.npy")], "NaN"),
-        "start pose and distance": (["--start-pose", str(tmp_path / "short.npy"), "--start-distance", "2"], "cannot be combined"),
+        "start pose and distance": (
+            ["--start-pose", str(tmp_path / "short.npy"), "--start-distance", "2"],
+            "cannot be combined",
+        ),
         "zero samples": (["--num-samples", "0"], "--num-samples must be >= 1"),
     }
 
 
 @pytest.mark.parametrize(
-    "case", ["missing mesh", "empty mesh", "21 joints", "pickled start", "missing start", "nan start", "start pose and distance", "zero samples"]
+    "case",
+    [
+        "missing mesh",
+        "empty mesh",
+        "21 joints",
+        "pickled start",
+        "missing start",
+        "nan start",
+        "start pose and distance",
+        "zero samples",
+    ],
 )
 def test_bad_inputs_exit_2_naming_the_problem(case, tiny_bundle, mug, tmp_path, capsys):
     args, message = _bad_inputs(tmp_path)[case]
-    base = ["generate", "--object", str(mug), "--checkpoints", str(tiny_bundle), "--no-video", "--out", str(tmp_path / "out")]
+    base = [
+        "generate",
+        "--object",
+        str(mug),
+        "--checkpoints",
+        str(tiny_bundle),
+        "--no-video",
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert main([*base, *args]) == 2  # later --object / --num-samples override the earlier
     err = capsys.readouterr().err
     assert err.startswith("graspgen generate: error: ") and message in err, err
@@ -147,7 +174,9 @@ def test_bad_inputs_exit_2_naming_the_problem(case, tiny_bundle, mug, tmp_path, 
 def test_missing_models_exit_2(mug, tmp_path, capsys):
     assert main(["generate", "--object", str(mug), "--out", str(tmp_path)]) == 2
     assert "--checkpoints" in capsys.readouterr().err
-    assert main(["generate", "--object", str(mug), "--checkpoints", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
+    assert (
+        main(["generate", "--object", str(mug), "--checkpoints", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
+    )
     assert "no such folder" in capsys.readouterr().err
     assert main(["generate", "--object", str(mug), "--pose-ckpt", "a.ckpt", "--out", str(tmp_path)]) == 2
     assert "missing --infill-ckpt, --liftup-ckpt" in capsys.readouterr().err
@@ -185,7 +214,12 @@ def test_generate_with_a_fitted_procedural_body_and_render_it(tiny_bundle, mug, 
                  "--num-samples", "1", "--oversample", "1", "--no-video", "--body", "procedural", "--out", str(out)]) == 0  # fmt: skip
     motion = GraspMotion.load(out / "motion.npz")
     assert motion.body_model == "procedural" and motion.body_vertices.shape[:2] == (1, 61)
-    assert set(motion.body_params) == {"angles", "transl", "betas"} and motion.body_params["angles"].shape == (1, 61, 52, 3)
+    assert set(motion.body_params) == {"angles", "transl", "betas"} and motion.body_params["angles"].shape == (
+        1,
+        61,
+        52,
+        3,
+    )
     assert int(motion.body_faces.max()) < motion.body_vertices.shape[2]
     assert main(["render", str(out / "motion.npz"), "--out", str(tmp_path / "surface.png")]) == 0
     assert (tmp_path / "surface.png").stat().st_size > 0

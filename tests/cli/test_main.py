@@ -16,7 +16,9 @@ FAST = ["--trainer.max_epochs", "1", "--trainer.accelerator", "cpu", "--trainer.
 
 def run_cli(*args, env=None):
     full_env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
-    return subprocess.run([sys.executable, "-m", "graspgen.cli.main", *args], capture_output=True, text=True, env=full_env)
+    return subprocess.run(
+        [sys.executable, "-m", "graspgen.cli.main", *args], capture_output=True, text=True, env=full_env
+    )
 
 
 def test_top_level_help_lists_every_command():

@@ -13,7 +13,14 @@ from graspgen.cli.predict import NpzPredictionWriter, prediction_arrays
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "examples" / "configs"
-QUIET = ["--trainer.accelerator", "cpu", "--trainer.enable_progress_bar", "false", "--trainer.enable_model_summary", "false"]
+QUIET = [
+    "--trainer.accelerator",
+    "cpu",
+    "--trainer.enable_progress_bar",
+    "false",
+    "--trainer.enable_model_summary",
+    "false",
+]
 
 
 @pytest.fixture(scope="module")
@@ -130,15 +137,32 @@ def test_writer_refuses_to_overwrite_when_told(tmp_path):
     assert [p.name for p in (tmp_path / "predictions").iterdir()] == ["predictions_0.npz"]  # no temp files left
 
 
-def test_predict_from_a_bundle_stage_checkpoint_and_a_mismatched_one(tiny_checkpoints, synthetic_cache_dir, tmp_path, capsys):
+def test_predict_from_a_bundle_stage_checkpoint_and_a_mismatched_one(
+    tiny_checkpoints, synthetic_cache_dir, tmp_path, capsys
+):
     from graspgen.stages import LiftUp, load_stage_checkpoint, save_stage_checkpoint
 
     bundle_ckpt = tmp_path / "liftup.ckpt"  # as GraspPipeline.save writes it (graspgen_stage, no _class_path)
     save_stage_checkpoint(load_stage_checkpoint(LiftUp, tiny_checkpoints["liftup"]), bundle_ckpt)
-    args = ["--data.init_args.cache_dir", synthetic_cache_dir, "--trainer.default_root_dir", str(tmp_path / "run"), *QUIET]
+    args = [
+        "--data.init_args.cache_dir",
+        synthetic_cache_dir,
+        "--trainer.default_root_dir",
+        str(tmp_path / "run"),
+        *QUIET,
+    ]
     main(["predict", "--config", str(CONFIGS / "stage_liftup_synthetic.yaml"), "--ckpt_path", str(bundle_ckpt), *args])
     assert _read(tmp_path / "run" / "predictions")[0]["markers"].shape[1:] == (143, 3)
     with pytest.raises(SystemExit) as e:
-        main(["predict", "--config", str(CONFIGS / "stage_infilling_synthetic.yaml"), "--ckpt_path", str(bundle_ckpt), *args])
+        main(
+            [
+                "predict",
+                "--config",
+                str(CONFIGS / "stage_infilling_synthetic.yaml"),
+                "--ckpt_path",
+                str(bundle_ckpt),
+                *args,
+            ]
+        )
     assert e.value.code == 2
     assert "is a LiftUp checkpoint, but the model is graspgen.stages.TemporalInfilling" in capsys.readouterr().err

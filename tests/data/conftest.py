@@ -51,7 +51,17 @@ def write_tiny_caches(root, seed: int = 0) -> None:
         markers, joints = random_motion(rng, 61)
         rot = np.tile(_yaw_matrix(np.array(rng.uniform(-3, 3))), (61, 1, 1))
         transl = np.tile(rng.uniform(-1, 1, 3) + [0, 0, 0.8], (61, 1))
-        w.add_sequence(f"clip{i}", markers, joints, object_transl=transl, object_rotation=rot, split=split, object=obj, grasp_frame=60, subject=f"s{i + 1}")
+        w.add_sequence(
+            f"clip{i}",
+            markers,
+            joints,
+            object_transl=transl,
+            object_rotation=rot,
+            split=split,
+            object=obj,
+            grasp_frame=60,
+            subject=f"s{i + 1}",
+        )
     w.finish()
 
     w = GraspPoseCacheWriter(root / "grasp_pose", source="synthetic")
@@ -116,7 +126,9 @@ def grab_root(smplx_model_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("grab")
     write_grab_sequence(root, smplx_model_dir, "s1", "mug", gender="male", seed=0)
     write_grab_sequence(root, smplx_model_dir, "s2", "box", gender="female", seed=1)
-    write_grab_sequence(root, smplx_model_dir, "s9", "box", gender="male", seed=2, num_frames=280, grasp_start=230, lift_start=235)
+    write_grab_sequence(
+        root, smplx_model_dir, "s9", "box", gender="male", seed=2, num_frames=280, grasp_start=230, lift_start=235
+    )
     return root
 
 

@@ -19,7 +19,9 @@ import numpy as np
 import trimesh
 
 
-def write_amass_smplh(path: Path, num_frames: int = 40, fps: float = 120.0, gender: str = "male", seed: int = 0) -> Path:
+def write_amass_smplh(
+    path: Path, num_frames: int = 40, fps: float = 120.0, gender: str = "male", seed: int = 0
+) -> Path:
     """An AMASS SMPL+H ("G") file: ``poses (T, 156)``, ``trans``, ``betas (16,)``, ``dmpls``, ``gender``, ``mocap_framerate``."""
     rng = np.random.default_rng(seed)
     t = np.arange(num_frames)[:, None] / fps
@@ -38,7 +40,9 @@ def write_amass_smplh(path: Path, num_frames: int = 40, fps: float = 120.0, gend
     return path
 
 
-def write_amass_smplx(path: Path, num_frames: int = 40, fps: float = 60.0, gender: str = "female", seed: int = 1) -> Path:
+def write_amass_smplx(
+    path: Path, num_frames: int = 40, fps: float = 60.0, gender: str = "female", seed: int = 1
+) -> Path:
     """An AMASS SMPL-X ("N") file with the split pose keys, ``poses (T, 165)`` and ``mocap_frame_rate``."""
     rng = np.random.default_rng(seed)
     t = np.arange(num_frames)[:, None] / fps
@@ -78,9 +82,15 @@ def write_amass_tree(root: Path) -> dict[str, Path]:
         "CMU/01/01_01_poses.npz": write_amass_smplh(root / "CMU/01/01_01_poses.npz", 40, 120.0, "male", seed=0),
         "CMU/01/shape.npz": write_amass_shape(root / "CMU/01/shape.npz"),
         "KIT/3/walk_stageii.npz": write_amass_smplx(root / "KIT/3/walk_stageii.npz", 30, 60.0, "female", seed=1),
-        "ACCAD/Female1/jump_poses.npz": write_amass_smplh(root / "ACCAD/Female1/jump_poses.npz", 25, 100.0, "female", seed=2),
-        "GRAB/s1/apple_lift_poses.npz": write_amass_smplh(root / "GRAB/s1/apple_lift_poses.npz", 12, 120.0, "male", seed=3),
-        "GRAB/s9/mug_drink_poses.npz": write_amass_smplh(root / "GRAB/s9/mug_drink_poses.npz", 12, 120.0, "male", seed=4),
+        "ACCAD/Female1/jump_poses.npz": write_amass_smplh(
+            root / "ACCAD/Female1/jump_poses.npz", 25, 100.0, "female", seed=2
+        ),
+        "GRAB/s1/apple_lift_poses.npz": write_amass_smplh(
+            root / "GRAB/s1/apple_lift_poses.npz", 12, 120.0, "male", seed=3
+        ),
+        "GRAB/s9/mug_drink_poses.npz": write_amass_smplh(
+            root / "GRAB/s9/mug_drink_poses.npz", 12, 120.0, "male", seed=4
+        ),
     }
     return files
 
@@ -94,7 +104,9 @@ def _export(mesh: trimesh.Trimesh, path: Path) -> None:
     mesh.export(path)
 
 
-def write_grab_meshes(root: Path, smplx_model_dir: str, subject: str = "s1", gender: str = "male", obj: str = "mug", seed: int = 0) -> tuple[str, str]:
+def write_grab_meshes(
+    root: Path, smplx_model_dir: str, subject: str = "s1", gender: str = "male", obj: str = "mug", seed: int = 0
+) -> tuple[str, str]:
     """The subject mesh (the test model's template, perturbed) and the object mesh; returns their
     GRAB-relative paths."""
     rng = np.random.default_rng(seed)
@@ -105,12 +117,27 @@ def write_grab_meshes(root: Path, smplx_model_dir: str, subject: str = "s1", gen
         _export(trimesh.Trimesh(verts, model["f"], process=False), root / vtemp)
     obj_mesh = f"tools/object_meshes/contact_meshes/{obj}.ply"
     if not (root / obj_mesh).exists():
-        shape = trimesh.creation.icosphere(subdivisions=1, radius=0.04) if obj != "box" else trimesh.creation.box((0.05, 0.08, 0.1))
+        shape = (
+            trimesh.creation.icosphere(subdivisions=1, radius=0.04)
+            if obj != "box"
+            else trimesh.creation.box((0.05, 0.08, 0.1))
+        )
         _export(shape, root / obj_mesh)
     return vtemp, obj_mesh
 
 
-def grab_sequence_dict(root: Path, smplx_model_dir: str, subject: str = "s1", gender: str = "male", obj: str = "mug", intent: str = "lift", num_frames: int = 300, grasp_start: int = 240, lift_start: int = 250, seed: int = 0) -> dict:
+def grab_sequence_dict(
+    root: Path,
+    smplx_model_dir: str,
+    subject: str = "s1",
+    gender: str = "male",
+    obj: str = "mug",
+    intent: str = "lift",
+    num_frames: int = 300,
+    grasp_start: int = 240,
+    lift_start: int = 250,
+    seed: int = 0,
+) -> dict:
     """The dict GRAB saves with ``np.savez(path, **d)`` for one sequence (120 fps, 24 hand PCA comps).
 
     The right hand touches the object from ``grasp_start``; the object rises 1 mm per frame
@@ -146,7 +173,12 @@ def grab_sequence_dict(root: Path, smplx_model_dir: str, subject: str = "s1", ge
     object_contact = np.zeros((num_frames, n_obj), dtype=np.int32)
     object_contact[grasp_start:, : n_obj // 3] = 22  # right hand
     object_contact[grasp_start:, n_obj // 3 : n_obj // 2] = 45  # a right-hand finger segment
-    mano = {"global_orient": f32(np.zeros((num_frames, 3))), "hand_pose": f32(np.zeros((num_frames, 24))), "transl": f32(np.zeros((num_frames, 3))), "fullpose": f32(np.zeros((num_frames, 45)))}
+    mano = {
+        "global_orient": f32(np.zeros((num_frames, 3))),
+        "hand_pose": f32(np.zeros((num_frames, 24))),
+        "transl": f32(np.zeros((num_frames, 3))),
+        "fullpose": f32(np.zeros((num_frames, 45))),
+    }
     return {
         "gender": gender,
         "sbj_id": subject,
@@ -159,12 +191,23 @@ def grab_sequence_dict(root: Path, smplx_model_dir: str, subject: str = "s1", ge
         "lhand": {"params": mano, "vtemp": f"tools/subject_meshes/{gender}/{subject}_lhand.ply"},
         "rhand": {"params": mano, "vtemp": f"tools/subject_meshes/{gender}/{subject}_rhand.ply"},
         "object": {"params": {"transl": obj_transl, "global_orient": obj_orient}, "object_mesh": obj_mesh},
-        "table": {"params": {"transl": f32(np.zeros((num_frames, 3))), "global_orient": f32(np.zeros((num_frames, 3)))}, "table_mesh": "tools/object_meshes/contact_meshes/table.ply"},
+        "table": {
+            "params": {"transl": f32(np.zeros((num_frames, 3))), "global_orient": f32(np.zeros((num_frames, 3)))},
+            "table_mesh": "tools/object_meshes/contact_meshes/table.ply",
+        },
         "contact": {"body": body_contact, "object": object_contact},
     }
 
 
-def write_grab_sequence(root: Path, smplx_model_dir: str, subject: str = "s1", obj: str = "mug", intent: str = "lift", gender: str = "male", **kwargs) -> Path:
+def write_grab_sequence(
+    root: Path,
+    smplx_model_dir: str,
+    subject: str = "s1",
+    obj: str = "mug",
+    intent: str = "lift",
+    gender: str = "male",
+    **kwargs,
+) -> Path:
     """``root/grab/<subject>/<obj>_<intent>_1.npz`` written like GRAB (``np.savez`` of dicts)."""
     d = grab_sequence_dict(root, smplx_model_dir, subject=subject, gender=gender, obj=obj, intent=intent, **kwargs)
     path = root / "grab" / subject / f"{obj}_{intent}_1.npz"
@@ -185,7 +228,10 @@ def _legacy_scalar():  # stands for numpy.core.multiarray.scalar
     raise AssertionError("never called")
 
 
-_LEGACY_GLOBALS = {_legacy_reconstruct: b"numpy.core.multiarray\n_reconstruct\n", _legacy_scalar: b"numpy.core.multiarray\nscalar\n"}
+_LEGACY_GLOBALS = {
+    _legacy_reconstruct: b"numpy.core.multiarray\n_reconstruct\n",
+    _legacy_scalar: b"numpy.core.multiarray\nscalar\n",
+}
 
 
 class LegacyNumpyPickler(pickle._Pickler):
@@ -238,7 +284,17 @@ def save_npz_legacy(path: Path, protocol: int = 2, **arrays) -> Path:
     return path
 
 
-def write_grab_sequence_legacy(root: Path, smplx_model_dir: str, subject: str = "s1", obj: str = "mug", intent: str = "lift", gender: str = "male", protocol: int = 2, name: str | None = None, **kwargs) -> Path:
+def write_grab_sequence_legacy(
+    root: Path,
+    smplx_model_dir: str,
+    subject: str = "s1",
+    obj: str = "mug",
+    intent: str = "lift",
+    gender: str = "male",
+    protocol: int = 2,
+    name: str | None = None,
+    **kwargs,
+) -> Path:
     """:func:`write_grab_sequence`'s file as old numpy wrote it (see :func:`save_npz_legacy`)."""
     d = grab_sequence_dict(root, smplx_model_dir, subject=subject, gender=gender, obj=obj, intent=intent, **kwargs)
     return save_npz_legacy(root / "grab" / subject / (name or f"{obj}_{intent}_1.npz"), protocol=protocol, **d)

@@ -34,9 +34,20 @@ def _smplx_reference(model_dir, path, frames=None, times=None, num_betas=10):
     fps = float(d.get("mocap_framerate", d.get("mocap_frame_rate")))
     if d["poses"].shape[1] == 156:
         p = d["poses"]
-        parts = {"global_orient": p[:, :3], "body_pose": p[:, 3:66], "left_hand_pose": p[:, 66:111], "right_hand_pose": p[:, 111:]}
+        parts = {
+            "global_orient": p[:, :3],
+            "body_pose": p[:, 3:66],
+            "left_hand_pose": p[:, 66:111],
+            "right_hand_pose": p[:, 111:],
+        }
     else:
-        parts = {"global_orient": d["root_orient"], "body_pose": d["pose_body"], "jaw_pose": d["pose_jaw"], "leye_pose": d["pose_eye"][:, :3], "reye_pose": d["pose_eye"][:, 3:]}
+        parts = {
+            "global_orient": d["root_orient"],
+            "body_pose": d["pose_body"],
+            "jaw_pose": d["pose_jaw"],
+            "leye_pose": d["pose_eye"][:, :3],
+            "reye_pose": d["pose_eye"][:, 3:],
+        }
         parts |= {"left_hand_pose": d["pose_hand"][:, :45], "right_hand_pose": d["pose_hand"][:, 45:]}
     parts["transl"] = d["trans"]
     src_t = np.arange(len(d["trans"])) / fps
@@ -48,15 +59,31 @@ def _smplx_reference(model_dir, path, frames=None, times=None, num_betas=10):
             out[k] = np.stack([np.interp(times, src_t, v[:, c]) for c in range(3)], 1)
         else:
             joints = v.reshape(len(v), -1, 3)
-            out[k] = np.stack([Slerp(src_t, Rotation.from_rotvec(joints[:, j]))(times).as_rotvec() for j in range(joints.shape[1])], 1).reshape(len(times), -1)
+            out[k] = np.stack(
+                [Slerp(src_t, Rotation.from_rotvec(joints[:, j]))(times).as_rotvec() for j in range(joints.shape[1])], 1
+            ).reshape(len(times), -1)
     b = len(out["transl"])
     gender = str(d["gender"])
     shape = {"v_template": torch.tensor(d["v_template"], dtype=torch.float32)} if "betas" not in d else {}
-    model = smplx.create(model_dir, "smplx", gender=gender, ext="npz", use_pca=False, flat_hand_mean=True, batch_size=b, num_betas=num_betas, num_expression_coeffs=10, **shape)
+    model = smplx.create(
+        model_dir,
+        "smplx",
+        gender=gender,
+        ext="npz",
+        use_pca=False,
+        flat_hand_mean=True,
+        batch_size=b,
+        num_betas=num_betas,
+        num_expression_coeffs=10,
+        **shape,
+    )
     assert model.num_betas == num_betas
     betas = d["betas"][None, :num_betas] if "betas" in d else np.zeros((1, num_betas))
     with torch.no_grad():
-        res = model(betas=torch.tensor(betas, dtype=torch.float32).expand(b, -1), **{k: torch.tensor(v, dtype=torch.float32) for k, v in out.items()})
+        res = model(
+            betas=torch.tensor(betas, dtype=torch.float32).expand(b, -1),
+            **{k: torch.tensor(v, dtype=torch.float32) for k, v in out.items()},
+        )
     return res.vertices[:, MARKER_IDS].numpy(), res.joints[:, :22].numpy()
 
 
@@ -91,7 +118,9 @@ def test_slerp_resampling_follows_a_constant_rotation(tmp_path):
 def test_read_both_variants(amass_root):
     g = read_amass(amass_root / "CMU/01/01_01_poses.npz")
     n = read_amass(amass_root / "KIT/3/walk_stageii.npz")
-    assert g.fps == 120.0 and g.gender == "male" and g.body_pose.shape == (40, 63) and g.left_hand_pose.shape == (40, 45)
+    assert (
+        g.fps == 120.0 and g.gender == "male" and g.body_pose.shape == (40, 63) and g.left_hand_pose.shape == (40, 45)
+    )
     assert not g.jaw_pose.any() and g.betas.shape == (10,)
     raw = np.load(amass_root / "KIT/3/walk_stageii.npz")
     assert n.fps == 60.0 and n.gender == "female"
@@ -106,22 +135,37 @@ def test_preprocess_matches_smplx(amass_root, amass_cache, smplx_model_dir):
     assert cache.fps == 30.0 and cache.manifest["source"] == "amass" and cache.manifest["marker_set"] == "f15_p22"
     # SMPL+H at 120 fps: every 4th frame, exactly.
     rows, seq = _rows(cache, "CMU/01/01_01_poses")
-    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "CMU/01/01_01_poses.npz", frames=np.arange(0, 40, 4))
+    markers, joints = _smplx_reference(
+        smplx_model_dir, amass_root / "CMU/01/01_01_poses.npz", frames=np.arange(0, 40, 4)
+    )
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
-    assert seq["gender"] == "male" and seq["split"] == "train" and seq["subject"] == "CMU/01" and seq["source"] == "amass/CMU/01/01_01_poses.npz"
+    assert (
+        seq["gender"] == "male"
+        and seq["split"] == "train"
+        and seq["subject"] == "CMU/01"
+        and seq["source"] == "amass/CMU/01/01_01_poses.npz"
+    )
     # SMPL-X at 60 fps (jaw and eyes used): every 2nd frame; KIT is a val dataset.
     rows, seq = _rows(cache, "KIT/3/walk_stageii")
-    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "KIT/3/walk_stageii.npz", frames=np.arange(0, 30, 2))
+    markers, joints = _smplx_reference(
+        smplx_model_dir, amass_root / "KIT/3/walk_stageii.npz", frames=np.arange(0, 30, 2)
+    )
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
     assert seq["split"] == "val" and seq["gender"] == "female"
     # 16 betas in the file; the female test model has 10 shape components (like SMPL-X v1.0), so 10 are used.
-    assert seq["body_model"] == "smplx" and seq["num_betas"] == 10 and read_amass(amass_root / "KIT/3/walk_stageii.npz").betas.shape == (16,)
+    assert (
+        seq["body_model"] == "smplx"
+        and seq["num_betas"] == 10
+        and read_amass(amass_root / "KIT/3/walk_stageii.npz").betas.shape == (16,)
+    )
     # 100 fps is not a stride: compare with scipy's slerp at the 30 fps times.
     rows, seq = _rows(cache, "ACCAD/Female1/jump_poses")
     assert seq["length"] == 8
-    markers, joints = _smplx_reference(smplx_model_dir, amass_root / "ACCAD/Female1/jump_poses.npz", times=np.arange(8) / 30)
+    markers, joints = _smplx_reference(
+        smplx_model_dir, amass_root / "ACCAD/Female1/jump_poses.npz", times=np.arange(8) / 30
+    )
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
     # Skips: the motion-less file and AMASS's copy of GRAB (all of it by default: the test objects).
@@ -130,8 +174,15 @@ def test_preprocess_matches_smplx(amass_root, amass_cache, smplx_model_dir):
     assert set(summary.skipped) == {"CMU/01/shape.npz", "GRAB/s1/apple_lift_poses.npz", "GRAB/s9/mug_drink_poses.npz"}
     assert summary.skipped["CMU/01/shape.npz"] == "no motion (shape-only file)"
     assert "GRAB test subject" in summary.skipped["GRAB/s9/mug_drink_poses.npz"]
-    assert "AMASS copy of GRAB" in summary.skipped["GRAB/s1/apple_lift_poses.npz"] and "--include-grab" in summary.skipped["GRAB/s1/apple_lift_poses.npz"]
-    assert set(cache.manifest["sources"]) == {"CMU/01/01_01_poses.npz", "KIT/3/walk_stageii.npz", "ACCAD/Female1/jump_poses.npz"}
+    assert (
+        "AMASS copy of GRAB" in summary.skipped["GRAB/s1/apple_lift_poses.npz"]
+        and "--include-grab" in summary.skipped["GRAB/s1/apple_lift_poses.npz"]
+    )
+    assert set(cache.manifest["sources"]) == {
+        "CMU/01/01_01_poses.npz",
+        "KIT/3/walk_stageii.npz",
+        "ACCAD/Female1/jump_poses.npz",
+    }
     extra = cache.manifest["extra"]
     assert extra["preset"] == "paper" and extra["val_datasets"] == ["HUMAN4D", "KIT"] and extra["include_grab"] is False
     assert set(cache.manifest["extra"]["skipped"]) == set(summary.skipped)
@@ -162,7 +213,10 @@ def _break(path, **changes):
         ({"mocap_framerate": None}, "key 'mocap_framerate': missing"),
         ({"trans": np.array([{"a": 1}], dtype=object)}, "key 'trans': holds pickled objects, refused"),
         ({"betas": None}, r"key 'betas': missing \(nor a 'v_template'\)"),
-        ({"betas": None, "v_template": np.zeros((6890, 3))}, r"key 'v_template': expected shape \(10475, 3\), got \(6890, 3\)"),
+        (
+            {"betas": None, "v_template": np.zeros((6890, 3))},
+            r"key 'v_template': expected shape \(10475, 3\), got \(6890, 3\)",
+        ),
     ],
 )
 def test_broken_amass_file_is_reported(tmp_path, smplx_model_dir, changes, message):
@@ -182,16 +236,55 @@ def test_cli_exit_codes_and_summary(tmp_path, smplx_model_dir, capsys):
     src = tmp_path / "amass"
     bad = write_amass_smplx(src / "KIT/1/bad.npz", 10)
     _break(bad, gender=np.array("robot"))
-    rc = graspgen_main(["preprocess", "amass", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    rc = graspgen_main(
+        [
+            "preprocess",
+            "amass",
+            "--src",
+            str(src),
+            "--smplx-dir",
+            smplx_model_dir,
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     out = capsys.readouterr()
     assert rc == 1 and "nothing usable" in out.err and "BROKEN" in out.out and "unknown gender 'robot'" in out.out
     assert not (tmp_path / "out" / "motion" / "manifest.json").exists()
     write_amass_smplx(src / "KIT/1/good.npz", 10)
-    rc = graspgen_main(["preprocess", "amass", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    rc = graspgen_main(
+        [
+            "preprocess",
+            "amass",
+            "--src",
+            str(src),
+            "--smplx-dir",
+            smplx_model_dir,
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     out = capsys.readouterr()
     assert rc == 0 and "1 used" in out.out and "1 broken" in out.out
     assert MotionCache.open(tmp_path / "out" / "motion").num_frames == 5
-    rc = graspgen_main(["preprocess", "amass", "--src", str(tmp_path / "nope"), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "o2")])
+    rc = graspgen_main(
+        [
+            "preprocess",
+            "amass",
+            "--src",
+            str(tmp_path / "nope"),
+            "--smplx-dir",
+            smplx_model_dir,
+            "--out",
+            str(tmp_path / "o2"),
+        ]
+    )
     assert rc == 2
 
 
@@ -222,8 +315,12 @@ def test_worker_processes_give_the_same_bytes(amass_root, amass_cache, smplx_mod
     summary = preprocess_amass(amass_root, smplx_model_dir, tmp_path, workers=2, progress=False, log=lambda s: None)
     assert summary.ok == 3 and summary.skipped == amass_cache[1].skipped
     for name in ("markers", "joints", "foot_contact", "joint_regressor"):
-        assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (tmp_path / "motion" / f"{name}.npy").read_bytes(), name
-    assert (amass_cache[0] / "motion" / "sequences.json").read_bytes() == (tmp_path / "motion" / "sequences.json").read_bytes()
+        assert (amass_cache[0] / "motion" / f"{name}.npy").read_bytes() == (
+            tmp_path / "motion" / f"{name}.npy"
+        ).read_bytes(), name
+    assert (amass_cache[0] / "motion" / "sequences.json").read_bytes() == (
+        tmp_path / "motion" / "sequences.json"
+    ).read_bytes()
 
 
 @pytest.mark.parametrize(
@@ -286,14 +383,33 @@ def test_preprocess_amass_presets(tmp_path, smplx_model_dir):
     write_amass_smplh(src / "CMU/01/01_01_poses.npz", 12, 120.0, "male", seed=1)
     write_amass_smplh(src / "GRAB/s1/apple_lift_poses.npz", 12, 120.0, "male", seed=2)
     write_amass_smplh(src / "GRAB/s10/mug_lift_poses.npz", 12, 120.0, "male", seed=3)
-    paper = preprocess_amass(src, smplx_model_dir, tmp_path / "paper", progress=False, fit_regressor=False, log=lambda s: None)
-    assert set(paper.skipped) == {"BMLmovi/Subject_1/walk_poses.npz", "GRAB/s1/apple_lift_poses.npz", "GRAB/s10/mug_lift_poses.npz"}
+    paper = preprocess_amass(
+        src, smplx_model_dir, tmp_path / "paper", progress=False, fit_regressor=False, log=lambda s: None
+    )
+    assert set(paper.skipped) == {
+        "BMLmovi/Subject_1/walk_poses.npz",
+        "GRAB/s1/apple_lift_poses.npz",
+        "GRAB/s10/mug_lift_poses.npz",
+    }
     assert "preset 'paper'" in paper.skipped["BMLmovi/Subject_1/walk_poses.npz"]
     assert [s["name"] for s in MotionCache.open(tmp_path / "paper" / "motion").sequences] == ["CMU/01/01_01_poses"]
-    everything = preprocess_amass(src, smplx_model_dir, tmp_path / "all", preset="all", include_grab=True, progress=False, fit_regressor=False, log=lambda s: None)
+    everything = preprocess_amass(
+        src,
+        smplx_model_dir,
+        tmp_path / "all",
+        preset="all",
+        include_grab=True,
+        progress=False,
+        fit_regressor=False,
+        log=lambda s: None,
+    )
     assert set(everything.skipped) == {"GRAB/s10/mug_lift_poses.npz"}
     cache = MotionCache.open(tmp_path / "all" / "motion")
-    assert {s["name"]: s["split"] for s in cache.sequences} == {"BMLmovi/Subject_1/walk_poses": "train", "CMU/01/01_01_poses": "train", "GRAB/s1/apple_lift_poses": "train"}
+    assert {s["name"]: s["split"] for s in cache.sequences} == {
+        "BMLmovi/Subject_1/walk_poses": "train",
+        "CMU/01/01_01_poses": "train",
+        "GRAB/s1/apple_lift_poses": "train",
+    }
     assert cache.manifest["extra"]["preset"] == "all" and cache.manifest["extra"]["include_grab"] is True
     assert set(cache.manifest["extra"]["excluded_grab_subjects"]) == {"s9", "s10"}
 
@@ -315,8 +431,16 @@ def _write_neutral_files(src, smplx_model_dir):
     n = write_amass_smplx(src / "KIT/1/n16.npz", 20, 60.0, "neutral", seed=5)
     t = write_amass_smplx(src / "KIT/1/template.npz", 20, 60.0, "neutral", seed=6)
     template = np.load(f"{smplx_model_dir}/smplx/SMPLX_NEUTRAL.npz")["v_template"]
-    _break(t, betas=None, num_betas=None, v_template=template + np.random.default_rng(0).normal(scale=0.01, size=template.shape))
-    g = [write_amass_smplh(src / f"CMU/01/g{i}_poses.npz", 20, 120.00004577636719, "neutral", seed=7 + i) for i in range(2)]
+    _break(
+        t,
+        betas=None,
+        num_betas=None,
+        v_template=template + np.random.default_rng(0).normal(scale=0.01, size=template.shape),
+    )
+    g = [
+        write_amass_smplh(src / f"CMU/01/g{i}_poses.npz", 20, 120.00004577636719, "neutral", seed=7 + i)
+        for i in range(2)
+    ]
     return n, t, g
 
 
@@ -329,7 +453,9 @@ def test_smplx_files_use_all_16_betas_and_smplh_files_10(tmp_path, smplx_model_d
     assert read_amass(g[0]).body_model == "smplh" and read_amass(g[0]).betas.shape == (10,)
     assert read_amass(t).v_template.shape == (10475, 3) and not read_amass(t).betas.any()
     logs = []
-    summary = preprocess_amass(src, smplx_model_dir, tmp_path / "out", progress=False, log=logs.append, fit_regressor=False)
+    summary = preprocess_amass(
+        src, smplx_model_dir, tmp_path / "out", progress=False, log=logs.append, fit_regressor=False
+    )
     assert summary.ok == 4 and not summary.broken
     cache = MotionCache.open(tmp_path / "out" / "motion")
     # SMPL-X: the neutral test model has 300 shape components, so all 16 betas are used.
@@ -338,7 +464,12 @@ def test_smplx_files_use_all_16_betas_and_smplh_files_10(tmp_path, smplx_model_d
     markers, joints = _smplx_reference(smplx_model_dir, n, frames=np.arange(0, 20, 2), num_betas=16)
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
-    assert np.abs(cache.markers[rows] - _smplx_reference(smplx_model_dir, n, frames=np.arange(0, 20, 2), num_betas=10)[0]).max() > 1e-3
+    assert (
+        np.abs(
+            cache.markers[rows] - _smplx_reference(smplx_model_dir, n, frames=np.arange(0, 20, 2), num_betas=10)[0]
+        ).max()
+        > 1e-3
+    )
     # v_template without betas: posed with that template.
     rows, seq = _rows(cache, "KIT/1/template")
     assert seq["shape"] == "v_template" and seq["num_betas"] == 0

@@ -33,10 +33,23 @@ def _write_motion(out, lengths, seed=0, stop_after=None, grasp=False):
         key = f"file{i}"
         pose = {}
         if grasp:
-            pose = {"object_transl": rng.normal(size=(length, 3)), "object_rotation": np.tile(np.eye(3), (length, 1, 1))}
+            pose = {
+                "object_transl": rng.normal(size=(length, 3)),
+                "object_rotation": np.tile(np.eye(3), (length, 1, 1)),
+            }
         if w.is_done(key):
             continue
-        w.add_sequence(f"seq{i}", markers, joints, source=key, subject=f"s{i % 3 + 1}", gender="male", split="train" if i % 2 == 0 else "test", object="mug" if grasp else None, **pose)
+        w.add_sequence(
+            f"seq{i}",
+            markers,
+            joints,
+            source=key,
+            subject=f"s{i % 3 + 1}",
+            gender="male",
+            split="train" if i % 2 == 0 else "test",
+            object="mug" if grasp else None,
+            **pose,
+        )
         w.commit(key, sha256=f"{i:064x}")
         if stop_after is not None and i + 1 == stop_after:
             w.close()
@@ -70,7 +83,12 @@ def test_resume_is_byte_identical(tmp_path):
     # An uncommitted sequence written after the last commit must be discarded on resume.
     w = MotionCacheWriter(tmp_path / "part", source="synthetic", grasp_motion=True)
     assert w.resumed and w.is_done("file1") and not w.is_done("file2")
-    w.add_sequence("garbage", *_sequence(np.random.default_rng(9), 3), object_transl=np.zeros((3, 3)), object_rotation=np.zeros((3, 3, 3)))
+    w.add_sequence(
+        "garbage",
+        *_sequence(np.random.default_rng(9), 3),
+        object_transl=np.zeros((3, 3)),
+        object_rotation=np.zeros((3, 3, 3)),
+    )
     w.close()
     part = _write_motion(tmp_path / "part", (4, 6, 3, 5), grasp=True)
     for name in ("markers", "joints", "foot_contact", "object_transl", "object_rotation"):
@@ -118,8 +136,14 @@ def test_reader_errors_name_file_and_shape(tmp_path):
 
 def test_grasp_pose_round_trip_and_resume(tmp_path):
     rng = np.random.default_rng(1)
-    objs = {n: (rng.normal(size=(2048, 3)).astype(np.float32), rng.normal(size=(2048, 3)).astype(np.float32)) for n in ("mug", "apple")}
-    grasps = [(rng.normal(size=(143, 3)), rng.normal(size=(22, 3)), rng.random(143) > 0.5, rng.random(2048) > 0.9) for _ in range(3)]
+    objs = {
+        n: (rng.normal(size=(2048, 3)).astype(np.float32), rng.normal(size=(2048, 3)).astype(np.float32))
+        for n in ("mug", "apple")
+    }
+    grasps = [
+        (rng.normal(size=(143, 3)), rng.normal(size=(22, 3)), rng.random(143) > 0.5, rng.random(2048) > 0.9)
+        for _ in range(3)
+    ]
 
     def write(out, stop=None):
         w = GraspPoseCacheWriter(out, source="grab")
@@ -127,7 +151,9 @@ def test_grasp_pose_round_trip_and_resume(tmp_path):
             if w.is_done(f"f{i}"):
                 continue
             if name not in w.object_ids:
-                w.add_object(name, *objs[name], mesh_path=f"../objects/{name}.ply", split="test" if name == "mug" else "train")
+                w.add_object(
+                    name, *objs[name], mesh_path=f"../objects/{name}.ply", split="test" if name == "mug" else "train"
+                )
             m, j, mc, oc = grasps[i]
             w.add_grasp(m, j, mc, name, np.ones(3), np.eye(3), oc, sequence=f"s1/{name}_{i}", frame=i, subject="s1")
             w.commit(f"f{i}")

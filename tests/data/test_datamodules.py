@@ -56,7 +56,10 @@ def test_frames_datamodule(tiny_cache_root):
     d_world = np.linalg.norm(cache.markers[row] - cache.joints[row, :1], axis=-1)
     d_canon = (sample["markers"] - sample["joints"][:1]).norm(dim=-1).numpy()
     np.testing.assert_allclose(d_canon, d_world, atol=1e-5)
-    assert len(FramesDataModule(str(tiny_cache_root / "motion"), batch_size=4, frame_stride=10)._dataset(("train",), True)) == 9 + 7 + 4
+    assert (
+        len(FramesDataModule(str(tiny_cache_root / "motion"), batch_size=4, frame_stride=10)._dataset(("train",), True))
+        == 9 + 7 + 4
+    )
 
 
 def test_motion_clips_undo_canonicalisation(tiny_cache_root):
@@ -65,7 +68,11 @@ def test_motion_clips_undo_canonicalisation(tiny_cache_root):
     b = batch["joints"].shape[0]
     assert batch["joints"].shape == (b, 61, 22, 3) and batch["tokens"].shape == (b, 61, 23, 3)
     assert batch["markers"].shape == (b, 61, 143, 3) and batch["foot_contact"].shape == (b, 61, 4)
-    assert batch["foot_contact"].dtype == torch.bool and batch["yaw"].shape == (b,) and batch["translation"].shape == (b, 3)
+    assert (
+        batch["foot_contact"].dtype == torch.bool
+        and batch["yaw"].shape == (b,)
+        and batch["translation"].shape == (b, 3)
+    )
     _assert_facing_plus_y(batch["joints"][:, 0])
     torch.testing.assert_close(from_pelvis_tokens(batch["tokens"]), batch["joints"], atol=1e-6, rtol=0)
     # The stored transform maps the clip back to the cache's world rows exactly.
@@ -75,8 +82,12 @@ def test_motion_clips_undo_canonicalisation(tiny_cache_root):
     test_batch = ds.__getitems__([0, 1, 2])
     transform = FloorTransform.from_yaw_translation(test_batch["yaw"], test_batch["translation"])
     frames = rows[:, None] + np.arange(61)
-    torch.testing.assert_close(transform.invert(test_batch["joints"]), torch.from_numpy(cache.joints[frames]), atol=2e-6, rtol=0)
-    torch.testing.assert_close(transform.invert(test_batch["markers"]), torch.from_numpy(cache.markers[frames]), atol=2e-6, rtol=0)
+    torch.testing.assert_close(
+        transform.invert(test_batch["joints"]), torch.from_numpy(cache.joints[frames]), atol=2e-6, rtol=0
+    )
+    torch.testing.assert_close(
+        transform.invert(test_batch["markers"]), torch.from_numpy(cache.markers[frames]), atol=2e-6, rtol=0
+    )
     np.testing.assert_array_equal(test_batch["foot_contact"].numpy(), cache.foot_contact[frames])
     # Windows: the 90- and 70-frame train sequences at stride 5 (the 40-frame one is too short).
     assert len(dm.datasets["train"]) == 6 + 2 and len(dm.datasets["test"]) == 1
@@ -99,7 +110,9 @@ def test_empty_val_is_carved_from_train_never_test(tiny_cache_root, caplog):
     # 10 % of 3 train sequences, at least one, taken whole: no sequence on both sides, none from test.
     assert len(val) == 1 and val <= train_seqs and not val & train and not val & test_seqs
     assert train | val == train_seqs
-    assert len(dm.datasets["train"]) + len(dm.datasets["val"]) == sum(s["length"] for s in cache.sequences if s["split"] == "train")
+    assert len(dm.datasets["train"]) + len(dm.datasets["val"]) == sum(
+        s["length"] for s in cache.sequences if s["split"] == "train"
+    )
     assert _sequence_of_rows(cache, dm.datasets["test"].index) == test_seqs
     # Seeded: the same carve every time, whatever the fraction seed.
     again = FramesDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",), fraction_seed=5)
@@ -108,7 +121,9 @@ def test_empty_val_is_carved_from_train_never_test(tiny_cache_root, caplog):
     # Clips: whole sequences too, so windows of one sequence never sit on both sides.
     clips = MotionClipsDataModule(str(tiny_cache_root), batch_size=2, val_splits=("nope",))
     clips.setup()
-    assert not _sequence_of_rows(cache, clips.datasets["val"].index) & _sequence_of_rows(cache, clips.datasets["train"].index)
+    assert not _sequence_of_rows(cache, clips.datasets["val"].index) & _sequence_of_rows(
+        cache, clips.datasets["train"].index
+    )
     assert not _sequence_of_rows(cache, clips.datasets["val"].index) & test_seqs
     # Grasp poses (the tiny cache has no val object): carved by source sequence, never the test object.
     pose = GraspPoseDataModule(str(tiny_cache_root), batch_size=2)
@@ -210,20 +225,28 @@ def test_grasp_pose_datamodule(tiny_cache_root):
     c = world.mean(0) * [1, 1, 0]
     np.testing.assert_allclose(sample["object_points"].numpy(), world - c, atol=1e-5)
     np.testing.assert_allclose(sample["markers"].numpy(), cache.markers[g] - c, atol=1e-5)
-    np.testing.assert_allclose(sample["object_normals"].numpy(), cache.object_normals[0] @ cache.object_rotation[g].T, atol=1e-6)
+    np.testing.assert_allclose(
+        sample["object_normals"].numpy(), cache.object_normals[0] @ cache.object_rotation[g].T, atol=1e-6
+    )
     np.testing.assert_array_equal(sample["object_contact"].numpy() > 0.5, cache.object_contact[g])
     assert len(dm.datasets["test"]) == 3 and (dm.datasets["val"] is not None)
 
 
 def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
-    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",))
-    aug = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=True, val_splits=("test",))
+    plain = GraspPoseDataModule(
+        str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",)
+    )
+    aug = GraspPoseDataModule(
+        str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=True, val_splits=("test",)
+    )
     plain.setup(), aug.setup()
     a, b = plain.datasets["train"].__getitems__([0, 1, 2]), aug.datasets["train"].__getitems__([0, 1, 2])
     assert not torch.allclose(a["markers"], b["markers"], atol=1e-3)
     # Same heights and the same horizontal radius about the object axis; contacts unchanged.
     torch.testing.assert_close(a["markers"][..., 2], b["markers"][..., 2])
-    torch.testing.assert_close(a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0
+    )
     torch.testing.assert_close(a["object_contact"], b["object_contact"])
     # Validation batches are not augmented.
     torch.testing.assert_close(plain.datasets["test"][0]["markers"], aug.datasets["test"][0]["markers"])
@@ -232,7 +255,9 @@ def test_grasp_pose_yaw_augmentation_is_a_rotation(tiny_cache_root):
 @pytest.mark.parametrize("jitter", [0.0, 10.0])
 def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
     """The approach frame is the object frame turned so that the body centroid lies on −y."""
-    plain = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",))
+    plain = GraspPoseDataModule(
+        str(tiny_cache_root), batch_size=3, frame="object", yaw_augmentation=False, val_splits=("test",)
+    )
     approach = GraspPoseDataModule(str(tiny_cache_root), batch_size=3, approach_jitter=jitter, val_splits=("test",))
     assert approach.frame == "approach"  # the default
     plain.setup(), approach.setup()
@@ -243,7 +268,9 @@ def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
     assert (centroid[:, 1] < 0).all() and (angle.abs() <= jitter + 1e-3).all()
     # a rotation about the vertical through the object centroid: heights and radii kept
     torch.testing.assert_close(a["markers"][..., 2], b["markers"][..., 2])
-    torch.testing.assert_close(a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        a["markers"][..., :2].norm(dim=-1), b["markers"][..., :2].norm(dim=-1), atol=1e-5, rtol=0
+    )
     torch.testing.assert_close(b["object_points"].mean(1)[:, :2], torch.zeros(3, 2), atol=1e-5, rtol=0)
     # the returned transform maps world to the frame
     frame = FloorTransform.from_yaw_translation(b["frame_yaw"], b["frame_translation"])
@@ -251,7 +278,9 @@ def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
     world = torch.from_numpy(np.asarray(cache.markers[approach.datasets["train"].index[rows]]))
     torch.testing.assert_close(frame.apply(world), b["markers"], atol=1e-5, rtol=0)
     # evaluation batches are never jittered
-    torch.testing.assert_close(approach.datasets["test"][0]["markers"][..., :2].mean(0)[0], torch.tensor(0.0), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        approach.datasets["test"][0]["markers"][..., :2].mean(0)[0], torch.tensor(0.0), atol=1e-5, rtol=0
+    )
 
 
 def test_grasp_motion_datamodule(tiny_cache_root):
@@ -272,7 +301,9 @@ def test_grasp_motion_datamodule(tiny_cache_root):
     transform = FloorTransform.from_yaw_translation(s["yaw"][None], s["translation"][None])
     row = cache.sequences[2]["start"] + 60
     world = pose.object_points[0] @ cache.object_rotation[row].T + cache.object_transl[row]
-    torch.testing.assert_close(transform.invert(s["object_points"][None])[0], torch.from_numpy(world.astype(np.float32)), atol=2e-6, rtol=0)
+    torch.testing.assert_close(
+        transform.invert(s["object_points"][None])[0], torch.from_numpy(world.astype(np.float32)), atol=2e-6, rtol=0
+    )
 
 
 def test_grasp_motion_objects_from_meshes(tiny_cache_root, tmp_path):

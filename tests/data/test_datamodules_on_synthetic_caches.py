@@ -20,7 +20,9 @@ def _any_batch(dm):
     dm.setup()
     for name in ("train", "val", "test"):
         if len(dm.datasets[name]):
-            return name, next(iter({"train": dm.train_dataloader, "val": dm.val_dataloader, "test": dm.test_dataloader}[name]()))
+            return name, next(
+                iter({"train": dm.train_dataloader, "val": dm.val_dataloader, "test": dm.test_dataloader}[name]())
+            )
     raise AssertionError("empty DataModule")
 
 
@@ -38,7 +40,11 @@ def test_frames_and_clips(synthetic_cache_dir):
     torch.testing.assert_close(batch["joints"][:, 0, :2], torch.zeros(len(batch["joints"]), 2), atol=1e-5, rtol=0)
     name, batch = _any_batch(MotionClipsDataModule(synthetic_cache_dir, batch_size=3, stride=15))
     b = batch["joints"].shape[0]
-    assert batch["tokens"].shape == (b, 61, 23, 3) and batch["markers"].shape == (b, 61, 143, 3) and batch["foot_contact"].shape == (b, 61, 4)
+    assert (
+        batch["tokens"].shape == (b, 61, 23, 3)
+        and batch["markers"].shape == (b, 61, 143, 3)
+        and batch["foot_contact"].shape == (b, 61, 4)
+    )
     fwd = forward_direction(batch["joints"][:, 0])
     torch.testing.assert_close(fwd[:, 1], torch.ones(b), atol=1e-5, rtol=0)
     # The stored transform takes clips back to the cache's world rows.
@@ -52,6 +58,7 @@ def test_frames_and_clips(synthetic_cache_dir):
     world = FloorTransform.from_yaw_translation(clip["yaw"], clip["translation"]).invert(clip["joints"])
     torch.testing.assert_close(world, torch.from_numpy(cache.joints[rows]), atol=1e-5, rtol=0)
     np.testing.assert_array_equal(clip["foot_contact"].numpy(), cache.foot_contact[rows])
+
 
 def test_grasp_pose_and_grasp_motion(synthetic_cache_dir):
     _, batch = _any_batch(GraspPoseDataModule(synthetic_cache_dir, batch_size=4))

@@ -61,7 +61,11 @@ def test_pickle_that_runs_code_is_refused_and_never_runs(tmp_path, smplx_model_d
     np.savez(path, **d)
     with pytest.raises(SourceFileError) as info:
         load_grab_npz(path)
-    assert str(path) in str(info.value) and "key 'body'" in str(info.value) and "refusing to load global io.open" in str(info.value)
+    assert (
+        str(path) in str(info.value)
+        and "key 'body'" in str(info.value)
+        and "refusing to load global io.open" in str(info.value)
+    )
     with pytest.raises(SourceFileError):
         read_grab(path, tmp_path)
     assert not marker.exists()
@@ -99,7 +103,17 @@ def _smplx_grab(model_dir, root, path, frames):
         model_dir, "smplx", gender=gender, ext="npz", num_pca_comps=24, batch_size=len(frames),
         v_template=torch.tensor(v_template, dtype=torch.float32), num_betas=10, num_expression_coeffs=10,
     )  # fmt: skip
-    keys = ("transl", "global_orient", "body_pose", "jaw_pose", "leye_pose", "reye_pose", "left_hand_pose", "right_hand_pose", "expression")
+    keys = (
+        "transl",
+        "global_orient",
+        "body_pose",
+        "jaw_pose",
+        "leye_pose",
+        "reye_pose",
+        "left_hand_pose",
+        "right_hand_pose",
+        "expression",
+    )
     with torch.no_grad():
         out = model(**{k: torch.from_numpy(p[k][frames]) for k in keys})
     return out.vertices[:, MARKER_IDS].numpy(), out.joints[:, :22].numpy(), d
@@ -124,7 +138,9 @@ def test_grasp_poses_match_smplx(grab_root, grab_cache, smplx_model_dir):
     go, tr = d["object"]["params"]["global_orient"], d["object"]["params"]["transl"]
     for i, f in zip(rows, frames):
         row_convention = mesh.vertices @ Rotation.from_rotvec(go[f]).as_matrix() + tr[f]
-        np.testing.assert_allclose(mesh.vertices @ cache.object_rotation[i].T + cache.object_transl[i], row_convention, atol=1e-5)
+        np.testing.assert_allclose(
+            mesh.vertices @ cache.object_rotation[i].T + cache.object_transl[i], row_convention, atol=1e-5
+        )
     # Object points: seeded surface samples; their contact = contact of the nearest mesh vertex.
     oid = cache.object_id[rows[0]]
     assert cache.objects[oid]["name"] == "mug" and cache.objects[oid]["split"] == "test"
@@ -135,7 +151,11 @@ def test_grasp_poses_match_smplx(grab_root, grab_cache, smplx_model_dir):
     np.testing.assert_array_equal(cache.object_contact[rows], d["contact"]["object"][frames][:, nearest] > 0)
     assert (out / "objects" / "mug.ply").read_bytes() == (grab_root / d["object"]["object_mesh"]).read_bytes()
     # Objects keep their split; the box grasps of the test subject s9 end a test clip: "holdout".
-    assert {(g["subject"], g["object"], g["split"]) for g in cache.grasps} == {("s1", "mug", "test"), ("s2", "box", "train"), ("s9", "box", "holdout")}
+    assert {(g["subject"], g["object"], g["split"]) for g in cache.grasps} == {
+        ("s1", "mug", "test"),
+        ("s2", "box", "train"),
+        ("s9", "box", "holdout"),
+    }
     assert {o["name"]: o["split"] for o in cache.objects} == {"mug": "test", "box": "train"}
 
 
@@ -152,7 +172,9 @@ def test_grasp_motion_clip_ends_at_the_grasp(grab_root, grab_cache, smplx_model_
     np.testing.assert_allclose(cache.markers[rows], markers, atol=1e-5, rtol=0)
     np.testing.assert_allclose(cache.joints[rows], joints, atol=1e-5, rtol=0)
     go = d["object"]["params"]["global_orient"][frames]
-    np.testing.assert_allclose(cache.object_rotation[rows], Rotation.from_rotvec(go).as_matrix().transpose(0, 2, 1), atol=1e-6)
+    np.testing.assert_allclose(
+        cache.object_rotation[rows], Rotation.from_rotvec(go).as_matrix().transpose(0, 2, 1), atol=1e-6
+    )
     np.testing.assert_allclose(cache.object_transl[rows], d["object"]["params"]["transl"][frames], atol=1e-7)
     assert cache.foot_contact.dtype == bool
 
@@ -163,7 +185,9 @@ def test_datamodules_read_the_grab_caches(grab_cache):
     pose.setup()
     batch = next(iter(pose.train_dataloader()))
     assert batch["markers"].shape == (4, 143, 3) and batch["object_points"].shape == (4, 2048, 3)
-    assert {pose.datasets["train"].cache.grasps[i]["subject"] for i in pose.datasets["train"].index} == {"s2"}  # no holdout grasp
+    assert {pose.datasets["train"].cache.grasps[i]["subject"] for i in pose.datasets["train"].index} == {
+        "s2"
+    }  # no holdout grasp
     motion = GraspMotionDataModule(str(out), batch_size=2, test_splits=("test",))
     motion.setup()
     batch = next(iter(motion.train_dataloader()))  # one train clip: the other one is carved out for val
@@ -222,7 +246,9 @@ def test_broken_grab_file_is_reported(tmp_path, smplx_model_dir, case, message):
     assert not (src / "pwned").exists()
 
 
-def test_interrupt_between_the_two_caches_resumes_identically(grab_root, grab_cache, smplx_model_dir, tmp_path, monkeypatch):
+def test_interrupt_between_the_two_caches_resumes_identically(
+    grab_root, grab_cache, smplx_model_dir, tmp_path, monkeypatch
+):
     full = grab_cache[0]
     original = GraspPoseCacheWriter.commit
     calls = {"n": 0}
@@ -250,9 +276,27 @@ def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model
     from graspgen.cli.main import main as graspgen_main
 
     src = tmp_path / "g"
-    write_grab_sequence(src, smplx_model_dir, "s1", "mug", intent="pass", num_frames=60, grasp_start=20, lift_start=60)  # never lifted
-    write_grab_sequence(src, smplx_model_dir, "s2", "box", intent="lift", num_frames=120, grasp_start=30, lift_start=30)  # grasp at 0.3 s
-    rc = graspgen_main(["preprocess", "grab", "--src", str(src), "--smplx-dir", smplx_model_dir, "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"])
+    write_grab_sequence(
+        src, smplx_model_dir, "s1", "mug", intent="pass", num_frames=60, grasp_start=20, lift_start=60
+    )  # never lifted
+    write_grab_sequence(
+        src, smplx_model_dir, "s2", "box", intent="lift", num_frames=120, grasp_start=30, lift_start=30
+    )  # grasp at 0.3 s
+    rc = graspgen_main(
+        [
+            "preprocess",
+            "grab",
+            "--src",
+            str(src),
+            "--smplx-dir",
+            smplx_model_dir,
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "1",
+            "--no-progress",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     assert "skipped: grab/s1/mug_pass_1.npz: no frame where the right hand holds the lifted object" in out
@@ -262,7 +306,9 @@ def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model
     assert not (tmp_path / "out" / "grasp_motion" / "manifest.json").exists()  # no clip at all: not finished
 
 
-def test_motion_splits_by_subject_and_carve_val_from_train_without_val_subjects(grab_root, grab_cache, smplx_model_dir, tmp_path, caplog):
+def test_motion_splits_by_subject_and_carve_val_from_train_without_val_subjects(
+    grab_root, grab_cache, smplx_model_dir, tmp_path, caplog
+):
     out, _ = grab_cache
     sequences = MotionCache.open(out / "grasp_motion").sequences
     splits = {s["subject"]: s["split"] for s in sequences}
@@ -304,13 +350,27 @@ def test_default_val_is_s8_without_test_objects_or_test_subjects(grab_root, smpl
     out = tmp_path / "out"
     preprocess_grab(src, smplx_model_dir, out, progress=False, log=lambda s: None)
     clips = {s["name"]: s["split"] for s in MotionCache.open(out / "grasp_motion").sequences}
-    assert clips == {"s1/mug_lift_1": "train", "s2/box_lift_1": "train", "s8/box_lift_1": "val", "s8/mug_lift_1": "train", "s9/box_lift_1": "test"}
+    assert clips == {
+        "s1/mug_lift_1": "train",
+        "s2/box_lift_1": "train",
+        "s8/box_lift_1": "val",
+        "s8/mug_lift_1": "train",
+        "s9/box_lift_1": "test",
+    }
     val = [s for s in MotionCache.open(out / "grasp_motion").sequences if s["split"] == "val"]
-    assert val and all(s["subject"] not in GRAB_MOTION_TEST_SUBJECTS and s["object"] not in GRAB_TEST_OBJECTS for s in val)
+    assert val and all(
+        s["subject"] not in GRAB_MOTION_TEST_SUBJECTS and s["object"] not in GRAB_TEST_OBJECTS for s in val
+    )
     assert json.loads((out / "grasp_motion" / "manifest.json").read_text())["extra"]["val_subjects"] == ["s8"]
     pose = GraspPoseCache.open(out / "grasp_pose")
     split_of = {(g["subject"], g["object"]): g["split"] for g in pose.grasps}
-    assert split_of == {("s1", "mug"): "test", ("s2", "box"): "train", ("s8", "box"): "train", ("s8", "mug"): "test", ("s9", "box"): "holdout"}
+    assert split_of == {
+        ("s1", "mug"): "test",
+        ("s2", "box"): "train",
+        ("s8", "box"): "train",
+        ("s8", "mug"): "test",
+        ("s9", "box"): "holdout",
+    }
     # The grasp-pose VAE never trains on the end grasp of a test clip; every grasp keeps its sequence.
     test_clips = {n for n, sp in clips.items() if sp == "test"}
     dm = GraspPoseDataModule(str(out), batch_size=4, sample_order_length=0)
@@ -323,8 +383,15 @@ def test_default_val_is_s8_without_test_objects_or_test_subjects(grab_root, smpl
     assert len(motion.datasets["val"]) == 1 and not motion.val_carved_from_train
     # The split functions themselves.
     assert grab_subject_split("s8") == "val" and grab_subject_split("s8", object_name="wineglass") == "train"
-    assert grab_subject_split("s10", object_name="apple") == "test" and grab_subject_split("s3", object_name="apple") == "train"
-    assert grab_grasp_split("apple", "s10") == "val" and grab_grasp_split("mug", "s9") == "test" and grab_grasp_split("cup", "s10") == "holdout"
+    assert (
+        grab_subject_split("s10", object_name="apple") == "test"
+        and grab_subject_split("s3", object_name="apple") == "train"
+    )
+    assert (
+        grab_grasp_split("apple", "s10") == "val"
+        and grab_grasp_split("mug", "s9") == "test"
+        and grab_grasp_split("cup", "s10") == "holdout"
+    )
     assert grab_grasp_split("cup", "s8") == "train"
 
 
@@ -368,31 +435,48 @@ def _same(a, b):
 def test_files_written_by_old_numpy_read_and_preprocess_like_todays(tmp_path, smplx_model_dir):
     src = tmp_path / "GRAB"
     modern = write_grab_sequence(src, smplx_model_dir, "s1", "mug", seed=0)  # grab/s1/mug_lift_1.npz
-    p2 = write_grab_sequence_legacy(src, smplx_model_dir, "s1", "mug", seed=0, protocol=2, name="mug_lift_2.npz")  # numpy < 1.17
-    p3 = write_grab_sequence_legacy(src, smplx_model_dir, "s1", "mug", seed=0, protocol=3, name="mug_lift_3.npz")  # numpy 1.17–1.18
+    p2 = write_grab_sequence_legacy(
+        src, smplx_model_dir, "s1", "mug", seed=0, protocol=2, name="mug_lift_2.npz"
+    )  # numpy < 1.17
+    p3 = write_grab_sequence_legacy(
+        src, smplx_model_dir, "s1", "mug", seed=0, protocol=3, name="mug_lift_3.npz"
+    )  # numpy 1.17–1.18
     # The fixtures really are in the legacy forms: numpy.core names, int dtype flags, _codecs.encode bytes (protocol 2 only).
     for path, proto in ((p2, 2), (p3, 3)):
         ops = _member_ops(path, "body")
         assert ops[0] == ("PROTO", proto) and ("GLOBAL", "numpy.core.multiarray _reconstruct") in ops
         i = ops.index(("GLOBAL", "numpy dtype"))
-        assert [op for op in ops[i:i + 7] if op[0] == "BININT1"] == [("BININT1", 0), ("BININT1", 1)]
+        assert [op for op in ops[i : i + 7] if op[0] == "BININT1"] == [("BININT1", 0), ("BININT1", 1)]
         assert (("GLOBAL", "_codecs encode") in ops) == (proto == 2)
-        assert ("NEWTRUE", None) not in ops[i:i + 7] and ("NEWFALSE", None) not in ops[i:i + 7]
+        assert ("NEWTRUE", None) not in ops[i : i + 7] and ("NEWFALSE", None) not in ops[i : i + 7]
     today = load_grab_npz(modern)
     for path in (p2, p3):
         assert _same(load_grab_npz(path), today), path
-    summary = preprocess_grab(src, smplx_model_dir, tmp_path / "out", progress=False, log=lambda s: None, fit_regressor=False)
+    summary = preprocess_grab(
+        src, smplx_model_dir, tmp_path / "out", progress=False, log=lambda s: None, fit_regressor=False
+    )
     assert summary.ok == 3 and not summary.broken
     pose = GraspPoseCache.open(tmp_path / "out" / "grasp_pose")
-    rows = {n: [i for i, g in enumerate(pose.grasps) if g["sequence"] == n] for n in ("s1/mug_lift_1", "s1/mug_lift_2", "s1/mug_lift_3")}
+    rows = {
+        n: [i for i, g in enumerate(pose.grasps) if g["sequence"] == n]
+        for n in ("s1/mug_lift_1", "s1/mug_lift_2", "s1/mug_lift_3")
+    }
     assert len(rows["s1/mug_lift_1"]) == 12
     motion = MotionCache.open(tmp_path / "out" / "grasp_motion")
     clips = {s["name"]: slice(s["start"], s["start"] + s["length"]) for s in motion.sequences}
     for legacy in ("s1/mug_lift_2", "s1/mug_lift_3"):
         for name in ("markers", "joints", "marker_contact", "object_contact", "object_rotation", "object_transl"):
-            np.testing.assert_array_equal(getattr(pose, name)[rows[legacy]], getattr(pose, name)[rows["s1/mug_lift_1"]], err_msg=f"{legacy} {name}")
+            np.testing.assert_array_equal(
+                getattr(pose, name)[rows[legacy]],
+                getattr(pose, name)[rows["s1/mug_lift_1"]],
+                err_msg=f"{legacy} {name}",
+            )
         for name in ("markers", "joints", "object_rotation", "object_transl"):
-            np.testing.assert_array_equal(getattr(motion, name)[clips[legacy]], getattr(motion, name)[clips["s1/mug_lift_1"]], err_msg=f"{legacy} {name}")
+            np.testing.assert_array_equal(
+                getattr(motion, name)[clips[legacy]],
+                getattr(motion, name)[clips["s1/mug_lift_1"]],
+                err_msg=f"{legacy} {name}",
+            )
 
 
 class _Reduce:
@@ -444,7 +528,21 @@ def test_src_grab_folder_verts_files_and_two_workers(grab_root, grab_cache, smpl
     for part in ("body", "object"):  # as GRAB's save_grab_vertices.py writes them, beside the sequences
         np.savez_compressed(src / f"grab/s1/mug_lift_1_verts_{part}.npz", verts=np.zeros((3, 10, 3), dtype=np.float32))
     out = tmp_path / "out"
-    rc = graspgen_main(["preprocess", "grab", "--src", str(src / "grab"), "--smplx-dir", smplx_model_dir, "--out", str(out), "--workers", "2", "--no-progress"])
+    rc = graspgen_main(
+        [
+            "preprocess",
+            "grab",
+            "--src",
+            str(src / "grab"),
+            "--smplx-dir",
+            smplx_model_dir,
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-progress",
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "5 source files: 3 used, 2 skipped, 0 broken" in text
     assert "skipped: grab/s1/mug_lift_1_verts_body.npz: not a sequence" in text
@@ -452,5 +550,8 @@ def test_src_grab_folder_verts_files_and_two_workers(grab_root, grab_cache, smpl
     for kind in ("grasp_motion", "grasp_pose"):
         for f in sorted((full / kind).glob("*.npy")) + sorted((full / kind).glob("*s.json")):
             assert f.read_bytes() == (out / kind / f.name).read_bytes(), f"{kind}/{f.name}"
-        assert json.loads((out / kind / "manifest.json").read_text())["sources"] == json.loads((full / kind / "manifest.json").read_text())["sources"]
+        assert (
+            json.loads((out / kind / "manifest.json").read_text())["sources"]
+            == json.loads((full / kind / "manifest.json").read_text())["sources"]
+        )
     assert (out / "objects" / "mug.ply").read_bytes() == (full / "objects" / "mug.ply").read_bytes()

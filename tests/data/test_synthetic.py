@@ -85,7 +85,9 @@ def test_object_has_its_features():
     mug = make_object("mug", "mug", rng)
     # A hollow mug: the centre near the top is outside (air), the wall inside; the handle is solid.
     r, h = mug.params["radius"], mug.params["height"]
-    probe = torch.tensor([[0.0, 0.0, 0.8 * h], [r - 0.0035, 0.0, 0.5 * h], [r + 0.012 + 0.3 * h, 0.0, 0.5 * h]], dtype=torch.float64)
+    probe = torch.tensor(
+        [[0.0, 0.0, 0.8 * h], [r - 0.0035, 0.0, 0.5 * h], [r + 0.012 + 0.3 * h, 0.0, 0.5 * h]], dtype=torch.float64
+    )
     d = mug.sdf(probe)
     assert d[0] > 0 and d[1] < 0 and d[2] < 0
     glass = make_object("wineglass", "g", rng)
@@ -153,10 +155,16 @@ def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_c
     train object's grasp by synth_s9/synth_s10 ends a test approach, so it is "holdout"."""
     from graspgen.data.synthetic.builder import approach_split, grasp_split
 
-    assert approach_split(8, "mug") == "train" and approach_split(8, "camera") == "val" and approach_split(9, "mug") == "test"
+    assert (
+        approach_split(8, "mug") == "train"
+        and approach_split(8, "camera") == "val"
+        and approach_split(9, "mug") == "test"
+    )
     assert approach_split(3, "wineglass") == "train" and approach_split(10, "camera") == "test"
     train_kind = next(k for k in OBJECT_KINDS if k not in TEST_OBJECTS and k not in VAL_OBJECTS)
-    assert grasp_split(9, train_kind) == grasp_split(10, train_kind) == "holdout" and grasp_split(8, train_kind) == "train"
+    assert (
+        grasp_split(9, train_kind) == grasp_split(10, train_kind) == "holdout" and grasp_split(8, train_kind) == "train"
+    )
     assert grasp_split(9, "mug") == "test" and grasp_split(10, "camera") == "val"
     root = Path(synthetic_cache_dir)
     kind_of = {o["name"]: o["kind"] for o in GraspPoseCache.open(root / "grasp_pose").objects}
@@ -288,7 +296,12 @@ def test_datamodules_read_the_synthetic_caches(synthetic_cache_dir):
     expected = {
         FramesDataModule: {"markers": (2, 143, 3), "joints": (2, 22, 3)},
         MotionClipsDataModule: {"joints": (2, 61, 22, 3), "tokens": (2, 61, 23, 3), "foot_contact": (2, 61, 4)},
-        GraspPoseDataModule: {"markers": (2, 143, 3), "marker_contact": (2, 143), "object_points": (2, 2048, 3), "object_contact": (2, 2048)},
+        GraspPoseDataModule: {
+            "markers": (2, 143, 3),
+            "marker_contact": (2, 143),
+            "object_points": (2, 2048, 3),
+            "object_contact": (2, 2048),
+        },
         GraspMotionDataModule: {"start_joints": (2, 22, 3), "end_markers": (2, 143, 3), "object_points": (2, 2048, 3)},
     }
     for cls, shapes in expected.items():
@@ -333,7 +346,9 @@ def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_di
     monkeypatch.setattr(builder, "approach_motion", crashing_approach)
     with pytest.raises(RuntimeError, match="simulated crash in grasps"):
         build_synthetic(tmp_path, size="tiny", seed=0, progress=False)
-    assert (tmp_path / "motion" / "manifest.json").is_file() and not (tmp_path / "grasp_pose" / "manifest.json").exists()
+    assert (tmp_path / "motion" / "manifest.json").is_file() and not (
+        tmp_path / "grasp_pose" / "manifest.json"
+    ).exists()
     monkeypatch.setattr(builder, "approach_motion", real_approach)
     # … resumed, crashing again after every batch is committed (statistics then come from the
     # commit notes) …

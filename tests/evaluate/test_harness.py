@@ -21,9 +21,38 @@ from graspgen.data.cache import GraspPoseCache, MotionCache
 from graspgen.evaluate import EvaluationError, EvaluationInputs, EvaluationSettings, run_evaluation
 from graspgen.metrics import functional as F
 
-GRASP_KEYS = {"method", "object", "conditions", "samples", "apd", "contact_ratio_pct", "penetration_cm", "penetration_mean_cm", "penetration_max_cm"}
-MOTION_KEYS = {"method", "clips", "samples_per_clip", "ade_markers_m", "ade_joints_m", "skating_heels", "skating_foot_joints", "pskl_j_pred_to_gt", "pskl_j_gt_to_pred"}
-PLAUSIBILITY_KEYS = {"ade_protocol", "foot_height_cm", "floating_pct", "sinking_pct", "body_penetration_cm", "body_markers_inside", "bone_length_std_cm", "bone_length_max_dev_pct"}
+GRASP_KEYS = {
+    "method",
+    "object",
+    "conditions",
+    "samples",
+    "apd",
+    "contact_ratio_pct",
+    "penetration_cm",
+    "penetration_mean_cm",
+    "penetration_max_cm",
+}
+MOTION_KEYS = {
+    "method",
+    "clips",
+    "samples_per_clip",
+    "ade_markers_m",
+    "ade_joints_m",
+    "skating_heels",
+    "skating_foot_joints",
+    "pskl_j_pred_to_gt",
+    "pskl_j_gt_to_pred",
+}
+PLAUSIBILITY_KEYS = {
+    "ade_protocol",
+    "foot_height_cm",
+    "floating_pct",
+    "sinking_pct",
+    "body_penetration_cm",
+    "body_markers_inside",
+    "bone_length_std_cm",
+    "bone_length_max_dev_pct",
+}
 # three test items per table: the tiny cache's first test clips include some whose end grasp is in
 # the VAE's training split (excluded from the pipeline rows) and at least one that is not
 LIMIT, K = 3, 2
@@ -56,9 +85,13 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     grasp, motion = res["grasp_pose"], res["motion"]
     assert grasp["num_samples"] == K and grasp["hand_points"] == "right-hand markers (37)"
     assert all(set(r) == GRASP_KEYS for r in grasp["rows"])
-    assert {(r["method"], r["object"]) for r in grasp["rows"]} == {(m, o) for m in ("GraspPoseVAE", "ground truth") for o in (*grasp["objects"], "overall")}
+    assert {(r["method"], r["object"]) for r in grasp["rows"]} == {
+        (m, o) for m in ("GraspPoseVAE", "ground truth") for o in (*grasp["objects"], "overall")
+    }
     model = _row(grasp["rows"], "GraspPoseVAE", "overall")
-    n_grasps = min(LIMIT, sum(g["split"] == "test" for g in GraspPoseCache.open(Path(res["data"]) / "grasp_pose").grasps))
+    n_grasps = min(
+        LIMIT, sum(g["split"] == "test" for g in GraspPoseCache.open(Path(res["data"]) / "grasp_pose").grasps)
+    )
     assert model["conditions"] == n_grasps and model["samples"] == n_grasps * K and model["apd"] > 0
     assert 0 <= model["contact_ratio_pct"] <= 100 and model["penetration_max_cm"] >= model["penetration_mean_cm"] >= 0
     assert _row(grasp["rows"], "ground truth", "overall")["apd"] is None  # one sample per condition
@@ -66,8 +99,17 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert motion["num_clips"] == LIMIT and motion["num_frames"] == 61 and motion["num_samples"] == K
     assert all(set(r) == MOTION_KEYS | PLAUSIBILITY_KEYS for r in motion["rows"])
     methods = [r["method"] for r in motion["rows"]]
-    assert methods[:4] == ["TemporalInfilling + LiftUp", "linear interpolation + LiftUp", "LiftUp of ground-truth joints", "ground truth"]
-    assert len(methods) == 6 and methods[4].startswith("pipeline:") and methods[5].startswith("linear interpolation to the sampled")
+    assert methods[:4] == [
+        "TemporalInfilling + LiftUp",
+        "linear interpolation + LiftUp",
+        "LiftUp of ground-truth joints",
+        "ground truth",
+    ]
+    assert (
+        len(methods) == 6
+        and methods[4].startswith("pipeline:")
+        and methods[5].startswith("linear interpolation to the sampled")
+    )
     gt = _row(motion["rows"], "ground truth")
     assert gt["ade_joints_m"] is None and gt["pskl_j_pred_to_gt"] is None and gt["skating_heels"] is not None
     kept, leaked = _expected_pipeline_clips(Path(res["data"]), LIMIT)
@@ -80,7 +122,10 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     # both pipeline rows score the same K sampled end poses per clip (min-ADE over K)
     assert motion["rows"][4]["samples_per_clip"] == motion["rows"][5]["samples_per_clip"] == K
     assert motion["rows"][4]["ade_protocol"] == motion["rows"][5]["ade_protocol"] == f"min over K={K} samples"
-    assert all(r["ade_protocol"] == "single deterministic output" for r in motion["rows"][:3]) and gt["ade_protocol"] is None
+    assert (
+        all(r["ade_protocol"] == "single deterministic output" for r in motion["rows"][:3])
+        and gt["ade_protocol"] is None
+    )
     assert "[best of K=2: min-ADE" in methods[4]
     # the plausibility-over-the-motion columns are there for every row, ground truth and linear interpolation included
     for r in motion["rows"]:
@@ -89,7 +134,9 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     for r in motion["rows"][:2] + motion["rows"][3:]:  # LiftUp of GT joints: the GT's bones
         assert r["bone_length_std_cm"] >= 0 and r["bone_length_max_dev_pct"] >= 0
     assert _row(motion["rows"], "LiftUp of ground-truth joints")["bone_length_std_cm"] is None
-    assert gt["bone_length_std_cm"] == pytest.approx(0, abs=0.05) and gt["floating_pct"] == 0  # recorded bodies are rigid and on the floor
+    assert (
+        gt["bone_length_std_cm"] == pytest.approx(0, abs=0.05) and gt["floating_pct"] == 0
+    )  # recorded bodies are rigid and on the floor
     assert motion["foot_points"].startswith("foot markers") and motion["thresholds"]["floating_m"] == 0.10
     assert res["regressor"] == str(Path(res["data"]) / "motion" / "joint_regressor.npy")  # graspgen synth saves one
     plaus = motion["plausibility"]
@@ -101,8 +148,14 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert "## Grasp pose" in md and "## Motion" in md and "| GraspPoseVAE | overall |" in md
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
     assert "### Plausibility of the pipeline's samples" in md
-    assert f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp is in the VAE training split (train)" in md
-    assert "| foot height (cm) | floating (%) ↓ | sinking (%) ↓ | body in object (cm) ↓ |" in md and "| min over K=2 samples |" in md
+    assert (
+        f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp is in the VAE training split (train)"
+        in md
+    )
+    assert (
+        "| foot height (cm) | floating (%) ↓ | sinking (%) ↓ | body in object (cm) ↓ |" in md
+        and "| min over K=2 samples |" in md
+    )
 
 
 def _expected_pipeline_clips(root: Path, limit: int, train_splits=("train",)) -> tuple[list[str], list[str]]:
@@ -119,7 +172,9 @@ def test_cli_prints_the_tables(tiny_checkpoints, synthetic_cache_dir, tmp_path, 
     assert "| TemporalInfilling |" in printed and "results.json" in printed
 
 
-def test_same_seed_gives_identical_results_and_another_seed_other_samples(full_run, tiny_checkpoints, synthetic_cache_dir, tmp_path):
+def test_same_seed_gives_identical_results_and_another_seed_other_samples(
+    full_run, tiny_checkpoints, synthetic_cache_dir, tmp_path
+):
     out, first = full_run
     assert _cli(tiny_checkpoints, synthetic_cache_dir, tmp_path / "again") == 0
     again = json.loads((tmp_path / "again" / "results.json").read_text())
@@ -128,24 +183,45 @@ def test_same_seed_gives_identical_results_and_another_seed_other_samples(full_r
 
     assert _cli(tiny_checkpoints, synthetic_cache_dir, tmp_path / "seed1", "--seed", "1", stages=("pose",)) == 0
     other = json.loads((tmp_path / "seed1" / "results.json").read_text())
-    assert _row(other["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"] != _row(first["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"]
+    assert (
+        _row(other["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"]
+        != _row(first["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"]
+    )
     # the ground-truth rows do not depend on the seed
-    assert _row(other["grasp_pose"]["rows"], "ground truth", "overall") == _row(first["grasp_pose"]["rows"], "ground truth", "overall")
+    assert _row(other["grasp_pose"]["rows"], "ground truth", "overall") == _row(
+        first["grasp_pose"]["rows"], "ground truth", "overall"
+    )
 
 
 def test_leaving_out_stages_skips_their_tables(tiny_checkpoints, synthetic_cache_dir, tmp_path):
     settings = EvaluationSettings(num_samples=K, limit=LIMIT, progress=False)
-    joints_only = run_evaluation(EvaluationInputs(data=synthetic_cache_dir, out=str(tmp_path / "a"), infill_ckpt=tiny_checkpoints["infill"], settings=settings))
-    assert joints_only["grasp_pose"] is None and "grasp_pose" in joints_only["skipped"] and "motion_markers" in joints_only["skipped"]
+    joints_only = run_evaluation(
+        EvaluationInputs(
+            data=synthetic_cache_dir, out=str(tmp_path / "a"), infill_ckpt=tiny_checkpoints["infill"], settings=settings
+        )
+    )
+    assert (
+        joints_only["grasp_pose"] is None
+        and "grasp_pose" in joints_only["skipped"]
+        and "motion_markers" in joints_only["skipped"]
+    )
     rows = joints_only["motion"]["rows"]
-    assert [r["method"] for r in rows] == ["TemporalInfilling", "linear interpolation", "ground truth"]  # no pipeline without a pose stage
+    assert [r["method"] for r in rows] == [
+        "TemporalInfilling",
+        "linear interpolation",
+        "ground truth",
+    ]  # no pipeline without a pose stage
     assert all(r["ade_markers_m"] is None and r["skating_heels"] is None for r in rows[:2])
     assert rows[2]["skating_heels"] is not None  # the recorded markers need no LiftUp
     assert rows[0]["ade_joints_m"] is not None and rows[0]["pskl_j_pred_to_gt"] is not None
     md = (tmp_path / "a" / "results.md").read_text()
     assert "skipped: no --pose-ckpt" in md and "| GraspPoseVAE |" not in md
 
-    pose_only = run_evaluation(EvaluationInputs(data=synthetic_cache_dir, out=str(tmp_path / "b"), pose_ckpt=tiny_checkpoints["pose"], settings=settings))
+    pose_only = run_evaluation(
+        EvaluationInputs(
+            data=synthetic_cache_dir, out=str(tmp_path / "b"), pose_ckpt=tiny_checkpoints["pose"], settings=settings
+        )
+    )
     assert pose_only["motion"] is None and pose_only["grasp_pose"] is not None and pose_only["regressor"] is None
     assert "skipped: no --infill-ckpt" in (tmp_path / "b" / "results.md").read_text()
 
@@ -170,7 +246,9 @@ def test_baseline_rows_equal_a_direct_computation(full_run, tiny_checkpoints, sy
     linear = torch.from_numpy((1 - w) * j0 + w * j1)
     row = _row(res["motion"]["rows"], "linear interpolation + LiftUp")
     assert row["ade_joints_m"] == pytest.approx(float(F.ade(linear, joints)), abs=1e-6)
-    assert row["skating_foot_joints"] == pytest.approx(float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)])), abs=1e-12)
+    assert row["skating_foot_joints"] == pytest.approx(
+        float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)])), abs=1e-12
+    )
     # PSKL is not rotation invariant (x and y series mix): the harness takes it in each clip's
     # canonical frame (frame-0 pelvis at the origin, facing +y), documented in docs/metrics.md
     from graspgen.geometry.frames import canonicalize_motion
@@ -203,7 +281,9 @@ def test_model_row_equals_a_direct_computation(full_run, tiny_checkpoints, synth
     joints, markers = _test_clips(Path(synthetic_cache_dir), LIMIT)
     canon, transform = canonicalize_motion(joints.double())
     canon_markers = transform.apply(markers.double().flatten(1, 2)).reshape(markers.shape)
-    infill = TemporalInfilling.load_from_checkpoint(tiny_checkpoints["infill"], map_location="cpu", weights_only=True).eval()
+    infill = TemporalInfilling.load_from_checkpoint(
+        tiny_checkpoints["infill"], map_location="cpu", weights_only=True
+    ).eval()
     liftup = LiftUp.load_from_checkpoint(tiny_checkpoints["liftup"], map_location="cpu", weights_only=True).eval()
     with torch.no_grad():
         pred = infill.infill(canon[:, 0].float(), canon[:, -1].float())
@@ -211,11 +291,15 @@ def test_model_row_equals_a_direct_computation(full_run, tiny_checkpoints, synth
     row = _row(res["motion"]["rows"], "TemporalInfilling + LiftUp")
     assert row["ade_joints_m"] == pytest.approx(float(F.ade(pred.double(), canon)), abs=1e-5)
     assert row["ade_markers_m"] == pytest.approx(float(F.ade(lifted.double(), canon_markers)), abs=1e-5)
-    assert row["skating_foot_joints"] == pytest.approx(float(F.foot_skating(pred[:, :, list(FOOT_JOINTS)].double())), abs=1e-6)
+    assert row["skating_foot_joints"] == pytest.approx(
+        float(F.foot_skating(pred[:, :, list(FOOT_JOINTS)].double())), abs=1e-6
+    )
     kl = F.pskl(pred.double(), canon)
     assert row["pskl_j_pred_to_gt"] == pytest.approx(float(kl[0]), rel=1e-3)
     # and it is not the linear row: the checkpoint's infilling changed the interpolation
-    assert row["ade_joints_m"] != pytest.approx(_row(res["motion"]["rows"], "linear interpolation + LiftUp")["ade_joints_m"], abs=1e-6)
+    assert row["ade_joints_m"] != pytest.approx(
+        _row(res["motion"]["rows"], "linear interpolation + LiftUp")["ade_joints_m"], abs=1e-6
+    )
 
 
 def test_ground_truth_grasp_row_equals_exact_trimesh_distances(full_run, synthetic_cache_dir):
@@ -250,17 +334,40 @@ def test_bad_inputs_give_clear_errors(tiny_checkpoints, synthetic_cache_dir, tmp
     assert run_tool("evaluate", ["--data", data, "--out", str(tmp_path / "o"), "--pose-ckpt", missing]) == 2
     assert f"--pose-ckpt {missing}: no such checkpoint file" in capsys.readouterr().err
 
-    assert run_tool("evaluate", ["--data", str(tmp_path / "nodata"), "--out", str(tmp_path / "o"), "--infill-ckpt", tiny_checkpoints["infill"]]) == 2
+    assert (
+        run_tool(
+            "evaluate",
+            [
+                "--data",
+                str(tmp_path / "nodata"),
+                "--out",
+                str(tmp_path / "o"),
+                "--infill-ckpt",
+                tiny_checkpoints["infill"],
+            ],
+        )
+        == 2
+    )
     assert "--data" in capsys.readouterr().err
 
     empty = tmp_path / "empty_root"
     empty.mkdir()
-    assert run_tool("evaluate", ["--data", str(empty), "--out", str(tmp_path / "o"), "--infill-ckpt", tiny_checkpoints["infill"]]) == 2
+    assert (
+        run_tool(
+            "evaluate",
+            ["--data", str(empty), "--out", str(tmp_path / "o"), "--infill-ckpt", tiny_checkpoints["infill"]],
+        )
+        == 2
+    )
     assert "needs a finished grasp_motion cache" in capsys.readouterr().err
 
     settings = EvaluationSettings(limit=1, progress=False)
     with pytest.raises(EvaluationError, match="--infill-ckpt .*not a loadable TemporalInfilling checkpoint"):
-        run_evaluation(EvaluationInputs(data=data, out=str(tmp_path / "o"), infill_ckpt=tiny_checkpoints["liftup"], settings=settings))
+        run_evaluation(
+            EvaluationInputs(
+                data=data, out=str(tmp_path / "o"), infill_ckpt=tiny_checkpoints["liftup"], settings=settings
+            )
+        )
     with pytest.raises(EvaluationError, match="nothing to evaluate"):
         run_evaluation(EvaluationInputs(data=data, out=str(tmp_path / "o"), liftup_ckpt=tiny_checkpoints["liftup"]))
     with pytest.raises(EvaluationError, match="num_samples must be >= 1"):
@@ -315,7 +422,9 @@ def test_leak_filter_matches_synthetic_and_grab_records():
     assert split_pipeline_clips(clips, grasps, ("test",)) == ([0, 1, 2, 3, 4], [])
 
 
-def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(tiny_checkpoints, synthetic_cache_dir, tmp_path, monkeypatch):
+def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(
+    tiny_checkpoints, synthetic_cache_dir, tmp_path, monkeypatch
+):
     """Make sure a leak exists (the first test clip's end grasp counts as training data), record
     the start poses the pipeline is asked to generate from, and match them to the test clips."""
     from graspgen.data.datamodules import GraspMotionDataModule
@@ -337,7 +446,15 @@ def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(tiny_check
 
     monkeypatch.setattr(GraspPipeline, "generate", recording)
     settings = EvaluationSettings(num_samples=1, limit=LIMIT, progress=False, vae_train_splits=splits)
-    res = run_evaluation(EvaluationInputs(data=str(root), out=str(tmp_path / "o"), pose_ckpt=tiny_checkpoints["pose"], infill_ckpt=tiny_checkpoints["infill"], settings=settings))
+    res = run_evaluation(
+        EvaluationInputs(
+            data=str(root),
+            out=str(tmp_path / "o"),
+            pose_ckpt=tiny_checkpoints["pose"],
+            infill_ckpt=tiny_checkpoints["infill"],
+            settings=settings,
+        )
+    )
     pc = res["motion"]["pipeline_clips"]
     assert pc["excluded_clips"] == leaked and pc["used"] == len(kept) and pc["vae_train_splits"] == list(splits)
     dm = GraspMotionDataModule(str(root / "grasp_motion"))
@@ -346,13 +463,27 @@ def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(tiny_check
     names = [q["name"] for q in MotionCache.open(root / "grasp_motion").sequences if q["split"] == "test"][:LIMIT]
     used = [names[next(i for i in range(LIMIT) if torch.allclose(s, test_starts[i]))] for s in starts]
     assert used == kept and not set(used) & set(leaked)
-    assert all(r["clips"] == len(kept) for r in res["motion"]["rows"] if r["method"].startswith(("pipeline", "linear interpolation to")))
+    assert all(
+        r["clips"] == len(kept)
+        for r in res["motion"]["rows"]
+        if r["method"].startswith(("pipeline", "linear interpolation to"))
+    )
     md = (tmp_path / "o" / "results.md").read_text()
     assert f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded" in md
 
     # every split counted as training data: no clip is left, the pipeline rows are empty ("—")
-    settings = EvaluationSettings(num_samples=1, limit=LIMIT, progress=False, vae_train_splits=("train", "val", "test", "holdout"))
-    res = run_evaluation(EvaluationInputs(data=str(root), out=str(tmp_path / "all"), pose_ckpt=tiny_checkpoints["pose"], infill_ckpt=tiny_checkpoints["infill"], settings=settings))
+    settings = EvaluationSettings(
+        num_samples=1, limit=LIMIT, progress=False, vae_train_splits=("train", "val", "test", "holdout")
+    )
+    res = run_evaluation(
+        EvaluationInputs(
+            data=str(root),
+            out=str(tmp_path / "all"),
+            pose_ckpt=tiny_checkpoints["pose"],
+            infill_ckpt=tiny_checkpoints["infill"],
+            settings=settings,
+        )
+    )
     pipe = [r for r in res["motion"]["rows"] if r["method"].startswith("pipeline")][0]
     assert pipe["clips"] == 0 and pipe["ade_joints_m"] is None and res["motion"]["pipeline_clips"]["used"] == 0
 

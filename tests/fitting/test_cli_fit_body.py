@@ -49,7 +49,13 @@ def test_motion_file_to_amass_npz_and_meshes(smplx_model_dir, tmp_path, monkeypa
     assert fit_body.run(_parse([path, "--smplx-dir", smplx_model_dir, "--out", str(out), "--meshes", "--quiet"])) == 0
     params = read_amass(out / "sample_0.npz")
     assert params.num_frames == 3 and params.fps == 30.0
-    assert sorted(p.name for p in (out / "sample_0").iterdir()) == ["frame_000.ply", "frame_001.ply", "frame_002.ply", "grasp.glb", "object.ply"]
+    assert sorted(p.name for p in (out / "sample_0").iterdir()) == [
+        "frame_000.ply",
+        "frame_001.ply",
+        "frame_002.ply",
+        "grasp.glb",
+        "object.ply",
+    ]
     assert (out / "fit.json").is_file()
 
 
@@ -75,7 +81,9 @@ def test_errors_print_and_return_2(smplx_model_dir, tmp_path, capsys):
     assert err.startswith("graspgen fit-body: error: ") and "(T, 143, 3)" in err and "bad.npy" in err
     good = tmp_path / "good.npy"
     np.save(good, np.zeros((2, 143, 3), dtype=np.float32))
-    assert fit_body.run(_parse([str(good), "--smplx-dir", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")])) == 2
+    assert (
+        fit_body.run(_parse([str(good), "--smplx-dir", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")])) == 2
+    )
     assert "SMPLX_NEUTRAL.npz" in capsys.readouterr().err
     assert fit_body.run(_parse([str(tmp_path / "missing.npz"), "--out", str(tmp_path / "o")])) == 2
     assert "no such file" in capsys.readouterr().err

@@ -40,7 +40,9 @@ def test_vertices_agree_with_the_fitted_markers(smplx_model_dir):
 def test_batch_warm_starts_the_next_sample(smplx_model_dir):
     _, markers, _ = true_motion(smplx_model_dir, t=6)
     shifted = markers + torch.tensor([0.01, 0.0, 0.0])
-    fit = fit_smplx(torch.stack([markers, shifted]), smplx_model_dir, schedule=FitSchedule(full_iterations=100, warm_iterations=60))
+    fit = fit_smplx(
+        torch.stack([markers, shifted]), smplx_model_dir, schedule=FitSchedule(full_iterations=100, warm_iterations=60)
+    )
     assert fit.batched and fit.transl.shape == (2, 6, 3)
     assert fit.info["samples"][1]["warm_start"]
     assert float(fit.marker_error.mean()) < 0.01

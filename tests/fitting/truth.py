@@ -32,7 +32,9 @@ def true_params(t: int = NUM_FRAMES, seed: int = 0) -> dict[str, torch.Tensor]:
         "left_hand_pose": smooth_curves(rng, t, 45, 0.15),
         "right_hand_pose": smooth_curves(rng, t, 45, 0.15),
         "jaw_pose": smooth_curves(rng, t, 3, 0.05),
-        "transl": np.stack([np.linspace(0, 0.6, t), np.linspace(0, 0.3, t), 0.3 + 0.02 * np.sin(np.linspace(0, 3, t))], 1),
+        "transl": np.stack(
+            [np.linspace(0, 0.6, t), np.linspace(0, 0.3, t), 0.3 + 0.02 * np.sin(np.linspace(0, 3, t))], 1
+        ),
     }
     out = {k: torch.tensor(v, dtype=torch.float32) for k, v in p.items()}
     out["betas"] = torch.tensor(rng.normal(0, 0.5, 10), dtype=torch.float32)

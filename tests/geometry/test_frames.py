@@ -43,7 +43,10 @@ def test_forward_direction_follows_rotation_and_ignores_tilt(yaw):
 def test_canonicalize_puts_frame0_at_origin_facing_plus_y_and_inverts_exactly():
     b, t = 3, 7
     motion = torch.stack(
-        [torch.stack([body_facing(y + 0.05 * k, (1.0 + k * 0.1, -2.0, 0.9)) for k in range(t)]) for y in (0.3, 2.0, -1.2)]
+        [
+            torch.stack([body_facing(y + 0.05 * k, (1.0 + k * 0.1, -2.0, 0.9)) for k in range(t)])
+            for y in (0.3, 2.0, -1.2)
+        ]
     )
     canon, transform = canonicalize_motion(motion)
     assert canon.shape == (b, t, 22, 3)
@@ -59,7 +62,9 @@ def test_canonicalize_puts_frame0_at_origin_facing_plus_y_and_inverts_exactly():
 
 def test_floor_transform_preserves_distances_and_yaw():
     yaw = torch.tensor([0.4, -1.3], dtype=torch.float64)
-    tr = FloorTransform.from_yaw_translation(yaw, torch.tensor([[1.0, 2.0, 5.0], [0.0, -1.0, 3.0]], dtype=torch.float64))
+    tr = FloorTransform.from_yaw_translation(
+        yaw, torch.tensor([[1.0, 2.0, 5.0], [0.0, -1.0, 3.0]], dtype=torch.float64)
+    )
     assert torch.all(tr.translation[:, 2] == 0)
     np.testing.assert_allclose(tr.yaw.numpy(), yaw.numpy(), atol=1e-12)
     p = torch.randn(2, 10, 3, dtype=torch.float64)

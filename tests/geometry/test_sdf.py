@@ -78,10 +78,7 @@ def test_gradient_matches_finite_differences():
     (grad,) = torch.autograd.grad(sdf(points).sum(), points)
     eps = 1e-6
     numeric = torch.stack(
-        [
-            (sdf(points.detach() + eps * e) - sdf(points.detach() - eps * e)) / (2 * eps)
-            for e in torch.eye(3).double()
-        ],
+        [(sdf(points.detach() + eps * e) - sdf(points.detach() - eps * e)) / (2 * eps) for e in torch.eye(3).double()],
         dim=-1,
     )
     torch.testing.assert_close(grad, numeric, atol=1e-4, rtol=0)
@@ -90,11 +87,7 @@ def test_gradient_matches_finite_differences():
 def test_nonconvex_signs_and_shapes():
     mesh = trimesh.creation.torus(0.06, 0.02, major_sections=32, minor_sections=16)
     sdf = MeshSDF.from_trimesh(mesh)
-    points = (
-        torch.tensor([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.06, 0.03]])
-        .reshape(1, 3, 3)
-        .expand(2, 3, 3)
-    )
+    points = torch.tensor([[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.06, 0.03]]).reshape(1, 3, 3).expand(2, 3, 3)
     d = sdf(points)
     assert d.shape == (2, 3)
     assert d[0, 0] > 0.035  # the hole is outside
@@ -111,9 +104,7 @@ def test_far_points_are_exact_and_leaf_size_changes_nothing():
     points = directions * rng.uniform(0.1, 2.0, size=(100, 1))  # 5 cm to 2 m away
     exact = -trimesh.proximity.signed_distance(mesh, points)
     query = torch.tensor(points, dtype=torch.float64)
-    results = [
-        MeshSDF.from_trimesh(mesh, leaf_size=k).double()(query).numpy() for k in (2, 3, 16, 1000)
-    ]
+    results = [MeshSDF.from_trimesh(mesh, leaf_size=k).double()(query).numpy() for k in (2, 3, 16, 1000)]
     for ours in results:
         np.testing.assert_allclose(ours, exact, atol=1e-7, rtol=0)  # buffers are float32
     with pytest.raises(ValueError, match="leaf_size"):
@@ -150,15 +141,9 @@ def test_numpy_and_torch_inputs_agree():
 
 def test_closest_point_on_triangle_regions():
     a, b, c = torch.tensor([0.0, 0, 0]), torch.tensor([1.0, 0, 0]), torch.tensor([0.0, 1, 0])
-    points = torch.tensor(
-        [[0.2, 0.2, 1.0], [-1.0, -1.0, 0.0], [2.0, -0.5, 0.0], [0.5, -1.0, 0.0], [1.0, 1.0, 0.0]]
-    )
-    closest, feature = closest_point_on_triangles(
-        points, a.expand(5, 3), b.expand(5, 3), c.expand(5, 3)
-    )
-    expected = torch.tensor(
-        [[0.2, 0.2, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.5, 0.0]]
-    )
+    points = torch.tensor([[0.2, 0.2, 1.0], [-1.0, -1.0, 0.0], [2.0, -0.5, 0.0], [0.5, -1.0, 0.0], [1.0, 1.0, 0.0]])
+    closest, feature = closest_point_on_triangles(points, a.expand(5, 3), b.expand(5, 3), c.expand(5, 3))
+    expected = torch.tensor([[0.2, 0.2, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.5, 0.0]])
     torch.testing.assert_close(closest, expected)
     assert feature.tolist() == [0, 1, 2, 4, 5]  # face, vertex a, vertex b, edge ab, edge bc
 

@@ -52,19 +52,11 @@ def test_batched_updates_equal_functional():
     assert float(ade.compute()) == pytest.approx(float(F.ade(pred, target)), **close)
     assert float(made.compute()) == pytest.approx(float(F.min_ade(multi, target)), **close)
     assert float(skate.compute()) == pytest.approx(float(F.foot_skating(feet)), **close)
-    assert float(contact.compute()) == pytest.approx(
-        float(F.contact_ratio(points, sphere_sdf)), **close
-    )
+    assert float(contact.compute()) == pytest.approx(float(F.contact_ratio(points, sphere_sdf)), **close)
     depths = pen.compute()
-    assert float(depths["depth"]) == pytest.approx(
-        float(F.penetration_depth(points, sphere_sdf)), **close
-    )
-    assert float(depths["mean_depth"]) == pytest.approx(
-        float(F.mean_penetration_depth(points, sphere_sdf)), **close
-    )
-    assert float(depths["max_depth"]) == pytest.approx(
-        float(F.max_penetration_depth(points, sphere_sdf)), **close
-    )
+    assert float(depths["depth"]) == pytest.approx(float(F.penetration_depth(points, sphere_sdf)), **close)
+    assert float(depths["mean_depth"]) == pytest.approx(float(F.mean_penetration_depth(points, sphere_sdf)), **close)
+    assert float(depths["max_depth"]) == pytest.approx(float(F.max_penetration_depth(points, sphere_sdf)), **close)
     ours, ref = pskl.compute(), F.pskl(joints_p, joints_t)
     assert float(ours[0]) == pytest.approx(float(ref[0]), rel=1e-9)
     assert float(ours[1]) == pytest.approx(float(ref[1]), rel=1e-9)
@@ -79,8 +71,7 @@ def test_reset_and_state_reduction_are_sums():
     assert float(metric.compute()) == 0.0
     for m in (APD(), ADE(), MinADE(), PSKL(), FootSkating(), ContactRatio(), PenetrationDepth()):
         assert m._reductions and all(
-            fx is torch.sum or getattr(fx, "__name__", "") == "dim_zero_sum"
-            for fx in m._reductions.values()
+            fx is torch.sum or getattr(fx, "__name__", "") == "dim_zero_sum" for fx in m._reductions.values()
         ), type(m).__name__
 
 
@@ -98,6 +89,4 @@ def test_pskl_positions_and_velocities_are_selectable():
     for order in (0, 1):
         metric = PSKL(num_frames=12, num_joints=3, order=order)
         metric.update(x, y)
-        torch.testing.assert_close(
-            torch.stack(metric.compute()), torch.stack(F.pskl(x, y, order=order))
-        )
+        torch.testing.assert_close(torch.stack(metric.compute()), torch.stack(F.pskl(x, y, order=order)))

@@ -19,10 +19,7 @@ from graspgen.metrics import functional as F
 def apd_reference(samples: np.ndarray) -> float:
     per_condition = []
     for cond in samples:
-        pairs = [
-            np.sqrt(((cond[i] - cond[j]) ** 2).sum())
-            for i, j in itertools.combinations(range(len(cond)), 2)
-        ]
+        pairs = [np.sqrt(((cond[i] - cond[j]) ** 2).sum()) for i, j in itertools.combinations(range(len(cond)), 2)]
         per_condition.append(np.mean(pairs))
     return float(np.mean(per_condition))
 
@@ -93,14 +90,10 @@ def test_apd_matches_reference():
 
 def test_ade_and_min_ade_match_reference():
     pred, target = torch.randn(2, 4, 5, 3), torch.randn(2, 4, 5, 3)
-    assert float(F.ade(pred, target)) == pytest.approx(
-        ade_reference(pred.numpy(), target.numpy()), rel=1e-6
-    )
+    assert float(F.ade(pred, target)) == pytest.approx(ade_reference(pred.numpy(), target.numpy()), rel=1e-6)
     multi = torch.randn(3, 4, 6, 5, 3)
     tgt = torch.randn(3, 6, 5, 3)
-    assert float(F.min_ade(multi, tgt)) == pytest.approx(
-        min_ade_reference(multi.numpy(), tgt.numpy()), rel=1e-6
-    )
+    assert float(F.min_ade(multi, tgt)) == pytest.approx(min_ade_reference(multi.numpy(), tgt.numpy()), rel=1e-6)
 
 
 @pytest.mark.parametrize("order", [0, 1, 2])
@@ -118,12 +111,8 @@ def test_pskl_matches_reference(order):
 
 def test_foot_skating_matches_reference():
     torch.manual_seed(3)
-    feet = torch.rand(3, 20, 4, 3, dtype=torch.float64) * torch.tensor(
-        [0.01, 0.01, 0.1], dtype=torch.float64
-    )
-    feet = feet.cumsum(1) * torch.tensor(
-        [1.0, 1.0, 0.0], dtype=torch.float64
-    ) + feet * torch.tensor([0, 0, 1.0])
+    feet = torch.rand(3, 20, 4, 3, dtype=torch.float64) * torch.tensor([0.01, 0.01, 0.1], dtype=torch.float64)
+    feet = feet.cumsum(1) * torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64) + feet * torch.tensor([0, 0, 1.0])
     ours = float(F.foot_skating(feet))
     assert ours == pytest.approx(foot_skating_reference(feet.numpy(), 30.0, 0.05, 0.075), abs=1e-12)
     assert 0 < ours < 1  # the random walk exercises both outcomes
@@ -135,19 +124,11 @@ def test_contact_and_penetration_match_reference():
     contact_ref = np.mean([np.mean(np.abs(d[b]) < 0.003) for b in range(4)])
     depth = np.maximum(0.0, -d)
     assert float(F.contact_ratio(points, sphere_sdf)) == pytest.approx(contact_ref, abs=1e-12)
-    assert float(F.penetration_depth(points, sphere_sdf)) == pytest.approx(
-        np.mean(depth.sum(1)), rel=1e-12
-    )
-    assert float(F.mean_penetration_depth(points, sphere_sdf)) == pytest.approx(
-        np.mean(depth.mean(1)), rel=1e-12
-    )
-    assert float(F.max_penetration_depth(points, sphere_sdf)) == pytest.approx(
-        np.mean(depth.max(1)), rel=1e-12
-    )
+    assert float(F.penetration_depth(points, sphere_sdf)) == pytest.approx(np.mean(depth.sum(1)), rel=1e-12)
+    assert float(F.mean_penetration_depth(points, sphere_sdf)) == pytest.approx(np.mean(depth.mean(1)), rel=1e-12)
+    assert float(F.max_penetration_depth(points, sphere_sdf)) == pytest.approx(np.mean(depth.max(1)), rel=1e-12)
     # A precomputed tensor of signed distances gives the same as the callable.
-    assert float(F.penetration_depth(points, sphere_sdf(points))) == float(
-        F.penetration_depth(points, sphere_sdf)
-    )
+    assert float(F.penetration_depth(points, sphere_sdf(points))) == float(F.penetration_depth(points, sphere_sdf))
 
 
 # ---- analytic cases --------------------------------------------------------------------------
@@ -164,9 +145,7 @@ def test_apd_analytic():
 
 def test_ade_analytic():
     target = torch.randn(2, 5, 4, 3)
-    assert float(F.ade(target + torch.tensor([0.0, 0.3, 0.4]), target)) == pytest.approx(
-        0.5, rel=1e-6
-    )
+    assert float(F.ade(target + torch.tensor([0.0, 0.3, 0.4]), target)) == pytest.approx(0.5, rel=1e-6)
     samples = torch.stack([target + 1.0, target + 0.1, target - 0.5], dim=1)  # (B, K, T, N, 3)
     assert float(F.min_ade(samples, target)) == pytest.approx(0.1 * math.sqrt(3), rel=1e-5)
 
@@ -174,9 +153,7 @@ def test_ade_analytic():
 def test_pskl_of_identical_sets_and_scale_invariance():
     x = torch.randn(3, 20, 2, 3, dtype=torch.float64).cumsum(1)
     kl = F.pskl(x, x)
-    assert float(kl[0]) == pytest.approx(0.0, abs=1e-12) and float(kl[1]) == pytest.approx(
-        0.0, abs=1e-12
-    )
+    assert float(kl[0]) == pytest.approx(0.0, abs=1e-12) and float(kl[1]) == pytest.approx(0.0, abs=1e-12)
     # Spectra are normalised over frequency: scaling the prediction changes nothing.
     kl = F.pskl(2.5 * x, x)
     assert float(kl[0]) == pytest.approx(0.0, abs=1e-9)
@@ -204,9 +181,7 @@ def test_half_inside_a_box_gives_expected_contact_and_penetration():
     box = MeshSDF.from_trimesh(trimesh.creation.box((0.2, 0.2, 0.2)))  # top face at z = 0.1
     rng = np.random.default_rng(0)
     xy = rng.uniform(-0.05, 0.05, size=(2, 40, 2))
-    z = np.concatenate(
-        [np.full((2, 20, 1), 0.08), np.full((2, 20, 1), 0.101)], axis=1
-    )  # 2 cm in, 1 mm out
+    z = np.concatenate([np.full((2, 20, 1), 0.08), np.full((2, 20, 1), 0.101)], axis=1)  # 2 cm in, 1 mm out
     points = torch.tensor(np.concatenate([xy, z], axis=-1), dtype=torch.float32)
     assert float(F.contact_ratio(points, box)) == pytest.approx(0.5)  # only the 1 mm ones touch
     assert float(F.penetration_depth(points, box)) == pytest.approx(20 * 0.02, rel=1e-4)

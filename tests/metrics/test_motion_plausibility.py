@@ -62,7 +62,9 @@ def _skeleton(frames: int = 6) -> torch.Tensor:
 
 def test_rigid_motion_keeps_bone_lengths():
     j = _skeleton()
-    shift = torch.linspace(0, 1, 6, dtype=torch.float64)[:, None, None] * torch.tensor([1.0, 0.5, 0.0], dtype=torch.float64)
+    shift = torch.linspace(0, 1, 6, dtype=torch.float64)[:, None, None] * torch.tensor(
+        [1.0, 0.5, 0.0], dtype=torch.float64
+    )
     std, dev = F.bone_length_consistency((j + shift)[None])
     assert float(std) == pytest.approx(0, abs=1e-12) and float(dev) == pytest.approx(0, abs=1e-12)
 

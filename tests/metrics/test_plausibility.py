@@ -18,7 +18,9 @@ from graspgen.metrics.plausibility import (
 
 def test_bone_lengths_against_a_loop():
     joints = torch.randn(3, 22, 3, generator=torch.Generator().manual_seed(0))
-    expected = [[float(np.linalg.norm(j[c] - j[p])) for c, p in enumerate(JOINT_PARENTS) if p >= 0] for j in joints.numpy()]
+    expected = [
+        [float(np.linalg.norm(j[c] - j[p])) for c, p in enumerate(JOINT_PARENTS) if p >= 0] for j in joints.numpy()
+    ]
     torch.testing.assert_close(bone_lengths(joints), torch.tensor(expected))
     assert len(BONES) == 21
     torch.testing.assert_close(shoulder_width(joints), (joints[:, 16] - joints[:, 17]).norm(dim=-1))
@@ -53,7 +55,9 @@ def clip_and_reference(synthetic_cache_dir):
     t = torch.from_numpy(np.array(clips.object_transl[rows][-1]))
     points = torch.from_numpy(np.array(poses.object_points[oid])) @ r.T + t
     normals = torch.from_numpy(np.array(poses.object_normals[oid])) @ r.T
-    reference = BodyReference.from_motion_cache(f"{root}/motion", grasp_motion_dir=f"{root}/grasp_motion", grasp_pose_dir=f"{root}/grasp_pose")
+    reference = BodyReference.from_motion_cache(
+        f"{root}/motion", grasp_motion_dir=f"{root}/grasp_motion", grasp_pose_dir=f"{root}/grasp_pose"
+    )
     return joints, markers, points, normals, reference
 
 

@@ -76,7 +76,9 @@ def test_spatio_temporal_transformer():
     # padding frames at the end are never attended to by the others
     pad = torch.zeros(2, 61, dtype=torch.bool)
     pad[:, 50:] = True
-    _changes_only(lambda c: model(c, frame_padding_mask=pad), x, (slice(None), slice(50, None)), (slice(None), slice(0, 50)))
+    _changes_only(
+        lambda c: model(c, frame_padding_mask=pad), x, (slice(None), slice(50, None)), (slice(None), slice(0, 50))
+    )
     assert model(x[:, :30]).shape == (2, 30, 23, 3)
     with pytest.raises(ValueError, match="at most 61"):
         model(torch.randn(1, 62, 23, 3))

@@ -74,7 +74,9 @@ def test_infilling_loss_by_hand():
     expected = 0.6 * 23 / 27 + 0.1 * 10 / 18 + 0.05 * 2 / 9 + 0.1 * 10 / 9
     torch.testing.assert_close(terms.total, torch.tensor(expected))
     # a perfect prediction leaves only the foot term: global foot x = [1, 2, 4] → (1² + 2²) / 2
-    terms = infilling_loss(target, target, contact, weights, alpha=1, beta=1, gamma=1, delta=1, zeta=2, foot_joints=(0,))
+    terms = infilling_loss(
+        target, target, contact, weights, alpha=1, beta=1, gamma=1, delta=1, zeta=2, foot_joints=(0,)
+    )
     torch.testing.assert_close(terms.foot, torch.tensor(2.5))
     torch.testing.assert_close(terms.total, torch.tensor(5.0))
     assert set(terms.as_dict()) == {"total", "recon", "vel", "accel", "pelvis", "foot"}

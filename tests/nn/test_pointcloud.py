@@ -230,7 +230,9 @@ def test_small_cloud_level2_is_still_fps():
     points, normals = _cloud(p=40)
     out = enc(points, normals)
     assert torch.equal(out.centers, gather_points(points, farthest_point_sample(points, 16)))
-    assert torch.equal(enc(points, normals, sample_order=farthest_point_sample(points, 512)).global_feature, out.global_feature)
+    assert torch.equal(
+        enc(points, normals, sample_order=farthest_point_sample(points, 512)).global_feature, out.global_feature
+    )
 
 
 def test_random_sampling_ignores_order():

@@ -90,7 +90,9 @@ def rigid_world() -> GraspPipeline:
     a = a / a.sum(1, keepdim=True)
     w = torch.linalg.pinv(a.double()).float()  # W·A = I, rows sum to one
     infill = TemporalInfilling(**TINY_INFILLING)  # zero-initialised: the linear interpolation
-    return GraspPipeline(TemplateSampler(a @ joints), infill, LinearLifter(a), MarkerToJoints(w), standing_body=(joints, a @ joints)).eval()
+    return GraspPipeline(
+        TemplateSampler(a @ joints), infill, LinearLifter(a), MarkerToJoints(w), standing_body=(joints, a @ joints)
+    ).eval()
 
 
 # ---- generation -------------------------------------------------------------------------------
@@ -113,7 +115,7 @@ def test_generate_shapes_endpoints_and_metadata(pipeline):
     torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=0)
     # before the blend the markers are LiftUp's
     lifted = pipeline.liftup.lift(motion.joints)
-    torch.testing.assert_close(motion.markers[:, :-pipeline.blend_frames], lifted[:, :-pipeline.blend_frames])
+    torch.testing.assert_close(motion.markers[:, : -pipeline.blend_frames], lifted[:, : -pipeline.blend_frames])
     meta = motion.metadata
     assert len(meta["scores"]) == 3 and len(meta["plausibility"]) == 3
     assert meta["settings"]["placement"] == "facing" and meta["settings"]["oversample"] == 4
@@ -130,7 +132,9 @@ def test_same_seed_same_motions_and_moving_the_scene_moves_the_motion(pipeline):
     torch.testing.assert_close(a.markers, b.markers, rtol=0, atol=0)
     # moving object and start pose together on the floor moves everything along
     shift = torch.tensor([0.7, -0.3, 0.0])
-    c = pipeline.generate(mug(position=(1.7, 0.2, 0.8)), start + shift, generator=torch.Generator().manual_seed(5), **kw)
+    c = pipeline.generate(
+        mug(position=(1.7, 0.2, 0.8)), start + shift, generator=torch.Generator().manual_seed(5), **kw
+    )
     torch.testing.assert_close(c.grasp_markers, a.grasp_markers + shift, rtol=0, atol=2e-5)
     torch.testing.assert_close(c.joints, a.joints + shift, rtol=0, atol=2e-5)
 
@@ -147,7 +151,9 @@ def test_placement_faces_the_start(pipeline, angle):
     cos = torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1)
     assert (cos > 1 - 1e-4).all()
     # "sampled" keeps the sampler's yaw: the untrained VAE puts its bodies anywhere
-    sampled = pipeline.generate(obj, start, num_samples=4, placement="sampled", generator=torch.Generator().manual_seed(1), warn=False)
+    sampled = pipeline.generate(
+        obj, start, num_samples=4, placement="sampled", generator=torch.Generator().manual_seed(1), warn=False
+    )
     to_grasp = sampled.grasp_joints[:, 0, :2] - centre
     assert (torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1) < 1 - 1e-3).any()
 
@@ -161,7 +167,9 @@ def test_turn_to_face_rotates_about_the_object_axis():
     turned, yaw = turn_to_face(markers, pelvis, centre, target)
     # heights and horizontal distances to the axis are kept
     torch.testing.assert_close(turned[..., 2], markers[..., 2])
-    torch.testing.assert_close((turned[..., :2] - centre[:2]).norm(dim=-1), (markers[..., :2] - centre[:2]).norm(dim=-1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(
+        (turned[..., :2] - centre[:2]).norm(dim=-1), (markers[..., :2] - centre[:2]).norm(dim=-1), atol=1e-5, rtol=0
+    )
     d = torch.nn.functional.cosine_similarity(turned[:, 0, :2] - centre[:2], target[:, :2] - centre[:2], dim=-1)
     torch.testing.assert_close(d, torch.ones(5), atol=1e-5, rtol=0)
     assert (yaw.abs() <= math.pi + 1e-6).all()
@@ -172,8 +180,12 @@ def test_ranking_keeps_the_best_of_the_drawn_grasps(pipeline):
     (same latents for the same seed)."""
     obj = mug()
     start, _ = pipeline.standing_start(obj, 1.0, 45.0)
-    all4 = pipeline.generate(obj, start, num_samples=4, oversample=1, generator=torch.Generator().manual_seed(3), warn=False)
-    best = pipeline.generate(obj, start, num_samples=1, oversample=4, generator=torch.Generator().manual_seed(3), warn=False)
+    all4 = pipeline.generate(
+        obj, start, num_samples=4, oversample=1, generator=torch.Generator().manual_seed(3), warn=False
+    )
+    best = pipeline.generate(
+        obj, start, num_samples=1, oversample=4, generator=torch.Generator().manual_seed(3), warn=False
+    )
     ref = pipeline._reference(start[None], None)
     scores = grasp_scores(all4.grasp_markers, all4.grasp_joints, obj.points, obj.normals, ref)["score"]
     torch.testing.assert_close(best.grasp_markers[0], all4.grasp_markers[int(scores.argmin())])
@@ -183,9 +195,13 @@ def test_ranking_keeps_the_best_of_the_drawn_grasps(pipeline):
 def test_motion_ends_in_the_grasp_without_a_velocity_spike(rigid_world):
     obj = mug(position=(0.0, 0.0, 0.8))
     start, start_markers = rigid_world.standing_start(obj, 1.3, 120.0)
-    motion = rigid_world.generate(obj, start_markers, num_samples=4, generator=torch.Generator().manual_seed(0), warn=False)
+    motion = rigid_world.generate(
+        obj, start_markers, num_samples=4, generator=torch.Generator().manual_seed(0), warn=False
+    )
     torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=0)
-    torch.testing.assert_close(motion.markers[:, 0], start_markers.expand(4, -1, -1), rtol=0, atol=0)  # given as markers
+    torch.testing.assert_close(
+        motion.markers[:, 0], start_markers.expand(4, -1, -1), rtol=0, atol=0
+    )  # given as markers
     speed = (motion.markers[:, 1:] - motion.markers[:, :-1]).norm(dim=-1).amax(dim=-1)  # (K, T-1) fastest marker
     tail, rest = speed[:, -10:].amax(dim=1), speed[:, 10:-10].amax(dim=1)
     assert (tail <= 1.25 * rest).all(), (tail, rest)
@@ -253,7 +269,9 @@ def test_bad_inputs_raise_clear_errors(pipeline, tmp_path):
     obj = mug()
     start, _ = pipeline.standing_start(obj)
     empty = tmp_path / "empty.ply"
-    empty.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n")
+    empty.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n"
+    )
     with pytest.raises(ValueError, match="empty mesh|no faces"):
         pipeline.generate(empty, start)
     with pytest.raises(FileNotFoundError, match="no such file"):
@@ -301,7 +319,17 @@ def test_motion_file_round_trip_and_pickles_refused(pipeline, tmp_path):
         assert {"markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points",
                 "object_vertices", "object_faces", "start_joints", "fps", "metadata"} <= set(f.files)  # fmt: skip
     back = GraspMotion.load(path)
-    for key in ("markers", "joints", "grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points", "start_joints", "object_vertices"):
+    for key in (
+        "markers",
+        "joints",
+        "grasp_markers",
+        "grasp_joints",
+        "marker_contact",
+        "object_contact",
+        "object_points",
+        "start_joints",
+        "object_vertices",
+    ):
         torch.testing.assert_close(getattr(back, key), getattr(motion, key).float())
     assert torch.equal(back.object_faces, motion.object_faces)
     assert back.metadata["plausibility"] == motion.metadata["plausibility"] and back.fps == 30.0
@@ -324,7 +352,13 @@ def test_bundle_round_trip_and_wrong_stage_checkpoints(synthetic_cache_dir, tmp_
     pipe = GraspPipeline.from_checkpoints(paths["pose"], paths["infill"], paths["liftup"], tmp_path / "regressor.npy")
     assert not pipe.training
     bundle = pipe.save(tmp_path / "bundle", training_data={"cache": synthetic_cache_dir})
-    assert {p.name for p in bundle.iterdir()} == {"grasp_pose.ckpt", "infilling.ckpt", "liftup.ckpt", "joint_regressor.npy", "manifest.json"}
+    assert {p.name for p in bundle.iterdir()} == {
+        "grasp_pose.ckpt",
+        "infilling.ckpt",
+        "liftup.ckpt",
+        "joint_regressor.npy",
+        "manifest.json",
+    }
     back = GraspPipeline.load(bundle)
     obj = mug()
     start, _ = pipe.standing_start(obj)
@@ -335,9 +369,13 @@ def test_bundle_round_trip_and_wrong_stage_checkpoints(synthetic_cache_dir, tmp_
     with pytest.raises(StageCheckpointError, match="TemporalInfilling"):
         GraspPipeline.from_checkpoints(paths["pose"], paths["liftup"], paths["liftup"], tmp_path / "regressor.npy")
     with pytest.raises(StageCheckpointError, match="a LiftUp checkpoint, expected GraspPoseVAE"):
-        GraspPipeline.from_checkpoints(bundle / "liftup.ckpt", paths["infill"], paths["liftup"], tmp_path / "regressor.npy")
+        GraspPipeline.from_checkpoints(
+            bundle / "liftup.ckpt", paths["infill"], paths["liftup"], tmp_path / "regressor.npy"
+        )
     with pytest.raises(FileNotFoundError, match="TemporalInfilling checkpoint not found"):
-        GraspPipeline.from_checkpoints(paths["pose"], tmp_path / "missing.ckpt", paths["liftup"], tmp_path / "regressor.npy")
+        GraspPipeline.from_checkpoints(
+            paths["pose"], tmp_path / "missing.ckpt", paths["liftup"], tmp_path / "regressor.npy"
+        )
     (bundle / "joint_regressor.npy").unlink()
     with pytest.raises(FileNotFoundError, match="missing joint_regressor.npy"):
         GraspPipeline.load(bundle)
@@ -372,7 +410,9 @@ def test_generate_fits_an_smplx_body_and_keeps_it_in_the_file(rigid_world, smplx
         rigid_world.generate(obj, start_markers, num_samples=1, body="mesh")
     motion = rigid_world.generate(obj, start_markers, num_samples=1, generator=torch.Generator().manual_seed(0), warn=False,
                                   body="smplx", model_dir=smplx_model_dir)  # fmt: skip
-    assert motion.body_model == "smplx" and motion.body_vertices.shape[:2] == (1, 61) and motion.body_faces.shape[1] == 3
+    assert (
+        motion.body_model == "smplx" and motion.body_vertices.shape[:2] == (1, 61) and motion.body_faces.shape[1] == 3
+    )
     assert motion.body_params["body_pose"].shape == (1, 61, 63) and motion.body_params["betas"].shape == (1, 10)
     back = GraspMotion.load(motion.save(tmp_path / "m.npz"))
     torch.testing.assert_close(back.body_vertices, motion.body_vertices)
@@ -384,10 +424,16 @@ def test_start_pose_as_smplx_parameters(pipeline, smplx_model_dir):
     from graspgen.body import SMPLXBody
 
     body = SMPLXBody(smplx_model_dir)
-    params = {"global_orient": np.zeros(3, np.float32), "body_pose": np.zeros(63, np.float32), "transl": np.array([1.0, -0.5, 0.0], np.float32)}
+    params = {
+        "global_orient": np.zeros(3, np.float32),
+        "body_pose": np.zeros(63, np.float32),
+        "transl": np.array([1.0, -0.5, 0.0], np.float32),
+    }
     with pytest.raises(ValueError, match="body_model="):
         pipeline.generate(mug(), params, num_samples=1)
-    motion = pipeline.generate(mug(), params, num_samples=1, body_model=body, generator=torch.Generator().manual_seed(0), warn=False)
+    motion = pipeline.generate(
+        mug(), params, num_samples=1, body_model=body, generator=torch.Generator().manual_seed(0), warn=False
+    )
     expected = body(**{k: torch.from_numpy(v)[None] for k, v in params.items()})
     torch.testing.assert_close(motion.joints[0, 0], expected.joints[0])
     torch.testing.assert_close(motion.markers[0, 0], expected.markers[0])  # the start markers are blended in

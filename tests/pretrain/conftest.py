@@ -35,6 +35,8 @@ def pretrain_cache_dir(request, tmp_path_factory) -> str:
     rng = np.random.default_rng(0)
     writer = MotionCacheWriter(root / "motion", source="synthetic")
     for i, (length, split) in enumerate(((90, "train"), (80, "train"), (70, "val"), (70, "test"))):
-        writer.add_sequence(f"walk{i}", *_walking_motion(rng, length), source=f"walk{i}", subject=f"s{i + 1}", split=split)
+        writer.add_sequence(
+            f"walk{i}", *_walking_motion(rng, length), source=f"walk{i}", subject=f"s{i + 1}", split=split
+        )
     writer.finish()
     return str(root)

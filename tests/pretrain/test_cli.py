@@ -13,26 +13,55 @@ CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
 TASKS = ("masked_marker", "motion_denoising", "liftup")
 
 TINY = {
-    "masked_marker": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
-                      "--model.init_args.backbone.init_args.num_heads", "2"],
-    "motion_denoising": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
-                         "--model.init_args.backbone.init_args.num_heads", "2"],
-    "liftup": ["--model.init_args.backbone.init_args.dim", "16", "--model.init_args.backbone.init_args.depth", "1",
-               "--model.init_args.backbone.init_args.num_heads", "2", "--model.init_args.backbone.init_args.decoder_depth", "1"],
+    "masked_marker": [
+        "--model.init_args.backbone.init_args.dim",
+        "16",
+        "--model.init_args.backbone.init_args.depth",
+        "1",
+        "--model.init_args.backbone.init_args.num_heads",
+        "2",
+    ],
+    "motion_denoising": [
+        "--model.init_args.backbone.init_args.dim",
+        "16",
+        "--model.init_args.backbone.init_args.depth",
+        "1",
+        "--model.init_args.backbone.init_args.num_heads",
+        "2",
+    ],
+    "liftup": [
+        "--model.init_args.backbone.init_args.dim",
+        "16",
+        "--model.init_args.backbone.init_args.depth",
+        "1",
+        "--model.init_args.backbone.init_args.num_heads",
+        "2",
+        "--model.init_args.backbone.init_args.decoder_depth",
+        "1",
+    ],
 }
 
 
 def common_args(config: Path, cache: str, out: Path) -> list[str]:
     return [
-        "--config", str(config),
-        "--data.init_args.cache_dir", cache,
-        "--data.init_args.batch_size", "4",
-        "--trainer.default_root_dir", str(out),
-        "--trainer.accelerator", "cpu",
-        "--trainer.enable_progress_bar", "false",
-        "--trainer.enable_model_summary", "false",
-        "--trainer.limit_val_batches", "1",
-        "--trainer.limit_test_batches", "1",
+        "--config",
+        str(config),
+        "--data.init_args.cache_dir",
+        cache,
+        "--data.init_args.batch_size",
+        "4",
+        "--trainer.default_root_dir",
+        str(out),
+        "--trainer.accelerator",
+        "cpu",
+        "--trainer.enable_progress_bar",
+        "false",
+        "--trainer.enable_model_summary",
+        "false",
+        "--trainer.limit_val_batches",
+        "1",
+        "--trainer.limit_test_batches",
+        "1",
     ]
 
 
@@ -61,8 +90,20 @@ def test_fit_then_test_from_checkpoint(task, pretrain_cache_dir, tmp_path):
     config = CONFIGS / f"pretrain_{task}_synthetic.yaml"
     ckpt_dir = tmp_path / "ckpt"
     args = common_args(config, pretrain_cache_dir, tmp_path / "run") + TINY[task]
-    main(["fit", *args, "--checkpoint.dirpath", str(ckpt_dir),
-          "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "3", "--trainer.log_every_n_steps", "1"])
+    main(
+        [
+            "fit",
+            *args,
+            "--checkpoint.dirpath",
+            str(ckpt_dir),
+            "--trainer.max_epochs",
+            "1",
+            "--trainer.limit_train_batches",
+            "3",
+            "--trainer.log_every_n_steps",
+            "1",
+        ]
+    )
     last = ckpt_dir / "last.ckpt"
     assert last.is_file()
     assert list(ckpt_dir.glob("best-*.ckpt")), sorted(p.name for p in ckpt_dir.iterdir())
@@ -94,11 +135,31 @@ def test_ddp_two_cpu_processes(pretrain_cache_dir, tmp_path):
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(CONFIGS.parents[1])}
     ckpt_dir = tmp_path / "ckpt"
-    args = common_args(CONFIGS / "pretrain_liftup_synthetic.yaml", pretrain_cache_dir, tmp_path / "run") + TINY["liftup"]
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
-           "-m", "graspgen.cli.main", "fit", *args, "--checkpoint.dirpath", str(ckpt_dir),
-           "--trainer.strategy", "ddp", "--trainer.devices", "2", "--trainer.max_epochs", "1",
-           "--trainer.limit_train_batches", "3"]
+    args = (
+        common_args(CONFIGS / "pretrain_liftup_synthetic.yaml", pretrain_cache_dir, tmp_path / "run") + TINY["liftup"]
+    )
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc_per_node",
+        "2",
+        "-m",
+        "graspgen.cli.main",
+        "fit",
+        *args,
+        "--checkpoint.dirpath",
+        str(ckpt_dir),
+        "--trainer.strategy",
+        "ddp",
+        "--trainer.devices",
+        "2",
+        "--trainer.max_epochs",
+        "1",
+        "--trainer.limit_train_batches",
+        "3",
+    ]
     result = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     log = result.stdout + result.stderr
     assert result.returncode == 0, log[-3000:]

@@ -43,7 +43,9 @@ def test_random_mask_counts_and_determinism():
     mask = random_mask((5, 143), 0.15, torch.device("cpu"))
     assert mask.dtype == torch.bool and (mask.sum(-1) == 21).all()
     g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
-    assert torch.equal(random_mask((2, 61), 0.2, torch.device("cpu"), g1), random_mask((2, 61), 0.2, torch.device("cpu"), g2))
+    assert torch.equal(
+        random_mask((2, 61), 0.2, torch.device("cpu"), g1), random_mask((2, 61), 0.2, torch.device("cpu"), g2)
+    )
     assert not random_mask((2, 10), 0.0, torch.device("cpu")).any()
     assert (random_mask((2, 10), 0.01, torch.device("cpu")).sum(-1) == 1).all()
     with pytest.raises(ValueError, match="mask ratio"):
@@ -146,8 +148,14 @@ def test_trainer_logs_every_term_and_backbone_reloads(tmp_path, make_task, make_
     data = DataLoader(_ListDataset([make_batch(4)]), batch_size=2)
     ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=tmp_path, monitor="val/loss", save_last=True)
     trainer = L.Trainer(
-        max_steps=2, limit_val_batches=1, accelerator="cpu", logger=False, enable_progress_bar=False,
-        enable_model_summary=False, callbacks=[ckpt], num_sanity_val_steps=0,
+        max_steps=2,
+        limit_val_batches=1,
+        accelerator="cpu",
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[ckpt],
+        num_sanity_val_steps=0,
     )
     trainer.fit(task, data, data)
     logged = trainer.callback_metrics
@@ -195,5 +203,8 @@ def test_backbone_from_checkpoint_hparams_must_be_graspgen_nn():
 
     with pytest.raises(ValueError, match="class_path 'os.system'"):
         build_backbone({"class_path": "os.system", "init_args": {}}, MaskedMarkerTransformer)
-    built = build_backbone({"class_path": "graspgen.nn.LiftUpTransformer", "init_args": {"dim": 8, "depth": 1, "num_heads": 2}}, LiftUpTransformer)
+    built = build_backbone(
+        {"class_path": "graspgen.nn.LiftUpTransformer", "init_args": {"dim": 8, "depth": 1, "num_heads": 2}},
+        LiftUpTransformer,
+    )
     assert isinstance(built, LiftUpTransformer) and built.config["dim"] == 8

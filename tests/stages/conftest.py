@@ -79,4 +79,3 @@ def grasp_batch() -> dict[str, torch.Tensor]:
         object_contact=object_contact,
         object_height=torch.tensor([0.8, 1.0]),
     )
-

@@ -29,8 +29,14 @@ from tests.stages.conftest import (
 # (stage factory, pretraining module with the matching tiny backbone)
 PAIRS = {
     "vae": (tiny_vae, lambda: MaskedMarkerPretraining(backbone=MaskedMarkerTransformer(dim=16, depth=1, num_heads=2))),
-    "infilling": (tiny_infilling, lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2))),
-    "liftup": (tiny_liftup, lambda: LiftUpPretraining(backbone=LiftUpTransformer(dim=16, depth=1, num_heads=2, decoder_depth=1))),
+    "infilling": (
+        tiny_infilling,
+        lambda: MotionDenoisingPretraining(backbone=SpatioTemporalTransformer(dim=16, depth=1, num_heads=2)),
+    ),
+    "liftup": (
+        tiny_liftup,
+        lambda: LiftUpPretraining(backbone=LiftUpTransformer(dim=16, depth=1, num_heads=2, decoder_depth=1)),
+    ),
 }
 
 
@@ -55,7 +61,10 @@ def test_scratch_and_pretrained_stages_differ_only_in_initialisation(name, tmp_p
     assert shapes(scratch) == shapes(pretrained)
     assert dict(scratch.hparams) == dict(pretrained.hparams)
     assert scratch.backbone.config == pretrained.backbone.config
-    assert any(not torch.equal(a, b) for a, b in zip(scratch.backbone.state_dict().values(), pretrained.backbone.state_dict().values()))
+    assert any(
+        not torch.equal(a, b)
+        for a, b in zip(scratch.backbone.state_dict().values(), pretrained.backbone.state_dict().values())
+    )
 
 
 @pytest.mark.parametrize("name", sorted(PAIRS))
@@ -150,8 +159,14 @@ def test_freeze_backbone(tmp_path):
     assert not any(id(p) in trainable for p in vae.backbone.parameters())
     assert any(id(p) in trainable for p in vae.object_encoder.parameters())
     points, normals = sphere_points(2)
-    batch = dict(markers=torch.randn(2, 143, 3) * 0.3, marker_contact=torch.zeros(2, 143), object_points=points,
-                 object_normals=normals, object_contact=torch.zeros(2, 2048), object_height=torch.ones(2))
+    batch = dict(
+        markers=torch.randn(2, 143, 3) * 0.3,
+        marker_contact=torch.zeros(2, 143),
+        object_points=points,
+        object_normals=normals,
+        object_contact=torch.zeros(2, 2048),
+        object_height=torch.ones(2),
+    )
     for _ in range(2):
         opt.zero_grad()
         vae.compute_losses(batch)["loss"].backward()
@@ -162,9 +177,16 @@ def test_freeze_backbone(tmp_path):
 
 def _grasp_batches():
     points, normals = sphere_points(2)
-    return [dict(markers=torch.randn(2, 143, 3) * 0.3, marker_contact=(torch.rand(2, 143) < 0.2).float(),
-                 object_points=points, object_normals=normals, object_contact=(torch.rand(2, 2048) < 0.2).float(),
-                 object_height=torch.ones(2))]
+    return [
+        dict(
+            markers=torch.randn(2, 143, 3) * 0.3,
+            marker_contact=(torch.rand(2, 143) < 0.2).float(),
+            object_points=points,
+            object_normals=normals,
+            object_contact=(torch.rand(2, 2048) < 0.2).float(),
+            object_height=torch.ones(2),
+        )
+    ]
 
 
 def _clip_batches():
@@ -185,11 +207,20 @@ def _frame_batches():
     ],
     ids=["vae", "infilling", "liftup"],
 )
-def test_fine_tuned_checkpoint_reloads_with_weights_only_and_without_the_pretraining_file(cls, kwargs, pair, batches, tmp_path):
+def test_fine_tuned_checkpoint_reloads_with_weights_only_and_without_the_pretraining_file(
+    cls, kwargs, pair, batches, tmp_path
+):
     pre_path = _save_pretraining(PAIRS[pair][1](), tmp_path / "pre.ckpt")
     model = cls(**kwargs, backbone_ckpt=pre_path)
-    trainer = L.Trainer(max_steps=2, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, default_root_dir=tmp_path, limit_val_batches=1)
+    trainer = L.Trainer(
+        max_steps=2,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=tmp_path,
+        limit_val_batches=1,
+    )
     data = batches()
     trainer.fit(model, DataLoader(data, batch_size=None), DataLoader(data, batch_size=None))
     ckpt = tmp_path / "stage.ckpt"

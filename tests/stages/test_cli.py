@@ -22,8 +22,11 @@ from graspgen.pretrain import LiftUpPretraining, MaskedMarkerPretraining, Motion
 
 CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
 STAGES = ("grasp_pose", "infilling", "liftup")
-CLASSES = {"grasp_pose": "graspgen.stages.GraspPoseVAE", "infilling": "graspgen.stages.TemporalInfilling",
-           "liftup": "graspgen.stages.LiftUp"}
+CLASSES = {
+    "grasp_pose": "graspgen.stages.GraspPoseVAE",
+    "infilling": "graspgen.stages.TemporalInfilling",
+    "liftup": "graspgen.stages.LiftUp",
+}
 
 
 def _model_args(**kw) -> list[str]:
@@ -34,8 +37,17 @@ def _model_args(**kw) -> list[str]:
 
 
 TINY = {
-    "grasp_pose": _model_args(dim=16, num_heads=2, encoder_depth=1, decoder_depth=1, object_centers="[32, 8]",
-                              object_neighbors=8, refiner_dim=16, refiner_depth=1, refiner_heads=2),
+    "grasp_pose": _model_args(
+        dim=16,
+        num_heads=2,
+        encoder_depth=1,
+        decoder_depth=1,
+        object_centers="[32, 8]",
+        object_neighbors=8,
+        refiner_dim=16,
+        refiner_depth=1,
+        refiner_heads=2,
+    ),
     "infilling": _model_args(dim=16, depth=1, num_heads=2),
     "liftup": _model_args(dim=16, depth=1, num_heads=2, decoder_depth=1),
 }
@@ -52,9 +64,17 @@ def _pretraining_checkpoint(stage: str, path: Path) -> str:
     else:
         module = LiftUpPretraining(backbone=LiftUpTransformer(dim=16, depth=1, num_heads=2, decoder_depth=1))
         batch = {"joints": torch.randn(4, 22, 3) * 0.3, "markers": torch.randn(4, 143, 3) * 0.3}
-    trainer = L.Trainer(max_steps=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, default_root_dir=path.parent, accelerator="cpu", devices=1,
-                        limit_val_batches=0)
+    trainer = L.Trainer(
+        max_steps=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=path.parent,
+        accelerator="cpu",
+        devices=1,
+        limit_val_batches=0,
+    )
     trainer.fit(module, DataLoader([batch], batch_size=None))
     trainer.save_checkpoint(path)
     return str(path)
@@ -64,19 +84,30 @@ def _common(config: Path, cache_root: str, out: Path) -> list[str]:
     # the config's own cache folder, moved from cache/synthetic to the test cache root
     cache = yaml.safe_load(config.read_text())["data"]["init_args"]["cache_dir"]
     assert cache.startswith("cache/synthetic"), cache
-    cache = cache_root + cache[len("cache/synthetic"):]
+    cache = cache_root + cache[len("cache/synthetic") :]
     return [
-        "--config", str(config),
-        "--data.init_args.cache_dir", cache,
-        "--data.init_args.batch_size", "2",
-        "--data.init_args.num_workers", "0",
-        "--trainer.default_root_dir", str(out),
-        "--trainer.accelerator", "cpu",
-        "--trainer.devices", "1",
-        "--trainer.enable_progress_bar", "false",
-        "--trainer.enable_model_summary", "false",
-        "--trainer.limit_val_batches", "1",
-        "--trainer.limit_test_batches", "1",
+        "--config",
+        str(config),
+        "--data.init_args.cache_dir",
+        cache,
+        "--data.init_args.batch_size",
+        "2",
+        "--data.init_args.num_workers",
+        "0",
+        "--trainer.default_root_dir",
+        str(out),
+        "--trainer.accelerator",
+        "cpu",
+        "--trainer.devices",
+        "1",
+        "--trainer.enable_progress_bar",
+        "false",
+        "--trainer.enable_model_summary",
+        "false",
+        "--trainer.limit_val_batches",
+        "1",
+        "--trainer.limit_test_batches",
+        "1",
     ]
 
 
@@ -93,8 +124,20 @@ def test_fit_then_test_synthetic_config(stage, pretrained, synthetic_cache_dir, 
     if pretrained:
         args += ["--model.init_args.backbone_ckpt", _pretraining_checkpoint(stage, tmp_path / "pre.ckpt")]
     ckpt_dir = tmp_path / "ckpt"
-    main(["fit", *args, "--checkpoint.dirpath", str(ckpt_dir), "--trainer.max_epochs", "1",
-          "--trainer.limit_train_batches", "2", "--trainer.log_every_n_steps", "1"])
+    main(
+        [
+            "fit",
+            *args,
+            "--checkpoint.dirpath",
+            str(ckpt_dir),
+            "--trainer.max_epochs",
+            "1",
+            "--trainer.limit_train_batches",
+            "2",
+            "--trainer.log_every_n_steps",
+            "1",
+        ]
+    )
     last = ckpt_dir / "last.ckpt"
     assert last.is_file()
     checkpoint = torch.load(last, map_location="cpu", weights_only=True)
@@ -111,14 +154,34 @@ def test_fit_then_test_synthetic_config(stage, pretrained, synthetic_cache_dir, 
     if pretrained:
         Path(args[-1]).unlink()
         test_args = args[:-2]
-    main(["test", *test_args, "--model.init_args.backbone_ckpt", "null", "--checkpoint.dirpath", str(ckpt_dir),
-          "--ckpt_path", str(last)])
+    main(
+        [
+            "test",
+            *test_args,
+            "--model.init_args.backbone_ckpt",
+            "null",
+            "--checkpoint.dirpath",
+            str(ckpt_dir),
+            "--ckpt_path",
+            str(last),
+        ]
+    )
     header = _header(tmp_path)
     assert "test/loss" in header
-    expected = {"grasp_pose": ("test/marker_l1", "test/kl", "test/consistency_marker", "test/recon_ade", "test/apd"),
-                "infilling": ("test/ade", "test/ade_linear", "test/foot", "test/foot_skating", "test/foot_skating_linear",
-                              "test/pskl_pred_to_gt", "test/pskl_gt_to_pred", "test/pskl_pred_to_gt_linear"),
-                "liftup": ("test/ade", "test/ade_right_hand")}[stage]
+    expected = {
+        "grasp_pose": ("test/marker_l1", "test/kl", "test/consistency_marker", "test/recon_ade", "test/apd"),
+        "infilling": (
+            "test/ade",
+            "test/ade_linear",
+            "test/foot",
+            "test/foot_skating",
+            "test/foot_skating_linear",
+            "test/pskl_pred_to_gt",
+            "test/pskl_gt_to_pred",
+            "test/pskl_pred_to_gt_linear",
+        ),
+        "liftup": ("test/ade", "test/ade_right_hand"),
+    }[stage]
     assert set(expected) <= set(header), header
 
 
@@ -144,9 +207,17 @@ def test_pretrained_configs_match_the_pretraining_backbone_sizes(stage):
     """The stage's backbone sizes in each *_pretrained config equal the pretraining config's."""
     task = {"grasp_pose": "masked_marker", "infilling": "motion_denoising", "liftup": "liftup"}[stage]
     # (stage data, pretraining data, suffix): the reference configs and their CPU-sized twins
-    for data, source, twin in (("synthetic", "synthetic", ""), ("grab", "amass", ""), ("synthetic", "synthetic", "_cpu")):
-        stage_args = yaml.safe_load((CONFIGS / f"stage_{stage}_{data}_pretrained{twin}.yaml").read_text())["model"]["init_args"]
-        backbone = yaml.safe_load((CONFIGS / f"pretrain_{task}_{source}{twin}.yaml").read_text())["model"]["init_args"]["backbone"]["init_args"]
+    for data, source, twin in (
+        ("synthetic", "synthetic", ""),
+        ("grab", "amass", ""),
+        ("synthetic", "synthetic", "_cpu"),
+    ):
+        stage_args = yaml.safe_load((CONFIGS / f"stage_{stage}_{data}_pretrained{twin}.yaml").read_text())["model"][
+            "init_args"
+        ]
+        backbone = yaml.safe_load((CONFIGS / f"pretrain_{task}_{source}{twin}.yaml").read_text())["model"]["init_args"][
+            "backbone"
+        ]["init_args"]
         assert stage_args["backbone_ckpt"] == f"runs/pretrain_{task}_{source}{twin}/checkpoints/last.ckpt"
         if stage == "grasp_pose":
             pairs = {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"}

@@ -41,7 +41,9 @@ def test_every_config_states_its_cost(name):
         assert match, f"{name}: no '# CPU-sized twin of <name>.yaml: ≈ T on a 2-core CPU' line in {header}"
         assert match[0].group(1) == name.removesuffix("_cpu")
     else:
-        assert any(COST.match(line) for line in header), f"{name}: no '# Cost: ~X s/step on a 2-core CPU (batch B) …' line"
+        assert any(COST.match(line) for line in header), (
+            f"{name}: no '# Cost: ~X s/step on a 2-core CPU (batch B) …' line"
+        )
 
 
 @pytest.mark.parametrize("name", ALL)
@@ -78,16 +80,20 @@ def test_twin_is_the_same_task_cpu_sized(name):
         assert args["attention_points"] == 128
 
 
-@pytest.mark.parametrize("stage,task", [("grasp_pose", "masked_marker"), ("infilling", "motion_denoising"), ("liftup", "liftup")])
+@pytest.mark.parametrize(
+    "stage,task", [("grasp_pose", "masked_marker"), ("infilling", "motion_denoising"), ("liftup", "liftup")]
+)
 def test_pretrained_twin_loads_its_pretraining_twin(stage, task):
     """A *_pretrained_cpu twin starts from the pretrain_*_synthetic_cpu run, with its backbone sizes."""
     args = _load(f"stage_{stage}_synthetic_pretrained_cpu")["model"]["init_args"]
     pre = _load(f"pretrain_{task}_synthetic_cpu")
     backbone = pre["model"]["init_args"]["backbone"]["init_args"]
     assert args["backbone_ckpt"] == f"{pre['checkpoint']['dirpath']}/last.ckpt"
-    pairs = {"grasp_pose": {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"},
-             "infilling": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "mlp_ratio": "mlp_ratio"},
-             "liftup": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "decoder_depth": "decoder_depth"}}[stage]
+    pairs = {
+        "grasp_pose": {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"},
+        "infilling": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "mlp_ratio": "mlp_ratio"},
+        "liftup": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "decoder_depth": "decoder_depth"},
+    }[stage]
     for ours, theirs in pairs.items():
         assert args[ours] == backbone[theirs], (stage, ours)
     # the same model as the from-scratch twin (only the learning rate and the checkpoint may differ)

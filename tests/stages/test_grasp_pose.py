@@ -46,7 +46,9 @@ def test_sample_rejects_bad_shapes(grasp_batch):
     with pytest.raises(ValueError, match="object_height"):
         model.sample(grasp_batch["object_points"], grasp_batch["object_normals"], torch.zeros(3), 1)
     with pytest.raises(ValueError, match="object_normals"):
-        model.sample(grasp_batch["object_points"], grasp_batch["object_normals"][:, :10], grasp_batch["object_height"], 1)
+        model.sample(
+            grasp_batch["object_points"], grasp_batch["object_normals"][:, :10], grasp_batch["object_height"], 1
+        )
 
 
 def test_kl_annealing_schedule():
@@ -83,7 +85,14 @@ def test_signed_distances_on_a_sphere():
 def test_loss_terms_and_gradients(grasp_batch):
     model = tiny_vae()
     terms = model.compute_losses(grasp_batch)
-    for name in ("marker_l1", "object_contact_bce", "marker_contact_bce", "kl", "consistency_marker", "consistency_object"):
+    for name in (
+        "marker_l1",
+        "object_contact_bce",
+        "marker_contact_bce",
+        "kl",
+        "consistency_marker",
+        "consistency_object",
+    ):
         assert torch.isfinite(terms[name]) and terms[name] >= 0, name
     assert terms["kl_weight"] == pytest.approx(0.005)  # epoch 0 without a trainer
     terms["loss"].backward()
@@ -133,7 +142,11 @@ def test_overfits_one_batch(synthetic_cache_dir):
         if first is None:
             first = {k: float(v.detach()) for k, v in terms.items() if not k.startswith("_")}
     with torch.no_grad():
-        last = {k: float(v) for k, v in model.compute_losses(grasp_batch, sample_posterior=False).items() if not k.startswith("_")}
+        last = {
+            k: float(v)
+            for k, v in model.compute_losses(grasp_batch, sample_posterior=False).items()
+            if not k.startswith("_")
+        }
     print("GraspPoseVAE overfit:", {k: (round(first[k], 4), round(last[k], 4)) for k in first})
     assert last["marker_l1"] < 0.2 * first["marker_l1"]
     assert last["marker_contact_bce"] < 0.5 * first["marker_contact_bce"]
@@ -161,7 +174,9 @@ def test_distance_attention_attends_to_object_surface_points(grasp_batch):
     # every attended point is one of the object's own surface points (not a pooled centre)
     nearest = torch.cdist(obj.surface_points, points, compute_mode="donot_use_mm_for_euclid_dist").min(dim=-1).values
     assert nearest.max() == 0
-    every = tiny_vae(attention_points=0).encode_object(points, grasp_batch["object_normals"], grasp_batch["object_height"])
+    every = tiny_vae(attention_points=0).encode_object(
+        points, grasp_batch["object_normals"], grasp_batch["object_height"]
+    )
     assert torch.equal(every.surface_points, points)
 
 
@@ -196,7 +211,9 @@ def test_refiner_sees_the_frame_it_was_pretrained_in(synthetic_cache_dir):
     grasps.setup()
     batch = next(iter(grasps.train_dataloader()))
     # the coarse body of a trained decoder is the GT body: feed the GT markers as the coarse body
-    vae.coarse_head.register_forward_hook(lambda module, args, out: batch["markers"] if out.shape == batch["markers"].shape else out)
+    vae.coarse_head.register_forward_hook(
+        lambda module, args, out: batch["markers"] if out.shape == batch["markers"].shape else out
+    )
     with torch.no_grad():
         vae.compute_losses(batch, sample_posterior=False)
     task = MaskedMarkerPretraining(backbone=vae.backbone.__class__(dim=16, depth=1, num_heads=2))

@@ -41,7 +41,9 @@ def test_infill_shapes_and_exact_endpoints():
 def test_infill_follows_world_yaw_and_translation():
     model = _perturbed(tiny_infilling())
     start, end = standing_joints(2, seed=5), standing_joints(2, seed=6)
-    moved = FloorTransform.from_yaw_translation(torch.tensor([1.1, -0.4]), torch.tensor([[3.0, 1.0, 0.0], [-1.0, 2.0, 0.0]]))
+    moved = FloorTransform.from_yaw_translation(
+        torch.tensor([1.1, -0.4]), torch.tensor([[3.0, 1.0, 0.0], [-1.0, 2.0, 0.0]])
+    )
     with torch.no_grad():
         expected = moved.invert(model.infill(start, end))
         got = model.infill(moved.invert(start), moved.invert(end))
@@ -80,8 +82,13 @@ def _clip_batch(b: int = 4):
     joints, _ = canonicalize_motion(arc)
     contact = torch.zeros(b, 61, 4, dtype=torch.bool)
     contact[:, :20] = True
-    return {"joints": joints, "tokens": to_pelvis_tokens(joints), "foot_contact": contact,
-            "start_joints": joints[:, 0], "end_joints": joints[:, -1]}
+    return {
+        "joints": joints,
+        "tokens": to_pelvis_tokens(joints),
+        "foot_contact": contact,
+        "start_joints": joints[:, 0],
+        "end_joints": joints[:, -1],
+    }
 
 
 def test_loss_terms_are_logged_and_finite():

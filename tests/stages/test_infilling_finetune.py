@@ -44,8 +44,10 @@ def test_short_finetune_beats_linear_interpolation(synthetic_cache_dir):
             if steps == STEPS:
                 break
     after, linear_again = _validation_ade(model, data.val_dataloader())
-    print(f"\nTemporalInfilling validation ADE: linear interpolation {linear:.4f} m, "
-          f"untrained {before:.4f} m, after {steps} steps {after:.4f} m")
+    print(
+        f"\nTemporalInfilling validation ADE: linear interpolation {linear:.4f} m, "
+        f"untrained {before:.4f} m, after {steps} steps {after:.4f} m"
+    )
     assert abs(before - linear) < 1e-5  # starts exactly at the interpolation
     assert linear_again == linear
     assert after < linear

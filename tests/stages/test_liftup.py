@@ -33,7 +33,9 @@ def test_lift_follows_world_yaw_and_translation():
     """lift(R·j + t) = R·lift(j) + t for any yaw R about z and floor translation t."""
     model = tiny_liftup().eval()
     joints = _motion()
-    moved = FloorTransform.from_yaw_translation(torch.tensor([0.7, -2.1]), torch.tensor([[1.0, -3.0, 0.0], [0.2, 0.4, 0.0]]))
+    moved = FloorTransform.from_yaw_translation(
+        torch.tensor([0.7, -2.1]), torch.tensor([[1.0, -3.0, 0.0], [0.2, 0.4, 0.0]])
+    )
     with torch.no_grad():
         expected = moved.invert(model.lift(joints))
         got = model.lift(moved.invert(joints))
@@ -63,15 +65,21 @@ def test_right_hand_markers_weigh_twice():
     a, b = target.clone(), target.clone()
     a[0, 70, 0] = 1.0  # right finger
     b[0, 3, 0] = 1.0  # body
-    assert float(model.point_loss(a, target, model.marker_weights)) == pytest.approx(2 * float(model.point_loss(b, target, model.marker_weights)))
+    assert float(model.point_loss(a, target, model.marker_weights)) == pytest.approx(
+        2 * float(model.point_loss(b, target, model.marker_weights))
+    )
     # the paper's L1 by default: twice the error costs twice (the MSE option: four times)
     assert model.hparams.loss == "l1"
     target2 = torch.zeros(1, 143, 3)
     c = target2.clone()
     c[0, 3, 0] = 2.0
-    assert float(model.point_loss(c, target2, model.marker_weights)) == pytest.approx(2 * float(model.point_loss(b, target, model.marker_weights)))
+    assert float(model.point_loss(c, target2, model.marker_weights)) == pytest.approx(
+        2 * float(model.point_loss(b, target, model.marker_weights))
+    )
     mse = tiny_liftup(loss="mse")
-    assert float(mse.point_loss(c, target2, mse.marker_weights)) == pytest.approx(4 * float(mse.point_loss(b, target, mse.marker_weights)))
+    assert float(mse.point_loss(c, target2, mse.marker_weights)) == pytest.approx(
+        4 * float(mse.point_loss(b, target, mse.marker_weights))
+    )
     with pytest.raises(ValueError, match="loss must be one of"):
         tiny_liftup(loss="huber")
 

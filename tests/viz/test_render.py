@@ -126,7 +126,9 @@ def test_object_behind_the_body_is_hidden():
 
 def test_contact_probabilities_colour_the_hand():
     camera = hand_camera(_MARKERS, _JOINTS, _BOX_VERTS, size=(160, 160), object_faces=_BOX_FACES)
-    zero = render_frame(_JOINTS, _MARKERS, _BOX_VERTS, _BOX_FACES, marker_contact=np.zeros(143), camera=camera, size=(160, 160))
+    zero = render_frame(
+        _JOINTS, _MARKERS, _BOX_VERTS, _BOX_FACES, marker_contact=np.zeros(143), camera=camera, size=(160, 160)
+    )
     hot = np.zeros(143)
     hot[load_marker_set("f15_p22").right_hand.numpy()] = 1.0
     one = render_frame(_JOINTS, _MARKERS, _BOX_VERTS, _BOX_FACES, marker_contact=hot, camera=camera, size=(160, 160))
@@ -247,7 +249,9 @@ def test_a_fitted_body_surface_is_drawn_instead_of_the_capsules():
     body = ProceduralBody()
     out = body.forward_angles(body.neutral_angles(1), return_vertices=True)
     verts, faces = out.vertices[0].numpy(), body.faces.numpy()
-    img = render_frame(out.joints[0], out.markers[0], _BOX_VERTS, _BOX_FACES, size=(200, 240), body_vertices=verts, body_faces=faces)
+    img = render_frame(
+        out.joints[0], out.markers[0], _BOX_VERTS, _BOX_FACES, size=(200, 240), body_vertices=verts, body_faces=faces
+    )
     capsules = render_frame(out.joints[0], out.markers[0], _BOX_VERTS, _BOX_FACES, size=(200, 240))
     assert _body_pixels(img).mean() > 0.03 and _object_pixels(img).mean() > 0.01
     assert np.abs(img.astype(int) - capsules.astype(int)).max() > 50  # another surface, not the capsules

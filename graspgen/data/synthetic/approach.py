@@ -65,10 +65,18 @@ def _render_exact(body: ProceduralBody, ch: Choreography) -> MotionSample:
 
     t = ch.angles.shape[0]
     yaw = torch.from_numpy(ch.feet.yaw).float()
-    legs = LegTargets(torch.from_numpy(ch.feet.ankle).float(), flat_foot_rotation(yaw, torch.from_numpy(ch.feet.pitch).float()), heading_vector(yaw))
+    legs = LegTargets(
+        torch.from_numpy(ch.feet.ankle).float(),
+        flat_foot_rotation(yaw, torch.from_numpy(ch.feet.pitch).float()),
+        heading_vector(yaw),
+    )
     with torch.no_grad():
         out, _, reach = pose_body(
-            body, torch.from_numpy(ch.angles).float(), torch.from_numpy(ch.pelvis).float(), legs, torch.from_numpy(ch.betas).float()[None].expand(t, -1)
+            body,
+            torch.from_numpy(ch.angles).float(),
+            torch.from_numpy(ch.pelvis).float(),
+            legs,
+            torch.from_numpy(ch.betas).float()[None].expand(t, -1),
         )
     return MotionSample(out.joints.numpy(), out.markers.numpy(), ch.angles, ch.feet.planted, reach.numpy(), "grasp")
 
@@ -77,7 +85,9 @@ def _unwrap(a: float, ref: float) -> float:
     return ref + (a - ref + np.pi) % (2 * np.pi) - np.pi
 
 
-def approach_motion(body: ProceduralBody, grasp: GraspPose, object_xy: np.ndarray, rng: np.random.Generator) -> tuple[MotionSample, dict]:
+def approach_motion(
+    body: ProceduralBody, grasp: GraspPose, object_xy: np.ndarray, rng: np.random.Generator
+) -> tuple[MotionSample, dict]:
     """A 61-frame approach ending at ``grasp``.
 
     Args:
@@ -115,7 +125,12 @@ def approach_motion(body: ProceduralBody, grasp: GraspPose, object_xy: np.ndarra
     # Feet: start side by side under the start pelvis, end exactly at the grasp stance.
     start_right = np.array([np.cos(start_yaw), np.sin(start_yaw)])
     ankle_h = float(g.ankles[:, 2].mean())
-    start_ankles = np.stack([np.r_[start_xy - _HIP_HALF_WIDTH * start_right, ankle_h], np.r_[start_xy + _HIP_HALF_WIDTH * start_right, ankle_h]])
+    start_ankles = np.stack(
+        [
+            np.r_[start_xy - _HIP_HALF_WIDTH * start_right, ankle_h],
+            np.r_[start_xy + _HIP_HALF_WIDTH * start_right, ankle_h],
+        ]
+    )
     n_steps = int(np.clip(np.ceil(walk / 0.55) + 1, 2, 4))
     interval = (walk_end - 2.0) / n_steps
     swing = 0.85 * interval if n_steps > 2 else 0.7 * interval
@@ -159,5 +174,10 @@ def approach_motion(body: ProceduralBody, grasp: GraspPose, object_xy: np.ndarra
     final = render_grasp_pose(body, g)
     sample.joints[-1] = final.joints[0]
     sample.markers[-1] = final.markers[0]
-    info = {"distance": float(distance), "walk": walk, "facing_error_deg": float(np.degrees(facing_error)), "num_steps": n_steps}
+    info = {
+        "distance": float(distance),
+        "walk": walk,
+        "facing_error_deg": float(np.degrees(facing_error)),
+        "num_steps": n_steps,
+    }
     return sample, info

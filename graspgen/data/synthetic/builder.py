@@ -42,7 +42,17 @@ from graspgen.data.synthetic.objects import OBJECT_KINDS, SyntheticObject, make_
 from graspgen.geometry.mesh import sample_surface
 from graspgen.geometry.rotations import rotation_about_z
 
-__all__ = ["SIZES", "SynthSize", "build_synthetic", "object_split", "subject_split", "approach_split", "grasp_split", "subject_betas", "build_objects"]
+__all__ = [
+    "SIZES",
+    "SynthSize",
+    "build_synthetic",
+    "object_split",
+    "subject_split",
+    "approach_split",
+    "grasp_split",
+    "subject_betas",
+    "build_objects",
+]
 
 
 @dataclass(frozen=True)
@@ -187,14 +197,20 @@ def _fit_regressor(folder: Path, overwrite: bool) -> dict:
         return {"skipped": "already fitted"}
     t0 = time.perf_counter()
     reg = fit_and_save_regressor(folder)
-    return {"rows": reg.rows, **{k: round(float(v), 6) for k, v in reg.errors.items()}, "seconds": round(time.perf_counter() - t0, 2)}
+    return {
+        "rows": reg.rows,
+        **{k: round(float(v), 6) for k, v in reg.errors.items()},
+        "seconds": round(time.perf_counter() - t0, 2),
+    }
 
 
 def _finished(folder: Path, overwrite: bool) -> bool:
     return (folder / "manifest.json").is_file() and not overwrite
 
 
-def _build_motions(folder: Path, body: ProceduralBody, cfg: SynthSize, seed: int, progress: bool, overwrite: bool) -> dict:
+def _build_motions(
+    folder: Path, body: ProceduralBody, cfg: SynthSize, seed: int, progress: bool, overwrite: bool
+) -> dict:
     if _finished(folder, overwrite):
         return {"skipped": "already built"}
     t0 = time.perf_counter()
@@ -223,8 +239,20 @@ def _build_motions(folder: Path, body: ProceduralBody, cfg: SynthSize, seed: int
                 writer.commit(key)
             bar.update(1)
         frames = writer.num_rows
-        info = {"sequences": cfg.motions, "frames": int(frames), "kinds": counts, "seconds": round(time.perf_counter() - t0, 2)}
-        writer.finish(extra={"generator": "graspgen.data.synthetic", "seed": seed, "size_config": cfg.__dict__ | {"steps": list(cfg.steps)}, **info})
+        info = {
+            "sequences": cfg.motions,
+            "frames": int(frames),
+            "kinds": counts,
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
+        writer.finish(
+            extra={
+                "generator": "graspgen.data.synthetic",
+                "seed": seed,
+                "size_config": cfg.__dict__ | {"steps": list(cfg.steps)},
+                **info,
+            }
+        )
     return info
 
 
@@ -254,7 +282,9 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
     gm = MotionCacheWriter(gm_dir, source="synthetic", grasp_motion=True, resume=True, overwrite=overwrite or gm_done)
     if not gp.is_done("objects"):
         for obj, p, n in zip(objects, points, normals, strict=True):
-            gp.add_object(obj.name, p, n, f"../objects/{obj.name}.ply", object_split(obj.kind), kind=obj.kind, params=obj.params)
+            gp.add_object(
+                obj.name, p, n, f"../objects/{obj.name}.ply", object_split(obj.kind), kind=obj.kind, params=obj.params
+            )
         gp.commit("objects")
     attempts = accepted = 0
     per_kind: dict[str, list[int]] = {k: [0, 0] for k in OBJECT_KINDS}
@@ -290,7 +320,10 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                     scenes.append(scene)
                     subjects.append(subject)
             res = optimise_grasps(body, objects, scenes, steps=cfg.steps, on_step=lambda: bar.update(1))
-            poses = [GraspPose(res.angles[i], res.pelvis[i], res.ankles[i], res.foot_yaw[i], s.betas) for i, s in enumerate(scenes)]
+            poses = [
+                GraspPose(res.angles[i], res.pelvis[i], res.ankles[i], res.foot_yaw[i], s.betas)
+                for i, s in enumerate(scenes)
+            ]
             rendered = [render_grasp_pose(body, g) for g in poses]
             markers = np.stack([r.markers[0] for r in rendered])
             joints = np.stack([r.joints[0] for r in rendered])
@@ -305,7 +338,13 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
             with torch.no_grad():
                 full = [_full_state(body, g) for g in poses]
             ev = evaluate_contacts(
-                body, markers, marker_sdf, np.stack([f[0] for f in full]), np.stack([f[1] for f in full]), np.stack([g.betas for g in poses]), pts_world
+                body,
+                markers,
+                marker_sdf,
+                np.stack([f[0] for f in full]),
+                np.stack([f[1] for f in full]),
+                np.stack([g.betas for g in poses]),
+                pts_world,
             )
             ok = ev["accepted"] & (reach.max(1) < 0.99)
             n_acc = 0
@@ -327,7 +366,9 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                         sequence=name, frame=0, subject=f"synth_s{subject}", split=grasp_split(subject, obj.kind),
                     )  # fmt: skip
                 if not gm.is_done(key):
-                    motion, info = approach_motion(body, poses[i], transl[i, :2], np.random.default_rng([seed, _PART_GRASPS, k, i]))
+                    motion, info = approach_motion(
+                        body, poses[i], transl[i, :2], np.random.default_rng([seed, _PART_GRASPS, k, i])
+                    )
                     gm.add_sequence(
                         name, motion.markers, motion.joints,
                         object_transl=np.repeat(transl[i][None], len(motion.joints), 0),
@@ -335,7 +376,15 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                         source="synthetic/approach", subject=f"synth_s{subject}", gender="neutral",
                         split=approach_split(subject, obj.kind), object=obj.name, grasp_frame=len(motion.joints) - 1, **info,
                     )  # fmt: skip
-            note = json.dumps({"attempts": len(scenes), "accepted": n_acc, "per_kind": batch_kind, "penetration": batch_pen, "fingers": batch_fingers})
+            note = json.dumps(
+                {
+                    "attempts": len(scenes),
+                    "accepted": n_acc,
+                    "per_kind": batch_kind,
+                    "penetration": batch_pen,
+                    "fingers": batch_fingers,
+                }
+            )
             attempts += len(scenes)
             accepted += n_acc
             for kind, (a, acc) in batch_kind.items():
@@ -375,5 +424,11 @@ def _full_state(body: ProceduralBody, g: GraspPose) -> tuple[np.ndarray, np.ndar
 
     yaw = torch.from_numpy(g.foot_yaw).float()[None]
     legs = LegTargets(torch.from_numpy(g.ankles).float()[None], flat_foot_rotation(yaw), heading_vector(yaw))
-    out, _, _ = pose_body(body, torch.from_numpy(g.angles).float()[None], torch.from_numpy(g.pelvis).float()[None], legs, torch.from_numpy(g.betas).float()[None])
+    out, _, _ = pose_body(
+        body,
+        torch.from_numpy(g.angles).float()[None],
+        torch.from_numpy(g.pelvis).float()[None],
+        legs,
+        torch.from_numpy(g.betas).float()[None],
+    )
     return out.all_joints[0].numpy(), out.rotations[0].numpy()

@@ -172,7 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     plot_body(out / "synthetic_body.png")
     plot_grasps(out / "synthetic_grasps.png", cache)
     plot_motion_strip(out / "synthetic_motion.png", cache)
-    print(json.dumps({"written": [str(out / n) for n in ("synthetic_body.png", "synthetic_grasps.png", "synthetic_motion.png")]}))
+    print(
+        json.dumps(
+            {"written": [str(out / n) for n in ("synthetic_body.png", "synthetic_grasps.png", "synthetic_motion.png")]}
+        )
+    )
     return 0
 
 

@@ -140,7 +140,9 @@ def _raycast(obj: SyntheticObject, origin: np.ndarray, direction: np.ndarray) ->
     return None
 
 
-def sample_scene(obj: SyntheticObject, object_index: int, rng: np.random.Generator, body: ProceduralBody, betas: np.ndarray) -> GraspScene | None:
+def sample_scene(
+    obj: SyntheticObject, object_index: int, rng: np.random.Generator, body: ProceduralBody, betas: np.ndarray
+) -> GraspScene | None:
     """A random placement of body, table and object, and a palm target; ``None`` if the ray missed."""
     height = rng.uniform(0.6, 1.2)
     object_yaw = rng.uniform(-np.pi, np.pi)
@@ -200,7 +202,12 @@ def sample_scene(obj: SyntheticObject, object_index: int, rng: np.random.Generat
     near = transl[:2] - (radius + rng.uniform(0.03, 0.08)) * forward[:2]
     corners_body = np.array([[-0.5, 0.0], [0.5, 0.7]])
     # An axis-aligned box in the body frame; stored in body-frame coordinates relative to `near`.
-    table = np.array([[corners_body[0, 0], corners_body[0, 1], height - _TABLE_THICKNESS], [corners_body[1, 0], corners_body[1, 1], height]])
+    table = np.array(
+        [
+            [corners_body[0, 0], corners_body[0, 1], height - _TABLE_THICKNESS],
+            [corners_body[1, 0], corners_body[1, 1], height],
+        ]
+    )
     table = np.concatenate([table, np.r_[near, 0.0][None]], 0)  # row 2: table origin (world xy)
     return GraspScene(object_index, object_yaw, transl, body_yaw, pelvis, ankles, target, normal, fd, table, betas)
 

@@ -51,7 +51,9 @@ class LegTargets:
     knee_direction: Tensor
 
 
-def leg_ik(hip: Tensor, ankle: Tensor, knee_dir: Tensor, thigh: Tensor, shin: Tensor, max_reach: float = 0.999) -> tuple[Tensor, Tensor, Tensor]:
+def leg_ik(
+    hip: Tensor, ankle: Tensor, knee_dir: Tensor, thigh: Tensor, shin: Tensor, max_reach: float = 0.999
+) -> tuple[Tensor, Tensor, Tensor]:
     """Two-bone IK for a straight-in-rest leg (thigh and shin along −z at rest).
 
     Args:

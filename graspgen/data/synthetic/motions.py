@@ -122,7 +122,9 @@ def _stand(rng: np.random.Generator, t: int, body: ProceduralBody, betas: np.nda
     pelvis_h = float(body.rest_pelvis_height(torch.from_numpy(betas).float()[None])[0]) - 0.01
     right = np.array([np.cos(yaw0), np.sin(yaw0), 0.0])
     ankle_h = 0.08 * (1 + 0.05 * betas[0])
-    start = np.stack([np.r_[origin, ankle_h] - _HIP_HALF_WIDTH * right, np.r_[origin, ankle_h] + _HIP_HALF_WIDTH * right])
+    start = np.stack(
+        [np.r_[origin, ankle_h] - _HIP_HALF_WIDTH * right, np.r_[origin, ankle_h] + _HIP_HALF_WIDTH * right]
+    )
     return origin, yaw0, angles, pelvis_h, start
 
 
@@ -272,7 +274,9 @@ def _gesture(body: ProceduralBody, rng: np.random.Generator, betas: np.ndarray) 
     j = body.joint_index
     freq = rng.uniform(1.0, 2.5) / FPS
     style = rng.integers(3)
-    sides = [("right", 1.0), ("left", -1.0)] if style == 2 else [("right", 1.0) if rng.random() < 0.6 else ("left", -1.0)]
+    sides = (
+        [("right", 1.0), ("left", -1.0)] if style == 2 else [("right", 1.0) if rng.random() < 0.6 else ("left", -1.0)]
+    )
     for side, sgn in sides:
         osc = np.sin(2 * np.pi * freq * frames + rng.uniform(0, 2 * np.pi))
         if style == 0:  # wave: arm up, forearm swinging

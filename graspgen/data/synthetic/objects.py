@@ -62,7 +62,12 @@ def sd_polygon_2d(q: Tensor, poly: Tensor) -> Tensor:
     d = (w - t[..., None] * e).norm(dim=-1).min(dim=1).values
     # Even–odd crossing test of a ray towards +x.
     cond = (a[None, :, 1] > q[:, None, 1]) != (b[None, :, 1] > q[:, None, 1])
-    x_cross = a[None, :, 0] + (q[:, None, 1] - a[None, :, 1]) * e[None, :, 0] / torch.where(e[:, 1].abs() < 1e-18, torch.full_like(e[:, 1], 1e-18), e[:, 1])[None]
+    x_cross = (
+        a[None, :, 0]
+        + (q[:, None, 1] - a[None, :, 1])
+        * e[None, :, 0]
+        / torch.where(e[:, 1].abs() < 1e-18, torch.full_like(e[:, 1], 1e-18), e[:, 1])[None]
+    )
     inside = ((cond & (q[:, None, 0] < x_cross)).sum(dim=1) % 2) == 1
     return torch.where(inside, -d, d)
 
@@ -155,7 +160,9 @@ class SyntheticObject:
             hx, hy, hz = q["half_x"], q["half_y"], q["half_z"]
             body = sd_box(p, (0.0, 0.0, hz), (hx, hy, hz), 0.006)
             lens_len = q["lens_length"]
-            lens = sd_cylinder(p, (0.2 * hx, hy + 0.5 * lens_len - 0.004, hz), 1, q["lens_radius"], 0.5 * lens_len + 0.004, 0.003)
+            lens = sd_cylinder(
+                p, (0.2 * hx, hy + 0.5 * lens_len - 0.004, hz), 1, q["lens_radius"], 0.5 * lens_len + 0.004, 0.003
+            )
             return torch.minimum(body, lens)
         if k == "binoculars":
             r, hl, gap = q["radius"], q["half_length"], q["spacing"]
@@ -211,7 +218,17 @@ def make_object(kind: str, name: str, rng: np.random.Generator) -> SyntheticObje
     elif kind == "bottle":
         r, h, rn = 0.034 * s, 0.21 * float(rng.uniform(0.9, 1.15)) * s, 0.013
         c = 0.004
-        profile = [(0, 0), (r - c, 0), (r, c), (r, 0.62 * h), (0.75 * r, 0.76 * h), (rn, 0.86 * h), (rn, h - 0.002), (rn - 0.002, h), (0, h)]
+        profile = [
+            (0, 0),
+            (r - c, 0),
+            (r, c),
+            (r, 0.62 * h),
+            (0.75 * r, 0.76 * h),
+            (rn, 0.86 * h),
+            (rn, h - 0.002),
+            (rn - 0.002, h),
+            (0, h),
+        ]
         params = {"radius": r, "height": h}
     elif kind == "can":
         r, h, c = 0.033 * s, 0.122 * s, 0.005
@@ -243,7 +260,13 @@ def make_object(kind: str, name: str, rng: np.random.Generator) -> SyntheticObje
         params = {"half_x": 0.036 * s, "half_y": 0.0048, "half_z": 0.074 * s, "rounding": 0.0035}
         voxel = 0.0025
     elif kind == "camera":
-        params = {"half_x": 0.062 * s, "half_y": 0.034 * s, "half_z": 0.044 * s, "lens_radius": 0.028 * s, "lens_length": 0.04 * s}
+        params = {
+            "half_x": 0.062 * s,
+            "half_y": 0.034 * s,
+            "half_z": 0.044 * s,
+            "lens_radius": 0.028 * s,
+            "lens_length": 0.04 * s,
+        }
         hx, hy, hz = params["half_x"], params["half_y"], params["half_z"]
         bounds = [(-hx - 0.01, -hy - 0.01, -0.01), (hx + 0.01, hy + params["lens_length"] + 0.01, 2 * hz + 0.01)]
     elif kind == "binoculars":
@@ -263,7 +286,14 @@ def make_object(kind: str, name: str, rng: np.random.Generator) -> SyntheticObje
         hx, hy, hz = params["half_x"], params["half_y"], params["half_z"]
         bounds = [(-hx - 0.01, -hy - 0.01, -0.01), (hx + 0.01, hy + 0.01, 2 * hz + 0.01)]
     prof = torch.tensor(profile, dtype=torch.float64) if profile is not None else None
-    return SyntheticObject(name=name, kind=kind, params={k: float(v) for k, v in params.items()}, bounds=np.array(bounds, dtype=np.float64), voxel=voxel, _profile=prof)
+    return SyntheticObject(
+        name=name,
+        kind=kind,
+        params={k: float(v) for k, v in params.items()},
+        bounds=np.array(bounds, dtype=np.float64),
+        voxel=voxel,
+        _profile=prof,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -293,7 +323,9 @@ def marching_tetrahedra(sdf, lo, hi, voxel: float) -> trimesh.Trimesh:
     axes = [lo[i] + voxel * np.arange(n[i]) for i in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     with torch.no_grad():
-        vals = np.concatenate([sdf(torch.from_numpy(chunk)).numpy() for chunk in np.array_split(grid, max(1, len(grid) // 200_000))])
+        vals = np.concatenate(
+            [sdf(torch.from_numpy(chunk)).numpy() for chunk in np.array_split(grid, max(1, len(grid) // 200_000))]
+        )
     vals = np.where(vals == 0, 1e-9, vals).astype(np.float64)
     inside = (vals < 0).reshape(n)
     # Cubes whose corners disagree in sign.
@@ -301,9 +333,9 @@ def marching_tetrahedra(sdf, lo, hi, voxel: float) -> trimesh.Trimesh:
     for k, (dx, dy, dz) in enumerate(_CORNERS):
         c[..., k] = inside[dx : dx + n[0] - 1, dy : dy + n[1] - 1, dz : dz + n[2] - 1]
     mixed = np.argwhere(c.any(-1) & ~c.all(-1))  # (C, 3)
-    corner_ids = ((mixed[:, None, 0] + _CORNERS[None, :, 0]) * n[1] + (mixed[:, None, 1] + _CORNERS[None, :, 1])) * n[2] + (
-        mixed[:, None, 2] + _CORNERS[None, :, 2]
-    )  # (C, 8)
+    corner_ids = ((mixed[:, None, 0] + _CORNERS[None, :, 0]) * n[1] + (mixed[:, None, 1] + _CORNERS[None, :, 1])) * n[
+        2
+    ] + (mixed[:, None, 2] + _CORNERS[None, :, 2])  # (C, 8)
     tet = corner_ids[:, _TETS].reshape(-1, 4)  # (T, 4) grid ids
     tin = vals[tet] < 0
     count = tin.sum(1)
