@@ -80,7 +80,8 @@ def bench_attention(batch: int, repeats: int, device: torch.device) -> None:
     t_fact, t_full = min(t_fact), min(t_full)
     params = sum(p.numel() for p in factorised.parameters())
     print(
-        f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} ({params / 1e6:.2f} M params, {device.type}, best of {repeats})"
+        f"spatio-temporal backbone fwd+bwd, C=128 depth=5 heads=8 T=61 J=23 B={batch} "
+        f"({params / 1e6:.2f} M params, {device.type}, best of {repeats})"
     )
     print(f"  factorised (spatial J + temporal T) : {t_fact * 1e3:9.1f} ms/iter")
     print(f"  all T*J tokens (reference)          : {t_full * 1e3:9.1f} ms/iter")
@@ -104,7 +105,8 @@ def _clips(b: int, device) -> dict[str, Tensor]:
 
 def bench_tasks(repeats: int, device: torch.device, frame_batch: int, clip_batch: int) -> None:
     print(
-        f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading, best of {repeats})"
+        f"training throughput, reference backbone sizes ({device.type}, random batches, no data loading, "
+        f"best of {repeats})"
     )
     tasks = [
         ("MaskedMarkerPretraining (E=64, 6 layers)", MaskedMarkerPretraining(), _frames, frame_batch, "frames"),

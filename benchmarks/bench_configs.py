@@ -160,17 +160,22 @@ def main() -> None:
     root = Path(args.data)
     tmp = None
     if not (root / "motion").is_dir() or not (root / "grasp_motion").is_dir():
-        from graspgen.data.synthetic import build_synthetic
+        from graspgen.synthetic import build_synthetic
 
         tmp = tempfile.TemporaryDirectory()
         root = Path(tmp.name) / "small"
         print(f"building the small synthetic data at {root} ...")
         build_synthetic(root, size="small", seed=0, progress=False)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} threads, "
-          f"load average {load:.1f} ({os.cpu_count()} CPUs), median of {args.steps} steps after 1 warm-up; data {root}")  # fmt: skip
+    print(
+        f"torch {torch.__version__}, device {args.device}, {torch.get_num_threads()} threads, "
+        f"load average {load:.1f} ({os.cpu_count()} CPUs), median of {args.steps} steps after 1 warm-up; data {root}"
+    )
 
-    header = f"{'config':44s} {'batch':>5s} {'s/step':>7s} {'steps/ep small':>14s} {'medium≈':>8s} {'epochs / steps':>16s} {'total small':>11s} {'total medium':>12s}"
+    header = (
+        f"{'config':44s} {'batch':>5s} {'s/step':>7s} {'steps/ep small':>14s} {'medium≈':>8s} "
+        f"{'epochs / steps':>16s} {'total small':>11s} {'total medium':>12s}"
+    )
     print(header)
     print("-" * len(header))
     measured: dict[str, float] = {}
@@ -195,8 +200,11 @@ def main() -> None:
                 per_step * epochs * medium,
             )
         note = " (= scratch)" if reused else ""
-        print(f"{path.stem:44s} {config['data']['init_args'].get('batch_size', '?'):>5} {per_step:7.3f} {small:14d} {medium:8d} "
-              f"{budget:>16s} {fmt_time(total_small):>11s} {fmt_time(total_medium):>12s}{note}", flush=True)  # fmt: skip
+        print(
+            f"{path.stem:44s} {config['data']['init_args'].get('batch_size', '?'):>5} {per_step:7.3f} {small:14d} "
+            f"{medium:8d} {budget:>16s} {fmt_time(total_small):>11s} {fmt_time(total_medium):>12s}{note}",
+            flush=True,
+        )
     print(
         "*_amass / *_grab configs: the same models and batches as their synthetic twins (same s/step); "
         "their steps per epoch depend on the licensed data."

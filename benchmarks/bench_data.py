@@ -34,7 +34,8 @@ base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t = time.perf_counter()
 s = preprocess_amass({src!r}, {smplx!r}, {out!r}, progress=False, fit_regressor=False, log=lambda m: None)
 dt = time.perf_counter() - t
-print(json.dumps({{"rows": s.rows["motion"], "seconds": dt, "base_kb": base, "peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}}))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({{"rows": s.rows["motion"], "seconds": dt, "base_kb": base, "peak_kb": peak}}))
 """
 
 
@@ -122,7 +123,8 @@ def main() -> None:
             r["src_frames"] = src_frames
             results[name] = r
             print(
-                f"preprocess {name:5s}: {n:3d} files, {src_frames:7d} source frames → {r['rows']:6d} cache frames in {r['seconds']:.1f} s "
+                f"preprocess {name:5s}: {n:3d} files, {src_frames:7d} source frames → {r['rows']:6d} cache frames "
+                f"in {r['seconds']:.1f} s "
                 f"= {r['rows'] / r['seconds']:.0f} cache frames/s ({src_frames / r['seconds']:.0f} source frames/s); "
                 f"RSS after imports {r['base_kb'] / 1024:.0f} MiB, peak {r['peak_kb'] / 1024:.0f} MiB"
             )
@@ -130,7 +132,8 @@ def main() -> None:
         print(f"peak RSS large/small: {lg['peak_kb'] / s['peak_kb']:.2f}x for {args.large / args.small:.0f}x the data")
         loader_rate, train_rate = _loader_vs_training(tmp)
         print(
-            f"MotionClipsDataModule: {loader_rate:.0f} samples/s; TemporalInfilling training step: {train_rate:.2f} samples/s; loader/training = {loader_rate / train_rate:.1f}x"
+            f"MotionClipsDataModule: {loader_rate:.0f} samples/s; TemporalInfilling training step: "
+            f"{train_rate:.2f} samples/s; loader/training = {loader_rate / train_rate:.1f}x"
         )
 
 

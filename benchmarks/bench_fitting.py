@@ -31,9 +31,9 @@ def near_surface(mesh: trimesh.Trimesh, n: int, band: float, seed: int = 0) -> n
 
 
 def bench_grid() -> None:
-    from graspgen.data.synthetic.objects import make_object
     from graspgen.geometry.grid_sdf import GridSDF
     from graspgen.geometry.sdf import MeshSDF
+    from graspgen.synthetic.objects import make_object
 
     meshes = {
         "icosphere r=5cm": trimesh.creation.icosphere(subdivisions=4, radius=0.05),
@@ -42,7 +42,8 @@ def bench_grid() -> None:
     }
     print("## GridSDF vs trimesh.proximity.signed_distance (10,000 points within 2 cm, 1 thread)")
     print(
-        "| mesh | faces | grid | build (s) | GridSDF (ms) | MeshSDF (ms) | trimesh (ms) | vs trimesh | vs MeshSDF | max err ≤2 cm (mm) |"
+        "| mesh | faces | grid | build (s) | GridSDF (ms) | MeshSDF (ms) | trimesh (ms) | vs trimesh | vs MeshSDF "
+        "| max err ≤2 cm (mm) |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name, mesh in meshes.items():
@@ -59,7 +60,9 @@ def bench_grid() -> None:
         near = ref.abs() <= 0.02
         err = float((d - ref)[near].abs().max()) * 1000
         print(
-            f"| {name} | {len(mesh.faces)} | {tuple(grid.values.shape)} @ {grid.spacing * 1000:.1f} mm | {build:.2f} | {t_grid * 1000:.2f} | {t_exact * 1000:.0f} | {t_tri * 1000:.0f} | {t_tri / t_grid:.0f}× | {t_exact / t_grid:.0f}× | {err:.3f} |"
+            f"| {name} | {len(mesh.faces)} | {tuple(grid.values.shape)} @ {grid.spacing * 1000:.1f} mm | {build:.2f} "
+            f"| {t_grid * 1000:.2f} | {t_exact * 1000:.0f} | {t_tri * 1000:.0f} | {t_tri / t_grid:.0f}× "
+            f"| {t_exact / t_grid:.0f}× | {err:.3f} |"
         )
 
 
@@ -123,7 +126,8 @@ def bench_fit(frames: int) -> None:
         err = adam_baseline(model, markers)
         t_adam = time.perf_counter() - t0
         print(
-            f"| baseline: Adam 300 steps, markers only | {t_adam:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | – |"
+            f"| baseline: Adam 300 steps, markers only | {t_adam:.1f} | {float(err.mean()) * 100:.2f} "
+            f"| {float(err.max()) * 100:.2f} | – |"
         )
         t0 = time.perf_counter()
         fit = fit_smplx(markers, str(root))
@@ -131,7 +135,8 @@ def bench_fit(frames: int) -> None:
         je = (fit.joints[0] - joints).norm(dim=-1)
         err = (fit.markers[0] - markers).norm(dim=-1)
         print(
-            f"| fit_smplx (rigid start, body, all; L-BFGS) | {t_fit:.1f} | {float(err.mean()) * 100:.2f} | {float(err.max()) * 100:.2f} | {float(je.mean()) * 100:.2f} |"
+            f"| fit_smplx (rigid start, body, all; L-BFGS) | {t_fit:.1f} | {float(err.mean()) * 100:.2f} "
+            f"| {float(err.max()) * 100:.2f} | {float(je.mean()) * 100:.2f} |"
         )
         print(f"time ratio fit_smplx / Adam baseline: {t_fit / t_adam:.2f}")
 

@@ -20,7 +20,7 @@ import time
 import torch
 import trimesh
 
-from graspgen.data.regressor import MarkerToJoints
+from graspgen.body.regressor import MarkerToJoints
 from graspgen.geometry.frames import approach_frame
 from graspgen.metrics.plausibility import BodyReference, check_motion
 from graspgen.pipeline import GraspObject, GraspPipeline
@@ -129,9 +129,12 @@ def main() -> None:
             single = best_time(lambda: run(oversample=1), args.repeats, dev)
             parts = ", ".join(f"{name} {v * 1e3:.1f} ms" for name, v in t.items())
             print(f"K={k:<3d} steps: {parts}")
-            print(f"K={k:<3d} generate (oversample 4): {whole * 1e3:9.1f} ms = {k / whole:7.2f} motions/s "
-                  f"(sum of steps {total * 1e3:.1f} ms, ratio {whole / total:.2f}); oversample 1: {single * 1e3:9.1f} ms; "
-                  f"ranking costs {whole / single:.2f}x (place+rank alone {t['place+rank'] / whole:.1%} of the call)")  # fmt: skip
+            print(
+                f"K={k:<3d} generate (oversample 4): {whole * 1e3:9.1f} ms = {k / whole:7.2f} motions/s "
+                f"(sum of steps {total * 1e3:.1f} ms, ratio {whole / total:.2f}); "
+                f"oversample 1: {single * 1e3:9.1f} ms; "
+                f"ranking costs {whole / single:.2f}x (place+rank alone {t['place+rank'] / whole:.1%} of the call)"
+            )
         lift_frames = args.throughput_k * 61
         t_lift = best_time(
             lambda: pipe.liftup.lift(torch.zeros(args.throughput_k, 61, 22, 3, device=dev) + start), args.repeats, dev

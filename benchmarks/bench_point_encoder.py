@@ -104,8 +104,10 @@ def bench_encoder(repeats: int, device: torch.device) -> None:
                 repeats,
                 device,
             )
-            print(f"  B={batch:3d}: FPS in the step {t_fps * 1e3:8.1f} ms   precomputed order {t_order * 1e3:8.1f} ms   "
-                  f"{t_fps / t_order:5.2f}x faster  (outputs identical)")  # fmt: skip
+            print(
+                f"  B={batch:3d}: FPS in the step {t_fps * 1e3:8.1f} ms   precomputed order {t_order * 1e3:8.1f} ms   "
+                f"{t_fps / t_order:5.2f}x faster  (outputs identical)"
+            )
 
 
 def synthetic_batch(batch: int, device: torch.device, generator: torch.Generator) -> dict[str, Tensor]:

@@ -40,7 +40,7 @@ def main() -> None:
     )
     repeats = parser.parse_args().repeats
     torch.set_num_threads(1)
-    from graspgen.data.synthetic.objects import make_object
+    from graspgen.synthetic.objects import make_object
 
     meshes = {
         "icosphere r=8cm": trimesh.creation.icosphere(subdivisions=4, radius=0.08),
@@ -50,7 +50,8 @@ def main() -> None:
         "synthetic mug (marching tetrahedra)": make_object("mug", "mug", np.random.default_rng(0)).mesh(),
     }
     print(
-        f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}, best of {repeats} for both"
+        f"torch {torch.__version__}, trimesh {trimesh.__version__}, threads={torch.get_num_threads()}, "
+        f"best of {repeats} for both"
     )
     print("10,000 points within 5 cm of the surface (surface samples moved along the normal by U(-5, 5) cm)")
     print("| mesh | faces | build (s) | MeshSDF query (s) | trimesh (s) | speed-up | max abs error (m) |")

@@ -71,7 +71,8 @@ def main() -> None:
         refined = best_time(lambda: infill.infill(start, end), args.repeats)
         linear = best_time(lambda: linear_interpolation(start, end, 61), args.repeats)
         print(
-            f"TemporalInfilling.infill B={args.batch}: {refined * 1e3:8.1f} ms ({args.batch / refined:7.1f} motions/s); "
+            f"TemporalInfilling.infill B={args.batch}: {refined * 1e3:8.1f} ms "
+            f"({args.batch / refined:7.1f} motions/s); "
             f"linear interpolation: {linear * 1e3:8.3f} ms; refinement costs {refined / linear:8.0f}x"
         )
 

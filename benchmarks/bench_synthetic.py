@@ -25,7 +25,7 @@ from graspgen.body.procedural import (
     ProceduralBody,
     euler_to_matrix,
 )
-from graspgen.data.synthetic import SIZES, build_synthetic
+from graspgen.synthetic import SIZES, build_synthetic
 
 BUDGET_S = {"tiny": 30.0, "small": 120.0, "medium": 1200.0}
 

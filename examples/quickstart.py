@@ -71,13 +71,15 @@ def main(bundle: str = "demo_out/pipeline", out: str = "quickstart_out") -> int:
     )
 
     print(
-        f"{motion.num_samples} motions, {motion.num_frames} frames at {motion.fps:g} fps -> {path}, {out_dir / 'motion.png'}"
+        f"{motion.num_samples} motions, {motion.num_frames} frames at {motion.fps:g} fps -> {path}, "
+        f"{out_dir / 'motion.png'}"
     )
     print(f"start pelvis {start_joints[0].numpy().round(2)}, mug centroid {mug.centroid.numpy().round(2)}")
     for k, (score, report) in enumerate(zip(motion.metadata["scores"], motion.metadata["plausibility"], strict=True)):
         failed = ", ".join(report["failed"]) or "none"
         print(
-            f"  sample {k}: score {score['score']:.3f}, hand-mug distance {report['final_hand_distance'] * 100:.1f} cm, failed checks: {failed}"
+            f"  sample {k}: score {score['score']:.3f}, hand-mug distance "
+            f"{report['final_hand_distance'] * 100:.1f} cm, failed checks: {failed}"
         )
     for w in caught:
         print(f"  warning: {w.message}")

@@ -39,7 +39,7 @@ def smplx_model_dir(tmp_path_factory) -> str:
 def synthetic_cache_dir(tmp_path_factory) -> str:
     """The tiny built-in synthetic build (seed 0), made once per session: a cache root holding
     ``motion/``, ``grasp_motion/``, ``grasp_pose/`` and ``objects/`` (docs/synthetic.md)."""
-    from graspgen.data.synthetic import build_synthetic
+    from graspgen.synthetic import build_synthetic
 
     root = tmp_path_factory.mktemp("synthetic_tiny")
     build_synthetic(root, size="tiny", seed=0, progress=False)

@@ -34,7 +34,8 @@ SKIPPED: list[tuple[str, str]] = [
     (r"^graspgen demo ", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
     (
         r"^graspgen preprocess (amass|grab) ",
-        "needs the licensed AMASS / GRAB and SMPL-X files; tests/data runs the preprocessors on files written in their formats",
+        "needs the licensed AMASS / GRAB and SMPL-X files; "
+        "tests/data runs the preprocessors on files written in their formats",
     ),
     (
         r"^graspgen fit-body .*--smplx-dir",
@@ -47,7 +48,8 @@ SKIPPED: list[tuple[str, str]] = [
     (r"^graspgen fit --config examples/configs/\S+_amass\.yaml", "needs an AMASS cache (licensed) and 4 GPUs"),
     (
         r"^(\.venv/bin/)?python benchmarks/bench_configs\.py",
-        "times every synthetic config (≈ 20 min on a 2-core CPU); tests/stages/test_config_costs.py checks the configs' cost lines",
+        "times every synthetic config (≈ 20 min on a 2-core CPU); "
+        "tests/stages/test_config_costs.py checks the configs' cost lines",
     ),
     (
         r"^torchrun ",
@@ -56,8 +58,9 @@ SKIPPED: list[tuple[str, str]] = [
 ]
 
 # command prefixes (first words) that can run on the built-in data
-RUNNABLE = ("graspgen --help", "graspgen synth", "graspgen fit", "graspgen test", "graspgen predict", "graspgen evaluate",
-            "graspgen generate", "graspgen render", "graspgen fit-body", "graspgen config")  # fmt: skip
+RUNNABLE = ("graspgen --help", "graspgen synth", "graspgen fit", "graspgen test", "graspgen predict",
+            "graspgen evaluate", "graspgen generate", "graspgen render", "graspgen fit-body",
+            "graspgen config")  # fmt: skip
 
 TINY_TRAINER = [
     "--trainer.max_steps", "1", "--trainer.limit_val_batches", "1", "--trainer.limit_test_batches", "1",
@@ -100,7 +103,8 @@ def test_every_documented_command_is_run_or_skipped():
 def test_the_parser_joins_lines_and_drops_comments(tmp_path):
     md = tmp_path / "x.md"
     md.write_text(
-        "text\n```bash\n# a comment\ngraspgen fit --config a.yaml \\\n    --x 1   # trailing\n\n```\n```\nnot bash\n```\n"
+        "text\n```bash\n# a comment\ngraspgen fit --config a.yaml \\\n    --x 1   # trailing\n\n```\n"
+        "```\nnot bash\n```\n"
     )
     assert bash_commands(md) == ["graspgen fit --config a.yaml --x 1"]
 
@@ -137,8 +141,9 @@ def workdir(synthetic_cache_dir, bundle, tmp_path, monkeypatch) -> Path:
 
 def _rewrite(command: str, bundle: Path, n: int) -> list[str]:
     """The documented command with tiny sizes, temp outputs and the test's stand-ins."""
-    stand_in = {"demo_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"), "I": str(bundle / "infilling.ckpt"),
-                "L": str(bundle / "liftup.ckpt"), "L.ckpt": str(bundle / "liftup.ckpt"), "/path/to/cache_root": "cache/synthetic"}  # fmt: skip
+    stand_in = {"demo_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"),
+                "I": str(bundle / "infilling.ckpt"), "L": str(bundle / "liftup.ckpt"),
+                "L.ckpt": str(bundle / "liftup.ckpt"), "/path/to/cache_root": "cache/synthetic"}  # fmt: skip
     words = [stand_in.get(w, w) for w in shlex.split(command)[1:]]
     words = [w.strip("[]") for w in words]  # optional arguments, written [--opt value]
     if words[0] == "synth":  # a fresh tiny build, not the (already finished) cache/synthetic

@@ -63,6 +63,11 @@ def test_swap_stage(tiny_bundle, tmp_path):
 
 def test_quickstart_explains_a_missing_bundle(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg"}
-    result = subprocess.run([sys.executable, str(EXAMPLES / "quickstart.py"), str(tmp_path / "none"), str(tmp_path / "out")],
-                            capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLES / "quickstart.py"), str(tmp_path / "none"), str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert result.returncode == 2 and "graspgen demo" in result.stderr

@@ -90,8 +90,10 @@ def summarise(runs: dict[str, dict], sizes: AblationSizes) -> dict:
     loss_rows = {}
     for loss in LOSS_VARIANTS:
         sel = _select(runs, kind="finetune", stage="infilling", init="pretrained", fraction=1.0, loss=loss)
-        loss_rows[loss] = {key: dict(zip(("mean", "std", "n"), st)) if (st := _stats([r["test"].get(key) for r in sel])) else None
-                           for key, *_ in COLUMNS["infilling"]} | {"seeds": sorted(r["spec"]["seed"] for r in sel)}  # fmt: skip
+        loss_rows[loss] = {
+            key: dict(zip(("mean", "std", "n"), st)) if (st := _stats([r["test"].get(key) for r in sel])) else None
+            for key, *_ in COLUMNS["infilling"]
+        } | {"seeds": sorted(r["spec"]["seed"] for r in sel)}
     out["infilling_loss_ablation"] = loss_rows
     return out
 
@@ -128,15 +130,21 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         f"{sum(r.get('seconds', 0) for r in runs.values()) / 60:.1f} min",
         f"- data `{meta['data']}`: {meta.get('data_summary', {}).get('text', '?')}",
         f"- size preset `{sizes.name}` (synthetic build `{sizes.data_size}` when the data is built here); "
-        f"seeds {sizes.seeds} (0..{sizes.seeds - 1}); fractions {', '.join(f'{f:.0%}' for f in sizes.fractions)} of the training split; "
+        f"seeds {sizes.seeds} (0..{sizes.seeds - 1}); "
+        f"fractions {', '.join(f'{f:.0%}' for f in sizes.fractions)} of the training split; "
         f"batch {sizes.batch_size} (pretraining {sizes.pretrain_batch_size})",
         f"- runs finished: {sum(1 for p in plan if p.name in runs)} of {len(plan)}"
-        + (f"; **missing**: {', '.join(p.name for p in plan if p.name not in runs)}" if any(p.name not in runs for p in plan) else ""),
+        + (
+            f"; **missing**: {', '.join(p.name for p in plan if p.name not in runs)}"
+            if any(p.name not in runs for p in plan)
+            else ""
+        ),
         "",
-        "| stage | pretraining task (motion cache) | pretrain steps | pretrain train / val items | fine-tune data | fine-tune steps | train items (100 % / "
+        "| stage | pretraining task (motion cache) | pretrain steps | pretrain train / val items | fine-tune data "
+        "| fine-tune steps | train items (100 % / "
         f"{min(sizes.fractions):.0%}) | val / test items |",
         "|---|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
+    ]
     from graspgen.ablation.runner import PRETRAINING_CLASSES
 
     cache = {"grasp_pose": "grasp_pose", "infilling": "grasp_motion clips", "liftup": "grasp_motion frames"}
@@ -146,9 +154,11 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         fs = f["split_sizes"] if f else {}
         gs = g["split_sizes"] if g else {}
         lines.append(
-            f"| {STAGE_CLASSES[stage]} | {PRETRAINING_CLASSES[stage]} | {sizes.pretrain_steps(stage)} | {ps.get('train', '—')} / {ps.get('val', '—')} "
-            f"| {cache[stage]} | {sizes.steps(stage)} | {fs.get('train', '—')} / {gs.get('train', '—')} | {fs.get('val', '—')} / {fs.get('test', '—')} |"
-        )  # fmt: skip
+            f"| {STAGE_CLASSES[stage]} | {PRETRAINING_CLASSES[stage]} | {sizes.pretrain_steps(stage)} "
+            f"| {ps.get('train', '—')} / {ps.get('val', '—')} "
+            f"| {cache[stage]} | {sizes.steps(stage)} | {fs.get('train', '—')} / {gs.get('train', '—')} "
+            f"| {fs.get('val', '—')} / {fs.get('test', '—')} |"
+        )
     timing = []
     for stage in STAGES:
         pre_s = pre[stage]["seconds"] if pre[stage] else None
@@ -167,12 +177,14 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         "liftup": "LiftUp (pretrained joints → markers)",
     }
     notes = {
-        "grasp_pose": "recon. ADE: posterior-mean reconstruction of the test grasps (143 markers); APD, hand contact and "
+        "grasp_pose": "recon. ADE: posterior-mean reconstruction of the test grasps (143 markers); "
+        "APD, hand contact and "
         f"penetration (right-hand markers vs the object mesh): {sizes.pose_eval_samples} prior samples per test grasp "
         f"({'all' if sizes.pose_eval_conditions is None else f'the first {sizes.pose_eval_conditions}'} test grasps), "
         "as in `graspgen evaluate`'s grasp-pose table.",
         "infilling": "Between the ground-truth start and grasp poses of the test clips; PSKL-J on joint accelerations, "
-        "foot skating = share of (step, foot joint) with the foot at most 5 cm high moving faster than 7.5 cm/s horizontally (docs/metrics.md).",
+        "foot skating = share of (step, foot joint) with the foot at most 5 cm high moving faster than "
+        "7.5 cm/s horizontally (docs/metrics.md).",
         "liftup": "Markers from ground-truth joints, every frame of the test clips.",
     }
     for stage in STAGES:
@@ -182,8 +194,11 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         if stage == "infilling":
             linear = _select(runs, kind="finetune", stage="infilling")
             # deterministic (the same test clips in every run): one value, the first run's
-            lines.append("| linear interpolation (reference) | "
-                         + " | ".join(_cell([r["test"].get(k + "_linear") for r in linear[:1]], sc, d) for k, _, sc, d in cols) + " | — |")  # fmt: skip
+            lines.append(
+                "| linear interpolation (reference) | "
+                + " | ".join(_cell([r["test"].get(k + "_linear") for r in linear[:1]], sc, d) for k, _, sc, d in cols)
+                + " | — |"
+            )
         for fraction in sizes.fractions:
             for init in ("scratch", "pretrained"):
                 sel = _select(runs, kind="finetune", stage=stage, init=init, fraction=float(fraction), loss="full")
@@ -196,8 +211,12 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
             lines += [f"{cols[0][1].split(' (')[0]}: " + "; ".join(paired) + ".", ""]
         lines += [notes[stage], ""]
     cols = COLUMNS["infilling"]
-    lines += ["## Infilling loss ablation (pretrained, 100 % data)", "",
-              "| loss | " + " | ".join(c[1] for c in cols) + " | seeds |", "|---|" + "---|" * (len(cols) + 1)]  # fmt: skip
+    lines += [
+        "## Infilling loss ablation (pretrained, 100 % data)",
+        "",
+        "| loss | " + " | ".join(c[1] for c in cols) + " | seeds |",
+        "|---|" + "---|" * (len(cols) + 1),
+    ]
     for loss, label in LOSS_LABELS.items():
         sel = _select(runs, kind="finetune", stage="infilling", init="pretrained", fraction=1.0, loss=loss)
         cells = " | ".join(_cell([r["test"].get(k) for r in sel], sc, d) for k, _, sc, d in cols)
@@ -207,9 +226,15 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         "The full-loss row is the pretrained 100 % run of the table above (α, β, γ, δ, ζ = 0.6, 0.1, 0.05, 0.1, 0.15).",
         "",
     ]
-    lines += ["## Validation curves", "", "![validation curves](val_curves.png)", "",
-              "Validation metric of each stage on the val split (VAE: posterior-mean reconstruction ADE; infilling: joint ADE; "
-              "LiftUp: marker ADE) against the optimiser step, mean over seeds with a ±1 std band.", ""]  # fmt: skip
+    lines += [
+        "## Validation curves",
+        "",
+        "![validation curves](val_curves.png)",
+        "",
+        "Validation metric of each stage on the val split (VAE: posterior-mean reconstruction ADE; "
+        "infilling: joint ADE; LiftUp: marker ADE) against the optimiser step, mean over seeds with a ±1 std band.",
+        "",
+    ]
     if meta.get("failures"):
         lines += ["## Failed runs", ""] + [f"- `{k}`: {v}" for k, v in meta["failures"].items()] + [""]
     return "\n".join(lines)

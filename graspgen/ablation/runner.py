@@ -8,9 +8,8 @@ checkpoint**, on 100 % and 10 % of the training split, over several seeds; plus 
 infilling loss ablation (full loss, −L_acc, −L_foot, −both; pretrained, 100 %).
 
 Scratch and pretrained runs of a stage are built by the same call with the same arguments
-(:func:`build_stage`); only ``backbone_ckpt`` differs, and the pretraining backbone is built
-from the stage backbone's own constructor arguments (``backbone.config``), so the two differ
-only in the initialisation. Same steps, data, fraction subset (``fraction_seed`` = the run's seed)
+(:func:`build_stage`); only ``backbone_ckpt`` differs, and the pretraining task gets the same
+backbone (:func:`build_backbone`), so the two differ only in the initialisation. Same steps, data, fraction subset (``fraction_seed`` = the run's seed)
 and seed.
 
 Every run writes ``<out>/runs/<name>.json`` atomically when it finishes; a rerun skips the runs
@@ -44,6 +43,7 @@ __all__ = [
     "RunSpec",
     "plan_runs",
     "build_stage",
+    "build_backbone",
     "build_pretraining",
     "build_datamodule",
     "execute_run",
@@ -148,42 +148,61 @@ def build_stage(
     and 85 % of the steps (:func:`pose_lr_milestones`); infilling and LiftUp use a per-step
     cosine schedule over the run.
     """
+    from graspgen.nn import GraspPoseLoss, InfillingLoss, PointCloudEncoder
     from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
+    backbone = build_backbone(stage, s)  # the same architecture from scratch and pretrained
     if stage == "grasp_pose":
         milestones = pose_lr_milestones(s, train_size) if train_size else (10**9,)
+        d = s.pose_dim
         return GraspPoseVAE(
-            dim=s.pose_dim, encoder_depth=s.pose_encoder_depth, decoder_depth=s.pose_decoder_depth,
-            object_centers=tuple(s.pose_object_centers), object_neighbors=s.pose_object_neighbors,
+            dim=d, encoder_depth=s.pose_encoder_depth, decoder_depth=s.pose_decoder_depth,
             attention_points=s.pose_attention_points,
-            refiner_dim=s.pose_refiner_dim, refiner_depth=s.pose_refiner_depth, refiner_heads=s.pose_refiner_heads,
-            marker_weight=s.pose_marker_weight, kl_max=s.pose_kl_max, kl_anneal_epochs=1, lr=s.pose_lr,
-            lr_milestones=milestones, lr_gamma=0.3, eval_num_samples=0, backbone_ckpt=backbone_ckpt,
+            object_encoder=PointCloudEncoder(
+                num_centers=tuple(s.pose_object_centers), neighbors=s.pose_object_neighbors,
+                dim=d, point_dim=d, global_dim=d
+            ),
+            backbone=backbone,
+            loss=GraspPoseLoss(marker_weight=s.pose_marker_weight, kl_max=s.pose_kl_max, kl_anneal_epochs=1),
+            lr=s.pose_lr, lr_milestones=milestones, lr_gamma=0.3, eval_num_samples=0, backbone_ckpt=backbone_ckpt,
         )  # fmt: skip
     if stage == "infilling":
         return TemporalInfilling(
-            dim=s.infill_dim, depth=s.infill_depth, num_heads=s.infill_heads, lr=s.infill_lr, lr_schedule="cosine",
-            backbone_residual=s.infill_residual, backbone_ckpt=backbone_ckpt, **LOSS_VARIANTS[loss],
+            backbone=backbone, loss=InfillingLoss(**LOSS_VARIANTS[loss]), lr=s.infill_lr, lr_schedule="cosine",
+            backbone_ckpt=backbone_ckpt,
         )  # fmt: skip
+    return LiftUp(backbone=backbone, lr=s.liftup_lr, lr_schedule="cosine", backbone_ckpt=backbone_ckpt)
+
+
+def build_backbone(stage: str, s: AblationSizes):
+    """The backbone of ``stage`` at sizes ``s``: what the pretraining task trains and the stage
+    fine-tunes (so the checkpoint loads strictly into the stage)."""
+    from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
+
+    if stage == "grasp_pose":
+        return MaskedMarkerTransformer(
+            dim=s.pose_refiner_dim, depth=s.pose_refiner_depth, num_heads=s.pose_refiner_heads
+        )
+    if stage == "infilling":
+        return SpatioTemporalTransformer(
+            dim=s.infill_dim, depth=s.infill_depth, num_heads=s.infill_heads, residual=s.infill_residual
+        )
     if stage == "liftup":
-        return LiftUp(
-            dim=s.liftup_dim, depth=s.liftup_depth, num_heads=s.liftup_heads, decoder_depth=s.liftup_decoder_depth,
-            lr=s.liftup_lr, lr_schedule="cosine", backbone_ckpt=backbone_ckpt,
-        )  # fmt: skip
+        return LiftUpTransformer(
+            dim=s.liftup_dim, depth=s.liftup_depth, num_heads=s.liftup_heads, decoder_depth=s.liftup_decoder_depth
+        )
     raise ValueError(f"unknown stage {stage!r}; expected one of {STAGES}")
 
 
 def build_pretraining(stage: str, s: AblationSizes):
-    """The pretraining task of ``stage``, its backbone built from the stage backbone's own
-    constructor arguments (so the checkpoint loads strictly into the stage)."""
+    """The pretraining task of ``stage`` with :func:`build_backbone`'s backbone."""
     from graspgen.pretrain import (
         LiftUpPretraining,
         MaskedMarkerPretraining,
         MotionDenoisingPretraining,
     )
 
-    reference = build_stage(stage, s).backbone
-    backbone = type(reference)(**dict(reference.config))
+    backbone = build_backbone(stage, s)
     steps = s.pretrain_steps(stage)
     warmup = max(1, steps // 20)
     if stage == "grasp_pose":
@@ -421,8 +440,11 @@ def data_summary(root: Path) -> dict:
                       "size_config": extra.get("size_config")}  # fmt: skip
     m, g = info.get("motion", {}), info.get("grasp_pose", {})
     clips = info.get("grasp_motion", {})
-    info["text"] = (f"motion {m.get('sequences')} sequences / {m.get('frames')} frames; grasp_pose {g.get('accepted')} grasps of "
-                    f"{g.get('objects')} objects; grasp_motion {clips.get('accepted')} clips / {clips.get('frames')} frames")  # fmt: skip
+    info["text"] = (
+        f"motion {m.get('sequences')} sequences / {m.get('frames')} frames; "
+        f"grasp_pose {g.get('accepted')} grasps of {g.get('objects')} objects; "
+        f"grasp_motion {clips.get('accepted')} clips / {clips.get('frames')} frames"
+    )
     return info
 
 
@@ -431,7 +453,10 @@ def machine_description(jobs: int, threads: int) -> str:
 
     cpu = platform.processor() or platform.machine()
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    return f"{platform.node()} ({platform.system()} {cpu}, {os.cpu_count()} CPUs, {gpu}); {jobs} job(s) × {threads} torch thread(s)"
+    return (
+        f"{platform.node()} ({platform.system()} {cpu}, {os.cpu_count()} CPUs, {gpu}); "
+        f"{jobs} job(s) × {threads} torch thread(s)"
+    )
 
 
 def run_ablation(
@@ -457,7 +482,7 @@ def run_ablation(
     import torch
 
     from graspgen.ablation.report import write_report
-    from graspgen.data.synthetic import build_synthetic
+    from graspgen.synthetic import build_synthetic
 
     s = sizes or AblationSizes()
     out = Path(out)
@@ -469,7 +494,8 @@ def run_ablation(
     say = print if progress else (lambda *a, **k: None)
 
     say(
-        f"[ablate] synthetic data at {root} (built at size {s.data_size!r}, seed 0, where not finished; a finished build is reused)"
+        f"[ablate] synthetic data at {root} (built at size {s.data_size!r}, seed 0, where not finished; "
+        "a finished build is reused)"
     )
     build_synthetic(root, size=s.data_size, seed=0, progress=progress)
     build_s = time.perf_counter() - t0

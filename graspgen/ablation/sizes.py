@@ -116,7 +116,8 @@ class AblationSizes:
         if stage is not None and pretrain:
             p = prefixes[stage]
             fine_tune_only = {"batch_size", "val_points", "val_batches", "test_batches", "pose_eval_conditions",
-                              "pose_eval_samples", "pose_kl_max", "pose_marker_weight", f"{p}steps", f"{p}lr"}  # fmt: skip
+                              "pose_eval_samples", "pose_kl_max", "pose_marker_weight",
+                              f"{p}steps", f"{p}lr"}  # fmt: skip
             d = {k: v for k, v in d.items() if k not in fine_tune_only}
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 

@@ -3,6 +3,8 @@
 Backends share :class:`BodyModel`/:class:`BodyOutput`: :class:`SMPLXBody` reads the user's
 SMPL-X model files, :class:`MarkerSMPLX` is its marker-only fast path (same markers and joints,
 ~40× less work), and :class:`ProceduralBody` is the built-in body of the synthetic data.
+:class:`MarkerToJoints` is the linear marker → joint map (fitted on a cache by
+:mod:`graspgen.data.regressor`).
 """
 
 from graspgen.body.fast_markers import MarkerSMPLX
@@ -18,6 +20,7 @@ from graspgen.body.joints import (
 from graspgen.body.markers import BODY_PARTS, MARKER_SETS, MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
 from graspgen.body.procedural import ProceduralBody, ProceduralOutput
+from graspgen.body.regressor import MarkerToJoints
 from graspgen.body.smplx_body import (
     SMPLX_ENV_VAR,
     SMPLXBody,
@@ -36,6 +39,7 @@ __all__ = [
     "MARKER_SETS",
     "MarkerSMPLX",
     "MarkerSet",
+    "MarkerToJoints",
     "NUM_JOINTS",
     "ProceduralBody",
     "ProceduralOutput",

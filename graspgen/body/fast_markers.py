@@ -21,49 +21,10 @@ from torch import Tensor
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.body.model import BodyModel, BodyOutput
-from graspgen.body.smplx_body import SMPLXBody
+from graspgen.body.smplx_body import SMPLXBody, smplx_full_pose
 from graspgen.geometry.rotations import axis_angle_to_matrix
 
 __all__ = ["MarkerSMPLX", "smplx_full_pose"]
-
-
-def smplx_full_pose(
-    model,
-    batch: int,
-    global_orient: Tensor,
-    body_pose: Tensor,
-    left_hand_pose: Tensor | None = None,
-    right_hand_pose: Tensor | None = None,
-    jaw_pose: Tensor | None = None,
-    leye_pose: Tensor | None = None,
-    reye_pose: Tensor | None = None,
-) -> Tensor:
-    """The ``(B, 165)`` axis-angle pose of all 55 SMPL-X joints, as ``smplx.SMPLX`` builds it.
-
-    Hand PCA coefficients go through the model's hand components and the hand mean
-    (``pose_mean``, zero with ``flat_hand_mean``) is added.
-
-    Args:
-        model: an ``smplx.SMPLX`` module.
-        global_orient: ``(B, 3)``; body_pose ``(B, 63)``; hands ``(B, 45)`` or ``(B, num_pca_comps)``;
-            jaw/eyes ``(B, 3)``; omitted parts are zero.
-    """
-    dtype, device = model.shapedirs.dtype, model.shapedirs.device
-    hand_dim = model.num_pca_comps if model.use_pca else 45
-
-    def part(x: Tensor | None, n: int) -> Tensor:
-        return torch.zeros(batch, n, dtype=dtype, device=device) if x is None else x.reshape(batch, n)
-
-    if body_pose.shape != (batch, 63):
-        raise ValueError(f"body_pose must be (B, 63) = ({batch}, 63), got {tuple(body_pose.shape)}")
-    lh, rh = part(left_hand_pose, hand_dim), part(right_hand_pose, hand_dim)
-    if model.use_pca:
-        lh, rh = lh @ model.left_hand_components, rh @ model.right_hand_components
-    pose = torch.cat(
-        [part(global_orient, 3), body_pose, part(jaw_pose, 3), part(leye_pose, 3), part(reye_pose, 3), lh, rh],
-        dim=1,
-    )
-    return pose + model.pose_mean
 
 
 class MarkerSMPLX(BodyModel):
@@ -117,7 +78,8 @@ class MarkerSMPLX(BodyModel):
         num_vertices = m.v_template.shape[0]
         if num_vertices != m.shapedirs.shape[0]:
             raise ValueError(
-                f"{self.model_path}: v_template has {num_vertices} vertices, the model's blend shapes have {m.shapedirs.shape[0]}"
+                f"{self.model_path}: v_template has {num_vertices} vertices, "
+                f"the model's blend shapes have {m.shapedirs.shape[0]}"
             )
         if int(ids.max()) >= num_vertices:
             raise ValueError(f"{self.model_path}: vertex id {int(ids.max())} out of range for {num_vertices} vertices")

@@ -53,7 +53,11 @@ LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8, 10, 11)
 
 
 def joint_index(name: str) -> int:
-    """Index of a joint by name, e.g. ``joint_index("right_wrist") == 21``."""
+    """Index of a joint by name, e.g. ``joint_index("right_wrist") == 21``.
+
+    >>> joint_index("right_wrist"), JOINT_NAMES[JOINT_PARENTS[joint_index("right_wrist")]]
+    (21, 'right_elbow')
+    """
     try:
         return JOINT_NAMES.index(name)
     except ValueError:
@@ -65,6 +69,14 @@ def body_forward(joints: Tensor) -> Tensor:
 
     ``normalise(z × (right_hip − left_hip))`` on the floor plane: a body facing +y has its
     right hip at +x.
+
+    Any leading shape, e.g. clips ``(B, T, 22, 3)`` → ``(B, T, 3)``:
+
+    >>> import torch
+    >>> joints = torch.zeros(2, 61, 22, 3)
+    >>> joints[..., joint_index("left_hip"), 0], joints[..., joint_index("right_hip"), 0] = -0.1, 0.1
+    >>> body_forward(joints).shape, body_forward(joints)[0, 0]
+    (torch.Size([2, 61, 3]), tensor([0., 1., 0.]))
     """
     if joints.shape[-2] < 3:
         raise ValueError(f"expected (..., 22, 3) joints, got {tuple(joints.shape)}")

@@ -72,7 +72,11 @@ class MarkerSet:
         return len(self.names)
 
     def index(self, marker_name: str) -> int:
-        """Position of a marker by name, e.g. ``index("RHEL") == 25`` in ``f15_p22``."""
+        """Position of a marker by name, e.g. ``index("RHEL") == 25`` in ``f15_p22``.
+
+        >>> load_marker_set("f15_p22").index("RHEL")
+        25
+        """
         try:
             return self.names.index(marker_name)
         except ValueError:
@@ -132,6 +136,19 @@ def marker_body_frame(
 
     Returns:
         The :class:`~graspgen.geometry.FloorTransform` world → body frame.
+
+    A waist ring around (2, 3) at 1 m height, its front (``*FWT``) at +x and its left at +y: the
+    body faces +x, so the frame turns it by +pi/2 and moves it above the origin (z kept):
+
+    >>> import torch
+    >>> ms = load_marker_set("f15_p22")
+    >>> waist = {"LFWT": [2.1, 3.15, 1.0], "LBWT": [1.9, 3.15, 1.0], "MFWT": [2.1, 3.0, 1.0],
+    ...          "MBWT": [1.9, 3.0, 1.0], "RFWT": [2.1, 2.85, 1.0], "RBWT": [1.9, 2.85, 1.0]}
+    >>> markers = torch.zeros(1, len(ms), 3)
+    >>> markers[0, [ms.index(name) for name in waist]] = torch.tensor(list(waist.values()))
+    >>> frame = marker_body_frame(markers, ms)
+    >>> frame.yaw, frame.translation
+    (tensor([1.5708]), tensor([[2., 3., 0.]]))
     """
     ms = load_marker_set(marker_set) if isinstance(marker_set, str) else marker_set
     if markers.dim() != 3 or markers.shape[1:] != (len(ms), 3):
@@ -162,6 +179,17 @@ def load_marker_set(name: str = "f15_p22") -> MarkerSet:
 
     Raises:
         KeyError: for an unknown name, listing the known ones.
+
+    Loaded sets are cached (the same object each time); ``right_hand`` is the right fingers and
+    the right palm:
+
+    >>> ms = load_marker_set()
+    >>> len(ms), len(load_marker_set("f0_p5")), load_marker_set() is ms
+    (143, 79, True)
+    >>> ms.names[ms.index("RHEL")], int(ms.vertex_ids[ms.index("RHEL")])
+    ('RHEL', 8634)
+    >>> len(ms.right_hand), BODY_PARTS[int(ms.part_ids[ms.right_hand[0]])]
+    (37, 'right_fingers')
     """
     if name not in MARKER_SETS:
         raise KeyError(f"unknown marker set {name!r}; known: {sorted(MARKER_SETS)}")

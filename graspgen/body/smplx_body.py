@@ -19,7 +19,7 @@ from graspgen.body.joints import NUM_JOINTS
 from graspgen.body.markers import MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
 
-__all__ = ["SMPLXBody", "SMPLXModelNotFoundError", "find_smplx_file", "SMPLX_ENV_VAR"]
+__all__ = ["SMPLXBody", "SMPLXModelNotFoundError", "find_smplx_file", "smplx_full_pose", "SMPLX_ENV_VAR"]
 
 SMPLX_ENV_VAR = "GRASPGEN_SMPLX_DIR"
 SMPLX_URL = "https://smpl-x.is.tue.mpg.de"
@@ -62,6 +62,53 @@ def find_smplx_file(model_dir: str | os.PathLike | None, gender: str = "neutral"
         f"(folder from {source}). Download the SMPL-X model files from {SMPLX_URL} "
         f"(free registration) and put {filename} at {candidates[1]}."
     )
+
+
+def smplx_full_pose(
+    model,
+    batch: int,
+    global_orient: Tensor,
+    body_pose: Tensor,
+    left_hand_pose: Tensor | None = None,
+    right_hand_pose: Tensor | None = None,
+    jaw_pose: Tensor | None = None,
+    leye_pose: Tensor | None = None,
+    reye_pose: Tensor | None = None,
+) -> Tensor:
+    """The ``(B, 165)`` axis-angle pose of all 55 SMPL-X joints, as ``smplx.SMPLX`` builds it.
+
+    Joint order: root (``global_orient``), body joints 1–21, jaw, left eye, right eye, 15 left-hand
+    joints, 15 right-hand joints. Hand PCA coefficients go through the model's hand components
+    and the hand mean (``pose_mean``, zero with ``flat_hand_mean``) is added. Both
+    :class:`SMPLXBody` and :class:`~graspgen.body.fast_markers.MarkerSMPLX` pose with it.
+
+    Args:
+        model: anything with the ``smplx.SMPLX`` attributes ``shapedirs`` (dtype and device),
+            ``use_pca``, ``num_pca_comps``, ``pose_mean`` and, with PCA, ``left_hand_components``
+            and ``right_hand_components`` (an ``smplx.SMPLX`` or a :class:`MarkerSMPLX`).
+        batch: ``B``.
+        global_orient: ``(B, 3)``; body_pose ``(B, 63)``; hands ``(B, 45)`` or ``(B, num_pca_comps)``;
+            jaw/eyes ``(B, 3)``; omitted parts are zero.
+
+    Raises:
+        ValueError: ``body_pose`` is not ``(B, 63)``.
+    """
+    dtype, device = model.shapedirs.dtype, model.shapedirs.device
+    hand_dim = model.num_pca_comps if model.use_pca else 45
+
+    def part(x: Tensor | None, n: int) -> Tensor:
+        return torch.zeros(batch, n, dtype=dtype, device=device) if x is None else x.reshape(batch, n)
+
+    if body_pose.shape != (batch, 63):
+        raise ValueError(f"body_pose must be (B, 63) = ({batch}, 63), got {tuple(body_pose.shape)}")
+    lh, rh = part(left_hand_pose, hand_dim), part(right_hand_pose, hand_dim)
+    if model.use_pca:
+        lh, rh = lh @ model.left_hand_components, rh @ model.right_hand_components
+    pose = torch.cat(
+        [part(global_orient, 3), body_pose, part(jaw_pose, 3), part(leye_pose, 3), part(reye_pose, 3), lh, rh],
+        dim=1,
+    )
+    return pose + model.pose_mean
 
 
 class SMPLXBody(BodyModel):
@@ -173,31 +220,14 @@ class SMPLXBody(BodyModel):
         def zeros(n: int) -> Tensor:
             return torch.zeros(b, n, dtype=dtype, device=device)
 
-        if body_pose.shape != (b, 63):
-            raise ValueError(f"body_pose must be (B, 63) = ({b}, 63), got {tuple(body_pose.shape)}")
+        full_pose = smplx_full_pose(
+            m, b, global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose
+        )
         if betas is None:
             betas = zeros(m.num_betas)
         elif betas.dim() == 1:
             betas = betas.expand(b, -1)
         transl = zeros(3) if transl is None else transl
-        lh = zeros(self.hand_pose_dim) if left_hand_pose is None else left_hand_pose
-        rh = zeros(self.hand_pose_dim) if right_hand_pose is None else right_hand_pose
-        if m.use_pca:
-            lh = lh @ m.left_hand_components
-            rh = rh @ m.right_hand_components
-        full_pose = torch.cat(
-            [
-                global_orient.reshape(b, 3),
-                body_pose.reshape(b, 63),
-                zeros(3) if jaw_pose is None else jaw_pose,
-                zeros(3) if leye_pose is None else leye_pose,
-                zeros(3) if reye_pose is None else reye_pose,
-                lh.reshape(b, 45),
-                rh.reshape(b, 45),
-            ],
-            dim=1,
-        )
-        full_pose = full_pose + m.pose_mean
         expression = zeros(m.num_expression_coeffs) if expression is None else expression
         shape = torch.cat([betas, expression], dim=-1)
         shapedirs = torch.cat([m.shapedirs, m.expr_dirs], dim=-1)

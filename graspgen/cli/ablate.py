@@ -24,8 +24,13 @@ def _fractions(text: str) -> tuple[float, ...]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="ablation", help="output folder (default: ablation/; rerun to resume)")
-    parser.add_argument("--size", choices=sorted(SIZES), default="medium",
-                        help="tiny: the test (≲ 1 min); medium: ≤ 60 min on 2 CPU cores (default); gpu: reference model sizes, many more steps")  # fmt: skip
+    parser.add_argument(
+        "--size",
+        choices=sorted(SIZES),
+        default="medium",
+        help="tiny: the test (≲ 1 min); medium: ≤ 60 min on 2 CPU cores (default); "
+        "gpu: reference model sizes, many more steps",
+    )
     parser.add_argument(
         "--data", default=None, help="synthetic cache root to use (default: <out>/data, built at the preset's size)"
     )

@@ -21,7 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output folder for results.json and results.md")
     parser.add_argument(
         "--num-samples", type=int, default=10,
-        help="K grasps sampled per condition (default 10: the pipeline rows report the min-ADE over K, as SAGA's best of 10)",
+        help="K grasps sampled per condition (default 10: the pipeline rows report the min-ADE over K, "
+        "as SAGA's best of 10)",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch-size", type=int, default=8, help="conditions per forward pass")

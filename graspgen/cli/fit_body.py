@@ -29,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--smplx-dir",
         default=os.environ.get("GRASPGEN_SMPLX_DIR"),
-        help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR; without it the procedural body is fitted",
+        help="SMPL-X model folder (<dir>/smplx/SMPLX_*.npz); default $GRASPGEN_SMPLX_DIR; "
+        "without it the procedural body is fitted",
     )
     parser.add_argument(
         "--gender", default="neutral", choices=("neutral", "male", "female"), help="SMPL-X model (default: %(default)s)"
@@ -122,8 +123,13 @@ def run(args: argparse.Namespace) -> int:
             written = [save_amass_npz(out / f"sample_{k}.npz", fit, 0, fps=fps)]
         else:
             fit = fit_procedural(markers[k], fps=fps)
-            arrays = {"angles": fit.angles[0].numpy(), "transl": fit.transl[0].numpy(), "betas": fit.betas[0].numpy(),
-                      "mocap_frame_rate": np.asarray(fps), "surface_model_type": np.asarray("graspgen-procedural")}  # fmt: skip
+            arrays = {
+                "angles": fit.angles[0].numpy(),
+                "transl": fit.transl[0].numpy(),
+                "betas": fit.betas[0].numpy(),
+                "mocap_frame_rate": np.asarray(fps),
+                "surface_model_type": np.asarray("graspgen-procedural"),
+            }
             written = [atomic_write_npz(out / f"sample_{k}_procedural.npz", arrays)]
         if args.meshes or not use_smplx:
             verts = fit.vertices(0)
@@ -132,11 +138,16 @@ def run(args: argparse.Namespace) -> int:
             written += write_frame_meshes(folder, verts, fit.faces, ov, of)
             written.append(write_scene_glb(folder / "grasp.glb", verts[-1], fit.faces, ov, of))
         err, worst = fit.marker_error[0], fit.max_marker_error[0]
-        report["samples"][str(k)] = {"mean_marker_error_m": float(err.mean()), "max_marker_error_m": float(worst.max()),
-                                     "seconds": fit.info["samples"][0]["seconds"], "files": [str(p) for p in written[:3]] + ([f"... {len(written) - 3} more"] if len(written) > 3 else [])}  # fmt: skip
+        report["samples"][str(k)] = {
+            "mean_marker_error_m": float(err.mean()),
+            "max_marker_error_m": float(worst.max()),
+            "seconds": fit.info["samples"][0]["seconds"],
+            "files": [str(p) for p in written[:3]] + ([f"... {len(written) - 3} more"] if len(written) > 3 else []),
+        }
         if not args.quiet:
             print(
-                f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, worst {float(worst.max()) * 100:.2f} cm -> {written[0]}"
+                f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, "
+                f"worst {float(worst.max()) * 100:.2f} cm -> {written[0]}"
             )
     (out / "fit.json").write_text(json.dumps(report, indent=2))
     return 0

@@ -28,8 +28,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MESH",
         help="object mesh (anything trimesh reads), world coordinates: metres, z-up, floor z = 0",
     )
-    g.add_argument("--object-position", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
-                   help="move the mesh so that the bottom centre of its bounding box is at X Y Z (e.g. 0 0 0.8: on a 0.8 m table)")  # fmt: skip
+    g.add_argument(
+        "--object-position",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        default=None,
+        help="move the mesh so that the bottom centre of its bounding box is at X Y Z (e.g. 0 0 0.8: on a 0.8 m table)",
+    )
     g.add_argument(
         "--num-points",
         type=int,
@@ -60,19 +66,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
     g = parser.add_argument_group("models (a bundle folder, or the three checkpoints and a regressor)")
-    g.add_argument("--checkpoints", metavar="DIR", default=None,
-                   help="a pipeline bundle (GraspPipeline.save) or a folder holding grasp_pose.ckpt, infilling.ckpt, liftup.ckpt (e.g. demo_out/checkpoints)")  # fmt: skip
+    g.add_argument(
+        "--checkpoints",
+        metavar="DIR",
+        default=None,
+        help="a pipeline bundle (GraspPipeline.save) or a folder holding grasp_pose.ckpt, infilling.ckpt, "
+        "liftup.ckpt (e.g. demo_out/checkpoints)",
+    )
     g.add_argument("--pose-ckpt", default=None, help="GraspPoseVAE checkpoint")
     g.add_argument("--infill-ckpt", default=None, help="TemporalInfilling checkpoint")
     g.add_argument("--liftup-ckpt", default=None, help="LiftUp checkpoint")
-    g.add_argument("--regressor", default=None,
-                   help="joint_regressor.npy or a cache folder holding it (needed unless --checkpoints DIR holds one)")  # fmt: skip
+    g.add_argument(
+        "--regressor",
+        default=None,
+        help="joint_regressor.npy or a cache folder holding it (needed unless --checkpoints DIR holds one)",
+    )
 
     g = parser.add_argument_group("generation")
     g.add_argument("--num-samples", "-k", type=int, default=4, metavar="K", help="motions to generate (default 4)")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--placement", choices=("facing", "sampled"), default="facing",
-                   help="facing: each grasp turned to the side of the object that faces the start (default); sampled: as sampled")  # fmt: skip
+    g.add_argument(
+        "--placement",
+        choices=("facing", "sampled"),
+        default="facing",
+        help="facing: each grasp turned to the side of the object that faces the start (default); sampled: as sampled",
+    )
     g.add_argument(
         "--oversample",
         type=int,
@@ -81,9 +99,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="grasps drawn per kept grasp; the best K are kept (default 4)",
     )
     g.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
-    g.add_argument("--body", choices=("procedural", "smplx"), default=None,
-                   help="also fit a body surface to the markers (saved in motion.npz, drawn in the pictures): the built-in "
-                        "procedural body, or SMPL-X from --smplx-dir (docs/bodies.md)")  # fmt: skip
+    g.add_argument(
+        "--body",
+        choices=("procedural", "smplx"),
+        default=None,
+        help="also fit a body surface to the markers (saved in motion.npz, drawn in the pictures): "
+        "the built-in procedural body, or SMPL-X from --smplx-dir (docs/bodies.md)",
+    )
     g.add_argument(
         "--smplx-dir",
         default=None,
@@ -123,7 +145,8 @@ def _check_args(args: argparse.Namespace) -> None:
         raise GenerateError(f"--out {args.out}: exists and is not a folder")
     if args.start_pose is not None and (args.start_distance is not None or args.start_angle is not None):
         raise GenerateError(
-            "--start-pose cannot be combined with --start-distance/--start-angle (they place the built-in standing pose)"
+            "--start-pose cannot be combined with --start-distance/--start-angle "
+            "(they place the built-in standing pose)"
         )
     if args.start_distance is not None and args.start_distance <= 0:
         raise GenerateError(f"--start-distance must be > 0 metres, got {args.start_distance}")
@@ -134,7 +157,8 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.checkpoints is None:
         if not given:
             raise GenerateError(
-                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/pipeline) or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
+                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/pipeline) "
+                "or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
             )
         missing = [k for k, v in separate.items() if v is None]
         if missing:
@@ -143,7 +167,8 @@ def _check_args(args: argparse.Namespace) -> None:
             )
         if args.regressor is None:
             raise GenerateError(
-                "--pose-ckpt/--infill-ckpt/--liftup-ckpt need --regressor (joint_regressor.npy or a cache folder holding it)"
+                "--pose-ckpt/--infill-ckpt/--liftup-ckpt need --regressor "
+                "(joint_regressor.npy or a cache folder holding it)"
             )
 
 
@@ -253,8 +278,17 @@ def _run(args: argparse.Namespace) -> int:
     generator = torch.Generator().manual_seed(args.seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PlausibilityWarning)  # reported in the summary instead
-        motion = pipe.generate(obj, start_pose, args.num_samples, placement=args.placement, oversample=args.oversample,
-                               generator=generator, warn=False, body=args.body, model_dir=args.smplx_dir).to("cpu")  # fmt: skip
+        motion = pipe.generate(
+            obj,
+            start_pose,
+            args.num_samples,
+            placement=args.placement,
+            oversample=args.oversample,
+            generator=generator,
+            warn=False,
+            body=args.body,
+            model_dir=args.smplx_dir,
+        ).to("cpu")
     motion.metadata["command"] = {
         "tool": "graspgen generate",
         "object": str(args.object),
@@ -283,8 +317,10 @@ def summary(motion) -> str:
     meta = motion.metadata
     settings = meta.get("settings", {})
     lines = [
-        f"{motion.num_samples} motions of {motion.num_frames} frames ({motion.fps:g} fps) towards {meta.get('object', 'the object')}, "
-        f"placement {settings.get('placement', '?')}, best {motion.num_samples} of {motion.num_samples * settings.get('oversample', 1)} grasps"
+        f"{motion.num_samples} motions of {motion.num_frames} frames ({motion.fps:g} fps) "
+        f"towards {meta.get('object', 'the object')}, "
+        f"placement {settings.get('placement', '?')}, "
+        f"best {motion.num_samples} of {motion.num_samples * settings.get('oversample', 1)} grasps"
     ]
     for note in meta.get("warnings", []):
         lines.append(f"  scene warning: {note}")

@@ -57,6 +57,18 @@ class GraspgenLightningCLI(LightningCLI):
         init_args["save_dir"] = str(Path(root) / "lightning_logs")
 
     def _parse_ckpt_path(self) -> None:
+        """The model of ``--ckpt_path``: its hyperparameters (:meth:`_parse_model_of_ckpt_path`),
+        and no ``backbone_ckpt`` — the checkpoint's weights replace the backbone's anyway, so the
+        pretraining file a config names need not exist any more."""
+        self._parse_model_of_ckpt_path()
+        sub = self.config.get("subcommand")
+        section = self.config.get(sub) if sub else None
+        ckpt_path = section.get("ckpt_path") if section is not None else None
+        init_args = getattr(section.get("model"), "init_args", None) if ckpt_path else None
+        if init_args is not None and Path(ckpt_path).is_file() and init_args.get("backbone_ckpt"):
+            init_args["backbone_ckpt"] = None
+
+    def _parse_model_of_ckpt_path(self) -> None:
         """``--ckpt_path`` of a checkpoint that was not written by ``graspgen fit``.
 
         LightningCLI rebuilds the model from the checkpoint's hyperparameters, which in subclass

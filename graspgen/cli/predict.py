@@ -129,7 +129,8 @@ class NpzPredictionWriter(BasePredictionWriter):
         path = self.resolve_dir(trainer) / self.file_name(trainer, batch_idx, dataloader_idx)
         if path.exists() and not self.overwrite:
             raise FileExistsError(
-                f"{path} exists (from an earlier run?); pass --predictions.overwrite true or another --predictions.output_dir"
+                f"{path} exists (from an earlier run?); "
+                "pass --predictions.overwrite true or another --predictions.output_dir"
             )
         _atomic_savez(path, arrays)
         self.written.append(path)

@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--src",
         required=True,
-        help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/, or its grab/ folder as GRAB's own scripts take it)",
+        help="dataset root (AMASS: <dataset>/<subject>/*.npz; GRAB: the folder holding grab/ and tools/, "
+        "or its grab/ folder as GRAB's own scripts take it)",
     )
     parser.add_argument(
         "--smplx-dir",
@@ -60,11 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     amass.add_argument(
         "--amass-preset", choices=AMASS_PRESETS, default="paper",
-        help=f"'paper': train on {', '.join(AMASS_PAPER_TRAIN_DATASETS)} and skip the other non-val sub-datasets; 'all': every non-val sub-dataset trains (default: %(default)s)",
+        help=f"'paper': train on {', '.join(AMASS_PAPER_TRAIN_DATASETS)} and skip the other non-val sub-datasets; "
+        "'all': every non-val sub-dataset trains (default: %(default)s)",
     )  # fmt: skip
     amass.add_argument(
         "--include-grab", action="store_true",
-        help=f"admit AMASS's copy of GRAB (excluded by default: it holds the grasp test objects); its subjects {'/'.join(GRAB_TEST_SUBJECTS)} are never admitted",
+        help="admit AMASS's copy of GRAB (excluded by default: it holds the grasp test objects); "
+        f"its subjects {'/'.join(GRAB_TEST_SUBJECTS)} are never admitted",
     )  # fmt: skip
     grab = parser.add_argument_group("GRAB")
     grab.add_argument(
@@ -84,7 +87,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     grab.add_argument(
         "--val-subjects", nargs="*", default=list(GRAB_MOTION_VAL_SUBJECTS),
-        help="motion val subjects held out of training (default: %(default)s; their clips of a test object go to train; "
+        help="motion val subjects held out of training (default: %(default)s; "
+        "their clips of a test object go to train; "
         "pass the flag alone for none, then the DataModules carve val out of train)",
     )  # fmt: skip
     grab.add_argument(
@@ -124,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         summary = preprocess_grab(
             args.src, args.smplx_dir, args.out, grasp_stride=args.grasp_stride, lift_threshold=args.lift_threshold,
-            test_subjects=tuple(args.test_subjects), val_subjects=tuple(args.val_subjects), test_objects=tuple(args.test_objects), val_objects=tuple(args.val_objects), **common,
+            test_subjects=tuple(args.test_subjects), val_subjects=tuple(args.val_subjects),
+            test_objects=tuple(args.test_objects), val_objects=tuple(args.val_objects), **common,
         )  # fmt: skip
     print(summary.text())
     if not summary.usable:

@@ -52,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         return error(str(e))
     if not 0 <= args.sample < motion.num_samples:
         return error(
-            f"--sample {args.sample} out of range: {args.motion} holds {motion.num_samples} samples (0..{motion.num_samples - 1})"
+            f"--sample {args.sample} out of range: {args.motion} holds {motion.num_samples} samples "
+            f"(0..{motion.num_samples - 1})"
         )
     try:
         if suffix in PICTURE_SUFFIXES:

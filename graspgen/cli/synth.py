@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from graspgen.data.synthetic import build_synthetic
+    from graspgen.synthetic import build_synthetic
 
     parts = ("motions", "grasps") if args.part == "all" else (args.part,)
     stats = build_synthetic(

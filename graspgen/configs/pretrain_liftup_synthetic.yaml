@@ -23,10 +23,9 @@ model:
   init_args:
     backbone:
       class_path: graspgen.nn.LiftUpTransformer
-      init_args: {num_joints: 22, marker_set: f15_p22, dim: 64, depth: 6, num_heads: 4, decoder_depth: 2, mlp_ratio: 4.0, dropout: 0.0}
+      init_args: {num_joints: 22, marker_set: f15_p22, dim: 64, depth: 6, num_heads: 4, decoder_depth: 2, mlp_ratio: 4.0, dropout: 0.0, center_on_pelvis: true}
     right_hand_weight: 3.0
     joint_noise_std: 0.0
-    marker_set: f15_p22
     lr: 1.0e-3
     weight_decay: 1.0e-4
     warmup_steps: 500

@@ -22,17 +22,20 @@ model:
   init_args:
     backbone:
       class_path: graspgen.nn.SpatioTemporalTransformer
-      init_args: {num_tokens: 23, max_frames: 61, dim: 32, depth: 2, num_heads: 4, mlp_ratio: 4.0, dropout: 0.0}
+      init_args: {num_tokens: 23, max_frames: 61, dim: 32, depth: 2, num_heads: 4, mlp_ratio: 4.0, dropout: 0.0, residual: true}
     noise_std: 0.02
     frame_mask_ratio: 0.15
     # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
-    alpha: 0.6
-    beta: 0.1
-    gamma: 0.05
-    delta: 0.1
-    zeta: 0.15
-    pelvis_token_weight: 5.0
-    leg_weight: 2.0
+    loss:
+      class_path: graspgen.nn.InfillingLoss
+      init_args:
+        alpha: 0.6
+        beta: 0.1
+        gamma: 0.05
+        delta: 0.1
+        zeta: 0.15
+        pelvis_token_weight: 5.0
+        leg_weight: 2.0
     lr: 1.0e-3
     weight_decay: 1.0e-4
     warmup_steps: 50

@@ -28,20 +28,25 @@ model:
     encoder_depth: 2
     decoder_depth: 2
     distance_weight: 5.0
-    object_centers: [512, 128]
-    object_neighbors: 32
-    object_sampling: fps
-    # the refiner (MaskedMarkerTransformer); with backbone_ckpt these must equal the pretraining run's
-    refiner_dim: 64
-    refiner_depth: 6
-    refiner_heads: 4
-    hand_weight: 3.0
-    object_contact_pos_weight: 3.0
-    marker_contact_pos_weight: 5.0
-    consistency_weight: 1.0
-    # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max)
-    kl_max: 0.5
-    kl_anneal_epochs: 100
+    # the object encoder; its point_dim and global_dim must equal dim
+    object_encoder:
+      class_path: graspgen.nn.PointCloudEncoder
+      init_args: {num_centers: [512, 128], neighbors: 32, dim: 64, point_dim: 64, global_dim: 64, sampling: fps}
+    # the refiner: pretrain_masked_marker_synthetic.yaml's backbone
+    backbone:
+      class_path: graspgen.nn.MaskedMarkerTransformer
+      init_args: {marker_set: f15_p22, dim: 64, depth: 6, num_heads: 4, mlp_ratio: 4.0, dropout: 0.0}
+    loss:
+      class_path: graspgen.nn.GraspPoseLoss
+      init_args:
+        marker_set: f15_p22
+        hand_weight: 3.0
+        object_contact_pos_weight: 3.0
+        marker_contact_pos_weight: 5.0
+        consistency_weight: 1.0
+        # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max)
+        kl_max: 0.5
+        kl_anneal_epochs: 100
     lr: 5.0e-4
     weight_decay: 5.0e-4
     lr_milestones: [20, 40, 60]

@@ -1,6 +1,6 @@
 # CPU-sized twin of stage_grasp_pose_synthetic.yaml: ≈ 9 min (0.5 s/step × 600 steps + validation; a whole fit took 8 min 51 s) on a 2-core CPU
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
-# GraspPoseVAE with graspgen demo's sizes (dim 32, depth 1, refiner 32x2, object_centers (64, 16),
+# GraspPoseVAE with graspgen demo's sizes (dim 32, depth 1, refiner 32x2, object centres (64, 16),
 # 128 attention points; batch 16) and a step budget (max_steps) in place of epochs.
 # Data: the built-in synthetic caches at `cache/synthetic`; another location: --data.init_args.cache_dir <root>
 #   graspgen fit --config examples/configs/stage_grasp_pose_synthetic_cpu.yaml
@@ -28,22 +28,27 @@ model:
     decoder_depth: 1
     distance_weight: 5.0
     attention_points: 128
-    object_centers: [64, 16]
-    object_neighbors: 16
-    object_sampling: fps
-    # the refiner (MaskedMarkerTransformer); with backbone_ckpt these must equal the pretraining run's
-    refiner_dim: 32
-    refiner_depth: 2
-    refiner_heads: 4
-    hand_weight: 3.0
-    object_contact_pos_weight: 3.0
-    marker_contact_pos_weight: 5.0
-    # a heavy marker term and a low KL weight keep the samples body-shaped in a short run (as graspgen demo)
-    marker_weight: 10.0
-    consistency_weight: 1.0
-    # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max); the small grasp split is ~8 steps an epoch
-    kl_max: 0.005
-    kl_anneal_epochs: 40
+    # the object encoder; its point_dim and global_dim must equal dim
+    object_encoder:
+      class_path: graspgen.nn.PointCloudEncoder
+      init_args: {num_centers: [64, 16], neighbors: 16, dim: 32, point_dim: 32, global_dim: 32, sampling: fps}
+    # the refiner: pretrain_masked_marker_synthetic_cpu.yaml's backbone
+    backbone:
+      class_path: graspgen.nn.MaskedMarkerTransformer
+      init_args: {marker_set: f15_p22, dim: 32, depth: 2, num_heads: 4, mlp_ratio: 4.0, dropout: 0.0}
+    loss:
+      class_path: graspgen.nn.GraspPoseLoss
+      init_args:
+        marker_set: f15_p22
+        hand_weight: 3.0
+        object_contact_pos_weight: 3.0
+        marker_contact_pos_weight: 5.0
+        # a heavy marker term and a low KL weight keep the samples body-shaped in a short run (as graspgen demo)
+        marker_weight: 10.0
+        consistency_weight: 1.0
+        # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max); the small grasp split is ~8 steps an epoch
+        kl_max: 0.005
+        kl_anneal_epochs: 40
     lr: 2.0e-3
     weight_decay: 5.0e-4
     lr_milestones: [45, 60]

@@ -3,9 +3,9 @@
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
 #   another location: --data.init_args.cache_dir <root>
-# Starts from the masked_marker pretraining backbone (synthetic); run that first:
+# Starts from the masked_marker pretraining backbone (synthetic), rebuilt from its checkpoint with its sizes; run that first:
 #   graspgen fit --config examples/configs/pretrain_masked_marker_synthetic.yaml
-#   (another checkpoint: --model.init_args.backbone_ckpt <file>)
+#   (another checkpoint, of any backbone size: --model.init_args.backbone_ckpt <file>)
 #   graspgen fit --config examples/configs/stage_grasp_pose_synthetic_pretrained.yaml
 #   graspgen test --config examples/configs/stage_grasp_pose_synthetic_pretrained.yaml --ckpt_path runs/stage_grasp_pose_synthetic_pretrained/checkpoints/last.ckpt
 # See docs/stages.md.
@@ -30,20 +30,21 @@ model:
     encoder_depth: 2
     decoder_depth: 2
     distance_weight: 5.0
-    object_centers: [512, 128]
-    object_neighbors: 32
-    object_sampling: fps
-    # the refiner (MaskedMarkerTransformer); with backbone_ckpt these must equal the pretraining run's
-    refiner_dim: 64
-    refiner_depth: 6
-    refiner_heads: 4
-    hand_weight: 3.0
-    object_contact_pos_weight: 3.0
-    marker_contact_pos_weight: 5.0
-    consistency_weight: 1.0
-    # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max)
-    kl_max: 0.5
-    kl_anneal_epochs: 100
+    # the object encoder; its point_dim and global_dim must equal dim
+    object_encoder:
+      class_path: graspgen.nn.PointCloudEncoder
+      init_args: {num_centers: [512, 128], neighbors: 32, dim: 64, point_dim: 64, global_dim: 64, sampling: fps}
+    loss:
+      class_path: graspgen.nn.GraspPoseLoss
+      init_args:
+        marker_set: f15_p22
+        hand_weight: 3.0
+        object_contact_pos_weight: 3.0
+        marker_contact_pos_weight: 5.0
+        consistency_weight: 1.0
+        # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max)
+        kl_max: 0.5
+        kl_anneal_epochs: 100
     lr: 5.0e-4
     weight_decay: 5.0e-4
     lr_milestones: [20, 40, 60]
@@ -53,6 +54,8 @@ model:
     eval_seed: 0
     # the frame of the training grasps; must equal data.init_args.frame
     grasp_frame: approach
+    # no backbone: the refiner is the pretraining run's MaskedMarkerTransformer (its sizes) with its
+    # weights, rebuilt from this checkpoint (graspgen.nn.pretrained.backbone_from_checkpoint)
     backbone_ckpt: runs/pretrain_masked_marker_synthetic/checkpoints/last.ckpt
     freeze_backbone: false
 data:

@@ -1,9 +1,9 @@
 # CPU-sized twin of stage_grasp_pose_synthetic_pretrained.yaml: ≈ 9 min (0.5 s/step × 600 steps + validation) on a 2-core CPU
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
-# GraspPoseVAE with graspgen demo's sizes (dim 32, depth 1, refiner 32x2, object_centers (64, 16),
+# GraspPoseVAE with graspgen demo's sizes (dim 32, depth 1, object centres (64, 16), the checkpoint's 32x2 refiner,
 # 128 attention points; batch 16) and a step budget (max_steps) in place of epochs.
 # Data: the built-in synthetic caches at `cache/synthetic`; another location: --data.init_args.cache_dir <root>
-# Starts from the masked_marker pretraining twin's backbone; run that first:
+# Starts from the masked_marker pretraining twin's backbone, rebuilt from its checkpoint with its sizes; run that first:
 #   graspgen fit --config examples/configs/pretrain_masked_marker_synthetic_cpu.yaml
 #   graspgen fit --config examples/configs/stage_grasp_pose_synthetic_pretrained_cpu.yaml
 #   graspgen test --config examples/configs/stage_grasp_pose_synthetic_pretrained_cpu.yaml --ckpt_path runs/stage_grasp_pose_synthetic_pretrained_cpu/checkpoints/last.ckpt
@@ -30,22 +30,23 @@ model:
     decoder_depth: 1
     distance_weight: 5.0
     attention_points: 128
-    object_centers: [64, 16]
-    object_neighbors: 16
-    object_sampling: fps
-    # the refiner (MaskedMarkerTransformer); with backbone_ckpt these must equal the pretraining run's
-    refiner_dim: 32
-    refiner_depth: 2
-    refiner_heads: 4
-    hand_weight: 3.0
-    object_contact_pos_weight: 3.0
-    marker_contact_pos_weight: 5.0
-    # a heavy marker term and a low KL weight keep the samples body-shaped in a short run (as graspgen demo)
-    marker_weight: 10.0
-    consistency_weight: 1.0
-    # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max); the small grasp split is ~8 steps an epoch
-    kl_max: 0.005
-    kl_anneal_epochs: 40
+    # the object encoder; its point_dim and global_dim must equal dim
+    object_encoder:
+      class_path: graspgen.nn.PointCloudEncoder
+      init_args: {num_centers: [64, 16], neighbors: 16, dim: 32, point_dim: 32, global_dim: 32, sampling: fps}
+    loss:
+      class_path: graspgen.nn.GraspPoseLoss
+      init_args:
+        marker_set: f15_p22
+        hand_weight: 3.0
+        object_contact_pos_weight: 3.0
+        marker_contact_pos_weight: 5.0
+        # a heavy marker term and a low KL weight keep the samples body-shaped in a short run (as graspgen demo)
+        marker_weight: 10.0
+        consistency_weight: 1.0
+        # KL weight = min(kl_max * (epoch + 1) / kl_anneal_epochs, kl_max); the small grasp split is ~8 steps an epoch
+        kl_max: 0.005
+        kl_anneal_epochs: 40
     lr: 2.0e-3
     weight_decay: 5.0e-4
     lr_milestones: [45, 60]
@@ -54,6 +55,8 @@ model:
     eval_seed: 0
     # the frame of the training grasps; must equal data.init_args.frame
     grasp_frame: approach
+    # no backbone: the refiner is the pretraining run's MaskedMarkerTransformer (its sizes) with its
+    # weights, rebuilt from this checkpoint (graspgen.nn.pretrained.backbone_from_checkpoint)
     backbone_ckpt: runs/pretrain_masked_marker_synthetic_cpu/checkpoints/last.ckpt
     freeze_backbone: false
 data:

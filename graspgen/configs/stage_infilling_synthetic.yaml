@@ -23,24 +23,25 @@ model:
   class_path: graspgen.stages.TemporalInfilling
   init_args:
     num_frames: 61
-    # the SpatioTemporalTransformer; with backbone_ckpt these must equal the pretraining run's
-    dim: 128
-    depth: 5
-    num_heads: 8
-    mlp_ratio: 4.0
+    # the refining network: pretrain_motion_denoising_synthetic.yaml's backbone. Residual (input + a correction),
+    # so scratch and pretrained runs differ only in initialisation; from scratch its zeroed
+    # output layer starts at the linear interpolation.
+    backbone:
+      class_path: graspgen.nn.SpatioTemporalTransformer
+      init_args: {num_tokens: 23, max_frames: 61, dim: 128, depth: 5, num_heads: 8, mlp_ratio: 4.0, dropout: 0.0, residual: true}
     # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
-    alpha: 0.6
-    beta: 0.1
-    gamma: 0.05
-    delta: 0.1
-    zeta: 0.15
-    pelvis_token_weight: 5.0
-    leg_weight: 2.0
+    loss:
+      class_path: graspgen.nn.InfillingLoss
+      init_args:
+        alpha: 0.6
+        beta: 0.1
+        gamma: 0.05
+        delta: 0.1
+        zeta: 0.15
+        pelvis_token_weight: 5.0
+        leg_weight: 2.0
     lr: 3.0e-4
     weight_decay: 1.0e-4
-    # Residual, like the pretraining backbone (only the initialisation differs): from scratch
-    # its zeroed output layer starts at the linear interpolation.
-    backbone_residual: true
 data:
   class_path: graspgen.data.GraspMotionDataModule
   init_args:

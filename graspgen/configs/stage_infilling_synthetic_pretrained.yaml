@@ -3,9 +3,9 @@
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the built-in synthetic caches (a stand-in for demos and tests, not GRAB) at `cache/synthetic`;
 #   another location: --data.init_args.cache_dir <root>
-# Starts from the motion_denoising pretraining backbone (synthetic); run that first:
+# Starts from the motion_denoising pretraining backbone (synthetic), rebuilt from its checkpoint with its sizes; run that first:
 #   graspgen fit --config examples/configs/pretrain_motion_denoising_synthetic.yaml
-#   (another checkpoint: --model.init_args.backbone_ckpt <file>)
+#   (another checkpoint, of any backbone size: --model.init_args.backbone_ckpt <file>)
 #   graspgen fit --config examples/configs/stage_infilling_synthetic_pretrained.yaml
 #   graspgen test --config examples/configs/stage_infilling_synthetic_pretrained.yaml --ckpt_path runs/stage_infilling_synthetic_pretrained/checkpoints/last.ckpt
 # See docs/stages.md.
@@ -25,24 +25,21 @@ model:
   class_path: graspgen.stages.TemporalInfilling
   init_args:
     num_frames: 61
-    # the SpatioTemporalTransformer; with backbone_ckpt these must equal the pretraining run's
-    dim: 128
-    depth: 5
-    num_heads: 8
-    mlp_ratio: 4.0
     # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
-    alpha: 0.6
-    beta: 0.1
-    gamma: 0.05
-    delta: 0.1
-    zeta: 0.15
-    pelvis_token_weight: 5.0
-    leg_weight: 2.0
+    loss:
+      class_path: graspgen.nn.InfillingLoss
+      init_args:
+        alpha: 0.6
+        beta: 0.1
+        gamma: 0.05
+        delta: 0.1
+        zeta: 0.15
+        pelvis_token_weight: 5.0
+        leg_weight: 2.0
     lr: 3.0e-5
     weight_decay: 1.0e-4
-    # Residual, like the pretraining backbone (only the initialisation differs): from scratch
-    # its zeroed output layer starts at the linear interpolation.
-    backbone_residual: true
+    # no backbone: the pretraining run's SpatioTemporalTransformer (its sizes, residual) and
+    # weights are rebuilt from this checkpoint (graspgen.nn.pretrained.backbone_from_checkpoint)
     backbone_ckpt: runs/pretrain_motion_denoising_synthetic/checkpoints/last.ckpt
     freeze_backbone: false
 data:

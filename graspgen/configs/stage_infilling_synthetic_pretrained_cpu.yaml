@@ -1,9 +1,9 @@
 # CPU-sized twin of stage_infilling_synthetic_pretrained.yaml: ≈ 5 min (1.0 s/step × 300 steps) on a 2-core CPU
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
-# TemporalInfilling with graspgen demo's sizes (dim 32, depth 2; batch 16) and a step budget
+# TemporalInfilling with graspgen demo's sizes (the checkpoint's dim 32, depth 2; batch 16) and a step budget
 # (max_steps) in place of epochs.
 # Data: the built-in synthetic caches at `cache/synthetic`; another location: --data.init_args.cache_dir <root>
-# Starts from the motion_denoising pretraining twin's backbone; run that first:
+# Starts from the motion_denoising pretraining twin's backbone, rebuilt from its checkpoint with its sizes; run that first:
 #   graspgen fit --config examples/configs/pretrain_motion_denoising_synthetic_cpu.yaml
 #   graspgen fit --config examples/configs/stage_infilling_synthetic_pretrained_cpu.yaml
 #   graspgen test --config examples/configs/stage_infilling_synthetic_pretrained_cpu.yaml --ckpt_path runs/stage_infilling_synthetic_pretrained_cpu/checkpoints/last.ckpt
@@ -24,23 +24,21 @@ model:
   class_path: graspgen.stages.TemporalInfilling
   init_args:
     num_frames: 61
-    # the SpatioTemporalTransformer; with backbone_ckpt these must equal the pretraining run's
-    dim: 32
-    depth: 2
-    num_heads: 4
-    mlp_ratio: 4.0
     # L = alpha*recon + beta*vel + gamma*accel + delta*pelvis + zeta*foot (docs/conventions.md#reference-settings)
-    alpha: 0.6
-    beta: 0.1
-    gamma: 0.05
-    delta: 0.1
-    zeta: 0.15
-    pelvis_token_weight: 5.0
-    leg_weight: 2.0
+    loss:
+      class_path: graspgen.nn.InfillingLoss
+      init_args:
+        alpha: 0.6
+        beta: 0.1
+        gamma: 0.05
+        delta: 0.1
+        zeta: 0.15
+        pelvis_token_weight: 5.0
+        leg_weight: 2.0
     lr: 1.0e-4
     weight_decay: 1.0e-4
-    # Residual, like the pretraining backbone (only the initialisation differs).
-    backbone_residual: true
+    # no backbone: the pretraining run's SpatioTemporalTransformer (its sizes, residual) and
+    # weights are rebuilt from this checkpoint (graspgen.nn.pretrained.backbone_from_checkpoint)
     backbone_ckpt: runs/pretrain_motion_denoising_synthetic_cpu/checkpoints/last.ckpt
     freeze_backbone: false
 data:

@@ -3,9 +3,9 @@
 #   (benchmarks/bench_configs.py, 1 thread on a shared 2-core machine at load average ≈ 5; docs/stages.md#what-each-config-costs)
 # Data: the GRAB caches of `graspgen preprocess grab` (docs/data.md) at `cache/grab`;
 #   another location: --data.init_args.cache_dir <root>
-# Starts from the liftup pretraining backbone (amass); run that first:
+# Starts from the liftup pretraining backbone (amass), rebuilt from its checkpoint with its sizes; run that first:
 #   graspgen fit --config examples/configs/pretrain_liftup_amass.yaml
-#   (another checkpoint: --model.init_args.backbone_ckpt <file>)
+#   (another checkpoint, of any backbone size: --model.init_args.backbone_ckpt <file>)
 #   graspgen fit --config examples/configs/stage_liftup_grab_pretrained.yaml
 #   graspgen test --config examples/configs/stage_liftup_grab_pretrained.yaml --ckpt_path runs/stage_liftup_grab_pretrained/checkpoints/last.ckpt
 # See docs/stages.md.
@@ -24,16 +24,11 @@ checkpoint:
 model:
   class_path: graspgen.stages.LiftUp
   init_args:
-    marker_set: f15_p22
-    # the LiftUpTransformer; with backbone_ckpt these must equal the pretraining run's
-    dim: 64
-    depth: 6
-    num_heads: 4
-    decoder_depth: 2
-    center_on_pelvis: true
     right_hand_weight: 2.0
     lr: 1.0e-4
     weight_decay: 1.0e-4
+    # no backbone: the pretraining run's LiftUpTransformer (its sizes, marker_set, center_on_pelvis)
+    # and weights are rebuilt from this checkpoint (graspgen.nn.pretrained.backbone_from_checkpoint)
     backbone_ckpt: runs/pretrain_liftup_amass/checkpoints/last.ckpt
     freeze_backbone: false
 data:

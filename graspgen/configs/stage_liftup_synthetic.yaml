@@ -23,13 +23,10 @@ checkpoint:
 model:
   class_path: graspgen.stages.LiftUp
   init_args:
-    marker_set: f15_p22
-    # the LiftUpTransformer; with backbone_ckpt these must equal the pretraining run's
-    dim: 64
-    depth: 6
-    num_heads: 4
-    decoder_depth: 2
-    center_on_pelvis: true
+    # the network: pretrain_liftup_synthetic.yaml's backbone (markers relative to the pelvis)
+    backbone:
+      class_path: graspgen.nn.LiftUpTransformer
+      init_args: {num_joints: 22, marker_set: f15_p22, dim: 64, depth: 6, num_heads: 4, decoder_depth: 2, mlp_ratio: 4.0, dropout: 0.0, center_on_pelvis: true}
     right_hand_weight: 2.0
     lr: 1.0e-3
     weight_decay: 1.0e-4

@@ -11,12 +11,15 @@ import importlib
 _EXPORTS = {
     "SourceFileError": "graspgen.data.amass",
     **dict.fromkeys(
-        ("CacheFormatError", "GraspPoseCache", "GraspPoseCacheWriter", "MotionCache", "MotionCacheWriter", "file_sha256",
-         "foot_contact_labels", "object_seed", "open_cache", "read_manifest"),
+        ("CacheFormatError", "GraspPoseCache", "GraspPoseCacheWriter", "MotionCache", "MotionCacheWriter",
+         "file_sha256", "object_seed", "open_cache", "read_manifest"),
         "graspgen.data.cache",
     ),
-    **dict.fromkeys(("FramesDataModule", "GraspMotionDataModule", "GraspPoseDataModule", "MotionClipsDataModule"), "graspgen.data.datamodules"),
-    **dict.fromkeys(("JointRegressor", "MarkerToJoints", "fit_joint_regressor"), "graspgen.data.regressor"),
+    "foot_contact_labels": "graspgen.data.labels",
+    **dict.fromkeys(("FramesDataModule", "GraspMotionDataModule", "GraspPoseDataModule", "MotionClipsDataModule"),
+                    "graspgen.data.datamodules"),
+    **dict.fromkeys(("JointRegressor", "fit_joint_regressor"), "graspgen.data.regressor"),
+    **dict.fromkeys(("ObjectTable", "load_object_table"), "graspgen.data.objects"),
 }  # fmt: skip
 
 
@@ -34,14 +37,15 @@ __all__ = [
     "GraspPoseCacheWriter",
     "GraspPoseDataModule",
     "JointRegressor",
-    "MarkerToJoints",
     "MotionCache",
     "MotionCacheWriter",
     "MotionClipsDataModule",
+    "ObjectTable",
     "SourceFileError",
     "file_sha256",
     "fit_joint_regressor",
     "foot_contact_labels",
+    "load_object_table",
     "object_seed",
     "open_cache",
     "read_manifest",

@@ -434,7 +434,8 @@ def amass_split_reason(
         if not include_grab:
             return (
                 None,
-                "AMASS copy of GRAB, excluded from pretraining by default (it holds the held-out grasp test objects; --include-grab admits subjects other than s9/s10)",
+                "AMASS copy of GRAB, excluded from pretraining by default (it holds the held-out grasp test objects; "
+                "--include-grab admits subjects other than s9/s10)",
             )
         return "train", None
     if dataset in val:

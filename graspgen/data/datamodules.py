@@ -24,6 +24,7 @@ import abc
 import logging
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +37,9 @@ from graspgen.data.cache import (
     CacheFormatError,
     GraspPoseCache,
     MotionCache,
-    object_seed,
     read_manifest,
 )
+from graspgen.data.objects import ObjectTable, load_object_table, object_sample_orders
 from graspgen.geometry.frames import (
     FloorTransform,
     approach_frame,
@@ -58,6 +59,8 @@ __all__ = [
     "MotionClipsDataset",
     "GraspPoseDataset",
     "GraspMotionDataset",
+    "GraspFrames",
+    "ClipPoses",
     "resolve_cache_dir",
     "clip_window_starts",
     "object_sample_orders",
@@ -78,7 +81,8 @@ def resolve_cache_dir(cache_dir: str | os.PathLike, kinds: tuple[str, ...]) -> P
         if (root / kind / "manifest.json").is_file():
             return root / kind
     raise CacheFormatError(
-        f"{root}: no finished cache of kind {' or '.join(kinds)} (looked for {root}/manifest.json and {root}/<kind>/manifest.json)"
+        f"{root}: no finished cache of kind {' or '.join(kinds)} "
+        f"(looked for {root}/manifest.json and {root}/<kind>/manifest.json)"
     )
 
 
@@ -209,6 +213,25 @@ class MotionClipsDataset(_BatchedDataset):
         return _clip_batch(self.cache, rows, self.clip_length)[0]
 
 
+@dataclass
+class ClipPoses:
+    """Where a batch of B grasp_motion clips of T frames lies in the world.
+
+    Attributes:
+        canonical: the :class:`FloorTransform` world → each clip's canonical frame (B), as the
+            batch's ``yaw`` and ``translation`` give it (``from_yaw_translation``: within ~1e-7 of
+            the one that canonicalised the clips, and the same bit for bit as any reader of those
+            keys builds).
+        object_rotation: ``(B, T, 3, 3)`` the object's pose in every frame, mesh → world
+            (``world = R @ v + t``, docs/cache-format.md).
+        object_translation: ``(B, T, 3)`` metres.
+    """
+
+    canonical: FloorTransform
+    object_rotation: Tensor
+    object_translation: Tensor
+
+
 class GraspMotionDataset(MotionClipsDataset):
     """Clips of a grasp_motion cache ending at the grasp, with their end poses and the object.
 
@@ -219,7 +242,9 @@ class GraspMotionDataset(MotionClipsDataset):
 
     Args:
         object_of_row: ``(W,)`` object-table row of each clip (parallel to ``index``).
-        object_points: ``(O, P, 3)`` object surface points in the object mesh frame.
+        objects: the :class:`ObjectTable` (points ``(O, P, 3)`` in the object mesh frame).
+        sequence_of_row: ``(W,)`` the ``sequences.json`` index each clip was cut from (parallel to
+            ``index``; :meth:`clip_sequences`), or ``None`` when unknown.
     """
 
     def __init__(
@@ -227,28 +252,37 @@ class GraspMotionDataset(MotionClipsDataset):
         cache_path: Path,
         index: np.ndarray,
         object_of_row: np.ndarray,
-        object_points: np.ndarray,
+        objects: ObjectTable,
         clip_length: int = 61,
         train: bool = False,
+        sequence_of_row: np.ndarray | None = None,
     ) -> None:
         super().__init__(cache_path, index, clip_length, train)
         self.object_of_row = np.asarray(object_of_row, dtype=np.int64)
-        self.object_points = np.asarray(object_points, dtype=np.float32)
+        self.objects = objects
+        self.sequence_of_row = None if sequence_of_row is None else np.asarray(sequence_of_row, dtype=np.int64)
 
     def __getitems__(self, indices) -> dict[str, Tensor]:
-        indices = np.asarray(indices, dtype=np.int64)
-        return self._fetch(self.index[indices], self.object_of_row[indices])
+        return self.fetch_clips(indices)[0]
 
     def __getitem__(self, i: int) -> dict[str, Tensor]:
         return {k: v[0] for k, v in self.__getitems__([int(i)]).items()}
 
-    def _fetch(self, rows: np.ndarray, object_ids: np.ndarray) -> dict[str, Tensor]:
+    def fetch_clips(self, indices) -> tuple[dict[str, Tensor], ClipPoses]:
+        """The batch of clips ``indices (B,)`` (positions in this dataset, as ``__getitems__``) and
+        their :class:`ClipPoses`: the canonical frames and the object's pose in all T frames, so a
+        caller can take any point of the clip back to the world or into the object's mesh frame."""
+        indices = np.asarray(indices, dtype=np.int64)
+        rows, object_ids = self.index[indices], self.object_of_row[indices]
         c = self.cache
         batch, transform = _clip_batch(c, rows, self.clip_length)
-        last = rows + self.clip_length - 1
-        rot = _t(c.object_rotation[last])  # (B, 3, 3)
-        transl = _t(c.object_transl[last])  # (B, 3)
-        points = _t(self.object_points[object_ids]) @ rot.transpose(1, 2) + transl[:, None]
+        b, t = len(rows), self.clip_length
+        frames = (rows[:, None] + np.arange(t)).reshape(-1)
+        rot = _t(c.object_rotation[frames]).reshape(b, t, 3, 3)
+        transl = _t(c.object_transl[frames]).reshape(b, t, 3)
+        # the grasp (last) frame's pose places the object's points (contiguous: the same matmul as one frame read alone)
+        last_rot, last_transl = rot[:, -1].contiguous(), transl[:, -1].contiguous()
+        points = _t(self.objects.points[object_ids]) @ last_rot.transpose(1, 2) + last_transl[:, None]
         batch.update(
             start_joints=batch["joints"][:, 0],
             end_joints=batch["joints"][:, -1],
@@ -257,10 +291,46 @@ class GraspMotionDataset(MotionClipsDataset):
             object_points=transform.apply(points),
             object_id=_t(object_ids),
         )
-        return batch
+        canonical = FloorTransform.from_yaw_translation(batch["yaw"], batch["translation"])
+        return batch, ClipPoses(canonical, rot, transl)
+
+    def clip_sequences(self, indices) -> list[dict]:
+        """The ``sequences.json`` records the clips ``indices`` were cut from (each clip is the
+        ``clip_length`` frames ending at its sequence's grasp frame).
+
+        Raises:
+            ValueError: the dataset was made without ``sequence_of_row``.
+        """
+        if self.sequence_of_row is None:
+            raise ValueError("this GraspMotionDataset was made without sequence_of_row")
+        seqs = self.cache.sequences
+        return [seqs[int(s)] for s in self.sequence_of_row[np.asarray(indices, dtype=np.int64)]]
 
 
 GRASP_FRAMES = ("approach", "object")
+
+
+@dataclass
+class GraspFrames:
+    """Where a batch of B grasps of a :class:`GraspPoseDataset` lies in the world.
+
+    Attributes:
+        frame: the :class:`FloorTransform` world → the grasp frame of the batch (B) the dataset
+            built (jitter and yaw augmentation included), as the batch's ``frame_yaw`` and
+            ``frame_translation`` give it (``from_yaw_translation``: within ~1e-7 of the built one,
+            and the same bit for bit as any reader of those keys builds).
+        object_rotation: ``(B, 3, 3)`` the object's pose of each grasp, mesh → world.
+        object_translation: ``(B, 3)`` metres.
+    """
+
+    frame: FloorTransform
+    object_rotation: Tensor
+    object_translation: Tensor
+
+    def to_mesh(self, points: Tensor) -> Tensor:
+        """Points ``(B, M, 3)`` of the batch's grasp frame → the object's mesh frame
+        ``Rᵀ(world − t)``, ``(B, M, 3)`` (metres)."""
+        return (self.frame.invert(points) - self.object_translation[:, None]) @ self.object_rotation
 
 
 class GraspPoseDataset(_BatchedDataset):
@@ -290,7 +360,9 @@ class GraspPoseDataset(_BatchedDataset):
     Args:
         sample_order_length: S (0: no ``object_sample_order`` key).
         sample_orders: ``(O, S)`` precomputed orders (e.g. shared by the train/val/test datasets of
-            one DataModule); computed from the cache when ``None``.
+            one DataModule); computed from :attr:`objects` when ``None``.
+        objects: the cache's :class:`ObjectTable` (e.g. shared by one DataModule's datasets); read
+            from the cache when ``None``.
     """
 
     def __init__(
@@ -303,8 +375,10 @@ class GraspPoseDataset(_BatchedDataset):
         approach_jitter: float = 10.0,
         sample_order_length: int = 512,
         sample_orders: np.ndarray | None = None,
+        objects: ObjectTable | None = None,
     ) -> None:
         super().__init__(cache_path, index, train)
+        self._objects = objects
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         if sample_order_length < 0:
@@ -318,9 +392,7 @@ class GraspPoseDataset(_BatchedDataset):
         self.sample_orders: np.ndarray | None = None
         if self.sample_order_length > 0:
             if sample_orders is None:
-                sample_orders = object_sample_orders(
-                    GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length
-                )
+                sample_orders = self.objects.sample_orders(self.sample_order_length)
             sample_orders = np.asarray(sample_orders, dtype=np.int64)
             if sample_orders.ndim != 2:
                 raise ValueError(f"sample_orders must have shape (O, S), got {sample_orders.shape}")
@@ -328,6 +400,13 @@ class GraspPoseDataset(_BatchedDataset):
 
     def _open(self) -> GraspPoseCache:
         return GraspPoseCache.open(self.cache_path)
+
+    @property
+    def objects(self) -> ObjectTable:
+        """The cache's :class:`ObjectTable` (its points and normals pose every batch's object)."""
+        if self._objects is None:
+            self._objects = ObjectTable.from_grasp_pose_cache(self.cache)
+        return self._objects
 
     def grasp_frame(self, points: Tensor, markers: Tensor) -> FloorTransform:
         """World → this dataset's grasp frame for posed object ``points (B, P, 3)`` and grasp
@@ -346,15 +425,20 @@ class GraspPoseDataset(_BatchedDataset):
         return frame
 
     def fetch(self, rows: np.ndarray) -> dict[str, Tensor]:
+        return self.fetch_with_frames(rows)[0]
+
+    def fetch_with_frames(self, rows: np.ndarray) -> tuple[dict[str, Tensor], GraspFrames]:
+        """The batch of cache rows ``rows (B,)`` and its :class:`GraspFrames` (the grasp frame the
+        batch was put in and the object poses), e.g. to measure batch points against the mesh."""
         c = self.cache
         oid = np.asarray(c.object_id[rows])
         rot = _t(c.object_rotation[rows])
         transl = _t(c.object_transl[rows])
-        points = _t(c.object_points[oid]) @ rot.transpose(1, 2) + transl[:, None]
-        normals = _t(c.object_normals[oid]) @ rot.transpose(1, 2)
+        points = _t(self.objects.points[oid]) @ rot.transpose(1, 2) + transl[:, None]
+        normals = _t(self.objects.normals[oid]) @ rot.transpose(1, 2)
         markers = _t(c.markers[rows])
         frame = self.grasp_frame(points, markers)
-        return {
+        batch = {
             "markers": frame.apply(markers),
             "marker_contact": _t(c.marker_contact[rows]).float(),
             "object_points": frame.apply(points),
@@ -366,26 +450,8 @@ class GraspPoseDataset(_BatchedDataset):
             "frame_translation": frame.translation,
             **({"object_sample_order": _t(self.sample_orders[oid])} if self.sample_orders is not None else {}),
         }
-
-
-def object_sample_orders(object_points: np.ndarray, num_samples: int) -> np.ndarray:
-    """Farthest-point-sampling order of every object's points, once per object.
-
-    Args:
-        object_points: ``(O, P, 3)`` points in the object mesh frame (a grasp_pose cache's
-            ``object_points``).
-        num_samples: S (S ≥ P gives every point in order, as
-            :func:`graspgen.nn.pointcloud.farthest_point_sample` does).
-
-    Returns:
-        ``(O, min(S, P))`` int64 indices into P (about 30 ms per object at S = 512, P = 2048).
-    """
-    from graspgen.nn.pointcloud import farthest_point_sample  # the model package; only needed here
-
-    points = torch.from_numpy(np.array(object_points, dtype=np.float32))  # a copy: the cache is read-only
-    if len(points) == 0:
-        return np.zeros((0, min(num_samples, points.shape[1] if points.ndim == 3 else 0)), np.int64)
-    return farthest_point_sample(points, num_samples).numpy().astype(np.int64)
+        recorded = FloorTransform.from_yaw_translation(batch["frame_yaw"], batch["frame_translation"])
+        return batch, GraspFrames(recorded, rot, transl)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -615,8 +681,9 @@ class MotionClipsDataModule(_CacheDataModule):
         stride: frames between consecutive training windows of a sequence.
         eval_stride: the same for validation and test.
         clip_length: T.
-        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train sequences (whole sequences, all their windows) (at least
-            one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
+        train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train sequences (whole
+            sequences, all their windows; at least one), e.g. 0.1 for fine-tuning on 10 % of the data;
+            val and test are untouched.
         fraction_seed: the seed of that choice.
     """
 
@@ -724,6 +791,7 @@ class GraspPoseDataModule(_CacheDataModule):
                 f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}"
             )
         self.sample_order_length = int(sample_order_length)
+        self._objects: ObjectTable | None = None
         self._sample_orders: np.ndarray | None = None
         self.save_hyperparameters()
 
@@ -742,61 +810,28 @@ class GraspPoseDataModule(_CacheDataModule):
         grasps = GraspPoseCache.open(self.cache_path).grasps
         return np.array([grasps[i].get("sequence") or f"#grasp{i}" for i in units], dtype=object).astype(str)
 
+    def objects(self) -> ObjectTable:
+        """The cache's :class:`ObjectTable` (names, points and normals ``(O, 2048, 3)``), read once and
+        shared by the train/val/test datasets."""
+        if self._objects is None:
+            self._objects = ObjectTable.from_grasp_pose_cache(GraspPoseCache.open(self.cache_path))
+        return self._objects
+
     def sample_orders(self) -> np.ndarray | None:
         """``(O, S)`` farthest-point order of every object's points (:func:`object_sample_orders`),
         computed once and shared by the train/val/test datasets; ``None`` when ``sample_order_length`` is 0."""
         if self.sample_order_length == 0:
             return None
         if self._sample_orders is None:
-            self._sample_orders = object_sample_orders(
-                GraspPoseCache.open(self.cache_path).object_points, self.sample_order_length
-            )
+            self._sample_orders = self.objects().sample_orders(self.sample_order_length)
         return self._sample_orders
 
     def _make(self, units, train):
         return GraspPoseDataset(
-            self.cache_path, units, train=train, yaw_augmentation=self.yaw_augmentation, frame=self.frame, approach_jitter=self.approach_jitter,
-            sample_order_length=self.sample_order_length, sample_orders=self.sample_orders(),
+            self.cache_path, units, train=train, yaw_augmentation=self.yaw_augmentation, frame=self.frame,
+            approach_jitter=self.approach_jitter, sample_order_length=self.sample_order_length,
+            sample_orders=self.sample_orders(), objects=self.objects(),
         )  # fmt: skip
-
-
-def load_object_table(
-    cache_path: Path, names: list[str], objects_cache: str | None, num_points: int = 2048
-) -> tuple[list[str], np.ndarray]:
-    """Object surface points ``(O, P, 3)`` for the named objects, in the object mesh frame.
-
-    Looks in ``objects_cache`` (a grasp_pose cache; default the sibling ``../grasp_pose``) and
-    otherwise samples ``../objects/<name>.ply`` with the object's seed.
-
-    Returns:
-        ``(object names in table order, points (O, P, 3) float32)``.
-    """
-    names = sorted(set(names))
-    table: dict[str, np.ndarray] = {}
-    pose_dir = Path(objects_cache) if objects_cache else cache_path.parent / "grasp_pose"
-    if (pose_dir / "manifest.json").is_file():
-        pose = GraspPoseCache.open(pose_dir)
-        for i, o in enumerate(pose.objects):
-            if o["name"] in names:
-                table[o["name"]] = np.asarray(pose.object_points[i])
-    missing = [n for n in names if n not in table]
-    if missing:
-        import trimesh
-
-        from graspgen.geometry.mesh import sample_surface
-
-        for name in missing:
-            mesh_path = cache_path.parent / "objects" / f"{name}.ply"
-            if not mesh_path.is_file():
-                raise CacheFormatError(
-                    f"{cache_path}: object {name!r} is in no grasp_pose cache ({pose_dir}) and its mesh {mesh_path} is missing"
-                )
-            table[name] = sample_surface(
-                trimesh.load(mesh_path, force="mesh", process=False), num_points, seed=object_seed(name)
-            )[0]
-    return names, np.stack([table[n] for n in names]).astype(np.float32) if names else np.zeros(
-        (0, num_points, 3), np.float32
-    )
 
 
 class GraspMotionDataModule(_CacheDataModule):
@@ -804,13 +839,13 @@ class GraspMotionDataModule(_CacheDataModule):
 
     Batch: the :class:`MotionClipsDataModule` keys plus ``start_joints``, ``end_joints (B, 22, 3)``,
     ``start_markers``, ``end_markers (B, 143, 3)``, ``object_points (B, 2048, 3)`` in the clip's
-    canonical frame and ``object_id (B,)`` (row of :attr:`object_names`). Each clip is the
+    canonical frame and ``object_id (B,)`` (row of :attr:`object_names`, the names of :meth:`objects`). Each clip is the
     ``clip_length`` frames ending at its ``grasp_frame`` (default: its last frame).
 
     Args:
         cache_dir: a ``grasp_motion`` cache folder or a cache root.
-        objects_cache: grasp_pose cache holding the object points (default: sibling ``grasp_pose``,
-            else the meshes in sibling ``objects/``).
+        objects_cache: grasp_pose cache holding the object points and normals (default: sibling
+            ``grasp_pose``, else the meshes in sibling ``objects/``; :func:`graspgen.data.objects.load_object_table`).
         train_fraction: keep a seeded random fraction (0 < f ≤ 1) of the train clips (at least
             one), e.g. 0.1 for fine-tuning on 10 % of the data; val and test are untouched.
         fraction_seed: the seed of that choice.
@@ -845,9 +880,23 @@ class GraspMotionDataModule(_CacheDataModule):
         )
         self.clip_length = clip_length
         self.objects_cache = objects_cache
-        self.object_names: list[str] = []
-        self._object_points: np.ndarray | None = None
+        self._objects: ObjectTable | None = None
         self.save_hyperparameters()
+
+    @property
+    def object_names(self) -> list[str]:
+        """The object table's names (empty before :meth:`setup`)."""
+        return list(self._objects.names) if self._objects is not None else []
+
+    def objects(self) -> ObjectTable:
+        """The :class:`ObjectTable` of the cache's objects (sorted by name; :func:`load_object_table`
+        from ``objects_cache``), read once and shared by the train/val/test datasets."""
+        if self._objects is None:
+            cache = MotionCache.open(self.cache_path, kinds=("grasp_motion",))
+            self._objects = load_object_table(
+                self.cache_path, [s.get("object", "") for s in cache.sequences], self.objects_cache
+            )
+        return self._objects
 
     def _select(self, splits):
         return _sequence_units(MotionCache.open(self.cache_path, kinds=("grasp_motion",)), splits)
@@ -855,12 +904,9 @@ class GraspMotionDataModule(_CacheDataModule):
     def _make(self, units, train):
         path = self.cache_path
         cache = MotionCache.open(path, kinds=("grasp_motion",))
-        if self._object_points is None:
-            self.object_names, self._object_points = load_object_table(
-                path, [s.get("object", "") for s in cache.sequences], self.objects_cache
-            )
-        ids = {n: i for i, n in enumerate(self.object_names)}
-        rows, objects = [], []
+        table = self.objects()
+        ids = {n: i for i, n in enumerate(table.names)}
+        rows, objects, sequences = [], [], []
         for u in units:
             s = cache.sequences[int(u)]
             end = s["start"] + int(s.get("grasp_frame", s["length"] - 1))
@@ -868,11 +914,13 @@ class GraspMotionDataModule(_CacheDataModule):
                 continue  # shorter than a clip before the grasp
             rows.append(end - self.clip_length + 1)
             objects.append(ids[s.get("object", "")])
+            sequences.append(int(u))
         return GraspMotionDataset(
             path,
             np.array(rows, np.int64),
             np.array(objects, np.int64),
-            self._object_points,
+            table,
             self.clip_length,
             train=train,
+            sequence_of_row=np.array(sequences, np.int64),
         )

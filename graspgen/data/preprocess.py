@@ -49,6 +49,7 @@ from graspgen.data.amass import (
     resample_params,
 )
 from graspgen.data.cache import (
+    CacheWriter,
     GraspPoseCacheWriter,
     MotionCacheWriter,
     file_sha256,
@@ -350,7 +351,8 @@ def _process_grab(
         }
         result.sequences.append((arrays, record))
     else:
-        result.note = f"grasp at {end_time:.2f} s, too early for a {(CLIP_LENGTH - 1) / TARGET_FPS:.0f} s clip: no grasp_motion clip"
+        clip_seconds = (CLIP_LENGTH - 1) / TARGET_FPS
+        result.note = f"grasp at {end_time:.2f} s, too early for a {clip_seconds:.0f} s clip: no grasp_motion clip"
 
     # Grasp poses with contacts.
     frames = grasping[::grasp_stride]
@@ -393,7 +395,7 @@ def _process_grab(
 
 
 # ----------------------------------------------------------------------------------------------
-# the driver
+# the driver (one loop over the source files) and its sinks (what AMASS and GRAB add to which cache)
 
 
 def _results(fn: Callable[..., FileResult], keys: list[str], workers: int, kwargs: dict) -> Iterator[FileResult]:
@@ -470,6 +472,188 @@ def _finish(writer, summary: PreprocessSummary, kind: str, extra: dict, fit_regr
             log(f"{path}: marker→joint regressor not fitted ({e})")
 
 
+class _Sink:
+    """Where a run's file results go: the writers of its caches and how a result is added to each.
+
+    Args:
+        writers: ``{cache kind: writer}``, ``None`` for a cache finished earlier (left as it is).
+        extras: ``{cache kind: manifest extra}``: the run's parameters.
+        log: where warnings go.
+    """
+
+    def __init__(
+        self, writers: dict[str, CacheWriter | None], extras: dict[str, dict], log: Callable[[str], None]
+    ) -> None:
+        self.kinds = tuple(writers)
+        self.writers = {kind: w for kind, w in writers.items() if w is not None}
+        self.extras = extras
+        self.log = log
+
+    def is_done(self, key: str) -> bool:
+        """Whether every open cache has committed source file ``key``."""
+        return all(w.is_done(key) for w in self.writers.values())
+
+    def done_status(self, key: str) -> dict | None:
+        return next(iter(self.writers.values())).done_status(key)
+
+    def write(self, res: FileResult, summary: PreprocessSummary) -> None:
+        """Add ``res`` to each cache that has not committed it and commit it there (an interrupted
+        run may have committed a file to one of two caches)."""
+        for kind, writer in self.writers.items():
+            if not writer.is_done(res.key):
+                self.add(kind, writer, res, summary)
+                writer.commit(res.key, res.sha256, res.status, res.note)
+
+    def add(self, kind: str, writer: Any, res: FileResult, summary: PreprocessSummary) -> None:
+        """Append what ``res`` holds for cache ``kind`` to its ``writer``."""
+        raise NotImplementedError
+
+    def extra(self, kind: str, summary: PreprocessSummary) -> dict:
+        """The ``extra`` of cache ``kind``'s manifest (the driver adds ``skipped``)."""
+        return dict(self.extras[kind])
+
+    def close(self) -> None:
+        for w in self.writers.values():
+            w.close()
+
+
+class _AmassSink(_Sink):
+    """AMASS: each file's sequence into ``motion``, with a warning (once) for SMPL+H shapes."""
+
+    def __init__(self, writer: MotionCacheWriter | None, extra: dict, log: Callable[[str], None]) -> None:
+        super().__init__({"motion": writer}, {"motion": extra}, log)
+
+    def add(self, kind: str, writer: Any, res: FileResult, summary: PreprocessSummary) -> None:
+        for arrays, rec in res.sequences:
+            if rec.get("body_model") == "smplh" and SMPLH_SHAPE_WARNING not in summary.warnings:
+                summary.warnings.append(SMPLH_SHAPE_WARNING)  # once per run
+                self.log(f"warning: {SMPLH_SHAPE_WARNING}")
+            writer.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], **rec)
+
+    def extra(self, kind: str, summary: PreprocessSummary) -> dict:
+        extra = super().extra(kind, summary)
+        if summary.warnings:
+            extra["warnings"] = list(summary.warnings)
+        return extra
+
+
+class _GrabSink(_Sink):
+    """GRAB: the approach clip into ``grasp_motion``; the grasp frames and their objects into
+    ``grasp_pose``, each object's mesh copied once to ``objects_dir`` (created here)."""
+
+    def __init__(
+        self,
+        motion: MotionCacheWriter | None,
+        pose: GraspPoseCacheWriter | None,
+        objects_dir: Path,
+        extras: dict[str, dict],
+        log: Callable[[str], None],
+    ) -> None:
+        super().__init__({"grasp_motion": motion, "grasp_pose": pose}, extras, log)
+        self.objects_dir = objects_dir
+        if self.writers:
+            objects_dir.mkdir(parents=True, exist_ok=True)
+
+    def add(self, kind: str, writer: Any, res: FileResult, summary: PreprocessSummary) -> None:
+        if kind == "grasp_motion":
+            self._add_clips(writer, res)
+        else:
+            self._add_grasps(writer, res)
+
+    @staticmethod
+    def _add_clips(writer: MotionCacheWriter, res: FileResult) -> None:
+        for arrays, rec in res.sequences:
+            rec = dict(rec)
+            writer.add_sequence(
+                rec.pop("name"),
+                arrays["markers"],
+                arrays["joints"],
+                object_transl=arrays["object_transl"],
+                object_rotation=arrays["object_rotation"],
+                **rec,
+            )
+
+    def _add_grasps(self, writer: GraspPoseCacheWriter, res: FileResult) -> None:
+        for name, obj in res.objects.items():
+            if name not in writer.object_ids:
+                _copy_atomic(Path(obj["mesh_file"]), self.objects_dir / f"{name}.ply")
+                writer.add_object(
+                    name, obj["points"], obj["normals"], mesh_path=f"../objects/{name}.ply", split=obj["split"]
+                )
+        for arrays, rec in res.grasps:
+            rec = dict(rec)
+            writer.add_grasp(
+                arrays["markers"],
+                arrays["joints"],
+                arrays["marker_contact"],
+                rec.pop("object"),
+                arrays["object_transl"],
+                arrays["object_rotation"],
+                arrays["object_contact"],
+                **rec,
+            )
+
+
+def _resume(summary: PreprocessSummary, keys: list[str], sink: _Sink) -> list[str]:
+    """Count the files an interrupted run committed (with their recorded status); the others, in order."""
+    todo = []
+    for k in keys:
+        if sink.is_done(k):
+            _record_status(summary, k, sink.done_status(k))
+        else:
+            todo.append(k)
+    return todo
+
+
+def _report(bar, res: FileResult) -> None:
+    """A line above the progress bar for a skipped or broken file (or an ``ok`` file's note); one step on."""
+    if res.status != "ok":
+        bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
+    elif res.note:
+        bar.write(f"note: {res.key}: {res.note}")
+    bar.update(1)
+
+
+def _drive(
+    sink: _Sink,
+    process: Callable[..., FileResult],
+    keys: list[str],
+    kwargs: dict,
+    desc: str,
+    workers: int,
+    progress: bool,
+    fit_regressor: bool,
+    log: Callable[[str], None],
+) -> PreprocessSummary:
+    """The run shared by :func:`preprocess_amass` and :func:`preprocess_grab`.
+
+    The files an interrupted run committed are counted and skipped; the others go through
+    ``process(key=k, **kwargs)`` (``workers`` processes) and, in ``keys`` order, into ``sink``,
+    committed one by one. Then every open cache is finished (``fit_regressor``: with its marker →
+    joint regressor); the writers are closed in any case, so an interrupted run can resume.
+
+    Returns:
+        The summary; ``rows`` is -1 for every cache when all of them were finished earlier.
+    """
+    summary = PreprocessSummary()
+    if not sink.writers:
+        summary.rows.update(dict.fromkeys(sink.kinds, -1))
+        return summary
+    try:
+        todo = _resume(summary, keys, sink)
+        with _progress(len(keys), progress, desc) as bar:
+            bar.update(len(keys) - len(todo))
+            for res in _results(process, todo, workers, kwargs):
+                sink.write(res, summary)
+                _record_status(summary, res.key, {"status": res.status, "note": res.note})
+                _report(bar, res)
+        for kind, writer in sink.writers.items():
+            _finish(writer, summary, kind, sink.extra(kind, summary), fit_regressor, log)
+    finally:
+        sink.close()
+    return summary
+
+
 def preprocess_amass(
     src: str | os.PathLike,
     smplx_dir: str | os.PathLike,
@@ -503,12 +687,8 @@ def preprocess_amass(
     if preset not in AMASS_PRESETS:
         raise ValueError(f"unknown AMASS preset {preset!r}; expected one of {AMASS_PRESETS}")
     src, out = Path(src), Path(out)
-    summary = PreprocessSummary()
     keys = find_source_files(src)
     writer = _open_writer(lambda: MotionCacheWriter(out / "motion", source="amass"), out / "motion", overwrite, log)
-    if writer is None:
-        summary.rows["motion"] = -1
-        return summary
     kwargs = {
         "src": str(src),
         "smplx_dir": str(smplx_dir),
@@ -517,36 +697,14 @@ def preprocess_amass(
         "preset": preset,
         "include_grab": bool(include_grab),
     }
-    with writer:
-        todo = [k for k in keys if not writer.is_done(k)]
-        for k in keys:
-            if writer.is_done(k):
-                _record_status(summary, k, writer.done_status(k))
-        bar = _progress(len(keys), progress, "amass")
-        bar.update(len(keys) - len(todo))
-        with bar:
-            for res in _results(process_amass_file, todo, workers, kwargs):
-                for arrays, rec in res.sequences:
-                    if rec.get("body_model") == "smplh" and SMPLH_SHAPE_WARNING not in summary.warnings:
-                        summary.warnings.append(SMPLH_SHAPE_WARNING)  # once per run
-                        log(f"warning: {SMPLH_SHAPE_WARNING}")
-                    writer.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], **rec)
-                writer.commit(res.key, res.sha256, res.status, res.note)
-                _record_status(summary, res.key, {"status": res.status, "note": res.note})
-                if res.status != "ok":
-                    bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
-                bar.update(1)
-        excluded = list(dict.fromkeys((*exclude_grab_subjects, *GRAB_TEST_SUBJECTS)))
-        extra = {
-            "preset": preset,
-            "val_datasets": list(val_datasets),
-            "include_grab": bool(include_grab),
-            "excluded_grab_subjects": excluded,
-        }
-        if summary.warnings:
-            extra["warnings"] = list(summary.warnings)
-        _finish(writer, summary, "motion", extra, fit_regressor, log)
-    return summary
+    extra = {
+        "preset": preset,
+        "val_datasets": list(val_datasets),
+        "include_grab": bool(include_grab),
+        "excluded_grab_subjects": list(dict.fromkeys((*exclude_grab_subjects, *GRAB_TEST_SUBJECTS))),
+    }
+    sink = _AmassSink(writer, extra, log)
+    return _drive(sink, process_amass_file, keys, kwargs, "amass", workers, progress, fit_regressor, log)
 
 
 def preprocess_grab(
@@ -584,7 +742,6 @@ def preprocess_grab(
     """
     out = Path(out)
     src, prefix = grab_root(src)
-    summary = PreprocessSummary()
     keys = [prefix + k for k in find_source_files(src / prefix, exclude_dirs=("tools",))]
     motion = _open_writer(
         lambda: MotionCacheWriter(out / "grasp_motion", source="grab", grasp_motion=True),
@@ -595,11 +752,6 @@ def preprocess_grab(
     pose = _open_writer(
         lambda: GraspPoseCacheWriter(out / "grasp_pose", source="grab"), out / "grasp_pose", overwrite, log
     )
-    writers = [w for w in (motion, pose) if w is not None]
-    if not writers:
-        summary.rows["grasp_motion"] = summary.rows["grasp_pose"] = -1
-        return summary
-    (out / "objects").mkdir(parents=True, exist_ok=True)
     kwargs = {
         "src": str(src),
         "smplx_dir": str(smplx_dir),
@@ -610,82 +762,18 @@ def preprocess_grab(
         "val_objects": tuple(val_objects),
         "val_subjects": tuple(val_subjects),
     }
-
-    def done(k: str) -> bool:
-        return all(w.is_done(k) for w in writers)
-
-    try:
-        todo = [k for k in keys if not done(k)]
-        for k in keys:
-            if done(k):
-                _record_status(summary, k, writers[0].done_status(k))
-        bar = _progress(len(keys), progress, "grab")
-        bar.update(len(keys) - len(todo))
-        with bar:
-            for res in _results(process_grab_file, todo, workers, kwargs):
-                if motion is not None and not motion.is_done(res.key):
-                    for arrays, rec in res.sequences:
-                        rec = dict(rec)
-                        motion.add_sequence(
-                            rec.pop("name"),
-                            arrays["markers"],
-                            arrays["joints"],
-                            object_transl=arrays["object_transl"],
-                            object_rotation=arrays["object_rotation"],
-                            **rec,
-                        )
-                    motion.commit(res.key, res.sha256, res.status, res.note)
-                if pose is not None and not pose.is_done(res.key):
-                    for name, obj in res.objects.items():
-                        if name not in pose.object_ids:
-                            _copy_atomic(Path(obj["mesh_file"]), out / "objects" / f"{name}.ply")
-                            pose.add_object(
-                                name,
-                                obj["points"],
-                                obj["normals"],
-                                mesh_path=f"../objects/{name}.ply",
-                                split=obj["split"],
-                            )
-                    for arrays, rec in res.grasps:
-                        rec = dict(rec)
-                        pose.add_grasp(
-                            arrays["markers"],
-                            arrays["joints"],
-                            arrays["marker_contact"],
-                            rec.pop("object"),
-                            arrays["object_transl"],
-                            arrays["object_rotation"],
-                            arrays["object_contact"],
-                            **rec,
-                        )
-                    pose.commit(res.key, res.sha256, res.status, res.note)
-                _record_status(summary, res.key, {"status": res.status, "note": res.note})
-                if res.status != "ok":
-                    bar.write(f"{res.status}: {res.note if res.status == 'broken' else f'{res.key}: {res.note}'}")
-                elif res.note:
-                    bar.write(f"note: {res.key}: {res.note}")
-                bar.update(1)
-        extra = {
-            "grasp_stride": grasp_stride,
-            "lift_threshold": lift_threshold,
-            "test_subjects": list(test_subjects),
-            "val_subjects": list(val_subjects),
-        }
-        if motion is not None:
-            _finish(motion, summary, "grasp_motion", extra, fit_regressor, log)
-        if pose is not None:
-            _finish(
-                pose,
-                summary,
-                "grasp_pose",
-                {**extra, "test_objects": list(test_objects), "val_objects": list(val_objects)},
-                fit_regressor,
-                log,
-            )
-    finally:
-        for w in writers:
-            w.close()
-    return summary
+    extra = {
+        "grasp_stride": grasp_stride,
+        "lift_threshold": lift_threshold,
+        "test_subjects": list(test_subjects),
+        "val_subjects": list(val_subjects),
+    }
+    extras = {
+        "grasp_motion": extra,
+        "grasp_pose": {**extra, "test_objects": list(test_objects), "val_objects": list(val_objects)},
+    }
+    sink = _GrabSink(motion, pose, out / "objects", extras, log)
+    return _drive(sink, process_grab_file, keys, kwargs, "grab", workers, progress, fit_regressor, log)
 
 
 def grab_root(src: str | os.PathLike) -> tuple[Path, str]:

@@ -1,10 +1,9 @@
-"""Marker → joint linear regressor (docs/architecture.md, ``MarkerToJoints``).
+"""Fitting the marker → joint regressor on a cache, and its file next to the cache.
 
-``joints[j] = Σ_n W[j, n] · markers[n]`` with one ``(J, N)`` matrix shared by x, y and z, fitted
-by least squares on a cache. Every row of ``W`` is constrained to sum to one, so the map commutes
-with translations as well as rotations (it is linear and coordinate-independent): moving or
-turning the markers moves or turns the joints the same way. The fit streams over the cache in
-chunks through the normal equations, so memory does not depend on the cache size.
+The map itself (``joints = W @ markers``, rows of ``W`` summing to one) is
+:mod:`graspgen.body.regressor` (:class:`~graspgen.body.regressor.MarkerToJoints`); this module
+fits ``W`` by least squares on a cache's rows and stores it there. The fit streams over the
+cache in chunks through the normal equations, so memory does not depend on the cache size.
 
 Stored next to the cache as ``joint_regressor.npy (22, 143) float32`` and ``joint_regressor.json``
 (fitting errors, rows used, ridge).
@@ -14,13 +13,12 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
-from torch import Tensor, nn
 
+from graspgen.body import regressor as _body
+from graspgen.body.regressor import MarkerToJoints, solve_joint_regressor
 from graspgen.data.cache import (
     CacheFormatError,
     GraspPoseCache,
@@ -29,15 +27,20 @@ from graspgen.data.cache import (
     open_cache,
 )
 
-__all__ = ["JointRegressor", "MarkerToJoints", "fit_joint_regressor", "fit_and_save_regressor", "REGRESSOR_FILE"]
+__all__ = [
+    "JointRegressor",
+    "fit_joint_regressor",
+    "fit_and_save_regressor",
+    "load_marker_to_joints",
+    "REGRESSOR_FILE",
+]
 
 REGRESSOR_FILE = "joint_regressor.npy"
 REGRESSOR_INFO = "joint_regressor.json"
 
 
-@dataclass
-class JointRegressor:
-    """A fitted ``(J, N)`` marker → joint map.
+class JointRegressor(_body.JointRegressor):
+    """A fitted :class:`graspgen.body.regressor.JointRegressor` that is saved next to its cache.
 
     Attributes:
         weights: ``(J, N)`` float64, rows summing to 1.
@@ -45,15 +48,6 @@ class JointRegressor:
         rows: frames used for the fit.
         ridge: Tikhonov weight (relative to the mean diagonal of the normal matrix).
     """
-
-    weights: np.ndarray
-    errors: dict[str, float] = field(default_factory=dict)
-    rows: int = 0
-    ridge: float = 1e-8
-
-    def __call__(self, markers: np.ndarray) -> np.ndarray:
-        """``markers (..., N, 3)`` → ``joints (..., J, 3)``."""
-        return np.einsum("jn,...nc->...jc", self.weights, markers)
 
     def save(self, cache_dir: str | os.PathLike) -> None:
         """Write ``joint_regressor.npy`` and ``joint_regressor.json`` into ``cache_dir`` atomically."""
@@ -87,19 +81,9 @@ class JointRegressor:
         return cls(w.astype(np.float64), info.get("errors", {}), info.get("rows", 0), info.get("ridge", 0.0))
 
 
-class MarkerToJoints(nn.Module):
-    """The regressor as a module: ``markers (..., N, 3)`` → ``joints (..., J, 3)``; weights are a buffer."""
-
-    def __init__(self, weights: Tensor | np.ndarray) -> None:
-        super().__init__()
-        self.register_buffer("weights", torch.as_tensor(np.asarray(weights), dtype=torch.float32))
-
-    @classmethod
-    def from_cache(cls, cache_dir: str | os.PathLike) -> MarkerToJoints:
-        return cls(JointRegressor.load(cache_dir).weights)
-
-    def forward(self, markers: Tensor) -> Tensor:
-        return torch.einsum("jn,...nc->...jc", self.weights.to(markers.dtype), markers)
+def load_marker_to_joints(cache_dir: str | os.PathLike) -> MarkerToJoints:
+    """The regressor saved in ``cache_dir`` (:meth:`JointRegressor.load`) as a :class:`MarkerToJoints` module."""
+    return MarkerToJoints(JointRegressor.load(cache_dir).weights)
 
 
 def _rows_of(cache: MotionCache | GraspPoseCache, splits: tuple[str, ...]) -> np.ndarray:
@@ -125,8 +109,9 @@ def fit_joint_regressor(
 ) -> JointRegressor:
     """Least-squares fit of ``W (J, N)`` with rows summing to 1 on the ``splits`` rows of a cache.
 
-    Solves the equality-constrained normal equations ``[[AᵀA + λI, 1], [1ᵀ, 0]] [w; μ] = [Aᵀb; 1]``
-    for all joints at once (A: the markers of every frame and coordinate, b: the joints).
+    Accumulates the normal equations ``AᵀA``, ``Aᵀb`` over the rows in chunks (A: the markers of
+    every frame and coordinate, b: the joints) and solves them with the row constraint
+    (:func:`graspgen.body.regressor.solve_joint_regressor`).
 
     Args:
         cache: an opened cache or its folder (any kind: markers and joints are in all of them).
@@ -148,13 +133,7 @@ def fit_joint_regressor(
         b = np.asarray(cache.joints[r], dtype=np.float64).transpose(0, 2, 1).reshape(-1, j)  # (R·3, J)
         ata += m.T @ m
         atb += m.T @ b
-    lam = ridge * np.trace(ata) / n
-    kkt = np.zeros((n + 1, n + 1))
-    kkt[:n, :n] = ata + lam * np.eye(n)
-    kkt[:n, n] = kkt[n, :n] = 1.0
-    rhs = np.concatenate([atb, np.ones((1, j))])
-    weights = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:n].T  # (J, N)
-    reg = JointRegressor(weights, rows=len(rows), ridge=ridge)
+    reg = JointRegressor(solve_joint_regressor(ata, atb, ridge), rows=len(rows), ridge=ridge)
     for name, sel in (("train", rows), *((s, _rows_of(cache, (s,))) for s in eval_splits)):
         if len(sel) == 0:
             continue

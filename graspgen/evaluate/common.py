@@ -96,16 +96,16 @@ _SDF_CACHE: dict[tuple, nn.Module] = {}
 _SDF_CACHE_SIZE = 32
 
 
-def _mesh_sdf(pose_dir: Path, record: dict, device: str):
-    """The object's :class:`MeshSDF` in its mesh frame, from ``objects.json``'s ``mesh`` path."""
+def _mesh_sdf(mesh: Path, name: str, device: str):
+    """The :class:`MeshSDF` of object ``name`` in its mesh frame, from its mesh file ``mesh`` (the
+    :attr:`graspgen.data.objects.ObjectTable.meshes` entry its points were sampled from)."""
     import trimesh
 
     from graspgen.geometry.sdf import MeshSDF
 
-    rel = record.get("mesh") or f"../objects/{record['name']}.ply"
-    path = (pose_dir / rel).resolve()
+    path = Path(mesh).resolve()
     if not path.is_file():
-        raise EvaluationError(f"{pose_dir / 'objects.json'}: mesh of object {record['name']!r} not found at {path}")
+        raise EvaluationError(f"mesh of object {name!r} not found at {path}")
     stat = path.stat()
     key = (str(path), stat.st_size, stat.st_mtime_ns, str(device))
     if key not in _SDF_CACHE:

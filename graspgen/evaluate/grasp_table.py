@@ -9,6 +9,7 @@ moved into it). Rows: the model and the recorded (ground-truth) grasps; per obje
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -55,14 +56,18 @@ def _batches_by_object(
 ) -> Iterator[tuple[int, np.ndarray]]:
     """Consecutive runs of ``rows`` (sorted by object) of one object each, at most ``batch_size``
     long: ``(object id, rows (n,) int64)`` — one object per batch, so one SDF per batch."""
-    start = 0
-    while start < len(rows):
-        oid = int(object_ids[rows[start]])
-        stop = start + 1
-        while stop < len(rows) and stop - start < batch_size and int(object_ids[rows[stop]]) == oid:
-            stop += 1
-        yield oid, np.asarray(rows[start:stop], np.int64)
-        start = stop
+    for oid, run in itertools.groupby(rows, key=lambda r: int(object_ids[r])):
+        run = np.asarray(list(run), np.int64)
+        for start in range(0, len(run), batch_size):
+            yield oid, run[start : start + batch_size]
+
+
+def _hand_distances(frames, points: Tensor, sdf: nn.Module, device: str) -> tuple[Tensor, Tensor]:
+    """Points ``(B, M, 3)`` of a batch's grasp frame in the object's mesh frame ``(B, M, 3)`` and
+    their signed distances ``(B, M)`` (metres), ``frames`` the batch's
+    :class:`graspgen.data.datamodules.GraspFrames`."""
+    mesh_frame = frames.to_mesh(points.cpu().float())
+    return mesh_frame, sdf(mesh_frame.to(device)).cpu()
 
 
 @torch.no_grad()
@@ -81,7 +86,6 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
     """
     from graspgen.data.cache import GraspPoseCache
     from graspgen.data.datamodules import GraspPoseDataset
-    from graspgen.geometry.frames import FloorTransform
 
     pose_dir = Path(pose_dir)
     cache = GraspPoseCache.open(pose_dir)
@@ -94,39 +98,28 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
     dataset = GraspPoseDataset(
         pose_dir, np.asarray(rows, np.int64), train=False, frame=getattr(vae, "grasp_frame", "object")
     )
+    objects = dataset.objects
     hand = load_marker_set(cache.manifest["marker_set"]).right_hand
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
 
     methods = ("GraspPoseVAE", "ground truth")
-    names = [cache.objects[i]["name"] for i in sorted({int(object_ids[r]) for r in rows})]
+    names = [objects.names[i] for i in sorted({int(object_ids[r]) for r in rows})]
     metrics = {(m, o): _grasp_metrics(settings.contact_threshold) for m in methods for o in (*names, "overall")}
-    sdfs: dict[int, nn.Module] = {}
     bar = _bar(len(rows), "grasp poses", settings.progress)
     for oid, batch_rows in _batches_by_object(rows, object_ids, settings.batch_size):
-        batch = dataset.fetch(batch_rows)
-        rot = torch.from_numpy(np.array(cache.object_rotation[batch_rows]))  # (B, 3, 3)
-        transl = torch.from_numpy(np.array(cache.object_transl[batch_rows]))  # (B, 3)
-        frame = FloorTransform.from_yaw_translation(batch["frame_yaw"], batch["frame_translation"])
-        if oid not in sdfs:
-            sdfs[oid] = _mesh_sdf(pose_dir, cache.objects[oid], device)
-
-        def to_mesh(points: Tensor, frame=frame, rot=rot, transl=transl, sdf=sdfs[oid]) -> tuple[Tensor, Tensor]:
-            """``(B, M, 3)`` object frame → mesh frame R⁻¹(world − t) ``(B, M, 3)`` and signed distances ``(B, M)``."""
-            mesh_frame = (frame.invert(points.cpu().float()) - transl[:, None]) @ rot
-            return mesh_frame, sdf(mesh_frame.to(device)).cpu()
-
+        batch, frames = dataset.fetch_with_frames(batch_rows)
+        sdf = _mesh_sdf(objects.meshes[oid], objects.names[oid], device)
         out = vae.sample(
             batch["object_points"].to(device), batch["object_normals"].to(device), batch["object_height"].to(device),
             num_samples=k, generator=generator,
         )  # fmt: skip
         samples = out.markers.float().cpu()  # (B, K, 143, 3) object frame
         b = samples.shape[0]
-        sample_p, sample_d = to_mesh(samples[:, :, hand].reshape(b, k * len(hand), 3))
+        sample_p, sample_d = _hand_distances(frames, samples[:, :, hand].reshape(b, k * len(hand), 3), sdf, device)
         sample_p, sample_d = sample_p.reshape(b * k, len(hand), 3), sample_d.reshape(b * k, len(hand))
-        gt_p, gt_d = to_mesh(batch["markers"][:, hand])
-        name = cache.objects[oid]["name"]
-        for obj in (name, "overall"):
+        gt_p, gt_d = _hand_distances(frames, batch["markers"][:, hand], sdf, device)
+        for obj in (objects.names[oid], "overall"):
             for method, p, d in (("GraspPoseVAE", sample_p, sample_d), ("ground truth", gt_p, gt_d)):
                 m = metrics[(method, obj)]
                 m["contact"].update(p, d)  # signed distances precomputed once for both metrics

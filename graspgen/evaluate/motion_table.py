@@ -14,10 +14,10 @@ penetration, bone-length consistency).
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -198,12 +198,8 @@ def resolve_regressor(data_root: Path, regressor: str | os.PathLike | None) -> t
     else one is fitted in memory (nothing is written) on the train split of ``motion/`` (or
     ``grasp_motion/``), as ``graspgen.data.regressor.fit_joint_regressor`` does.
     """
-    from graspgen.data.regressor import (
-        REGRESSOR_FILE,
-        JointRegressor,
-        MarkerToJoints,
-        fit_joint_regressor,
-    )
+    from graspgen.body.regressor import MarkerToJoints
+    from graspgen.data.regressor import REGRESSOR_FILE, JointRegressor, fit_joint_regressor
 
     if regressor is not None:
         p = Path(regressor)
@@ -221,64 +217,166 @@ def resolve_regressor(data_root: Path, regressor: str | os.PathLike | None) -> t
     raise EvaluationError(f"--data {data_root}: no marker→joint regressor and no motion cache to fit one on")
 
 
-def _object_normals(motion_dir: Path, names: list[str], points: np.ndarray) -> np.ndarray:
-    """Mesh-frame unit normals ``(O, P, 3)`` matching ``load_object_table``'s points ``(O, P, 3)``."""
-    from graspgen.data.cache import GraspPoseCache, object_seed
+def _clip_object_sdfs(objects, device: str) -> Callable[[int], tuple]:
+    """Object-table row → ``(MeshSDF, low (3,), high (3,))`` of that object in its mesh frame (and
+    its bounding box), built on first use from the mesh its points were sampled from (``objects``
+    is a :class:`graspgen.data.objects.ObjectTable`)."""
+    table: dict[int, tuple] = {}
 
-    out = np.zeros_like(points)
-    pose_dir = motion_dir.parent / "grasp_pose"
-    table = {}
-    if (pose_dir / "manifest.json").is_file():
-        pose = GraspPoseCache.open(pose_dir)
-        table = {o["name"]: i for i, o in enumerate(pose.objects)}
-    for i, name in enumerate(names):
-        if name in table:
-            out[i] = np.asarray(pose.object_normals[table[name]])
-        else:
-            import trimesh
-
-            from graspgen.geometry.mesh import sample_surface
-
-            mesh = trimesh.load(motion_dir.parent / "objects" / f"{name}.ply", force="mesh", process=False)
-            p, n = sample_surface(mesh, points.shape[1], seed=object_seed(name))
-            if not np.allclose(p, points[i], atol=1e-6):
-                raise EvaluationError(f"{motion_dir}: object {name!r}: resampled points differ from the object table")
-            out[i] = n
-    return out
-
-
-def _test_clip_records(cache, index: np.ndarray, clip_length: int) -> list[dict]:
-    """The ``sequences.json`` records of the clips whose first rows are ``index`` (the test
-    dataset's order; each clip is the ``clip_length`` frames ending at its grasp frame)."""
-    by_row = {}
-    for q in cache.sequences:
-        end = q["start"] + int(q.get("grasp_frame", q["length"] - 1))
-        by_row.setdefault(end - clip_length + 1, q)
-    return [by_row[int(r)] for r in index]
-
-
-def _clip_object_sdfs(motion_dir: Path, pose_dir: Path | None, device: str):
-    """``name → (MeshSDF, low, high)`` of the objects of a grasp_motion cache (mesh frame), from
-    the grasp_pose cache's ``objects.json`` mesh paths, else ``<root>/objects/<name>.ply``."""
-    records = {}
-    if pose_dir is not None and (pose_dir / "objects.json").is_file():
-        from graspgen.data.cache import GraspPoseCache
-
-        records = {o["name"]: o for o in GraspPoseCache.open(pose_dir).objects}
-    table: dict[str, tuple] = {}
-
-    def get(name: str) -> tuple:
-        if name not in table:
-            sdf = (
-                _mesh_sdf(pose_dir, records[name], device)
-                if name in records
-                else _mesh_sdf(motion_dir, {"name": name}, device)
-            )
+    def get(oid: int) -> tuple:
+        if oid not in table:
+            sdf = _mesh_sdf(objects.meshes[oid], objects.names[oid], device)
             corners = sdf.corners.reshape(-1, 3).float().cpu()
-            table[name] = (sdf, corners.amin(0), corners.amax(0))
-        return table[name]
+            table[oid] = (sdf, corners.amin(0), corners.amax(0))
+        return table[oid]
 
     return get
+
+
+def _fetch(dataset, idx: list[int], object_sdf: Callable[[int], tuple], body: Tensor, device: str):
+    """The batch of test clips ``idx``, its :class:`graspgen.data.datamodules.ClipPoses` and its
+    ``body_distance`` (:func:`_body_distances`)."""
+    batch, poses = dataset.fetch_clips(idx)
+    sdfs = [object_sdf(int(o)) for o in batch["object_id"]]
+    dist = _body_distances(poses.canonical, poses.object_rotation, poses.object_translation, sdfs, body, device)
+    return batch, poses, dist
+
+
+def _baseline_rows(setup: _MotionSetup, liftup: nn.Module | None, columns: tuple[str, ...]) -> dict[str, _MotionRow]:
+    """The rows computed from each clip's ground-truth start and end: the model, linear
+    interpolation, LiftUp of the ground-truth joints (with a LiftUp) and the ground truth."""
+    lift = " + LiftUp" if liftup is not None else ""
+    rows = {
+        "model": _MotionRow(f"TemporalInfilling{lift}", setup, columns),
+        "linear": _MotionRow(f"linear interpolation{lift}", setup, columns),
+    }
+    if liftup is not None:
+        rows["lift_gt"] = _MotionRow(
+            "LiftUp of ground-truth joints", setup, ("ade_markers", "skating_heels", "foot_height", "body_penetration")
+        )
+    rows["gt"] = _MotionRow(
+        "ground truth",
+        setup,
+        ("skating_heels", "skating_foot_joints", "foot_height", "body_penetration", "bones"),
+        protocol=None,
+    )
+    return rows
+
+
+def _update_baseline_rows(
+    rows: dict[str, _MotionRow], batch: dict, dist, infill: nn.Module, liftup: nn.Module | None, device: str
+) -> None:
+    """One batch of clips into the :func:`_baseline_rows`."""
+    gt_joints, gt_markers = batch["joints"], batch["markers"]  # (B, T, 22, 3), (B, T, 143, 3)
+    s, e = batch["start_joints"].to(device), batch["end_joints"].to(device)
+    num_frames = gt_joints.shape[1]
+    model_joints = infill.infill(s, e)
+    rows["model"].update(
+        MotionCandidate(model_joints[:, None], _unsqueeze(lifted(liftup, model_joints))), gt_joints, gt_markers, dist
+    )
+    linear = linear_baseline(s, e, num_frames)
+    rows["linear"].update(
+        MotionCandidate(linear[:, None], _unsqueeze(lifted(liftup, linear))), gt_joints, gt_markers, dist
+    )
+    if liftup is not None:
+        rows["lift_gt"].update(
+            MotionCandidate(gt_joints[:, None], _unsqueeze(lifted(liftup, gt_joints.to(device)))),
+            gt_joints,
+            gt_markers,
+            dist,
+        )
+    rows["gt"].update(ground_truth(gt_joints, gt_markers), gt_joints, gt_markers, dist)
+
+
+class _PipelineRows:
+    """The two pipeline rows: K grasp poses sampled by the GraspPoseVAE for each clip's object →
+    the marker→joint regressor → TemporalInfilling (+ LiftUp) from the clip's ground-truth start,
+    and linear interpolation to the same sampled grasps; only on the test clips whose end grasp is
+    not in the VAE's training split (:func:`graspgen.evaluate.leakage.split_pipeline_clips`).
+
+    Raises:
+        EvaluationError: ``pose_dir`` holds no grasp_pose cache to check the clips against.
+    """
+
+    def __init__(
+        self,
+        pose: nn.Module,
+        infill: nn.Module,
+        liftup: nn.Module | None,
+        regressor: nn.Module,
+        motion_dir: Path,
+        pose_dir: Path,
+        clip_records: list[dict],
+        setup: _MotionSetup,
+        columns: tuple[str, ...],
+        settings: EvaluationSettings,
+    ) -> None:
+        from graspgen.data.cache import GraspPoseCache
+        from graspgen.evaluate.leakage import split_pipeline_clips
+        from graspgen.metrics.plausibility import BodyReference
+        from graspgen.pipeline.pipeline import GraspPipeline
+
+        if not (pose_dir / "manifest.json").is_file():
+            raise EvaluationError(
+                f"{pose_dir}: no grasp_pose cache to check the pipeline rows' clips against the VAE's training split"
+            )
+        self.kept, self.excluded = split_pipeline_clips(
+            clip_records, GraspPoseCache.open(pose_dir).grasps, settings.vae_train_splits
+        )
+        reference = BodyReference.from_motion_cache(motion_dir, grasp_motion_dir=motion_dir, grasp_pose_dir=pose_dir)
+        self.device, self.k, self.batch_size = settings.device, settings.num_samples, settings.batch_size
+        self.liftup = liftup
+        self.chain = GraspPipeline(
+            pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(self.device), reference=reference
+        ).eval()
+        k, lift = self.k, " + LiftUp" if liftup is not None else ""
+        protocol = f"min over K={k} samples"
+        suffix = f" [best of K={k}: min-ADE; other columns over all K]"
+        self.rows = {
+            "pipeline": _MotionRow(
+                f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}", setup, columns, k, protocol
+            ),
+            "pipeline_linear": _MotionRow(
+                f"linear interpolation to the sampled grasps{lift}{suffix}", setup, columns, k, protocol
+            ),
+        }
+
+    def run(self, dataset, objects, object_sdf, body: Tensor, generator: torch.Generator, bar) -> list[dict]:
+        """Generate for the kept clips of ``dataset`` (a :class:`graspgen.data.datamodules.GraspMotionDataset`)
+        and update the rows; returns the pipeline's plausibility reports (one per sample)."""
+        k, device = self.k, self.device
+        normals_table = torch.from_numpy(objects.normals)  # (O, P, 3) mesh frame, as sampled with the points
+        plausibility: list[dict] = []
+        for start in range(0, len(self.kept), self.batch_size):
+            idx = self.kept[start : start + self.batch_size]
+            batch, poses, dist = _fetch(dataset, idx, object_sdf, body, device)
+            gt_joints, gt_markers = batch["joints"], batch["markers"]
+            num_frames = gt_joints.shape[1]
+            s = batch["start_joints"].to(device)
+            rot = poses.object_rotation[:, -1].contiguous()  # (B, 3, 3) mesh → world at the grasp frame
+            normals = normals_table[batch["object_id"]] @ rot.transpose(1, 2) @ poses.canonical.rotation.transpose(1, 2)
+            motions = [
+                self.chain.generate(
+                    (batch["object_points"][i], normals[i]),
+                    batch["start_joints"][i],
+                    num_samples=k,
+                    generator=generator,
+                    warn=False,
+                )
+                for i in range(len(idx))
+            ]
+            plausibility += [r for m in motions for r in m.metadata["plausibility"]]
+            joints = torch.stack([m.joints for m in motions])  # (B, K, T, 22, 3)
+            markers = torch.stack([m.markers for m in motions]) if self.liftup is not None else None
+            self.rows["pipeline"].update(MotionCandidate(joints, markers), gt_joints, gt_markers, dist)
+            ends = torch.stack([m.grasp_joints for m in motions])  # (B, K, 22, 3)
+            lin = linear_baseline(s.repeat_interleave(k, 0), ends.flatten(0, 1).to(device), num_frames)
+            lin = lin.reshape(len(idx), k, *lin.shape[1:])
+            self.rows["pipeline_linear"].update(
+                MotionCandidate(lin, lifted(self.liftup, lin)), gt_joints, gt_markers, dist
+            )
+            bar.update(len(idx))
+        return plausibility
 
 
 @torch.no_grad()
@@ -302,6 +400,8 @@ def evaluate_motion(
     (ADE: min over K, the other columns over all K motions), on the test clips whose end grasp is
     not in the VAE's training split (``settings.vae_train_splits`` of the grasps of ``pose_dir``,
     default the cache root's ``grasp_pose/``; :func:`graspgen.evaluate.leakage.split_pipeline_clips`).
+    The objects (points, the normals sampled with them, meshes) are the DataModule's
+    :class:`graspgen.data.objects.ObjectTable`, read from ``pose_dir`` when it holds a cache.
 
     Every row also gets the plausibility-over-the-motion columns (docs/metrics.md): the lowest
     foot point's height (foot markers with a LiftUp, else foot joints, for every row alike) and
@@ -318,146 +418,63 @@ def evaluate_motion(
         ``bone_length_std_cm``, ``bone_length_max_dev_pct``; ``None`` where a metric does not
         apply (no LiftUp, or trivially 0 for the ground truth).
     """
+    from graspgen.data.cache import MotionCache
     from graspgen.data.datamodules import GraspMotionDataModule
-    from graspgen.evaluate.leakage import split_pipeline_clips
-    from graspgen.geometry.frames import FloorTransform
     from graspgen.metrics import functional as MF
     from graspgen.metrics.plausibility import non_hand_markers
 
     motion_dir = Path(motion_dir)
     pose_dir = Path(pose_dir) if pose_dir is not None else motion_dir.parent / "grasp_pose"
-    dm = GraspMotionDataModule(str(motion_dir), batch_size=settings.batch_size)
+    has_pose_cache = (pose_dir / "manifest.json").is_file()
+    dm = GraspMotionDataModule(
+        str(motion_dir), batch_size=settings.batch_size, objects_cache=str(pose_dir) if has_pose_cache else None
+    )
     dm.setup("test")
-    dataset = dm.datasets["test"]
-    cache = dataset.cache
+    dataset, objects = dm.datasets["test"], dm.objects()
+    manifest = MotionCache.open(dm.cache_path, kinds=("grasp_motion",)).manifest
     count = len(dataset) if not settings.limit else min(settings.limit, len(dataset))
     if count == 0:
         raise EvaluationError(f"{motion_dir / 'sequences.json'}: no clips in the test split")
-    num_frames, fps = dataset.clip_length, cache.fps
-    marker_set = load_marker_set(cache.manifest["marker_set"])
-    body = torch.nonzero(non_hand_markers(cache.manifest["marker_set"])).flatten()
+    num_frames, fps = dataset.clip_length, float(manifest["fps"])
+    marker_set = load_marker_set(manifest["marker_set"])
+    body = torch.nonzero(non_hand_markers(manifest["marker_set"])).flatten()
     setup = _MotionSetup(
         num_frames, fps, marker_set.heels, marker_set.feet, "markers" if liftup is not None else "joints"
     )
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
-    object_sdf = _clip_object_sdfs(motion_dir, pose_dir if (pose_dir / "manifest.json").is_file() else None, device)
+    object_sdf = _clip_object_sdfs(objects, device)
 
-    lift = " + LiftUp" if liftup is not None else ""
     marker_cols = ("ade_markers", "skating_heels", "body_penetration") if liftup is not None else ()
     joint_cols = ("ade_joints", "skating_foot_joints", "pskl", "foot_height", "bones")
-    rows = {
-        "model": _MotionRow(f"TemporalInfilling{lift}", setup, marker_cols + joint_cols),
-        "linear": _MotionRow(f"linear interpolation{lift}", setup, marker_cols + joint_cols),
-    }
-    if liftup is not None:
-        rows["lift_gt"] = _MotionRow(
-            "LiftUp of ground-truth joints", setup, ("ade_markers", "skating_heels", "foot_height", "body_penetration")
-        )
-    rows["gt"] = _MotionRow(
-        "ground truth",
-        setup,
-        ("skating_heels", "skating_foot_joints", "foot_height", "body_penetration", "bones"),
-        protocol=None,
-    )
-    pipeline = pose is not None and regressor is not None
-    clip_records = _test_clip_records(cache, dataset.index[:count], num_frames)
-    kept, excluded = list(range(count)), []
-    if pipeline:
-        from graspgen.data.cache import GraspPoseCache
-        from graspgen.metrics.plausibility import BodyReference
-        from graspgen.pipeline.pipeline import GraspPipeline
-
-        if not (pose_dir / "manifest.json").is_file():
-            raise EvaluationError(
-                f"{pose_dir}: no grasp_pose cache to check the pipeline rows' clips against the VAE's training split"
-            )
-        kept, excluded = split_pipeline_clips(
-            clip_records, GraspPoseCache.open(pose_dir).grasps, settings.vae_train_splits
-        )
-        reference = BodyReference.from_motion_cache(motion_dir, grasp_motion_dir=motion_dir, grasp_pose_dir=pose_dir)
-        chain = GraspPipeline(
-            pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(device), reference=reference
-        ).eval()
-        normals_table = torch.from_numpy(_object_normals(motion_dir, dm.object_names, dataset.object_points))
-        protocol = f"min over K={k} samples"
-        suffix = f" [best of K={k}: min-ADE; other columns over all K]"
-        rows["pipeline"] = _MotionRow(
-            f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}",
+    rows = _baseline_rows(setup, liftup, marker_cols + joint_cols)
+    clip_records = dataset.clip_sequences(range(count))
+    branch = None
+    if pose is not None and regressor is not None:
+        branch = _PipelineRows(
+            pose,
+            infill,
+            liftup,
+            regressor,
+            motion_dir,
+            pose_dir,
+            clip_records,
             setup,
             marker_cols + joint_cols,
-            k,
-            protocol,
+            settings,
         )
-        rows["pipeline_linear"] = _MotionRow(
-            f"linear interpolation to the sampled grasps{lift}{suffix}", setup, marker_cols + joint_cols, k, protocol
-        )
+        rows.update(branch.rows)
+    kept, excluded = (branch.kept, branch.excluded) if branch is not None else (list(range(count)), [])
 
-    def load(idx: list[int]):
-        """The batch of test clips ``idx`` and its ``body_distance``."""
-        batch = dataset.__getitems__(idx)
-        canon = FloorTransform.from_yaw_translation(batch["yaw"], batch["translation"])
-        frames = (dataset.index[idx][:, None] + np.arange(num_frames)).reshape(-1)
-        rot = torch.from_numpy(np.array(cache.object_rotation[frames])).float().reshape(len(idx), num_frames, 3, 3)
-        transl = torch.from_numpy(np.array(cache.object_transl[frames])).float().reshape(len(idx), num_frames, 3)
-        sdfs = [object_sdf(dm.object_names[int(o)]) for o in batch["object_id"]]
-        return batch, canon, _body_distances(canon, rot, transl, sdfs, body, device)
-
-    bar = _bar(count + len(kept) * pipeline, "motion clips", settings.progress)
+    bar = _bar(count + (len(kept) if branch is not None else 0), "motion clips", settings.progress)
     for start in range(0, count, settings.batch_size):
         idx = list(range(start, min(start + settings.batch_size, count)))
-        batch, _, dist = load(idx)
-        gt_joints, gt_markers = batch["joints"], batch["markers"]  # (B, T, 22, 3), (B, T, 143, 3)
-        s, e = batch["start_joints"].to(device), batch["end_joints"].to(device)
-        model_joints = infill.infill(s, e)
-        rows["model"].update(
-            MotionCandidate(model_joints[:, None], _unsqueeze(lifted(liftup, model_joints))),
-            gt_joints,
-            gt_markers,
-            dist,
-        )
-        linear = linear_baseline(s, e, num_frames)
-        rows["linear"].update(
-            MotionCandidate(linear[:, None], _unsqueeze(lifted(liftup, linear))), gt_joints, gt_markers, dist
-        )
-        if liftup is not None:
-            rows["lift_gt"].update(
-                MotionCandidate(gt_joints[:, None], _unsqueeze(lifted(liftup, gt_joints.to(device)))),
-                gt_joints,
-                gt_markers,
-                dist,
-            )
-        rows["gt"].update(ground_truth(gt_joints, gt_markers), gt_joints, gt_markers, dist)
+        batch, _, dist = _fetch(dataset, idx, object_sdf, body, device)
+        _update_baseline_rows(rows, batch, dist, infill, liftup, device)
         bar.update(len(idx))
-    plausibility: list[dict] = []
-    for start in range(0, len(kept) if pipeline else 0, settings.batch_size):
-        idx = kept[start : start + settings.batch_size]
-        batch, canon, dist = load(idx)
-        gt_joints, gt_markers = batch["joints"], batch["markers"]
-        s = batch["start_joints"].to(device)
-        last = dataset.index[idx] + num_frames - 1
-        rot = torch.from_numpy(np.array(cache.object_rotation[last]))  # (B, 3, 3) mesh → world
-        normals = normals_table[batch["object_id"]] @ rot.transpose(1, 2) @ canon.rotation.transpose(1, 2)
-        motions = [
-            chain.generate(
-                (batch["object_points"][i], normals[i]),
-                batch["start_joints"][i],
-                num_samples=k,
-                generator=generator,
-                warn=False,
-            )
-            for i in range(len(idx))
-        ]
-        plausibility += [r for m in motions for r in m.metadata["plausibility"]]
-        joints = torch.stack([m.joints for m in motions])  # (B, K, T, 22, 3)
-        markers = torch.stack([m.markers for m in motions]) if liftup is not None else None
-        rows["pipeline"].update(MotionCandidate(joints, markers), gt_joints, gt_markers, dist)
-        ends = torch.stack([m.grasp_joints for m in motions])  # (B, K, 22, 3)
-        lin = linear_baseline(s.repeat_interleave(k, 0), ends.flatten(0, 1).to(device), num_frames)
-        lin = lin.reshape(len(idx), k, *lin.shape[1:])
-        rows["pipeline_linear"].update(MotionCandidate(lin, lifted(liftup, lin)), gt_joints, gt_markers, dist)
-        bar.update(len(idx))
+    plausibility = branch.run(dataset, objects, object_sdf, body, generator, bar) if branch is not None else []
     bar.close()
+    pipeline = branch is not None
     return {
         "num_clips": count,
         "num_frames": num_frames,

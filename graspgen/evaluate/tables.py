@@ -51,8 +51,9 @@ def _protocol_note(motion: dict) -> str:
     return (
         "ADE protocol (column `ADE of`): `single deterministic output` rows are scored on their one motion per clip; "
         + (
-            f"the pipeline rows draw K = {k} samples per clip and report the **minimum** ADE over them (SAGA's best-of-10 "
-            "protocol), while their skating, PSKL-J and plausibility columns are over all K motions. "
+            f"the pipeline rows draw K = {k} samples per clip and report the **minimum** ADE over them "
+            "(SAGA's best-of-10 protocol), "
+            "while their skating, PSKL-J and plausibility columns are over all K motions. "
             if k > 1 or motion.get("pipeline_clips")
             else ""
         )
@@ -66,12 +67,14 @@ def _plausibility_note(motion: dict) -> str:
         return ""
     return (
         f"Plausibility over the motion (docs/metrics.md): foot height = mean over frames of the lowest of the "
-        f"{motion.get('foot_points', 'foot points')} (floor at 0; the ground-truth row is the reference); floating / sinking = "
-        f"% of frames with it above {t['floating_m'] * 100:g} cm / below {t['sinking_m'] * 100:g} cm; body in object = "
-        f"summed depth of the {motion.get('body_points', 'non-hand markers')} inside the object mesh, mean over all frames, and "
-        f"body markers inside = their mean count deeper than {t['inside_margin_m'] * 1000:g} mm; bone-length std = std over "
-        "frames of each of the 21 bones' length, mean over bones; bone-length max dev. = largest change of a bone from the "
-        f"first frame, relative to the bone (bones under {t['short_bone_m'] * 100:g} cm: to {t['short_bone_m'] * 100:g} cm), mean over motions."
+        f"{motion.get('foot_points', 'foot points')} (floor at 0; the ground-truth row is the reference); "
+        f"floating / sinking = % of frames with it above {t['floating_m'] * 100:g} cm / "
+        f"below {t['sinking_m'] * 100:g} cm; body in object = summed depth of the "
+        f"{motion.get('body_points', 'non-hand markers')} inside the object mesh, mean over all frames, and "
+        f"body markers inside = their mean count deeper than {t['inside_margin_m'] * 1000:g} mm; "
+        "bone-length std = std over frames of each of the 21 bones' length, mean over bones; "
+        "bone-length max dev. = largest change of a bone from the first frame, relative to the bone "
+        f"(bones under {t['short_bone_m'] * 100:g} cm: to {t['short_bone_m'] * 100:g} cm), mean over motions."
     )
 
 
@@ -97,7 +100,8 @@ def render_markdown(results: dict) -> str:
     else:
         out += [
             f"Test split of the grasp_pose cache; K = {grasp['num_samples']} samples per condition; contact and "
-            f"interpenetration on the {grasp['hand_points']} against the object mesh (contact: |signed distance| < 3 mm; "
+            f"interpenetration on the {grasp['hand_points']} against the object mesh "
+            "(contact: |signed distance| < 3 mm; "
             "interpenetration: sum over hand points of the depth inside, mean over samples). "
             "`ground truth` = the recorded grasps (APD needs K samples of one condition: —).",
             "",
@@ -126,7 +130,8 @@ def render_markdown(results: dict) -> str:
             splits = ", ".join(pc["vae_train_splits"])
             out += [
                 "",
-                f"pipeline rows: {pc['used']} of {pc['test_clips']} test clips; {pc['excluded']} excluded because their end grasp "
+                f"pipeline rows: {pc['used']} of {pc['test_clips']} test clips; "
+                f"{pc['excluded']} excluded because their end grasp "
                 f"is in the VAE training split ({splits})"
                 + (f": {', '.join(pc['excluded_clips'])}" if pc["excluded_clips"] else "")
                 + ".",
@@ -140,7 +145,8 @@ def render_markdown(results: dict) -> str:
             "",
             f"Over {plaus['samples']} generated motions, against the training data's body (docs/metrics.md): "
             f"largest bone-length deviation {plaus['mean_bone_length_error']:.1%} (mean over samples), shoulder width "
-            f"{plaus['mean_shoulder_width_error']:.1%}; lowest foot marker {plaus['mean_foot_height_start'] * 100:.1f} cm at the "
+            f"{plaus['mean_shoulder_width_error']:.1%}; "
+            f"lowest foot marker {plaus['mean_foot_height_start'] * 100:.1f} cm at the "
             f"start, {plaus['mean_foot_height_end'] * 100:.1f} cm at the grasp; peak pelvis speed "
             f"{plaus['mean_peak_pelvis_speed']:.2f} m/s; final right hand–object distance "
             f"{plaus['mean_final_hand_distance'] * 100:.1f} cm; non-hand markers inside the object "

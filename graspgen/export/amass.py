@@ -4,7 +4,7 @@ Keys (everything numeric or a numpy str array, so ``np.load(allow_pickle=False)`
 
 | key | shape | meaning |
 |---|---|---|
-| ``poses`` | (T, 165) | root 0:3, body 3:66, jaw 66:69, left eye 69:72, right eye 72:75, left hand 75:120, right hand 120:165 |
+| ``poses`` | (T, 165) | root 0:3, body 3:66, jaw 66:69, left/right eye 69:72/72:75, left/right hand 75:120/120:165 |
 | ``root_orient`` | (T, 3) | global orientation (axis-angle) |
 | ``pose_body`` | (T, 63) | joints 1–21 |
 | ``pose_hand`` | (T, 90) | left then right hand, axis-angle relative to the flat hand (``flat_hand_mean=True``) |

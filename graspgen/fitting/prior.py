@@ -47,7 +47,9 @@ class GaussianPosePrior:
         d = self.mean.shape[0]
         if d != BODY_POSE_DIM or self.precision_factor.shape != (d, d):
             raise ValueError(
-                f"GaussianPosePrior: mean must be ({BODY_POSE_DIM},) and precision_factor ({BODY_POSE_DIM}, {BODY_POSE_DIM}), got {tuple(self.mean.shape)} and {tuple(self.precision_factor.shape)}"
+                f"GaussianPosePrior: mean must be ({BODY_POSE_DIM},) and precision_factor "
+                f"({BODY_POSE_DIM}, {BODY_POSE_DIM}), "
+                f"got {tuple(self.mean.shape)} and {tuple(self.precision_factor.shape)}"
             )
         self.source = source
 

@@ -209,7 +209,8 @@ def fit_procedural(
             )
             if verbose:
                 print(
-                    f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, max {float(err.max()) * 100:.2f} cm"
+                    f"sample {k}: mean marker error {float(err.mean()) * 100:.2f} cm, "
+                    f"max {float(err.max()) * 100:.2f} cm"
                 )
         info["seconds"] = time.perf_counter() - start_time
     finally:
@@ -219,8 +220,9 @@ def fit_procedural(
         return torch.stack([r[name] for r in results])
 
     fit = ProceduralFit(
-        angles=stack("angles"), transl=stack("transl"), betas=stack("betas"), markers=stack("markers"), target=target_all,
-        joints=stack("joints"), marker_error=stack("mean"), max_marker_error=stack("max"), fps=float(fps), batched=batched, info=info,
+        angles=stack("angles"), transl=stack("transl"), betas=stack("betas"), markers=stack("markers"),
+        target=target_all, joints=stack("joints"), marker_error=stack("mean"), max_marker_error=stack("max"),
+        fps=float(fps), batched=batched, info=info,
     )  # fmt: skip
     object.__setattr__(fit, "_body", body)
     return fit

@@ -106,7 +106,8 @@ def check_markers(markers, name: str = "markers") -> tuple[Tensor, bool]:
         )
     if x.shape[-2:] != (NUM_MARKERS, 3) or x.shape[0] < 1 or x.shape[1] < 1:
         raise MarkerInputError(
-            f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3) (the f15_p22 marker set), got {shape}"
+            f"{name}: expected markers of shape (T, {NUM_MARKERS}, 3) or (K, T, {NUM_MARKERS}, 3) "
+            f"(the f15_p22 marker set), got {shape}"
         )
     if not torch.isfinite(x).all():
         bad = (~torch.isfinite(x)).any(-1).nonzero()[0].tolist()
@@ -208,9 +209,10 @@ class BodyFit:
                 for s in range(0, len(ts), chunk):
                     idx = torch.tensor(ts[s : s + chunk])
                     o = body(
-                        global_orient=p["global_orient"][idx], body_pose=p["body_pose"][idx], transl=p["transl"][idx], betas=p["betas"],
-                        left_hand_pose=p["left_hand_pose"][idx], right_hand_pose=p["right_hand_pose"][idx], jaw_pose=p["jaw_pose"][idx],
-                        return_vertices=True,
+                        global_orient=p["global_orient"][idx], body_pose=p["body_pose"][idx],
+                        transl=p["transl"][idx], betas=p["betas"],
+                        left_hand_pose=p["left_hand_pose"][idx], right_hand_pose=p["right_hand_pose"][idx],
+                        jaw_pose=p["jaw_pose"][idx], return_vertices=True,
                     )  # fmt: skip
                     parts.append(o.vertices)
                 out.append(torch.cat(parts))
@@ -247,8 +249,9 @@ def _lbfgs(params: list[Tensor], energy: Callable[[], Tensor], iterations: int, 
     if iterations <= 0:
         with torch.no_grad():
             return float(energy())
-    opt = torch.optim.LBFGS(params, lr=1.0, max_iter=iterations, max_eval=int(iterations * 1.5) + 5, history_size=history,
-                            tolerance_grad=1e-10, tolerance_change=1e-14, line_search_fn="strong_wolfe")  # fmt: skip
+    opt = torch.optim.LBFGS(params, lr=1.0, max_iter=iterations, max_eval=int(iterations * 1.5) + 5,
+                            history_size=history, tolerance_grad=1e-10, tolerance_change=1e-14,
+                            line_search_fn="strong_wolfe")  # fmt: skip
 
     def closure() -> Tensor:
         opt.zero_grad()
@@ -265,7 +268,8 @@ class _Problem:
     """The energy of one sample: parameters, targets and terms."""
 
     def __init__(self, model, target: Tensor, weights: FitWeights, prior: GaussianPosePrior, contact: Tensor | None,
-                 object_sdf, grasp_frames: list[int], contact_threshold: float, hand_vertex_count: int) -> None:  # fmt: skip
+                 object_sdf, grasp_frames: list[int], contact_threshold: float,
+                 hand_vertex_count: int) -> None:  # fmt: skip
         self.model, self.target, self.w, self.prior = model, target, weights, prior
         self.t = target.shape[0]
         ms = model.marker_set
@@ -349,7 +353,8 @@ def _rigid_start(model, target: Tensor, betas: Tensor) -> dict[str, Tensor]:
 def _marker_stats(model, p: dict[str, Tensor], target: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     with torch.no_grad():
         out = model(global_orient=p["global_orient"], body_pose=p["body_pose"], transl=p["transl"], betas=p["betas"],
-                    left_hand_pose=p["left_hand_pose"], right_hand_pose=p["right_hand_pose"], jaw_pose=p["jaw_pose"])  # fmt: skip
+                    left_hand_pose=p["left_hand_pose"], right_hand_pose=p["right_hand_pose"],
+                    jaw_pose=p["jaw_pose"])  # fmt: skip
         err = (out.markers - target).norm(dim=-1)
     return out.markers, out.joints, err.mean(-1), err.amax(-1)
 
@@ -406,8 +411,8 @@ def fit_smplx(
     if num_threads is not None:
         torch.set_num_threads(int(num_threads))
     try:
-        return _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, grasp_frames, prior, weights, schedule,
-                          contact_threshold, hand_vertex_count, fps, warm_start, verbose)  # fmt: skip
+        return _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, grasp_frames, prior, weights,
+                          schedule, contact_threshold, hand_vertex_count, fps, warm_start, verbose)  # fmt: skip
     finally:
         torch.set_num_threads(saved_threads)
 
@@ -433,7 +438,8 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
             c = c.expand(k_total, -1)
         if c.shape != (k_total, NUM_MARKERS):
             raise ValueError(
-                f"contact: expected marker contact probabilities of shape ({NUM_MARKERS},) or ({k_total}, {NUM_MARKERS}), got {tuple(c.shape)}"
+                f"contact: expected marker contact probabilities of shape ({NUM_MARKERS},) "
+                f"or ({k_total}, {NUM_MARKERS}), got {tuple(c.shape)}"
             )
         if not torch.isfinite(c).all():
             raise ValueError("contact: contains NaN or inf")
@@ -525,7 +531,8 @@ def _fit_smplx(target_all, batched, model_dir, gender, contact, object_sdf, gras
         )
         if verbose:
             print(
-                f"sample {k}: {elapsed:.1f} s, mean marker error {float(mean_err.mean()) * 100:.2f} cm, max {float(max_err.max()) * 100:.2f} cm{' (warm start)' if warm else ''}"
+                f"sample {k}: {elapsed:.1f} s, mean marker error {float(mean_err.mean()) * 100:.2f} cm, "
+                f"max {float(max_err.max()) * 100:.2f} cm{' (warm start)' if warm else ''}"
             )
     info["seconds"] = time.perf_counter() - start_time
 

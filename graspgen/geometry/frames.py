@@ -42,6 +42,12 @@ def forward_direction(joints: Tensor) -> Tensor:
 
     Returns:
         ``(..., 3)`` unit vectors with zero z.
+
+    Pelvis, left hip at −x, right hip at +x: the body faces +y.
+
+    >>> import torch
+    >>> forward_direction(torch.tensor([[0.0, 0.0, 0.9], [-0.1, 0.0, 0.9], [0.1, 0.0, 0.9]]))
+    tensor([0., 1., 0.])
     """
     across = joints[..., RIGHT_HIP, :] - joints[..., LEFT_HIP, :]
     up = torch.zeros_like(across)
@@ -58,6 +64,16 @@ class FloorTransform:
     Attributes:
         rotation: ``(B, 3, 3)``.
         translation: ``(B, 3)``, z component zero.
+
+    The z of the translation is dropped, so heights never change; :meth:`invert` undoes :meth:`apply`:
+
+    >>> import math, torch
+    >>> T = FloorTransform.from_yaw_translation(torch.tensor([math.pi / 2]), torch.tensor([[1.0, 0.0, 5.0]]))
+    >>> T.translation
+    tensor([[1., 0., 0.]])
+    >>> p = torch.tensor([[[2.0, 0.0, 0.5]]])
+    >>> T.apply(p)[..., 2], T.invert(T.apply(p))
+    (tensor([[0.5000]]), tensor([[[2.0000, 0.0000, 0.5000]]]))
     """
 
     rotation: Tensor
@@ -104,6 +120,15 @@ def canonicalize_motion(joints: Tensor, frame: int = 0) -> tuple[Tensor, FloorTr
     Returns:
         ``(canonical joints (B, T, J, 3), transform)``; apply ``transform`` to any other
         points of the same motions (markers, object) and ``transform.invert`` to go back.
+
+    A one-frame body at (2, 3) facing +x (left hip at +y): its pelvis goes above the origin and its
+    right hip to +x of the left one (it now faces +y), a turn of pi/2:
+
+    >>> import torch
+    >>> joints = torch.tensor([[[[2.0, 3.0, 0.9], [2.0, 3.1, 0.9], [2.0, 2.9, 0.9]]]])  # (B, T, J, 3)
+    >>> canonical, transform = canonicalize_motion(joints)
+    >>> canonical[0, 0, 0], (canonical[0, 0, 2] - canonical[0, 0, 1]).round(decimals=4), transform.yaw
+    (tensor([0.0000, 0.0000, 0.9000]), tensor([0.2000, 0.0000, 0.0000]), tensor([1.5708]))
     """
     ref = joints[:, frame]
     transform = body_frame(ref[:, PELVIS], ref[:, LEFT_HIP], ref[:, RIGHT_HIP])
@@ -123,6 +148,14 @@ def body_frame(origin: Tensor, left: Tensor, right: Tensor) -> FloorTransform:
 
     Returns:
         The :class:`FloorTransform` world → body frame.
+
+    A body facing +x (left at +y, right at −y) is turned by +pi/2:
+
+    >>> import torch
+    >>> origin, left, right = torch.tensor([[[2.0, 3.0, 0.9]], [[2.0, 3.1, 0.9]], [[2.0, 2.9, 0.9]]])
+    >>> frame = body_frame(origin, left, right)
+    >>> frame.yaw, frame.translation
+    (tensor([1.5708]), tensor([[2., 3., 0.]]))
     """
     fwd = forward_direction(torch.stack([origin, left, right], dim=-2))
     heading = torch.atan2(fwd[:, 1], fwd[:, 0])
@@ -138,6 +171,12 @@ def object_frame(object_points: Tensor) -> FloorTransform:
     Returns:
         A :class:`FloorTransform` with identity rotation. The object height is
         ``object_points.mean(1)[:, 2]``, which the transform leaves unchanged.
+
+    >>> import torch
+    >>> points = torch.tensor([[[1.0, 2.0, 0.0], [3.0, 2.0, 1.0]]])
+    >>> object_frame(points).apply(points)
+    tensor([[[-1.,  0.,  0.],
+             [ 1.,  0.,  1.]]])
     """
     centroid = object_points.mean(dim=1)
     zero_yaw = torch.zeros(object_points.shape[0], dtype=object_points.dtype, device=object_points.device)
@@ -158,6 +197,14 @@ def approach_frame(object_points: Tensor, toward: Tensor) -> FloorTransform:
 
     Returns:
         A :class:`FloorTransform`; its ``apply`` maps world to the approach frame.
+
+    A body 2 m to the −x side of the object ends up 2 m to its −y side, facing +y:
+
+    >>> import torch
+    >>> points = torch.tensor([[[1.0, 2.0, 0.0], [3.0, 2.0, 1.0]]])  # centroid (2, 2, 0.5)
+    >>> body = torch.tensor([[0.0, 2.0, 0.0]])
+    >>> approach_frame(points, body).apply(body[:, None]).round(decimals=4)
+    tensor([[[ 0., -2.,  0.]]])
     """
     centroid = object_points.mean(dim=1)
     d = centroid[:, :2] - toward[:, :2]
@@ -174,6 +221,16 @@ def to_pelvis_tokens(joints: Tensor) -> Tensor:
 
     Returns:
         ``(B, T, J + 1, 3)``.
+
+    >>> import torch
+    >>> joints = torch.tensor([[[[1.0, 2.0, 0.9], [1.0, 2.5, 0.4]]]])  # pelvis and one more joint
+    >>> tokens = to_pelvis_tokens(joints)
+    >>> tokens
+    tensor([[[[ 1.0000,  2.0000,  0.9000],
+              [ 0.0000,  0.0000,  0.0000],
+              [ 0.0000,  0.5000, -0.5000]]]])
+    >>> torch.equal(from_pelvis_tokens(tokens), joints)
+    True
     """
     pelvis = joints[..., PELVIS : PELVIS + 1, :]
     return torch.cat([pelvis, joints - pelvis], dim=-2)

@@ -41,7 +41,8 @@ _COARSE_FACTOR = 4
 
 
 def _mesh_arrays(mesh, faces=None) -> tuple[np.ndarray, np.ndarray]:
-    """``vertices (V, 3)`` float64 and ``faces (F, 3)`` int64 from a trimesh, a ``(vertices, faces)`` pair or two arrays."""
+    """``vertices (V, 3)`` float64 and ``faces (F, 3)`` int64 from a trimesh, a ``(vertices, faces)`` pair
+    or two arrays."""
     if faces is None:
         if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
             v, f = mesh.vertices, mesh.faces
@@ -49,7 +50,8 @@ def _mesh_arrays(mesh, faces=None) -> tuple[np.ndarray, np.ndarray]:
             v, f = mesh
         else:
             raise TypeError(
-                f"GridSDF.from_mesh: expected a trimesh.Trimesh or a (vertices (V, 3), faces (F, 3)) pair, got {type(mesh).__name__}"
+                "GridSDF.from_mesh: expected a trimesh.Trimesh or a (vertices (V, 3), faces (F, 3)) pair, "
+                f"got {type(mesh).__name__}"
             )
     else:
         v, f = mesh, faces
@@ -187,7 +189,8 @@ class GridSDF(nn.Module):
             while int(np.prod(dims_for(new))) > max_nodes:
                 new *= 1.05
             warnings.warn(
-                f"GridSDF.from_mesh: a {spacing * 1000:.2f} mm grid would have {int(np.prod(dims))} nodes (> max_nodes={max_nodes}); using {new * 1000:.2f} mm",
+                f"GridSDF.from_mesh: a {spacing * 1000:.2f} mm grid would have {int(np.prod(dims))} nodes "
+                f"(> max_nodes={max_nodes}); using {new * 1000:.2f} mm",
                 stacklevel=2,
             )
             spacing, coarse_spacing = new, new * _COARSE_FACTOR

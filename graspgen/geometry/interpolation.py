@@ -18,6 +18,11 @@ def linear_interpolation(start: Tensor, end: Tensor, num_frames: int = 61) -> Te
 
     Returns:
         ``(B, T, N, 3)`` with frame 0 = ``start`` and frame T−1 = ``end`` exactly.
+
+    >>> import torch
+    >>> path = linear_interpolation(torch.zeros(1, 1, 3), torch.ones(1, 1, 3), num_frames=5)
+    >>> path.shape, path[0, :, 0, 0]
+    (torch.Size([1, 5, 1, 3]), tensor([0.0000, 0.2500, 0.5000, 0.7500, 1.0000]))
     """
     if num_frames < 2:
         raise ValueError(f"num_frames must be >= 2, got {num_frames}")
@@ -44,6 +49,15 @@ def fill_masked_frames(clips: Tensor, mask: Tensor) -> Tensor:
 
     Returns:
         ``(B, T, ...)``; visible frames unchanged.
+
+    Frames 1 and 2 lie between the visible frames 0 and 3; frame 4, after the last visible
+    frame, copies it:
+
+    >>> import torch
+    >>> clips = torch.tensor([[0.0, 9.0, 9.0, 3.0, 9.0]])[..., None]  # (B, T, 1)
+    >>> mask = torch.tensor([[False, True, True, False, True]])
+    >>> fill_masked_frames(clips, mask)[..., 0]
+    tensor([[0., 1., 2., 3., 3.]])
     """
     if mask.shape != clips.shape[:2] or mask.dtype != torch.bool:
         raise ValueError(

@@ -15,7 +15,15 @@ __all__ = ["sample_surface", "signed_distance", "as_trimesh"]
 
 
 def as_trimesh(mesh_or_vertices, faces=None) -> trimesh.Trimesh:
-    """A :class:`trimesh.Trimesh` from a mesh, or from ``vertices (V, 3)`` and ``faces (F, 3)``."""
+    """A :class:`trimesh.Trimesh` from a mesh, or from ``vertices (V, 3)`` and ``faces (F, 3)``.
+
+    Tensors or arrays; the vertices are kept as given (no merging or reordering):
+
+    >>> import torch
+    >>> mesh = as_trimesh(torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), torch.tensor([[0, 1, 2]]))
+    >>> mesh.vertices.shape, float(mesh.area)
+    ((3, 3), 0.5)
+    """
     if isinstance(mesh_or_vertices, trimesh.Trimesh):
         return mesh_or_vertices
     if faces is None:
@@ -37,6 +45,16 @@ def sample_surface(mesh: trimesh.Trimesh, num_points: int = 2048, seed: int = 0)
 
     Returns:
         ``points (P, 3)`` and ``normals (P, 3)``, float32.
+
+    Samples of the unit cube lie on its faces, and the seed fixes them:
+
+    >>> import numpy as np, trimesh
+    >>> box = trimesh.creation.box()  # the cube [-0.5, 0.5]^3
+    >>> points, normals = sample_surface(box, num_points=4, seed=0)
+    >>> points.shape, points.dtype, np.abs(points).max(axis=1).tolist()
+    ((4, 3), dtype('float32'), [0.5, 0.5, 0.5, 0.5])
+    >>> np.array_equal(points, sample_surface(box, num_points=4, seed=0)[0])
+    True
     """
     if len(mesh.faces) == 0:
         raise ValueError("cannot sample the surface of a mesh with no faces")
@@ -66,6 +84,12 @@ def signed_distance(mesh: trimesh.Trimesh, points: np.ndarray | Tensor) -> np.nd
 
     Returns:
         ``(...)`` distances in the input's type (a tensor keeps its dtype and device; no gradient).
+
+    The centre of the unit cube is 0.5 m inside, a point 1 m above its top face 1 m outside:
+
+    >>> import torch, trimesh
+    >>> signed_distance(trimesh.creation.box(), torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, 1.5]]))
+    tensor([-0.5000,  1.0000])
     """
     is_tensor = isinstance(points, Tensor)
     arr = points.detach().cpu().numpy() if is_tensor else np.asarray(points)

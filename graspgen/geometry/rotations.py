@@ -36,6 +36,15 @@ def axis_angle_to_matrix(axis_angle: Tensor) -> Tensor:
 
     Returns:
         ``(..., 3, 3)`` rotation matrices.
+
+    A quarter turn about +z takes +x to +y (matrices act on column vectors), for any batch shape:
+
+    >>> import math, torch
+    >>> R = axis_angle_to_matrix(torch.tensor([0.0, 0.0, math.pi / 2]))
+    >>> (R @ torch.tensor([1.0, 0.0, 0.0])).round(decimals=4)
+    tensor([0., 1., 0.])
+    >>> axis_angle_to_matrix(torch.zeros(4, 22, 3)).shape
+    torch.Size([4, 22, 3, 3])
     """
     angle = axis_angle.norm(dim=-1, keepdim=True)[..., None]  # (..., 1, 1)
     k = _skew(axis_angle)
@@ -58,6 +67,12 @@ def matrix_to_axis_angle(matrix: Tensor) -> Tensor:
 
     Returns:
         ``(..., 3)`` axis-angle vectors.
+
+    Three quarter turns about +z come back as one quarter turn about −z (the angle is at most pi):
+
+    >>> import math, torch
+    >>> matrix_to_axis_angle(axis_angle_to_matrix(torch.tensor([0.0, 0.0, 1.5 * math.pi])))
+    tensor([ 0.0000,  0.0000, -1.5708])
     """
     m = matrix
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
@@ -131,13 +146,27 @@ def matrix_to_axis_angle(matrix: Tensor) -> Tensor:
 
 
 def matrix_to_rot6d(matrix: Tensor) -> Tensor:
-    """``(..., 3, 3)`` → ``(..., 6)``: the first two columns."""
+    """``(..., 3, 3)`` → ``(..., 6)``: the first two columns.
+
+    >>> import torch
+    >>> matrix_to_rot6d(torch.tensor([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]]))
+    tensor([1., 4., 7., 2., 5., 8.])
+    """
     return torch.cat([matrix[..., :, 0], matrix[..., :, 1]], dim=-1)
 
 
 def rot6d_to_matrix(rot6d: Tensor) -> Tensor:
     """Gram–Schmidt from ``(..., 6)`` to ``(..., 3, 3)``; exact inverse of :func:`matrix_to_rot6d`
-    on rotation matrices, and a projection onto SO(3) for any other input."""
+    on rotation matrices, and a projection onto SO(3) for any other input.
+
+    The first column is normalised, the second made orthogonal to it, the third is their cross product:
+
+    >>> import torch
+    >>> rot6d_to_matrix(torch.tensor([2.0, 0.0, 0.0, 1.0, 1.0, 0.0]))
+    tensor([[1., 0., 0.],
+            [0., 1., 0.],
+            [0., 0., 1.]])
+    """
     a1, a2 = rot6d[..., :3], rot6d[..., 3:]
     b1 = torch.nn.functional.normalize(a1, dim=-1)
     b2 = torch.nn.functional.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
@@ -153,6 +182,12 @@ def rotation_about_z(angle: Tensor) -> Tensor:
 
     Returns:
         ``(..., 3, 3)``.
+
+    Counter-clockwise seen from above: a positive angle turns +x towards +y.
+
+    >>> import math, torch
+    >>> (rotation_about_z(torch.tensor(math.pi / 6)) @ torch.tensor([1.0, 0.0, 0.0])).round(decimals=4)
+    tensor([0.8660, 0.5000, 0.0000])
     """
     c, s = torch.cos(angle), torch.sin(angle)
     o, i = torch.zeros_like(angle), torch.ones_like(angle)
@@ -161,7 +196,16 @@ def rotation_about_z(angle: Tensor) -> Tensor:
 
 def euler_to_matrix(angles: Tensor) -> Tensor:
     """``R = Rz(γ) · Ry(β) · Rx(α)`` from ``angles (..., 3) = (α, β, γ)`` → ``(..., 3, 3)``
-    (the procedural body's joint-angle convention)."""
+    (the procedural body's joint-angle convention).
+
+    ``(0, 0, γ)`` is :func:`rotation_about_z`, and :func:`matrix_to_euler` inverts it:
+
+    >>> import torch
+    >>> torch.allclose(euler_to_matrix(torch.tensor([0.0, 0.0, 0.7])), rotation_about_z(torch.tensor(0.7)))
+    True
+    >>> matrix_to_euler(euler_to_matrix(torch.tensor([0.1, -0.2, 0.3])))
+    tensor([ 0.1000, -0.2000,  0.3000])
+    """
     a, b, g = angles.unbind(-1)
     ca, sa, cb, sb, cg, sg = a.cos(), a.sin(), b.cos(), b.sin(), g.cos(), g.sin()
     rows = [

@@ -39,6 +39,16 @@ def marker_to_object_distance(markers: Tensor, points: Tensor, normals: Tensor) 
 
     Returns:
         ``(B, N)``.
+
+    Two surface points of a floor-like object (normals +z); one marker 2 cm above it, one 1 cm
+    inside:
+
+    >>> import torch
+    >>> points = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]])
+    >>> normals = torch.tensor([[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]])
+    >>> markers = torch.tensor([[[0.0, 0.0, 0.02], [1.0, 0.0, -0.01]]])
+    >>> marker_to_object_distance(markers, points, normals)
+    tensor([[ 0.0200, -0.0100]])
     """
     with torch.no_grad():
         nearest = torch.cdist(markers, points).argmin(-1)  # (B, N)
@@ -58,6 +68,15 @@ def object_to_marker_distance(points: Tensor, normals: Tensor, markers: Tensor) 
 
     Returns:
         ``(B, P)``.
+
+    The same object and markers as in :func:`marker_to_object_distance`, seen from the points:
+
+    >>> import torch
+    >>> points = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]])
+    >>> normals = torch.tensor([[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]])
+    >>> markers = torch.tensor([[[0.0, 0.0, 0.02], [1.0, 0.0, -0.01]]])
+    >>> object_to_marker_distance(points, normals, markers)
+    tensor([[ 0.0200, -0.0100]])
     """
     with torch.no_grad():
         nearest = torch.cdist(points, markers).argmin(-1)  # (B, P)

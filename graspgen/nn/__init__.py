@@ -15,8 +15,10 @@ Transformer blocks (:mod:`graspgen.nn.transformer`), pre-norm:
     LearnedQueryDecoder (learnable queries cross-attending to a context; LiftUp's marker queries)
 
 Motion tensors ``(B, T, J, C)`` (:mod:`graspgen.nn.spatiotemporal`):
-    SpatialAttention (over the J tokens of one frame), TemporalAttention (over the T frames of one token),
-    SpatialBlock, TemporalBlock, DualStreamBlock (MotionBERT's DSTformer layer, fusion Linear(2C, 2) softmax, even init)
+    AxisAttention(dim, num_heads, axis="space" | "time") and its pre-norm AxisBlock;
+    SpatialAttention, SpatialBlock (axis "space": over the J tokens of one frame);
+    TemporalAttention, TemporalBlock (axis "time": over the T frames of one token);
+    DualStreamBlock (MotionBERT's DSTformer layer, fusion Linear(2C, 2) softmax, even init)
 
 Point clouds (:mod:`graspgen.nn.pointcloud`):
     PointCloudEncoder (PointNet++-lite in plain torch: points + normals → per-point and global features),
@@ -32,7 +34,12 @@ Backbones (:mod:`graspgen.nn.backbones`) — what pretraining trains and the sta
 
 Losses (:mod:`graspgen.nn.losses`): time_difference, weighted_l1, weighted_mse, masked_l1, foot_contact_loss,
 pelvis_token_weights, right_hand_marker_weights, infilling_loss / InfillingLoss (α·recon + β·vel +
-γ·accel + δ·pelvis + ζ·foot, differences along time), InfillingLossTerms.
+γ·accel + δ·pelvis + ζ·foot, differences along time), InfillingLossTerms, GraspPoseLoss (the
+GraspPoseVAE's terms), kl_annealing_weight.
+
+The hand-off of pretrained backbones (:mod:`graspgen.nn.pretrained`): module specs
+(``class_path`` / ``init_args``), building parts from them, strict loading of ``backbone.*``
+weights, and rebuilding a pretraining run's backbone from its checkpoint alone.
 """
 
 from __future__ import annotations
@@ -55,6 +62,7 @@ from graspgen.nn.embeddings import (
     MarkerEmbedding,
     MaskToken,
 )
+from graspgen.nn.losses import GraspPoseLoss, InfillingLoss
 from graspgen.nn.pointcloud import (
     PointCloudEncoder,
     PointCloudFeatures,
@@ -65,6 +73,8 @@ from graspgen.nn.pointcloud import (
     random_point_sample,
 )
 from graspgen.nn.spatiotemporal import (
+    AxisAttention,
+    AxisBlock,
     DualStreamBlock,
     SpatialAttention,
     SpatialBlock,
@@ -91,6 +101,8 @@ __all__ = [
     "CrossAttentionBlock",
     "DistanceBiasedCrossAttentionBlock",
     "LearnedQueryDecoder",
+    "AxisAttention",
+    "AxisBlock",
     "SpatialAttention",
     "TemporalAttention",
     "SpatialBlock",
@@ -111,4 +123,6 @@ __all__ = [
     "MaskedMarkerTransformer",
     "SpatioTemporalTransformer",
     "LiftUpTransformer",
+    "InfillingLoss",
+    "GraspPoseLoss",
 ]

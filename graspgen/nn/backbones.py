@@ -25,16 +25,11 @@ from graspgen.nn.embeddings import (
     MarkerEmbedding,
     MaskToken,
 )
+from graspgen.nn.pretrained import init_config
 from graspgen.nn.spatiotemporal import DualStreamBlock
 from graspgen.nn.transformer import LearnedQueryDecoder, TransformerEncoder
 
 __all__ = ["MaskedMarkerTransformer", "SpatioTemporalTransformer", "LiftUpTransformer"]
-
-
-def _init_args(local_vars: dict) -> dict:
-    """The constructor arguments of a backbone (its ``config``), from ``locals()`` at the top of
-    ``__init__``; LightningModules save them so that checkpoints rebuild the same sizes."""
-    return {k: v for k, v in local_vars.items() if k not in ("self", "__class__")}
 
 
 def _check_last(x: Tensor, name: str, count: int, expected: str) -> None:
@@ -69,7 +64,7 @@ class MaskedMarkerTransformer(nn.Module):
         dropout: float = 0.0,
         marker_embedding: bool = True,
     ) -> None:
-        config = _init_args(locals())
+        config = init_config(locals())
         super().__init__()
         self.config = config
         markers = load_marker_set(marker_set)
@@ -141,7 +136,7 @@ class SpatioTemporalTransformer(nn.Module):
         dropout: float = 0.0,
         residual: bool = True,
     ) -> None:
-        config = _init_args(locals())
+        config = init_config(locals())
         super().__init__()
         self.config = config
         if residual and in_dim != out_dim:
@@ -246,10 +241,11 @@ class LiftUpTransformer(nn.Module):
         dropout: float = 0.0,
         center_on_pelvis: bool = True,
     ) -> None:
-        config = _init_args(locals())
+        config = init_config(locals())
         super().__init__()
         self.config = config
         self.num_joints = num_joints
+        self.marker_set = marker_set
         self.num_markers = len(load_marker_set(marker_set))
         self.center_on_pelvis = center_on_pelvis
         self.input_proj = nn.Linear(3, dim)

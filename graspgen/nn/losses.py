@@ -10,10 +10,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
 
 from graspgen.body.joints import FOOT_JOINTS, LEG_JOINTS, NUM_JOINTS
 from graspgen.body.markers import load_marker_set
+from graspgen.geometry.surface import marker_to_object_distance, object_to_marker_distance
+from graspgen.nn.pretrained import init_config
 
 __all__ = [
     "time_difference",
@@ -27,6 +30,9 @@ __all__ = [
     "InfillingLossTerms",
     "infilling_loss",
     "InfillingLoss",
+    "kl_annealing_weight",
+    "GraspPoseLossTerms",
+    "GraspPoseLoss",
 ]
 
 
@@ -230,9 +236,13 @@ def infilling_loss(
 class InfillingLoss(nn.Module):
     """:func:`infilling_loss` with its weights fixed at construction (token weights as a buffer).
 
+    The one place the reference weights are declared for both :class:`TemporalInfilling
+    <graspgen.stages.TemporalInfilling>` and :class:`MotionDenoisingPretraining
+    <graspgen.pretrain.MotionDenoisingPretraining>`, which take it injected (``loss=...``).
+
     Args:
-        alpha, beta, gamma, delta, zeta: term weights.
-        pelvis_token_weight, leg_weight: see :func:`pelvis_token_weights`.
+        alpha, beta, gamma, delta, zeta: term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
+        pelvis_token_weight, leg_weight: see :func:`pelvis_token_weights` (reference 5, 2).
         num_joints: ``J`` (tokens are ``J + 1``).
     """
 
@@ -247,7 +257,10 @@ class InfillingLoss(nn.Module):
         leg_weight: float = 2.0,
         num_joints: int = NUM_JOINTS,
     ) -> None:
+        config = init_config(locals())
         super().__init__()
+        self.config = config  # the spec a stage or pretraining task saves for it
+        self.num_joints = num_joints
         self.weights = dict(alpha=alpha, beta=beta, gamma=gamma, delta=delta, zeta=zeta)
         self.register_buffer(
             "token_weights", pelvis_token_weights(num_joints, pelvis_token_weight, leg_weight), persistent=False
@@ -258,3 +271,160 @@ class InfillingLoss(nn.Module):
     ) -> InfillingLossTerms:
         """``(B, T, J + 1, 3)`` twice (+ ``(B, T, 4)`` bool contacts) → :class:`InfillingLossTerms`."""
         return infilling_loss(pred_tokens, target_tokens, foot_contact, self.token_weights, **self.weights)
+
+
+def kl_annealing_weight(epoch: int, kl_max: float = 0.5, kl_anneal_epochs: int = 100) -> float:
+    """SAGA's KL weight ``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``.
+
+    >>> [kl_annealing_weight(e, kl_max=0.5, kl_anneal_epochs=4) for e in range(5)]
+    [0.125, 0.25, 0.375, 0.5, 0.5]
+    """
+    return min(kl_max * (epoch + 1) / max(kl_anneal_epochs, 1), kl_max)
+
+
+@dataclass
+class GraspPoseLossTerms:
+    """The terms of :class:`GraspPoseLoss` (scalars); ``total`` is the weighted sum."""
+
+    total: Tensor
+    marker_l1: Tensor
+    coarse_l1: Tensor
+    object_contact_bce: Tensor
+    marker_contact_bce: Tensor
+    kl: Tensor
+    kl_weight: Tensor
+    consistency_marker: Tensor
+    consistency_object: Tensor
+
+    def as_dict(self) -> dict[str, Tensor]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+class GraspPoseLoss(nn.Module):
+    """The GraspPoseVAE's training loss (SAGA's terms), in the object frame.
+
+    ``total = marker_weight·L1(m̂, m) + coarse_weight·L1(m̂_coarse, m)
+    + object_contact_weight·BCE(ĉ_o, c_o) + marker_contact_weight·BCE(ĉ_m, c_m)
+    + kl_weight(epoch)·KL + consistency_weight·(cons_m + cons_o)``
+
+    - L1: :func:`weighted_l1` with finger and palm markers weighted ``hand_weight``;
+    - BCE on logits with positive weights ``object_contact_pos_weight`` /
+      ``marker_contact_pos_weight`` (contacts are rare);
+    - KL of ``N(μ, σ²)`` to ``N(0, I)``, summed over the latent, mean over the batch, weighted by
+      :func:`kl_annealing_weight` of the epoch;
+    - consistency: ``mean(p̂ · |d̂ − d|)`` of the signed distances marker → object
+      (:func:`graspgen.geometry.surface.marker_to_object_distance`) and object → marker, gated by
+      the predicted contact probabilities ``p̂`` (detached, so the model cannot lower the term
+      by predicting no contact).
+
+    Args:
+        marker_set: which markers are fingers and palm (``"f15_p22"``).
+        hand_weight: L1 weight of finger and palm markers (3).
+        object_contact_pos_weight, marker_contact_pos_weight: BCE positive weights (3, 5).
+        marker_weight, coarse_weight, object_contact_weight, marker_contact_weight,
+            consistency_weight: term weights (1, 0.5, 1, 1, 1); ``coarse_weight`` supervises the
+            decoder's coarse body (deep supervision: a body-shaped coarse body gives the refiner
+            a well-defined body frame).
+        kl_max, kl_anneal_epochs: the KL annealing schedule (0.5 over 100 epochs).
+    """
+
+    def __init__(
+        self,
+        marker_set: str = "f15_p22",
+        hand_weight: float = 3.0,
+        object_contact_pos_weight: float = 3.0,
+        marker_contact_pos_weight: float = 5.0,
+        marker_weight: float = 1.0,
+        coarse_weight: float = 0.5,
+        object_contact_weight: float = 1.0,
+        marker_contact_weight: float = 1.0,
+        consistency_weight: float = 1.0,
+        kl_max: float = 0.5,
+        kl_anneal_epochs: int = 100,
+    ) -> None:
+        config = init_config(locals())
+        super().__init__()
+        self.config = config
+        self.marker_set = marker_set
+        markers = load_marker_set(marker_set)
+        weights = torch.ones(len(markers))
+        weights[markers.fingers] = hand_weight
+        weights[markers.palm] = hand_weight
+        self.register_buffer("marker_weights", weights, persistent=False)
+        self.register_buffer("object_pos_weight", torch.tensor(float(object_contact_pos_weight)), persistent=False)
+        self.register_buffer("marker_pos_weight", torch.tensor(float(marker_contact_pos_weight)), persistent=False)
+        self.weights = dict(
+            marker=marker_weight,
+            coarse=coarse_weight,
+            object_contact=object_contact_weight,
+            marker_contact=marker_contact_weight,
+            consistency=consistency_weight,
+        )
+        self.kl_max, self.kl_anneal_epochs = kl_max, kl_anneal_epochs
+
+    def kl_weight(self, epoch: int) -> float:
+        """The KL weight at ``epoch`` (:func:`kl_annealing_weight`)."""
+        return kl_annealing_weight(epoch, self.kl_max, self.kl_anneal_epochs)
+
+    def forward(
+        self,
+        markers: Tensor,
+        coarse_markers: Tensor,
+        marker_contact_logits: Tensor,
+        object_contact_logits: Tensor,
+        mu: Tensor,
+        logvar: Tensor,
+        target_markers: Tensor,
+        target_marker_contact: Tensor,
+        target_object_contact: Tensor,
+        object_points: Tensor,
+        object_normals: Tensor,
+        epoch: int = 0,
+    ) -> GraspPoseLossTerms:
+        """Predictions vs ground truth of one batch → :class:`GraspPoseLossTerms`.
+
+        Args:
+            markers, coarse_markers: ``(B, N, 3)`` refined and coarse predicted markers.
+            marker_contact_logits: ``(B, N)``; object_contact_logits: ``(B, P)``.
+            mu, logvar: ``(B, latent)`` the posterior.
+            target_markers: ``(B, N, 3)``; target_marker_contact: ``(B, N)``;
+                target_object_contact: ``(B, P)`` (0/1, any dtype).
+            object_points, object_normals: ``(B, P, 3)``.
+            epoch: the training epoch (KL annealing).
+        """
+        marker_contact = target_marker_contact.to(markers.dtype)
+        object_contact = target_object_contact.to(markers.dtype)
+        marker_l1 = weighted_l1(markers, target_markers, self.marker_weights)
+        coarse_l1 = weighted_l1(coarse_markers, target_markers, self.marker_weights)
+        object_bce = F.binary_cross_entropy_with_logits(
+            object_contact_logits, object_contact, pos_weight=self.object_pos_weight
+        )
+        marker_bce = F.binary_cross_entropy_with_logits(
+            marker_contact_logits, marker_contact, pos_weight=self.marker_pos_weight
+        )
+        kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp()).sum(-1)).mean()
+
+        gate_m = torch.sigmoid(marker_contact_logits).detach()
+        gate_o = torch.sigmoid(object_contact_logits).detach()
+        points, normals = object_points, object_normals
+        with torch.no_grad():
+            gt_m = marker_to_object_distance(target_markers, points, normals)
+            gt_o = object_to_marker_distance(points, normals, target_markers)
+        consistency_marker = (gate_m * (marker_to_object_distance(markers, points, normals) - gt_m).abs()).mean()
+        consistency_object = (gate_o * (object_to_marker_distance(points, normals, markers) - gt_o).abs()).mean()
+
+        w = self.weights
+        kl_w = self.kl_weight(epoch)
+        total = (
+            w["marker"] * marker_l1
+            + w["coarse"] * coarse_l1
+            + w["object_contact"] * object_bce
+            + w["marker_contact"] * marker_bce
+            + kl_w * kl
+            + w["consistency"] * (consistency_marker + consistency_object)
+        )
+        # on the loss device: NCCL syncs only GPU tensors
+        kl_w = torch.tensor(kl_w, device=total.device)
+        return GraspPoseLossTerms(
+            total, marker_l1, coarse_l1, object_bce, marker_bce, kl, kl_w, consistency_marker, consistency_object
+        )

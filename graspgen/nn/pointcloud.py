@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from graspgen.nn.pretrained import init_config
+
 __all__ = [
     "PointCloudFeatures",
     "PointCloudEncoder",
@@ -183,7 +185,9 @@ class PointCloudEncoder(nn.Module):
         global_dim: int = 256,
         sampling: str = "fps",
     ) -> None:
+        config = init_config(locals())
         super().__init__()
+        self.config = config  # saved as the spec of an injected encoder (graspgen.nn.pretrained)
         if sampling not in ("fps", "random"):
             raise ValueError(f"sampling must be 'fps' or 'random', got {sampling!r}")
         self.sampling = sampling

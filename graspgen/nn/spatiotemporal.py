@@ -2,9 +2,12 @@
 
 Spatial attention runs over the ``J`` tokens of one frame, temporal attention over the ``T``
 frames of one token — never over all ``T·J`` tokens at once (docs/conventions.md#reference-settings).
+Both are one :class:`AxisAttention` with ``axis="space"`` or ``axis="time"``.
 """
 
 from __future__ import annotations
+
+from typing import Literal
 
 import torch
 from torch import Tensor, nn
@@ -13,6 +16,8 @@ from graspgen.nn.attention import MultiHeadSelfAttention
 from graspgen.nn.transformer import FeedForward
 
 __all__ = [
+    "AxisAttention",
+    "AxisBlock",
     "SpatialAttention",
     "TemporalAttention",
     "SpatialBlock",
@@ -20,92 +25,104 @@ __all__ = [
     "DualStreamBlock",
 ]
 
+Axis = Literal["space", "time"]
+
+# axis → (the dimension of (B, T, J, C) attended over, its padding mask's name, its letter)
+_AXES: dict[str, tuple[int, str, str]] = {
+    "space": (2, "token_padding_mask", "J"),
+    "time": (1, "frame_padding_mask", "T"),
+}
+
 
 def _check_motion(x: Tensor) -> None:
     if x.dim() != 4:
         raise ValueError(f"expected a (B, T, J, C) tensor, got shape {tuple(x.shape)}")
 
 
-class SpatialAttention(nn.Module):
-    """Self-attention over the ``J`` tokens of each frame: ``(B, T, J, C)`` → ``(B, T, J, C)``.
+class AxisAttention(nn.Module):
+    """Self-attention along one axis of a motion tensor: ``(B, T, J, C)`` → ``(B, T, J, C)``.
+
+    ``axis="space"`` attends over the ``J`` tokens of each frame (padding mask ``(B, J)``, the
+    same for every frame); ``axis="time"`` over the ``T`` frames of each token (padding mask
+    ``(B, T)``, the same for every token). The other axis is folded into the batch, so it is
+    never mixed.
 
     Args:
         dim: ``C``.
         num_heads: heads.
+        axis: ``"space"`` (over ``J``) or ``"time"`` (over ``T``).
         dropout: attention dropout.
     """
 
-    def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
+    def __init__(self, dim: int, num_heads: int, axis: Axis, dropout: float = 0.0) -> None:
         super().__init__()
+        if axis not in _AXES:
+            raise ValueError(f"axis must be 'space' or 'time', got {axis!r}")
+        self.axis = axis
         self.attn = MultiHeadSelfAttention(dim, num_heads, dropout)
 
-    def forward(self, x: Tensor, token_padding_mask: Tensor | None = None) -> Tensor:
+    def extra_repr(self) -> str:
+        return f"axis={self.axis!r}"
+
+    def forward(self, x: Tensor, padding_mask: Tensor | None = None) -> Tensor:
         """
         Args:
             x: ``(B, T, J, C)``.
-            token_padding_mask: ``(B, J)`` bool, True = that token is padding in every frame.
+            padding_mask: bool, True = padding (ignored as a key): ``(B, J)`` tokens for
+                ``axis="space"`` (``token_padding_mask``), ``(B, T)`` frames for ``axis="time"``
+                (``frame_padding_mask``).
 
         Returns:
             ``(B, T, J, C)``.
         """
         _check_motion(x)
-        b, t, j, c = x.shape
+        dim, mask_name, letter = _AXES[self.axis]
+        if dim == 1:
+            x = x.transpose(1, 2)  # (B, J, T, C): attend over the last-but-one axis either way
+        b, rows, length, c = x.shape
         mask = None
-        if token_padding_mask is not None:
-            if token_padding_mask.shape != (b, j):
+        if padding_mask is not None:
+            if padding_mask.shape != (b, length):
                 raise ValueError(
-                    f"token_padding_mask must be (B, J) = ({b}, {j}), got {tuple(token_padding_mask.shape)}"
+                    f"{mask_name} must be (B, {letter}) = ({b}, {length}), got {tuple(padding_mask.shape)}"
                 )
-            mask = token_padding_mask[:, None, :].expand(b, t, j).reshape(b * t, j)
-        out = self.attn(x.reshape(b * t, j, c), mask)
-        return out.view(b, t, j, c)
+            mask = padding_mask[:, None, :].expand(b, rows, length).reshape(b * rows, length)
+        out = self.attn(x.reshape(b * rows, length, c), mask).view(b, rows, length, c)
+        return out.transpose(1, 2) if dim == 1 else out
 
 
-class TemporalAttention(nn.Module):
-    """Self-attention over the ``T`` frames of each token: ``(B, T, J, C)`` → ``(B, T, J, C)``.
+class SpatialAttention(AxisAttention):
+    """:class:`AxisAttention` over the ``J`` tokens of each frame;
+    ``forward(x (B, T, J, C), token_padding_mask (B, J) | None) → (B, T, J, C)``."""
+
+    def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
+        super().__init__(dim, num_heads, "space", dropout)
+
+
+class TemporalAttention(AxisAttention):
+    """:class:`AxisAttention` over the ``T`` frames of each token;
+    ``forward(x (B, T, J, C), frame_padding_mask (B, T) | None) → (B, T, J, C)``."""
+
+    def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
+        super().__init__(dim, num_heads, "time", dropout)
+
+
+class AxisBlock(nn.Module):
+    """Pre-norm ``x + Attn(LN(x))``, ``x + FFN(LN(x))`` with an :class:`AxisAttention`;
+    ``forward(x (B, T, J, C), padding_mask) → (B, T, J, C)``.
 
     Args:
         dim: ``C``.
         num_heads: heads.
-        dropout: attention dropout.
+        axis: ``"space"`` or ``"time"`` (see :class:`AxisAttention`).
+        mlp_ratio: FFN ratio.
+        dropout: dropout.
     """
 
-    def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
-        super().__init__()
-        self.attn = MultiHeadSelfAttention(dim, num_heads, dropout)
-
-    def forward(self, x: Tensor, frame_padding_mask: Tensor | None = None) -> Tensor:
-        """
-        Args:
-            x: ``(B, T, J, C)``.
-            frame_padding_mask: ``(B, T)`` bool, True = padding frame (ignored as a key).
-
-        Returns:
-            ``(B, T, J, C)``.
-        """
-        _check_motion(x)
-        b, t, j, c = x.shape
-        mask = None
-        if frame_padding_mask is not None:
-            if frame_padding_mask.shape != (b, t):
-                raise ValueError(
-                    f"frame_padding_mask must be (B, T) = ({b}, {t}), got {tuple(frame_padding_mask.shape)}"
-                )
-            mask = frame_padding_mask[:, None, :].expand(b, j, t).reshape(b * j, t)
-        seq = x.transpose(1, 2).reshape(b * j, t, c)
-        out = self.attn(seq, mask)
-        return out.view(b, j, t, c).transpose(1, 2)
-
-
-class _FactorisedBlock(nn.Module):
-    """Pre-norm ``x + Attn(LN(x))``, ``x + FFN(LN(x))`` with a factorised attention."""
-
-    attention_cls: type[nn.Module]
-
-    def __init__(self, dim: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
+    def __init__(self, dim: int, num_heads: int, axis: Axis, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__()
         self.norm1 = nn.LayerNorm(dim)
-        self.attn = self.attention_cls(dim, num_heads, dropout)
+        self.attn = AxisAttention(dim, num_heads, axis, dropout)
         self.norm2 = nn.LayerNorm(dim)
         self.ffn = FeedForward(dim, mlp_ratio, dropout)
         self.drop = nn.Dropout(dropout)
@@ -115,18 +132,20 @@ class _FactorisedBlock(nn.Module):
         return x + self.drop(self.ffn(self.norm2(x)))
 
 
-class SpatialBlock(_FactorisedBlock):
-    """Pre-norm transformer block with :class:`SpatialAttention`;
+class SpatialBlock(AxisBlock):
+    """:class:`AxisBlock` over the ``J`` tokens of each frame;
     ``forward(x (B, T, J, C), token_padding_mask (B, J) | None) → (B, T, J, C)``."""
 
-    attention_cls = SpatialAttention
+    def __init__(self, dim: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
+        super().__init__(dim, num_heads, "space", mlp_ratio, dropout)
 
 
-class TemporalBlock(_FactorisedBlock):
-    """Pre-norm transformer block with :class:`TemporalAttention`;
+class TemporalBlock(AxisBlock):
+    """:class:`AxisBlock` over the ``T`` frames of each token;
     ``forward(x (B, T, J, C), frame_padding_mask (B, T) | None) → (B, T, J, C)``."""
 
-    attention_cls = TemporalAttention
+    def __init__(self, dim: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
+        super().__init__(dim, num_heads, "time", mlp_ratio, dropout)
 
 
 class DualStreamBlock(nn.Module):

@@ -127,7 +127,8 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
     missing = [n for n in (*STAGE_FILES.values(), REGRESSOR) if not (d / n).is_file()]
     if missing:
         raise FileNotFoundError(
-            f"pipeline bundle {d}: missing {', '.join(missing)} (a bundle holds {', '.join([*STAGE_FILES.values(), REGRESSOR])})"
+            f"pipeline bundle {d}: missing {', '.join(missing)} "
+            f"(a bundle holds {', '.join([*STAGE_FILES.values(), REGRESSOR])})"
         )
     reference = BodyReference.from_dict(manifest["reference"]) if manifest.get("reference") else None
     standing = manifest.get("standing_body")

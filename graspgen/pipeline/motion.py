@@ -166,7 +166,8 @@ class GraspMotion:
                 data = {k: f[k] for k in f.files}
         except ValueError as e:  # object arrays need pickle, which is never allowed here
             raise MotionFileError(
-                f"{path}: refusing to read pickled data ({e}); a graspgen motion file holds numeric and string arrays only"
+                f"{path}: refusing to read pickled data ({e}); "
+                "a graspgen motion file holds numeric and string arrays only"
             ) from e
         except Exception as e:
             raise MotionFileError(f"{path}: not a readable .npz file ({type(e).__name__}: {e})") from e

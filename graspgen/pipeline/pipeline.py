@@ -178,7 +178,8 @@ class GraspPipeline(nn.Module):
         if isinstance(start_pose, dict):
             if body_model is None:
                 raise ValueError(
-                    "start_pose given as body-model parameters: pass body_model= (e.g. graspgen.body.SMPLXBody(model_dir))"
+                    "start_pose given as body-model parameters: "
+                    "pass body_model= (e.g. graspgen.body.SMPLXBody(model_dir))"
                 )
             params = {k: as_tensor(v, f"start_pose[{k!r}]") for k, v in start_pose.items()}
             params = {k: v[None] if v.dim() == 1 else v for k, v in params.items()}
@@ -237,7 +238,8 @@ class GraspPipeline(nn.Module):
         low, high = reference.object_height_range
         if not (low - 0.15 <= height <= high + 0.15):
             notes.append(
-                f"object centroid height {height:.2f} m is outside what the training grasps reach ({low:.2f}–{high:.2f} m): out of reach"
+                f"object centroid height {height:.2f} m is outside what the training grasps reach "
+                f"({low:.2f}–{high:.2f} m): out of reach"
             )
         dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
         if float(dist.max()) > reference.max_start_distance + 0.25:
@@ -348,8 +350,9 @@ class GraspPipeline(nn.Module):
             )
         metadata = {
             **self.info,
-            "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "blend_frames": self.blend_frames,
-                         "grasp_frame": getattr(self.pose, "grasp_frame", "object"), "seed": generator.initial_seed() if generator is not None else None},
+            "settings": {"num_samples": k, "placement": placement, "oversample": oversample,
+                         "blend_frames": self.blend_frames, "grasp_frame": getattr(self.pose, "grasp_frame", "object"),
+                         "seed": generator.initial_seed() if generator is not None else None},
             "object": obj.name,
             "reference": reference.to_dict(),
             "scores": scores,
@@ -453,9 +456,10 @@ class GraspPipeline(nn.Module):
 
 
 def load_regressor(regressor) -> nn.Module:
-    """A :class:`~graspgen.data.regressor.MarkerToJoints` from a ``joint_regressor.npy`` file or a
+    """A :class:`~graspgen.body.regressor.MarkerToJoints` from a ``joint_regressor.npy`` file or a
     folder holding one (a cache or a bundle), or an ``(22, 143)`` array."""
-    from graspgen.data.regressor import REGRESSOR_FILE, MarkerToJoints
+    from graspgen.body.regressor import MarkerToJoints
+    from graspgen.data.regressor import REGRESSOR_FILE
 
     if isinstance(regressor, nn.Module):
         return regressor
@@ -467,7 +471,8 @@ def load_regressor(regressor) -> nn.Module:
         path = path / REGRESSOR_FILE if path.is_dir() else path
         if not path.is_file():
             raise FileNotFoundError(
-                f"marker→joint regressor not found: {path} (fit one with graspgen.data.regressor.fit_and_save_regressor(<cache>))"
+                f"marker→joint regressor not found: {path} "
+                "(fit one with graspgen.data.regressor.fit_and_save_regressor(<cache>))"
             )
         weights = np.load(path, allow_pickle=False)
         source = str(path)

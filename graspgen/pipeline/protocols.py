@@ -56,7 +56,7 @@ class MarkerLifter(Protocol):
 @runtime_checkable
 class MarkerRegressor(Protocol):
     """Markers ``(B, 143, 3)`` → joints ``(B, 22, 3)`` (like
-    :class:`graspgen.data.regressor.MarkerToJoints`). It must commute with rotations about the
+    :class:`graspgen.body.regressor.MarkerToJoints`). It must commute with rotations about the
     vertical and horizontal translations (a linear map whose rows sum to one does)."""
 
     def __call__(self, markers: Tensor) -> Tensor: ...

@@ -8,7 +8,7 @@
   backbone :class:`graspgen.nn.LiftUpTransformer` → LiftUp.
 
 Every module stores its network as ``self.backbone``; a stage loads ``backbone.*`` from the
-checkpoint with :func:`graspgen.nn.checkpoints.load_backbone`. See docs/pretraining.md.
+checkpoint with :mod:`graspgen.nn.pretrained`. See docs/pretraining.md.
 """
 
 from __future__ import annotations

@@ -3,48 +3,16 @@
 from __future__ import annotations
 
 import abc
-import importlib
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import torch
 from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
-__all__ = ["PretrainingModule", "random_mask", "build_backbone"]
+from graspgen.nn.pretrained import build_module, module_spec
 
-# A checkpoint's hyper-parameters may name a backbone class; only these packages are trusted.
-_TRUSTED_BACKBONE_PACKAGES = ("graspgen.nn.",)
-
-
-def build_backbone(backbone: nn.Module | dict | None, default: Callable[[], nn.Module]) -> nn.Module:
-    """The backbone a task was given: a module as is, ``None`` → ``default()``, or a
-    ``{"class_path": ..., "init_args": {...}}`` dict (what the task saves in its
-    hyper-parameters, so ``load_from_checkpoint`` rebuilds the same sizes). A dict may only name
-    a class in ``graspgen.nn``."""
-    if backbone is None:
-        return default()
-    if isinstance(backbone, nn.Module):
-        return backbone
-    if isinstance(backbone, dict) and "class_path" in backbone:
-        path = str(backbone["class_path"])
-        if not path.startswith(_TRUSTED_BACKBONE_PACKAGES):
-            raise ValueError(f"backbone class_path {path!r} is not in {_TRUSTED_BACKBONE_PACKAGES}")
-        module_name, _, name = path.rpartition(".")
-        cls = getattr(importlib.import_module(module_name), name, None)
-        if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
-            raise ValueError(f"backbone class_path {path!r} is not an nn.Module class")
-        return cls(**dict(backbone.get("init_args") or {}))
-    raise TypeError(f"backbone must be an nn.Module, a class_path dict or None, got {type(backbone).__name__}")
-
-
-def backbone_hparams(backbone: nn.Module) -> dict | None:
-    """``{"class_path", "init_args"}`` of a backbone with a ``config`` (None otherwise)."""
-    config = getattr(backbone, "config", None)
-    if config is None:
-        return None
-    cls = type(backbone)
-    return {"class_path": f"{cls.__module__}.{cls.__qualname__}", "init_args": dict(config)}
+__all__ = ["PretrainingModule", "random_mask"]
 
 
 def random_mask(
@@ -87,15 +55,19 @@ class PretrainingModule(LightningModule, abc.ABC):
     def compute_losses(self, batch: dict[str, Tensor], generator: torch.Generator | None) -> dict[str, Tensor]:
         """The loss terms of one batch: ``{"loss": ..., <term>: ...}`` (scalars)."""
 
-    def _set_backbone(self, backbone: nn.Module | dict | None, default: Callable[[], nn.Module]) -> None:
+    def _set_backbone(
+        self, backbone: nn.Module | Mapping | None, default: Callable[[], nn.Module], **parts: nn.Module
+    ) -> None:
         """Build ``self.backbone`` and save every init argument as a hyper-parameter, the backbone
-        as its ``class_path`` / ``init_args`` (never the module object itself)."""
+        and the other injected ``parts`` (e.g. ``loss``) as their ``class_path`` / ``init_args``
+        spec (never the module objects themselves)."""
         # the hyper-parameters are the arguments of the subclass __init__ that called us
-        self.save_hyperparameters(ignore=["backbone"], frame=inspect.currentframe().f_back)
-        self.backbone = build_backbone(backbone, default)
-        saved = backbone_hparams(self.backbone)
-        if saved is not None:
-            self.hparams["backbone"] = saved
+        self.save_hyperparameters(ignore=["backbone", *parts], frame=inspect.currentframe().f_back)
+        self.backbone = build_module(backbone, default)
+        for name, part in {"backbone": self.backbone, **parts}.items():
+            spec = module_spec(part)
+            if spec is not None:
+                self.hparams[name] = spec
 
     def _eval_generator(self, batch_idx: int, device: torch.device) -> torch.Generator:
         generator = torch.Generator(device=device)

@@ -1,12 +1,10 @@
 """The three generalized pretraining tasks (docs/conventions.md#reference-settings), one LightningModule each.
 
 Each keeps its network in ``self.backbone`` so a stage loads it from the checkpoint by the
-``backbone.`` prefix (:func:`graspgen.nn.checkpoints.load_backbone`).
+``backbone.`` prefix (:mod:`graspgen.nn.pretrained`).
 """
 
 from __future__ import annotations
-
-from functools import partial
 
 import torch
 from torch import Tensor
@@ -20,6 +18,7 @@ from graspgen.nn.backbones import (
     SpatioTemporalTransformer,
 )
 from graspgen.nn.losses import POINT_LOSSES, InfillingLoss, masked_l1, right_hand_marker_weights
+from graspgen.nn.pretrained import build_module
 from graspgen.pretrain.base import PretrainingModule, random_mask, require_keys
 
 __all__ = ["MaskedMarkerPretraining", "MotionDenoisingPretraining", "LiftUpPretraining"]
@@ -115,8 +114,8 @@ class MotionDenoisingPretraining(PretrainingModule):
         backbone: the network (default: reference-size :class:`SpatioTemporalTransformer`).
         noise_std: Gaussian noise on every token (metres).
         frame_mask_ratio: fraction of frames hidden per clip.
-        alpha, beta, gamma, delta, zeta: loss-term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
-        pelvis_token_weight, leg_weight: token weights inside recon/vel/accel (reference 5, 2).
+        loss: an :class:`~graspgen.nn.losses.InfillingLoss` for the backbone's ``num_tokens − 1``
+            joints (default: the reference weights).
         lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
     """
 
@@ -125,25 +124,23 @@ class MotionDenoisingPretraining(PretrainingModule):
         backbone: SpatioTemporalTransformer | None = None,
         noise_std: float = 0.02,
         frame_mask_ratio: float = 0.15,
-        alpha: float = 0.6,
-        beta: float = 0.1,
-        gamma: float = 0.05,
-        delta: float = 0.1,
-        zeta: float = 0.15,
-        pelvis_token_weight: float = 5.0,
-        leg_weight: float = 2.0,
+        loss: InfillingLoss | None = None,
         lr: float = 5e-4,
         weight_decay: float = 1e-4,
         warmup_steps: int = 0,
         eval_seed: int = 0,
     ) -> None:
         super().__init__(lr, weight_decay, warmup_steps, eval_seed)
-        self._set_backbone(backbone, SpatioTemporalTransformer)
+        loss_fn = build_module(loss, InfillingLoss)
+        self._set_backbone(backbone, SpatioTemporalTransformer, loss=loss_fn)
+        if loss_fn.num_joints != self.backbone.num_tokens - 1:
+            raise ValueError(
+                f"MotionDenoisingPretraining: the loss is for {loss_fn.num_joints} joints, the backbone has "
+                f"{self.backbone.num_tokens} tokens (joints + pelvis)"
+            )
+        self.loss_fn = loss_fn
         self.noise_std = noise_std
         self.frame_mask_ratio = frame_mask_ratio
-        self.loss_fn = InfillingLoss(
-            alpha, beta, gamma, delta, zeta, pelvis_token_weight, leg_weight, self.backbone.num_tokens - 1
-        )
 
     def forward(self, tokens: Tensor, frame_mask: Tensor | None = None) -> Tensor:
         """``(B, T, 23, 3)`` tokens, ``(B, T)`` bool hidden frames → ``(B, T, 23, 3)``."""
@@ -183,7 +180,6 @@ class LiftUpPretraining(PretrainingModule):
         backbone: the network (default: reference-size :class:`LiftUpTransformer`).
         right_hand_weight: weight of the right-hand markers.
         joint_noise_std: Gaussian noise (metres) on the input joints while training.
-        marker_set: which marker set the weights follow (must match the backbone's).
         loss: ``"l1"`` (the paper's) or ``"mse"``.
         lr, weight_decay, warmup_steps, eval_seed: see :class:`PretrainingModule`.
     """
@@ -193,7 +189,6 @@ class LiftUpPretraining(PretrainingModule):
         backbone: LiftUpTransformer | None = None,
         right_hand_weight: float = 3.0,
         joint_noise_std: float = 0.0,
-        marker_set: str = "f15_p22",
         loss: str = "l1",
         lr: float = 1e-3,
         weight_decay: float = 1e-4,
@@ -204,11 +199,13 @@ class LiftUpPretraining(PretrainingModule):
         if loss not in POINT_LOSSES:
             raise ValueError(f"loss must be one of {tuple(POINT_LOSSES)}, got {loss!r}")
         self.loss_name = loss
-        self._set_backbone(backbone, partial(LiftUpTransformer, marker_set=marker_set))
+        self._set_backbone(backbone, LiftUpTransformer)
+        marker_set = getattr(self.backbone, "marker_set", "f15_p22")
         weights = right_hand_marker_weights(marker_set, right_hand_weight)
         if weights.shape[0] != self.backbone.num_markers:
             raise ValueError(
-                f"marker_set {marker_set!r} has {weights.shape[0]} markers, the backbone predicts {self.backbone.num_markers}"
+                f"marker_set {marker_set!r} has {weights.shape[0]} markers, "
+                f"the backbone predicts {self.backbone.num_markers}"
             )
         self.register_buffer("marker_weights", weights, persistent=False)
         self.register_buffer("right_hand", weights > 1, persistent=False)

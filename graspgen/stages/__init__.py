@@ -1,19 +1,17 @@
-"""The three pipeline stages (docs/architecture.md, docs/conventions.md#reference-settings), each a LightningModule that trains alone.
+"""The three pipeline stages (docs/architecture.md, docs/conventions.md#reference-settings), each a LightningModule
+that trains alone.
 
 - :class:`GraspPoseVAE` — object points → whole-body grasp poses (``sample``);
 - :class:`TemporalInfilling` — start and grasp joints → a 61-frame motion (``infill``);
 - :class:`LiftUp` — per-frame 22 joints → 143 markers (``lift``).
 
-Each can start from a pretraining checkpoint (``backbone_ckpt``, see
-:mod:`graspgen.stages.backbone`). See ``docs/stages.md``.
+Each is built from injected parts (``backbone``, ``loss``, ...; :mod:`graspgen.stages.base`) and
+can start from a pretraining checkpoint (``backbone_ckpt``, loaded by
+:mod:`graspgen.nn.pretrained`). See ``docs/stages.md``.
 """
 
-from graspgen.stages.backbone import (
-    BackboneCheckpointError,
-    freeze_module,
-    load_backbone,
-    read_backbone_state,
-)
+from graspgen.nn.pretrained import BackboneCheckpointError, load_backbone, read_backbone_state
+from graspgen.stages.base import StageModule, freeze_module
 from graspgen.stages.checkpoints import (
     StageCheckpointError,
     load_stage_checkpoint,
@@ -29,6 +27,7 @@ __all__ = [
     "GraspPoseVAE",
     "LiftUp",
     "StageCheckpointError",
+    "StageModule",
     "TemporalInfilling",
     "freeze_module",
     "load_backbone",

@@ -83,7 +83,8 @@ def load_stage_checkpoint(
         module = stage_cls(**hparams)
     except (TypeError, ValueError) as e:
         raise StageCheckpointError(
-            f"{path}: its hyperparameters do not build a {stage_cls.__name__} ({e}); is it a checkpoint of another stage?"
+            f"{path}: its hyperparameters do not build a {stage_cls.__name__} ({e}); "
+            "is it a checkpoint of another stage?"
         ) from e
     try:
         result = module.load_state_dict(ckpt["state_dict"], strict=False)

@@ -32,49 +32,40 @@ A Transformer-VAE in the object frame (object centroid at x = y = 0, z kept):
   attention with distances from the predicted markers), object contact (per point: its
   feature, the latent/condition, the features of and distance to its nearest predicted marker).
 
-Losses (SAGA): hand-weighted L1 on markers (finger and palm markers ×3; also on the coarse body,
-weight ``coarse_weight``), BCE on object contact
-(positive weight 3) and on marker contact (positive weight 5), KL with the annealing
-``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``, and two consistency terms that compare the
-predicted and GT signed distances marker → object and object → marker, gated by the predicted
-contact probabilities (gates detached, so the model cannot lower the term by predicting no
-contact). Signed distances use the nearest object point and its normal (exact enough near the
-surface, differentiable in the marker positions; see
-:func:`graspgen.geometry.surface.marker_to_object_distance`).
+Losses: :class:`graspgen.nn.losses.GraspPoseLoss` (SAGA's terms: hand-weighted L1 on the
+refined and the coarse markers, contact BCEs, annealed KL, and the signed-distance consistency
+terms of :mod:`graspgen.geometry.surface`), injected as ``loss``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set, marker_body_frame
-from graspgen.geometry.surface import marker_to_object_distance, object_to_marker_distance
 from graspgen.metrics import APD
 from graspgen.nn.backbones import MaskedMarkerTransformer
 from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
-from graspgen.nn.losses import weighted_l1
+from graspgen.nn.losses import GraspPoseLoss
 from graspgen.nn.pointcloud import (
     PointCloudEncoder,
     farthest_point_sample,
     gather_points,
     random_point_sample,
 )
+from graspgen.nn.pretrained import build_module
 from graspgen.nn.transformer import DistanceBiasedCrossAttentionBlock, FeedForward
-from graspgen.stages.backbone import StageModule
+from graspgen.stages.base import StageModule
 
 __all__ = [
     "GraspPoseOutput",
     "GraspPoseDecoding",
     "ObjectContext",
     "GraspPoseVAE",
-    "marker_to_object_distance",
-    "object_to_marker_distance",
-    "kl_annealing_weight",
 ]
 
 
@@ -134,11 +125,6 @@ class ObjectContext:
         return ObjectContext(*(t.repeat_interleave(k, dim=0) for t in vars(self).values()))
 
 
-def kl_annealing_weight(epoch: int, kl_max: float = 0.5, kl_anneal_epochs: int = 100) -> float:
-    """SAGA's KL weight ``min(kl_max·(epoch+1)/kl_anneal_epochs, kl_max)``."""
-    return min(kl_max * (epoch + 1) / max(kl_anneal_epochs, 1), kl_max)
-
-
 class GraspPoseVAE(StageModule):
     """Transformer-VAE for whole-body grasp poses (see the module docstring).
 
@@ -153,24 +139,18 @@ class GraspPoseVAE(StageModule):
         num_heads: heads of the encoder/decoder attention.
         encoder_depth: distance-biased blocks of the encoder.
         decoder_depth: distance-based blocks of the decoder (before the refiner).
-        mlp_ratio, dropout: of those blocks.
+        mlp_ratio, dropout: of those blocks (``dropout`` also of the default refiner).
         distance_weight: initial ``w`` of the distance bias ``−w·d`` (5, learnable per head).
         attention_points: ``S``, the surface points the distance-based attention attends to (the
             first ``S`` of each object's farthest-point order; 0 = all ``P`` points).
-        object_centers, object_neighbors, object_sampling: the point encoder's set-abstraction
-            centres per level, kNN size and centre sampling (``"fps"`` keeps :meth:`sample`
-            deterministic).
-        refiner_dim, refiner_depth, refiner_heads, refiner_mlp_ratio: the
-            :class:`~graspgen.nn.backbones.MaskedMarkerTransformer` sizes; must equal the
-            pretraining run's when ``backbone_ckpt`` is given.
-        hand_weight: L1 weight of finger and palm markers (3).
-        object_contact_pos_weight, marker_contact_pos_weight: BCE positive weights (3, 5).
-        marker_weight, object_contact_weight, marker_contact_weight, consistency_weight: weights
-            of the loss terms (KL has its own schedule).
-        coarse_weight: weight of the same hand-weighted L1 on the coarse body (deep
-            supervision: a body-shaped coarse body gives the refiner a well-defined body frame
-            and the decoder's distance-based attention meaningful distances from the start).
-        kl_max, kl_anneal_epochs: the KL annealing schedule.
+        object_encoder: a :class:`~graspgen.nn.pointcloud.PointCloudEncoder` whose ``point_dim``
+            and ``global_dim`` equal ``dim`` (default: centres (512, 128), 32 neighbours,
+            ``sampling="fps"``, which keeps :meth:`sample` deterministic).
+        backbone: the refiner, a :class:`~graspgen.nn.backbones.MaskedMarkerTransformer` of
+            ``marker_set`` (default: with ``backbone_ckpt``, the pretraining run's, rebuilt from
+            the checkpoint; else 64 wide, 6 layers, 4 heads).
+        loss: a :class:`~graspgen.nn.losses.GraspPoseLoss` of ``marker_set`` (default: the
+            reference weights and KL schedule).
         lr, weight_decay, lr_milestones, lr_gamma: Adam + MultiStepLR (per epoch).
         eval_num_samples: grasps drawn from the prior per validation/test object for the
             diversity metric ``apd`` (metres; 0 or 1 turns it off).
@@ -184,6 +164,8 @@ class GraspPoseVAE(StageModule):
         freeze_backbone: keep the refiner fixed.
     """
 
+    _PARTS = ("object_encoder", "backbone", "loss")
+
     def __init__(
         self,
         marker_set: str = "f15_p22",
@@ -196,23 +178,9 @@ class GraspPoseVAE(StageModule):
         dropout: float = 0.0,
         distance_weight: float = 5.0,
         attention_points: int = 512,
-        object_centers: Sequence[int] = (512, 128),
-        object_neighbors: int = 32,
-        object_sampling: str = "fps",
-        refiner_dim: int = 64,
-        refiner_depth: int = 6,
-        refiner_heads: int = 4,
-        refiner_mlp_ratio: float = 4.0,
-        hand_weight: float = 3.0,
-        object_contact_pos_weight: float = 3.0,
-        marker_contact_pos_weight: float = 5.0,
-        marker_weight: float = 1.0,
-        object_contact_weight: float = 1.0,
-        marker_contact_weight: float = 1.0,
-        consistency_weight: float = 1.0,
-        coarse_weight: float = 0.5,
-        kl_max: float = 0.5,
-        kl_anneal_epochs: int = 100,
+        object_encoder: PointCloudEncoder | None = None,
+        backbone: MaskedMarkerTransformer | None = None,
+        loss: GraspPoseLoss | None = None,
         lr: float = 5e-4,
         weight_decay: float = 5e-4,
         lr_milestones: Sequence[int] = (20, 40, 60),
@@ -226,86 +194,75 @@ class GraspPoseVAE(StageModule):
         super().__init__()
         if grasp_frame not in ("approach", "object"):
             raise ValueError(f"grasp_frame must be 'approach' or 'object', got {grasp_frame!r}")
-        self.save_hyperparameters(ignore=["backbone_ckpt"])
-        self.grasp_frame = grasp_frame
-        markers = load_marker_set(marker_set)
-        self.num_markers = n = len(markers)
-        self.latent_dim = latent_dim
-        if len(object_centers) != 2:
-            raise ValueError(f"object_centers must give the two set-abstraction sizes, got {object_centers}")
         if attention_points < 0:
             raise ValueError(f"attention_points must be >= 0 (0 = every object point), got {attention_points}")
+        self.grasp_frame = grasp_frame
+        markers = load_marker_set(marker_set)
+        self.num_markers = len(markers)
+        self.latent_dim = latent_dim
         self.attention_points = int(attention_points)
-
-        # object
-        self.object_encoder = PointCloudEncoder(
-            num_centers=tuple(int(c) for c in object_centers),
-            neighbors=object_neighbors,
-            dim=dim,
-            point_dim=dim,
-            global_dim=dim,
-            sampling=object_sampling,
+        block = partial(
+            DistanceBiasedCrossAttentionBlock,
+            dim,
+            num_heads,
+            mlp_ratio=mlp_ratio,
+            dropout=dropout,
+            distance_weight=distance_weight,
         )
+
+        self.object_encoder = build_module(
+            object_encoder, lambda: PointCloudEncoder(dim=dim, point_dim=dim, global_dim=dim, sampling="fps")
+        )
+        self.check_part("object_encoder", self.object_encoder, point_dim=dim, global_dim=dim)
+        self.loss_fn = build_module(loss, partial(GraspPoseLoss, marker_set))
+        self.check_part("loss", self.loss_fn, marker_set=marker_set)
+        self.save_parts(object_encoder=self.object_encoder, loss=self.loss_fn)
         self.height_embedding = nn.Linear(1, dim)
         self.object_position = nn.Linear(3, dim)
-
-        # encoder q(z | markers, contacts, object)
-        self.encoder_input = nn.Linear(4, dim)
-        self.encoder_part = BodyPartEmbedding(markers.part_ids, dim)
-        self.encoder_marker = MarkerEmbedding(n, dim)
-        self.encoder_blocks = nn.ModuleList(
-            DistanceBiasedCrossAttentionBlock(
-                dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
-            )
-            for _ in range(encoder_depth)
+        self._build_encoder(markers, dim, latent_dim, encoder_depth, block)
+        self._build_decoder(markers, dim, latent_dim, decoder_depth, block)
+        self.set_backbone(
+            backbone, partial(MaskedMarkerTransformer, marker_set, dropout=dropout), backbone_ckpt, freeze_backbone
         )
-        self.encoder_norm = nn.LayerNorm(dim)
-        self.to_latent = nn.Linear(2 * dim, 2 * latent_dim)
-
-        # decoder p(markers, contacts | z, object)
-        self.latent_embedding = nn.Linear(latent_dim, dim)
-        self.decoder_part = BodyPartEmbedding(markers.part_ids, dim)
-        self.decoder_queries = MarkerEmbedding(n, dim)
-        self.decoder_blocks = nn.ModuleList(
-            DistanceBiasedCrossAttentionBlock(
-                dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
-            )
-            for _ in range(decoder_depth)
-        )
-        self.decoder_norm = nn.LayerNorm(dim)
-        self.coarse_head = nn.Linear(dim, 3)
-        self.backbone = MaskedMarkerTransformer(
-            marker_set=marker_set,
-            dim=refiner_dim,
-            depth=refiner_depth,
-            num_heads=refiner_heads,
-            mlp_ratio=refiner_mlp_ratio,
-            dropout=dropout,
-        )
+        self.check_part("backbone", self.backbone, marker_set=marker_set)
+        refiner_dim = self.backbone.dim
         self.to_refiner = nn.Linear(dim, refiner_dim)
         nn.init.zeros_(self.to_refiner.weight)  # a pretrained refiner starts unchanged
         nn.init.zeros_(self.to_refiner.bias)
+        self._build_contact_heads(dim, refiner_dim, mlp_ratio, dropout, distance_weight, block)
+        self.metrics = nn.ModuleDict({"val_apd": APD(), "test_apd": APD()})  # sum-reduced (DDP-exact)
 
-        # contact heads
+    def _build_encoder(self, markers, dim: int, latent_dim: int, depth: int, block) -> None:
+        """q(z | markers, contacts, object): marker tokens attend to the object's surface."""
+        self.encoder_input = nn.Linear(4, dim)
+        self.encoder_part = BodyPartEmbedding(markers.part_ids, dim)
+        self.encoder_marker = MarkerEmbedding(len(markers), dim)
+        self.encoder_blocks = nn.ModuleList(block() for _ in range(depth))
+        self.encoder_norm = nn.LayerNorm(dim)
+        self.to_latent = nn.Linear(2 * dim, 2 * latent_dim)
+
+    def _build_decoder(self, markers, dim: int, latent_dim: int, depth: int, block) -> None:
+        """p(coarse markers | z, object): learned marker queries and the shared coarse read-out."""
+        self.latent_embedding = nn.Linear(latent_dim, dim)
+        self.decoder_part = BodyPartEmbedding(markers.part_ids, dim)
+        self.decoder_queries = MarkerEmbedding(len(markers), dim)
+        self.decoder_blocks = nn.ModuleList(block() for _ in range(depth))
+        self.decoder_norm = nn.LayerNorm(dim)
+        self.coarse_head = nn.Linear(dim, 3)
+
+    def _build_contact_heads(
+        self, dim: int, refiner_dim: int, mlp_ratio: float, dropout: float, distance_weight: float, block
+    ) -> None:
+        """Marker contact (refined tokens attend to the object) and object contact (each point with
+        its nearest predicted marker)."""
         self.from_refiner = nn.Linear(refiner_dim, dim)
-        self.marker_contact_block = DistanceBiasedCrossAttentionBlock(
-            dim, num_heads, mlp_ratio=mlp_ratio, dropout=dropout, distance_weight=distance_weight
-        )
+        self.marker_contact_block = block()
         self.marker_contact_head = nn.Linear(dim, 1)
         self.object_contact_input = nn.Linear(3 * dim + 2, dim)
         self.object_contact_ffn = FeedForward(dim, mlp_ratio, dropout)
         self.object_contact_norm = nn.LayerNorm(dim)
         self.object_contact_head = nn.Linear(dim, 1)
         self.register_buffer("contact_scale", torch.tensor(float(distance_weight)), persistent=False)
-
-        weights = torch.ones(n)
-        weights[markers.fingers] = hand_weight
-        weights[markers.palm] = hand_weight
-        self.register_buffer("marker_weights", weights, persistent=False)
-        self.register_buffer("object_pos_weight", torch.tensor(float(object_contact_pos_weight)), persistent=False)
-        self.register_buffer("marker_pos_weight", torch.tensor(float(marker_contact_pos_weight)), persistent=False)
-        self.metrics = nn.ModuleDict({"val_apd": APD(), "test_apd": APD()})  # sum-reduced (DDP-exact)
-        self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     # ---- parts ----------------------------------------------------------------------------
     def encode_object(
@@ -478,62 +435,26 @@ class GraspPoseVAE(StageModule):
 
     # ---- losses ---------------------------------------------------------------------------
     def kl_weight(self) -> float:
-        """The KL weight at the current epoch (see :func:`kl_annealing_weight`)."""
-        return kl_annealing_weight(self.current_epoch, self.hparams.kl_max, self.hparams.kl_anneal_epochs)
+        """The KL weight at the current epoch (:meth:`graspgen.nn.losses.GraspPoseLoss.kl_weight`)."""
+        return self.loss_fn.kl_weight(self.current_epoch)
 
     def compute_losses(self, batch: dict[str, Tensor], sample_posterior: bool = True) -> dict[str, Tensor]:
         """All loss terms for a ``GraspPoseDataModule`` batch; ``loss`` is their weighted sum."""
         markers = batch["markers"]
         points, normals = batch["object_points"], batch["object_normals"]
         marker_contact = batch["marker_contact"].to(markers.dtype)
-        object_contact = batch["object_contact"].to(markers.dtype)
         out, mu, logvar = self(
             markers, marker_contact, points, normals, batch["object_height"], sample_posterior,
             batch.get("object_sample_order"),
         )  # fmt: skip
-        hp = self.hparams
+        terms = self.loss_fn(
+            out.markers, out.coarse_markers, out.marker_contact_logits, out.object_contact_logits, mu, logvar,
+            markers, marker_contact, batch["object_contact"], points, normals, epoch=self.current_epoch,
+        ).as_dict()  # fmt: skip
+        loss = terms.pop("total")
+        return {"loss": loss, **{k: v.detach() for k, v in terms.items()}, "_markers": out.markers.detach()}
 
-        marker_l1 = weighted_l1(out.markers, markers, self.marker_weights)
-        coarse_l1 = weighted_l1(out.coarse_markers, markers, self.marker_weights)
-        object_bce = F.binary_cross_entropy_with_logits(
-            out.object_contact_logits, object_contact, pos_weight=self.object_pos_weight
-        )
-        marker_bce = F.binary_cross_entropy_with_logits(
-            out.marker_contact_logits, marker_contact, pos_weight=self.marker_pos_weight
-        )
-        kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp()).sum(-1)).mean()
-
-        gate_m = torch.sigmoid(out.marker_contact_logits).detach()
-        gate_o = torch.sigmoid(out.object_contact_logits).detach()
-        with torch.no_grad():
-            gt_m = marker_to_object_distance(markers, points, normals)
-            gt_o = object_to_marker_distance(points, normals, markers)
-        consistency_marker = (gate_m * (marker_to_object_distance(out.markers, points, normals) - gt_m).abs()).mean()
-        consistency_object = (gate_o * (object_to_marker_distance(points, normals, out.markers) - gt_o).abs()).mean()
-
-        kl_w = self.kl_weight()
-        loss = (
-            hp.marker_weight * marker_l1
-            + hp.coarse_weight * coarse_l1
-            + hp.object_contact_weight * object_bce
-            + hp.marker_contact_weight * marker_bce
-            + kl_w * kl
-            + hp.consistency_weight * (consistency_marker + consistency_object)
-        )
-        return {
-            "loss": loss,
-            "marker_l1": marker_l1.detach(),
-            "coarse_l1": coarse_l1.detach(),
-            "object_contact_bce": object_bce.detach(),
-            "marker_contact_bce": marker_bce.detach(),
-            "kl": kl.detach(),
-            "kl_weight": torch.tensor(kl_w, device=loss.device),  # on the loss device: NCCL syncs only GPU tensors
-            "consistency_marker": consistency_marker.detach(),
-            "consistency_object": consistency_object.detach(),
-            "_markers": out.markers.detach(),
-        }
-
-    def _step(self, batch: dict[str, Tensor], stage: str, batch_idx: int = 0) -> Tensor:
+    def shared_step(self, batch: dict[str, Tensor], stage: str, batch_idx: int = 0) -> Tensor:
         terms = self.compute_losses(batch, sample_posterior=stage == "train")
         pred = terms.pop("_markers")
         size = batch["markers"].shape[0]
@@ -552,15 +473,6 @@ class GraspPoseVAE(StageModule):
             apd.update(grasps.markers)
             self.log(f"{stage}/apd", apd, on_step=False, on_epoch=True, batch_size=size)
         return terms["loss"]
-
-    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "val", batch_idx)
-
-    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "test", batch_idx)
 
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> GraspPoseOutput:
         """One grasp per batch object (``K = 1``) from the prior."""

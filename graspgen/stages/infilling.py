@@ -1,4 +1,5 @@
-"""Stage 2, TemporalInfilling: from a start pose and a grasp pose to a 61-frame motion (docs/conventions.md#reference-settings).
+"""Stage 2, TemporalInfilling: from a start pose and a grasp pose to a 61-frame motion
+(docs/conventions.md#reference-settings).
 
 The start and end joints are put in the motion canonical frame (start pelvis at x = y = 0,
 start facing +y), linearly interpolated over ``T`` frames, written in the pelvis-token layout
@@ -11,7 +12,7 @@ at the first and last frames, so the motion starts and ends exactly at the given
 from __future__ import annotations
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from graspgen.body.joints import FOOT_JOINTS, NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion, from_pelvis_tokens, to_pelvis_tokens
@@ -19,7 +20,8 @@ from graspgen.geometry.interpolation import linear_interpolation
 from graspgen.metrics import ADE, PSKL, FootSkating
 from graspgen.nn.backbones import SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss
-from graspgen.stages.backbone import LR_SCHEDULES, StageModule
+from graspgen.nn.pretrained import build_module
+from graspgen.stages.base import StageModule
 
 __all__ = ["TemporalInfilling"]
 
@@ -38,40 +40,31 @@ class TemporalInfilling(StageModule):
 
     Args:
         num_frames: ``T`` (61 = 2 s at 30 fps).
-        dim, depth, num_heads, mlp_ratio, dropout: the backbone sizes (reference 128, 5, 8, 4);
-            must equal the pretraining run's when ``backbone_ckpt`` is given.
-        alpha, beta, gamma, delta, zeta: loss term weights (reference 0.6, 0.1, 0.05, 0.1, 0.15).
-        pelvis_token_weight, leg_weight: token weights of the weighted terms (5, 2).
+        backbone: the refining network, any module mapping ``(B, T, 23, 3)`` pelvis-token clips
+            (+ an optional ``(B, T)`` hidden-frame mask) to the same shape. Default: with
+            ``backbone_ckpt``, the pretraining run's backbone rebuilt from the checkpoint; else a
+            reference-size :class:`~graspgen.nn.backbones.SpatioTemporalTransformer` (128, 5, 8,
+            residual). A residual backbone (``SpatioTemporalTransformer(residual=True)``, the
+            default for this stage and for pretraining, so scratch and pretrained runs differ
+            only in initialisation) returns its input plus a correction.
+        loss: an :class:`~graspgen.nn.losses.InfillingLoss` (default: the reference weights).
         lr, weight_decay: AdamW (fine-tuning reference 3e-5, 1e-4; from scratch use ~1e-4..1e-3).
         lr_schedule, warmup_fraction: ``"constant"`` or ``"cosine"`` (warm-up, then cosine decay
             to 0 over the run; see :meth:`StageModule.optimizer_with_schedule`).
-        backbone_ckpt: a ``MotionDenoisingPretraining`` checkpoint (``backbone.*`` keys, strict;
-            not saved as a hyperparameter).
+        backbone_ckpt: a ``MotionDenoisingPretraining`` checkpoint whose ``backbone.*`` weights
+            initialise the backbone (strict; not saved as a hyperparameter).
         freeze_backbone: keep the backbone fixed (then nothing is trainable).
-        zero_init_head: when no checkpoint is loaded (and ``backbone_residual``), zero the
-            backbone's output layer so that an untrained model returns exactly the linear
-            interpolation.
-        backbone_residual: the backbone adds its input to its output (``SpatioTemporalTransformer
-            (residual=...)``, True for both this stage and the pretraining backbone, so scratch
-            and pretrained runs differ only in initialisation); a checkpoint whose backbone was
-            built otherwise is refused by the loader.
+        zero_init_head: when no checkpoint is loaded and the backbone is residual, zero its
+            output layer so that an untrained model returns exactly the linear interpolation.
     """
+
+    _PARTS = ("backbone", "loss")
 
     def __init__(
         self,
         num_frames: int = 61,
-        dim: int = 128,
-        depth: int = 5,
-        num_heads: int = 8,
-        mlp_ratio: float = 4.0,
-        dropout: float = 0.0,
-        alpha: float = 0.6,
-        beta: float = 0.1,
-        gamma: float = 0.05,
-        delta: float = 0.1,
-        zeta: float = 0.15,
-        pelvis_token_weight: float = 5.0,
-        leg_weight: float = 2.0,
+        backbone: nn.Module | None = None,
+        loss: InfillingLoss | None = None,
         lr: float = 3e-5,
         weight_decay: float = 1e-4,
         lr_schedule: str = "constant",
@@ -79,33 +72,27 @@ class TemporalInfilling(StageModule):
         backbone_ckpt: str | None = None,
         freeze_backbone: bool = False,
         zero_init_head: bool = True,
-        backbone_residual: bool = True,
     ) -> None:
         super().__init__()
         if num_frames < 3:
             raise ValueError(f"num_frames must be >= 3, got {num_frames}")
-        if lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
-        self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.check_schedule(lr_schedule)
+        self.loss_fn = build_module(loss, InfillingLoss)
+        self.check_part("loss", self.loss_fn, num_joints=NUM_JOINTS)
+        self.save_parts(loss=self.loss_fn)
         self.num_frames = num_frames
-        # residual: the backbone returns x + head(...), a correction of its input. Either way the
-        # stage applies backbone(x) − x as a correction, pinned at the ends.
-        self.backbone = SpatioTemporalTransformer(
-            num_tokens=NUM_JOINTS + 1,
-            max_frames=num_frames,
-            in_dim=3,
-            out_dim=3,
-            dim=dim,
-            depth=depth,
-            num_heads=num_heads,
-            mlp_ratio=mlp_ratio,
-            dropout=dropout,
-            residual=backbone_residual,
+        # Either way the stage applies backbone(x) − x as a correction, pinned at the ends.
+        self.set_backbone(
+            backbone, lambda: SpatioTemporalTransformer(max_frames=num_frames), backbone_ckpt, freeze_backbone
         )
-        if backbone_ckpt is None and zero_init_head and backbone_residual:
+        self.check_part("backbone", self.backbone, num_tokens=NUM_JOINTS + 1, in_dim=3, out_dim=3)
+        if getattr(self.backbone, "max_frames", num_frames) < num_frames:
+            raise ValueError(
+                f"TemporalInfilling(num_frames={num_frames}): the backbone has max_frames={self.backbone.max_frames}"
+            )
+        if backbone_ckpt is None and zero_init_head and getattr(self.backbone, "residual", False):
             torch.nn.init.zeros_(self.backbone.head.weight)
             torch.nn.init.zeros_(self.backbone.head.bias)
-        self.loss_fn = InfillingLoss(alpha, beta, gamma, delta, zeta, pelvis_token_weight, leg_weight, NUM_JOINTS)
         inner = torch.ones(num_frames)
         inner[0] = inner[-1] = 0.0  # the ends are given, never changed
         self.register_buffer("inner_frames", inner.view(1, num_frames, 1, 1), persistent=False)
@@ -119,7 +106,6 @@ class TemporalInfilling(StageModule):
             metrics[f"test_foot_skating{source}"] = FootSkating()
             metrics[f"test_pskl{source}"] = PSKL(num_frames=num_frames, num_joints=NUM_JOINTS)
         self.metrics = torch.nn.ModuleDict(metrics)
-        self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     # ---- model ----------------------------------------------------------------------------
     def interpolate_tokens(self, start_joints: Tensor, end_joints: Tensor) -> Tensor:
@@ -188,7 +174,7 @@ class TemporalInfilling(StageModule):
         out["_pred"], out["_linear"] = pred, linear
         return out
 
-    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+    def shared_step(self, batch: dict[str, Tensor], stage: str, batch_idx: int = 0) -> Tensor:
         terms = self.compute_losses(batch)
         pred, linear = terms.pop("_pred"), terms.pop("_linear")
         size = batch["joints"].shape[0]
@@ -223,22 +209,6 @@ class TemporalInfilling(StageModule):
             self.log(f"test/pskl_gt_to_pred{source}", from_gt.float())
             metric.reset()
 
-    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "val")
-
-    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "test")
-
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         """Canonical joints ``(B, T, 22, 3)`` infilled between the batch's start and end poses."""
         return self.infill_canonical(*self._endpoints(batch))
-
-    def configure_optimizers(self):
-        params = list(self.trainable_parameters())
-        if not params:
-            raise ValueError("TemporalInfilling(freeze_backbone=True) has nothing to train; unfreeze it")
-        optimizer = torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-        return self.optimizer_with_schedule(optimizer, self.hparams.lr_schedule, self.hparams.warmup_fraction)

@@ -11,14 +11,14 @@ where the body stands or which way it faces.
 from __future__ import annotations
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion
 from graspgen.metrics import ADE
 from graspgen.nn.backbones import LiftUpTransformer
 from graspgen.nn.losses import POINT_LOSSES, right_hand_marker_weights
-from graspgen.stages.backbone import LR_SCHEDULES, StageModule
+from graspgen.stages.base import StageModule
 
 __all__ = ["LiftUp"]
 
@@ -34,12 +34,12 @@ class LiftUp(StageModule):
     marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
 
     Args:
-        marker_set: ``"f15_p22"`` (143 markers).
-        dim, depth, num_heads, decoder_depth, mlp_ratio, dropout: the
-            :class:`~graspgen.nn.backbones.LiftUpTransformer` sizes; must equal the pretraining
-            run's when ``backbone_ckpt`` is given.
-        center_on_pelvis: the backbone predicts markers relative to the pelvis (must match the
-            pretraining run; a checkpoint cannot tell).
+        backbone: the network, any module mapping canonical joints ``(B, 22, 3)`` to markers
+            ``(B, N, 3)`` with a ``num_markers`` attribute and, for the loss weights, the
+            ``marker_set`` it predicts (``"f15_p22"`` when absent). Default: with
+            ``backbone_ckpt``, the pretraining run's backbone rebuilt from the checkpoint; else a
+            :class:`~graspgen.nn.backbones.LiftUpTransformer` (64, 6 + 2 layers, 4 heads,
+            markers relative to the pelvis).
         right_hand_weight: loss weight of the 37 right-hand markers.
         loss: ``"l1"`` (the paper's) or ``"mse"``.
         lr, weight_decay: AdamW.
@@ -47,21 +47,15 @@ class LiftUp(StageModule):
             the run, then cosine decay to 0 over ``max_steps``; on the small synthetic data
             1,800 steps reach 2.3 cm marker ADE with it against 4.1 cm without).
         backbone_ckpt: a ``LiftUpPretraining`` checkpoint whose ``backbone.*`` weights initialise
-            the network (strict; not saved as a hyperparameter).
+            the network (strict: sizes and settings such as ``center_on_pelvis`` must agree; not
+            saved as a hyperparameter).
         freeze_backbone: train nothing of the backbone (then nothing is trainable: use it to
             evaluate a pretrained backbone as a stage).
     """
 
     def __init__(
         self,
-        marker_set: str = "f15_p22",
-        dim: int = 64,
-        depth: int = 6,
-        num_heads: int = 4,
-        decoder_depth: int = 2,
-        mlp_ratio: float = 4.0,
-        dropout: float = 0.0,
-        center_on_pelvis: bool = True,
+        backbone: nn.Module | None = None,
         right_hand_weight: float = 2.0,
         loss: str = "l1",
         lr: float = 1e-4,
@@ -72,33 +66,27 @@ class LiftUp(StageModule):
         freeze_backbone: bool = False,
     ) -> None:
         super().__init__()
-        if lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
+        self.check_schedule(lr_schedule)
         if loss not in POINT_LOSSES:
             raise ValueError(f"loss must be one of {tuple(POINT_LOSSES)}, got {loss!r}")
-        self.save_hyperparameters(ignore=["backbone_ckpt"])
+        self.save_parts()
         self.point_loss = POINT_LOSSES[loss]
-        self.backbone = LiftUpTransformer(
-            num_joints=NUM_JOINTS,
-            marker_set=marker_set,
-            dim=dim,
-            depth=depth,
-            num_heads=num_heads,
-            decoder_depth=decoder_depth,
-            mlp_ratio=mlp_ratio,
-            dropout=dropout,
-            center_on_pelvis=center_on_pelvis,
-        )
+        self.set_backbone(backbone, LiftUpTransformer, backbone_ckpt, freeze_backbone)
+        self.check_part("backbone", self.backbone, num_joints=NUM_JOINTS)
         self.num_markers = self.backbone.num_markers
-        self.register_buffer(
-            "marker_weights", right_hand_marker_weights(marker_set, right_hand_weight), persistent=False
-        )
+        marker_set = getattr(self.backbone, "marker_set", "f15_p22")
+        weights = right_hand_marker_weights(marker_set, right_hand_weight)
+        if weights.shape[0] != self.num_markers:
+            raise ValueError(
+                f"LiftUp: marker_set {marker_set!r} has {weights.shape[0]} markers, "
+                f"the backbone predicts {self.num_markers}"
+            )
+        self.register_buffer("marker_weights", weights, persistent=False)
         self.register_buffer("right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False)
         # marker ADE over all markers and over the right hand (sum-reduced: exact over batches/DDP)
         self.metrics = torch.nn.ModuleDict(
             {f"{stage}_{name}": ADE() for stage in ("val", "test") for name in ("ade", "ade_right_hand")}
         )
-        self.setup_backbone(backbone_ckpt, freeze_backbone)
 
     def forward(self, joints: Tensor) -> Tensor:
         """Canonical-frame joints ``(B, 22, 3)`` or ``(B, T, 22, 3)`` → markers
@@ -134,7 +122,7 @@ class LiftUp(StageModule):
         loss = self.point_loss(pred, batch["markers"], self.marker_weights)
         return {"loss": loss, f"weighted_{self.hparams.loss}": loss.detach(), "_pred": pred}
 
-    def _step(self, batch: dict[str, Tensor], stage: str) -> Tensor:
+    def shared_step(self, batch: dict[str, Tensor], stage: str, batch_idx: int = 0) -> Tensor:
         terms = self.compute_losses(batch)
         pred = terms.pop("_pred").detach()
         size = batch["joints"].shape[0]
@@ -149,25 +137,6 @@ class LiftUp(StageModule):
                 self.log(f"{stage}/{name}", metric, on_step=False, on_epoch=True, batch_size=size)
         return terms["loss"]
 
-    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "val")
-
-    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> None:
-        self._step(batch, "test")
-
     def predict_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         """Markers ``(B, [T,] 143, 3)`` for the batch's canonical-frame ``joints``."""
         return self(batch["joints"])
-
-    def configure_optimizers(self):
-        params = list(self.trainable_parameters())
-        if not params:
-            raise ValueError(
-                "LiftUp(freeze_backbone=True) has nothing to train: the backbone is the whole "
-                "network. Use `graspgen test`/`validate` to evaluate it, or unfreeze it."
-            )
-        optimizer = torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-        return self.optimizer_with_schedule(optimizer, self.hparams.lr_schedule, self.hparams.warmup_fraction)

@@ -540,8 +540,13 @@ def points_part(points: np.ndarray, camera, radius: float | None = None) -> Part
     ang = np.linspace(0, 2 * np.pi, 6, endpoint=False)
     rim = np.cos(ang)[:, None] * right + np.sin(ang)[:, None] * up  # (6, 3)
     verts = np.concatenate([p[:, None], p[:, None] + radius * rim[None]], 1).reshape(-1, 3)
-    normals = np.concatenate([np.broadcast_to(-forward, (len(p), 1, 3)),
-                              np.broadcast_to(_unit(0.8 * rim - 0.6 * forward), (len(p), 6, 3))], 1).reshape(-1, 3)  # fmt: skip
+    normals = np.concatenate(
+        [
+            np.broadcast_to(-forward, (len(p), 1, 3)),
+            np.broadcast_to(_unit(0.8 * rim - 0.6 * forward), (len(p), 6, 3)),
+        ],
+        1,
+    ).reshape(-1, 3)
     k = np.arange(6)
     fan = np.stack([np.zeros(6, int), 1 + (k + 1) % 6, 1 + k], 1)  # counter-clockwise seen by the camera
     faces = (fan[None] + 7 * np.arange(len(p))[:, None, None]).reshape(-1, 3)

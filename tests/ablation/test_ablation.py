@@ -78,8 +78,8 @@ def test_ablate_tiny_end_to_end_and_rerun_skips(synthetic_cache_dir, tmp_path, c
             runs[f"{stage}-scratch-f010-s0"]["split_sizes"]["train"]
             < runs[f"{stage}-scratch-f100-s0"]["split_sizes"]["train"]
         )
-    assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["gamma"] == 0.0
-    assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["zeta"] == 0.0
+    assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["loss"]["init_args"]["gamma"] == 0.0
+    assert runs["infilling-pretrained-f100-s0-no_acc_foot"]["hparams"]["loss"]["init_args"]["zeta"] == 0.0
 
     md = (out / "results.md").read_text()
     for heading in (

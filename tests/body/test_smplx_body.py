@@ -3,7 +3,8 @@ import pytest
 import smplx
 import torch
 
-from graspgen.body import SMPLXBody, SMPLXModelNotFoundError, body_forward, load_marker_set
+from graspgen.body import MarkerSMPLX, SMPLXBody, SMPLXModelNotFoundError, body_forward, load_marker_set
+from graspgen.body.smplx_body import smplx_full_pose
 from graspgen.geometry import axis_angle_to_matrix
 
 
@@ -101,3 +102,24 @@ def test_forward_rule_on_a_posed_body(smplx_model_dir):
     turned = body(torch.tensor([[0.0, 0.0, 0.7]]), torch.zeros(1, 63))
     f0, f1 = body_forward(base.joints)[0], body_forward(turned.joints)[0]
     torch.testing.assert_close(f1, axis_angle_to_matrix(torch.tensor([0.0, 0.0, 0.7])) @ f0, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("use_pca", [False, True])
+def test_one_full_pose_assembly_for_both_backends(smplx_model_dir, use_pca):
+    """root, body 1-21, jaw, eyes, hands: the (B, 165) pose both SMPLXBody and MarkerSMPLX skin."""
+    body = SMPLXBody(smplx_model_dir, use_pca=use_pca, num_pca_comps=6)  # flat hands: pose_mean is zero
+    b, hand = 2, 6 if use_pca else 45
+    sizes = dict(global_orient=3, body_pose=63, jaw_pose=3, leye_pose=3, reye_pose=3)
+    parts = {name: torch.full((b, n), float(i + 1)) for i, (name, n) in enumerate(sizes.items())}
+    parts["left_hand_pose"], parts["right_hand_pose"] = torch.full((b, hand), 6.0), torch.full((b, hand), 7.0)
+    pose = smplx_full_pose(body.smplx, b, **parts)
+    lh, rh = parts["left_hand_pose"], parts["right_hand_pose"]
+    if use_pca:
+        lh, rh = lh @ body.smplx.left_hand_components, rh @ body.smplx.right_hand_components
+    expected = torch.cat([*(parts[name] for name in sizes), lh, rh], dim=1)
+    assert pose.shape == (b, 165)
+    torch.testing.assert_close(pose, expected)
+    torch.testing.assert_close(smplx_full_pose(MarkerSMPLX.from_body(body), b, **parts), pose)
+    # omitted parts are zero
+    zero = smplx_full_pose(body.smplx, b, parts["global_orient"], parts["body_pose"])
+    assert zero[:, 66:].abs().max() == 0

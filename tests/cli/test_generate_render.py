@@ -29,8 +29,9 @@ def mug(tmp_path_factory) -> Path:
 def generated(tiny_bundle, mug, tmp_path_factory) -> Path:
     """One `graspgen generate` run with the built-in standing start (K = 2, with the video)."""
     out = tmp_path_factory.mktemp("generated")
-    code = main(["generate", "--object", str(mug), "--object-position", "0.3", "0.2", "0.8", "--checkpoints", str(tiny_bundle),
-                 "--start-distance", "1.2", "--start-angle", "90", "--num-samples", "2", "--seed", "3", "--out", str(out)])  # fmt: skip
+    code = main(["generate", "--object", str(mug), "--object-position", "0.3", "0.2", "0.8",
+                 "--checkpoints", str(tiny_bundle), "--start-distance", "1.2", "--start-angle", "90",
+                 "--num-samples", "2", "--seed", "3", "--out", str(out)])  # fmt: skip
     assert code == 0
     return out
 
@@ -98,9 +99,11 @@ def test_start_pose_file_is_the_first_frame(tiny_bundle, mug, tmp_path, kind):
 
 def test_generate_from_separate_checkpoints(tiny_bundle, mug, tmp_path):
     code = main(["generate", "--object", str(mug), "--pose-ckpt", str(tiny_bundle / "grasp_pose.ckpt"),
-                 "--infill-ckpt", str(tiny_bundle / "infilling.ckpt"), "--liftup-ckpt", str(tiny_bundle / "liftup.ckpt"),
+                 "--infill-ckpt", str(tiny_bundle / "infilling.ckpt"),
+                 "--liftup-ckpt", str(tiny_bundle / "liftup.ckpt"),
                  "--regressor", str(tiny_bundle), "--object-position", "0", "0", "0.8",
-                 "--num-samples", "1", "--oversample", "1", "--placement", "sampled", "--no-pictures", "--out", str(tmp_path)])  # fmt: skip
+                 "--num-samples", "1", "--oversample", "1", "--placement", "sampled", "--no-pictures",
+                 "--out", str(tmp_path)])  # fmt: skip
     assert code == 0
     motion = GraspMotion.load(tmp_path / "motion.npz")
     assert motion.num_samples == 1 and motion.metadata["settings"]["placement"] == "sampled"
@@ -210,8 +213,9 @@ def test_render_bad_inputs_exit_2(generated, tmp_path, capsys):
 
 def test_generate_with_a_fitted_procedural_body_and_render_it(tiny_bundle, mug, tmp_path):
     out = tmp_path / "body"
-    assert main(["generate", "--object", str(mug), "--object-position", "0", "0", "0.8", "--checkpoints", str(tiny_bundle),
-                 "--num-samples", "1", "--oversample", "1", "--no-video", "--body", "procedural", "--out", str(out)]) == 0  # fmt: skip
+    assert main(["generate", "--object", str(mug), "--object-position", "0", "0", "0.8",
+                 "--checkpoints", str(tiny_bundle), "--num-samples", "1", "--oversample", "1", "--no-video",
+                 "--body", "procedural", "--out", str(out)]) == 0  # fmt: skip
     motion = GraspMotion.load(out / "motion.npz")
     assert motion.body_model == "procedural" and motion.body_vertices.shape[:2] == (1, 61)
     assert set(motion.body_params) == {"angles", "transl", "betas"} and motion.body_params["angles"].shape == (
@@ -228,8 +232,9 @@ def test_generate_with_a_fitted_procedural_body_and_render_it(tiny_bundle, mug, 
 def test_console_entry_point_runs_generate(tiny_bundle, mug, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg", "WANDB_MODE": "disabled"}
     result = subprocess.run(
-        [sys.executable, "-m", "graspgen.cli.main", "generate", "--object", str(mug), "--object-position", "0", "0", "0.8",
-         "--checkpoints", str(tiny_bundle), "--num-samples", "2", "--oversample", "1", "--no-video", "--out", str(tmp_path / "out")],
+        [sys.executable, "-m", "graspgen.cli.main", "generate", "--object", str(mug),
+         "--object-position", "0", "0", "0.8", "--checkpoints", str(tiny_bundle),
+         "--num-samples", "2", "--oversample", "1", "--no-video", "--out", str(tmp_path / "out")],
         capture_output=True, text=True, env=env, timeout=300,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]

@@ -54,7 +54,8 @@ def test_predict_dataloader_is_the_test_split_in_order(synthetic_cache_dir):
 
 def test_predict_liftup_with_the_example_config_writes_npz(tiny_checkpoints, synthetic_cache_dir, tmp_path):
     root = tmp_path / "run"
-    main(["predict", "--config", str(CONFIGS / "stage_liftup_synthetic.yaml"), "--ckpt_path", tiny_checkpoints["liftup"],
+    main(["predict", "--config", str(CONFIGS / "stage_liftup_synthetic.yaml"),
+          "--ckpt_path", tiny_checkpoints["liftup"],
           "--data.init_args.cache_dir", synthetic_cache_dir, "--data.init_args.batch_size", "32",
           "--trainer.default_root_dir", str(root), *QUIET])  # fmt: skip
     folder = root / "predictions"  # the default: <trainer.default_root_dir>/predictions

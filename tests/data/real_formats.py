@@ -22,7 +22,8 @@ import trimesh
 def write_amass_smplh(
     path: Path, num_frames: int = 40, fps: float = 120.0, gender: str = "male", seed: int = 0
 ) -> Path:
-    """An AMASS SMPL+H ("G") file: ``poses (T, 156)``, ``trans``, ``betas (16,)``, ``dmpls``, ``gender``, ``mocap_framerate``."""
+    """An AMASS SMPL+H ("G") file: ``poses (T, 156)``, ``trans``, ``betas (16,)``, ``dmpls``, ``gender``,
+    ``mocap_framerate``."""
     rng = np.random.default_rng(seed)
     t = np.arange(num_frames)[:, None] / fps
     poses = 0.3 * rng.normal(size=(1, 156)) + 0.2 * np.sin(2 * np.pi * 0.7 * t + rng.uniform(0, 6, size=156))

@@ -14,9 +14,9 @@ from graspgen.data.cache import (
     GraspPoseCacheWriter,
     MotionCache,
     MotionCacheWriter,
-    foot_contact_labels,
     open_cache,
 )
+from graspgen.data.labels import foot_contact_labels
 
 
 def _sequence(rng, length):
@@ -208,3 +208,24 @@ def test_foot_contact_height_is_relative_to_the_clip_around_each_frame():
     clip = markers[40:101]  # spans a step
     np.testing.assert_array_equal(foot_contact_labels(clip), foot_contact_labels(clip, clip_length=10**6))
     assert foot_contact_labels(clip)[:, 0].any()
+
+
+def test_marker_set_sizes_agree_with_the_body_package():
+    from graspgen.body.markers import MARKER_SETS
+    from graspgen.data.cache import MARKER_SET_SIZES
+
+    assert MARKER_SET_SIZES == {name: len(load_marker_set(name)) for name in MARKER_SETS}
+
+
+def test_the_cache_package_loads_no_body_model():
+    # The storage layer reads and writes caches without the body package (and torch); only the
+    # default foot-contact labels (graspgen.data.labels) need it.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, graspgen.data.cache; "
+        "print(sorted(m for m in sys.modules if m.startswith(('graspgen.body', 'torch'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -315,10 +315,74 @@ def test_grasp_motion_objects_from_meshes(tiny_cache_root, tmp_path):
     dm.setup()
     pose = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
     # Sampling the mesh with the object's seed gives the same points as the grasp_pose cache.
-    np.testing.assert_allclose(dm._object_points[1], pose.object_points[0], atol=1e-6)
+    np.testing.assert_allclose(dm.objects().points[1], pose.object_points[0], atol=1e-6)
     (tmp_path / "objects" / "ball.ply").unlink()
     with pytest.raises(CacheFormatError, match="ball.ply is missing"):
         GraspMotionDataModule(str(tmp_path), batch_size=2).setup()
+
+
+def test_object_table_holds_the_cached_points_and_normals(tiny_cache_root, tmp_path):
+    """Both DataModules read one :class:`ObjectTable`: the grasp_pose cache's points and normals,
+    or, for an object in no grasp_pose cache, one seeded sample of its mesh for both."""
+    import shutil
+
+    from graspgen.data.objects import ObjectTable, load_object_table
+
+    pose = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    grasp_dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, sample_order_length=16)
+    grasp_dm.setup()
+    table = grasp_dm.objects()
+    assert isinstance(table, ObjectTable) and table.names == tuple(o["name"] for o in pose.objects)
+    assert np.array_equal(table.points, pose.object_points) and np.array_equal(table.normals, pose.object_normals)
+    assert all(ds.objects is table for ds in grasp_dm.datasets.values())
+    assert np.array_equal(grasp_dm.sample_orders(), table.sample_orders(16))
+
+    motion_dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2)
+    motion_dm.setup()
+    motion = motion_dm.objects()
+    assert motion.names == ("ball", "box") and motion_dm.object_names == ["ball", "box"]
+    for i, name in enumerate(motion.names):
+        j = table.names.index(name)
+        assert np.array_equal(motion.points[i], table.points[j]) and np.array_equal(motion.normals[i], table.normals[j])
+        assert motion.meshes[i] == table.meshes[j]
+    assert all(ds.objects is motion for ds in motion_dm.datasets.values())
+
+    for name in ("grasp_motion", "objects"):
+        shutil.copytree(tiny_cache_root / name, tmp_path / name)
+    sampled = load_object_table(tmp_path / "grasp_motion", ["box", "ball", "box"])
+    assert sampled.names == ("ball", "box") and sampled.meshes[0] == tmp_path / "objects" / "ball.ply"
+    np.testing.assert_allclose(sampled.points[1], pose.object_points[0], atol=1e-6)
+    np.testing.assert_allclose(sampled.normals[1], pose.object_normals[0], atol=1e-6)
+
+
+def test_batches_come_with_the_frames_and_poses_that_made_them(tiny_cache_root):
+    dm = GraspPoseDataModule(str(tiny_cache_root), batch_size=2, sample_order_length=0)
+    dm.setup()
+    ds = dm.datasets["test"]
+    cache = GraspPoseCache.open(tiny_cache_root / "grasp_pose")
+    batch, frames = ds.fetch_with_frames(ds.index)
+    # the batch's markers back in the object's mesh frame: Rᵀ(world − t)
+    world = torch.from_numpy(np.asarray(cache.markers[ds.index]))
+    rot = torch.from_numpy(np.asarray(cache.object_rotation[ds.index]))
+    transl = torch.from_numpy(np.asarray(cache.object_transl[ds.index]))
+    torch.testing.assert_close(frames.to_mesh(batch["markers"]), (world - transl[:, None]) @ rot, atol=1e-5, rtol=0)
+
+    dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2, val_splits=("test",))
+    dm.setup()
+    ds = dm.datasets["test"]
+    batch, poses = ds.fetch_clips([0])
+    motion = MotionCache.open(tiny_cache_root / "grasp_motion")
+    (record,) = ds.clip_sequences([0])
+    assert record == motion.sequences[2] and record["split"] == "test"
+    grasp = record["start"] + int(record.get("grasp_frame", record["length"] - 1))
+    rows = grasp - 60 + np.arange(61)
+    assert torch.equal(poses.object_rotation[0], torch.from_numpy(np.asarray(motion.object_rotation[rows])))
+    assert torch.equal(poses.object_translation[0], torch.from_numpy(np.asarray(motion.object_transl[rows])))
+    for key, value in ds.__getitems__([0]).items():
+        assert torch.equal(value, batch[key])
+    torch.testing.assert_close(
+        poses.canonical.rotation, FloorTransform.from_yaw_translation(batch["yaw"], batch["translation"]).rotation
+    )
 
 
 def test_wrong_kind_is_refused(tiny_cache_root):

@@ -441,7 +441,8 @@ def test_files_written_by_old_numpy_read_and_preprocess_like_todays(tmp_path, sm
     p3 = write_grab_sequence_legacy(
         src, smplx_model_dir, "s1", "mug", seed=0, protocol=3, name="mug_lift_3.npz"
     )  # numpy 1.17–1.18
-    # The fixtures really are in the legacy forms: numpy.core names, int dtype flags, _codecs.encode bytes (protocol 2 only).
+    # The fixtures really are in the legacy forms: numpy.core names, int dtype flags,
+    # _codecs.encode bytes (protocol 2 only).
     for path, proto in ((p2, 2), (p3, 3)):
         ops = _member_ops(path, "body")
         assert ops[0] == ("PROTO", proto) and ("GLOBAL", "numpy.core.multiarray _reconstruct") in ops

@@ -9,9 +9,9 @@ import torch
 from graspgen.data.cache import CacheFormatError, MotionCacheWriter
 from graspgen.data.regressor import (
     JointRegressor,
-    MarkerToJoints,
     fit_and_save_regressor,
     fit_joint_regressor,
+    load_marker_to_joints,
 )
 
 
@@ -44,7 +44,7 @@ def test_equivariance_and_round_trip(tmp_path):
     path = _cache(tmp_path, _affine_weights(rng), rng, noise=0.01)
     reg = fit_and_save_regressor(path)
     assert 0.003 < reg.errors["train_mpjpe"] < 0.03  # the noise cannot be fitted away
-    module = MarkerToJoints.from_cache(path)
+    module = load_marker_to_joints(path)
     markers = torch.randn(5, 143, 3)
     shift = torch.tensor([1.0, -2.0, 0.5])
     angle = torch.tensor(0.7)

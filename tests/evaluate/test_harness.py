@@ -149,8 +149,8 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
     assert "### Plausibility of the pipeline's samples" in md
     assert (
-        f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp is in the VAE training split (train)"
-        in md
+        f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp "
+        "is in the VAE training split (train)" in md
     )
     assert (
         "| foot height (cm) | floating (%) ↓ | sinking (%) ↓ | body in object (cm) ↓ |" in md
@@ -533,3 +533,26 @@ def test_grasp_batches_hold_one_object_each_and_at_most_batch_size_rows():
     batches = [(oid, b.tolist()) for oid, b in _batches_by_object(rows, object_ids, 2)]
     assert batches == [(0, [1, 2]), (0, [3, 6]), (1, [4, 5]), (2, [7]), (5, [0])]
     assert [b for _, b in _batches_by_object(rows, object_ids, 8)] and list(_batches_by_object([], object_ids, 2)) == []
+
+
+def test_the_pipeline_rows_take_the_normals_sampled_with_the_points(
+    tiny_checkpoints, synthetic_cache_dir, tmp_path, monkeypatch
+):
+    """The object table's normals come from the grasp_pose cache: no mesh is sampled again."""
+    import graspgen.geometry.mesh
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a mesh was resampled")
+
+    monkeypatch.setattr(graspgen.geometry.mesh, "sample_surface", refuse)
+    settings = EvaluationSettings(num_samples=1, limit=1, progress=False)
+    res = run_evaluation(
+        EvaluationInputs(
+            data=synthetic_cache_dir,
+            out=str(tmp_path / "o"),
+            pose_ckpt=tiny_checkpoints["pose"],
+            infill_ckpt=tiny_checkpoints["infill"],
+            settings=settings,
+        )
+    )
+    assert res["motion"]["pipeline_clips"] is not None and res["grasp_pose"]["rows"]

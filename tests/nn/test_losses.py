@@ -5,6 +5,7 @@ from graspgen.nn.losses import (
     InfillingLoss,
     foot_contact_loss,
     infilling_loss,
+    kl_annealing_weight,
     masked_l1,
     pelvis_token_weights,
     right_hand_marker_weights,
@@ -104,3 +105,11 @@ def test_loss_terms_keep_their_graph():
     assert terms["total"] is not None and terms["total"].requires_grad
     terms["total"].backward()
     assert pred.grad is not None
+
+
+def test_kl_annealing_schedule():
+    assert kl_annealing_weight(0) == pytest.approx(0.005)
+    assert kl_annealing_weight(49) == pytest.approx(0.25)
+    assert kl_annealing_weight(99) == pytest.approx(0.5)
+    assert kl_annealing_weight(500) == pytest.approx(0.5)
+    assert kl_annealing_weight(0, kl_max=1.0, kl_anneal_epochs=4) == pytest.approx(0.25)

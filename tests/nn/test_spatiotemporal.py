@@ -2,6 +2,8 @@ import pytest
 import torch
 
 from graspgen.nn import (
+    AxisAttention,
+    AxisBlock,
     DualStreamBlock,
     SpatialAttention,
     SpatialBlock,
@@ -98,3 +100,39 @@ def test_dual_stream_block_no_batch_mixing_and_learned_fusion(motion):
     alpha = block.fusion_weights(st, ts)
     torch.testing.assert_close(alpha.sum(-1), torch.ones(2, 6, 5))
     torch.testing.assert_close(out, alpha[..., :1] * st + alpha[..., 1:] * ts)
+
+
+@pytest.mark.parametrize(
+    ("axis", "named_attention", "named_block"),
+    [("space", SpatialAttention, SpatialBlock), ("time", TemporalAttention, TemporalBlock)],
+)
+def test_axis_attention_is_the_spatial_and_temporal_attention(axis, named_attention, named_block, motion):
+    for generic_cls, named_cls in ((AxisAttention, named_attention), (AxisBlock, named_block)):
+        torch.manual_seed(0)
+        generic = generic_cls(16, 4, axis)
+        torch.manual_seed(0)
+        named = named_cls(16, 4)
+        assert generic.state_dict().keys() == named.state_dict().keys()
+        torch.testing.assert_close(generic(motion), named(motion), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="axis"):
+        AxisAttention(16, 4, "depth")
+
+
+def test_factorised_block_state_dict_keys_are_stable():
+    """Saved checkpoints name these keys (``layers.{i}.st_spatial.attn.attn.q_proj.weight``, ...)."""
+    block_keys = [
+        "norm1.weight",
+        "norm1.bias",
+        *(f"attn.attn.{p}_proj.{w}" for p in ("q", "k", "v", "out") for w in ("weight", "bias")),
+        "norm2.weight",
+        "norm2.bias",
+        "ffn.net.0.weight",
+        "ffn.net.0.bias",
+        "ffn.net.3.weight",
+        "ffn.net.3.bias",
+    ]
+    assert list(SpatialBlock(16, 4).state_dict()) == block_keys
+    assert list(TemporalBlock(16, 4).state_dict()) == block_keys
+    streams = ("st_spatial", "st_temporal", "ts_temporal", "ts_spatial")
+    expected = [f"{s}.{k}" for s in streams for k in block_keys] + ["fusion.weight", "fusion.bias"]
+    assert list(DualStreamBlock(16, 4).state_dict()) == expected

@@ -7,7 +7,7 @@ import torch
 import yaml
 
 from graspgen.cli.main import main
-from graspgen.nn.checkpoints import read_backbone_state
+from graspgen.nn.pretrained import read_backbone_state
 
 CONFIGS = Path(__file__).resolve().parents[2] / "examples" / "configs"
 TASKS = ("masked_marker", "motion_denoising", "liftup")

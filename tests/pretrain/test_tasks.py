@@ -5,8 +5,8 @@ from torch.utils.data import DataLoader, Dataset
 
 from graspgen.geometry.frames import to_pelvis_tokens
 from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
-from graspgen.nn.checkpoints import BackboneCheckpointError, load_backbone, read_backbone_state
-from graspgen.nn.losses import infilling_loss, pelvis_token_weights
+from graspgen.nn.losses import InfillingLoss, infilling_loss, pelvis_token_weights
+from graspgen.nn.pretrained import BackboneCheckpointError, load_backbone, read_backbone_state
 from graspgen.pretrain import (
     LiftUpPretraining,
     MaskedMarkerPretraining,
@@ -95,7 +95,7 @@ def test_masked_marker_loss_is_l1_on_masked_markers():
 
 
 def test_motion_loss_matches_infilling_loss():
-    task = tiny_motion_task(noise_std=0.0, frame_mask_ratio=0.25, zeta=0.3).eval()
+    task = tiny_motion_task(noise_std=0.0, frame_mask_ratio=0.25, loss=InfillingLoss(zeta=0.3)).eval()
     batch = clips_batch()
     terms = task.compute_losses(batch, torch.Generator().manual_seed(1))
     mask = random_mask((2, 16), 0.25, torch.device("cpu"), torch.Generator().manual_seed(1))
@@ -199,11 +199,11 @@ def test_hparams_rebuild_the_same_backbone(make_task, tmp_path):
 
 
 def test_backbone_from_checkpoint_hparams_must_be_graspgen_nn():
-    from graspgen.pretrain.base import build_backbone
+    from graspgen.nn.pretrained import build_module
 
     with pytest.raises(ValueError, match="class_path 'os.system'"):
-        build_backbone({"class_path": "os.system", "init_args": {}}, MaskedMarkerTransformer)
-    built = build_backbone(
+        build_module({"class_path": "os.system", "init_args": {}}, MaskedMarkerTransformer)
+    built = build_module(
         {"class_path": "graspgen.nn.LiftUpTransformer", "init_args": {"dim": 8, "depth": 1, "num_heads": 2}},
         LiftUpTransformer,
     )

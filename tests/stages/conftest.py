@@ -7,33 +7,16 @@ import math
 import pytest
 import torch
 
-from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
-
-TINY_VAE = dict(
-    dim=16,
-    num_heads=2,
-    encoder_depth=1,
-    decoder_depth=1,
-    object_centers=(32, 8),
-    object_neighbors=8,
-    refiner_dim=16,
-    refiner_depth=1,
-    refiner_heads=2,
+from tests.fixtures.stages import (  # noqa: F401  (the tests import them from here)
+    TINY_INFILLING_BACKBONE,
+    TINY_LIFTUP_BACKBONE,
+    TINY_OBJECT_ENCODER,
+    TINY_REFINER,
+    TINY_VAE,
+    tiny_infilling,
+    tiny_liftup,
+    tiny_vae,
 )
-TINY_INFILLING = dict(dim=16, depth=1, num_heads=2)
-TINY_LIFTUP = dict(dim=16, depth=1, num_heads=2, decoder_depth=1)
-
-
-def tiny_vae(**kw) -> GraspPoseVAE:
-    return GraspPoseVAE(**{**TINY_VAE, **kw})
-
-
-def tiny_infilling(**kw) -> TemporalInfilling:
-    return TemporalInfilling(**{**TINY_INFILLING, **kw})
-
-
-def tiny_liftup(**kw) -> LiftUp:
-    return LiftUp(**{**TINY_LIFTUP, **kw})
 
 
 def sphere_points(batch: int, count: int = 2048, radius: float = 0.05, seed: int = 0):

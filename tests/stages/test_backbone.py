@@ -17,8 +17,6 @@ from graspgen.nn.backbones import (
 from graspgen.pretrain import LiftUpPretraining, MaskedMarkerPretraining, MotionDenoisingPretraining
 from graspgen.stages import BackboneCheckpointError, GraspPoseVAE, LiftUp, TemporalInfilling
 from tests.stages.conftest import (
-    TINY_INFILLING,
-    TINY_LIFTUP,
     TINY_VAE,
     sphere_points,
     tiny_infilling,
@@ -84,6 +82,34 @@ def test_backbone_weights_equal_the_pretraining_checkpoint(name, tmp_path):
     # ... and they are not what a fresh stage would have had
     assert any(not torch.equal(scratch.backbone.state_dict()[k], expected[k]) for k in expected)
     assert "backbone_ckpt" not in stage.hparams
+
+
+@pytest.mark.parametrize("name", sorted(PAIRS))
+def test_backbone_ckpt_alone_rebuilds_the_pretraining_backbone(name, tmp_path):
+    """Without a backbone, a stage builds the one the checkpoint's spec names (its sizes and
+    settings, e.g. the tiny dims here rather than the stage's reference default) and loads it."""
+    make_stage, make_pretraining = PAIRS[name]
+    pre = make_pretraining()
+    path = _save_pretraining(pre, tmp_path / "pre.ckpt")
+    stage_cls = type(make_stage())
+    extra = dict(TINY_VAE, object_encoder=make_stage().object_encoder) if name == "vae" else {}
+    stage = stage_cls(backbone_ckpt=path, **extra)
+    assert type(stage.backbone) is type(pre.backbone)
+    assert stage.backbone.config == pre.backbone.config
+    for key, value in pre.backbone.state_dict().items():
+        assert torch.equal(stage.backbone.state_dict()[key], value), key
+    assert stage.hparams["backbone"] == pre.hparams["backbone"]
+
+
+def test_backbone_ckpt_alone_needs_a_recorded_backbone(tmp_path):
+    path = tmp_path / "plain.ckpt"
+    state = PAIRS["liftup"][1]().state_dict()
+    torch.save({"state_dict": state}, path)  # weights, but no hyper_parameters
+    with pytest.raises(BackboneCheckpointError, match="records no backbone class"):
+        LiftUp(backbone_ckpt=str(path))
+    loaded = tiny_liftup(backbone_ckpt=str(path)).backbone.state_dict()  # given the backbone, it loads
+    for key, value in state.items():
+        assert torch.equal(loaded[key.removeprefix("backbone.")], value), key
 
 
 def test_wrong_task_checkpoint_names_keys_and_path(tmp_path):
@@ -199,19 +225,18 @@ def _frame_batches():
 
 
 @pytest.mark.parametrize(
-    "cls, kwargs, pair, batches",
+    "cls, pair, batches",
     [
-        (GraspPoseVAE, TINY_VAE, "vae", _grasp_batches),
-        (TemporalInfilling, TINY_INFILLING, "infilling", _clip_batches),
-        (LiftUp, TINY_LIFTUP, "liftup", _frame_batches),
+        (GraspPoseVAE, "vae", _grasp_batches),
+        (TemporalInfilling, "infilling", _clip_batches),
+        (LiftUp, "liftup", _frame_batches),
     ],
     ids=["vae", "infilling", "liftup"],
 )
-def test_fine_tuned_checkpoint_reloads_with_weights_only_and_without_the_pretraining_file(
-    cls, kwargs, pair, batches, tmp_path
-):
-    pre_path = _save_pretraining(PAIRS[pair][1](), tmp_path / "pre.ckpt")
-    model = cls(**kwargs, backbone_ckpt=pre_path)
+def test_fine_tuned_checkpoint_reloads_with_weights_only_and_without_the_pretraining_file(cls, pair, batches, tmp_path):
+    make_stage, make_pretraining = PAIRS[pair]
+    pre_path = _save_pretraining(make_pretraining(), tmp_path / "pre.ckpt")
+    model = make_stage(backbone_ckpt=pre_path)
     trainer = L.Trainer(
         max_steps=2,
         logger=False,

@@ -36,20 +36,35 @@ def _model_args(**kw) -> list[str]:
     return out
 
 
+_TINY_ENCODER = {"num_centers": "[32, 8]", "neighbors": 8, "dim": 16, "point_dim": 16, "global_dim": 16}
+# sizes every config of the stage gets (the VAE's own blocks and its object encoder)
 TINY = {
     "grasp_pose": _model_args(
         dim=16,
         num_heads=2,
         encoder_depth=1,
         decoder_depth=1,
-        object_centers="[32, 8]",
-        object_neighbors=8,
-        refiner_dim=16,
-        refiner_depth=1,
-        refiner_heads=2,
+        **{f"object_encoder.init_args.{k}": v for k, v in _TINY_ENCODER.items()},
     ),
-    "infilling": _model_args(dim=16, depth=1, num_heads=2),
-    "liftup": _model_args(dim=16, depth=1, num_heads=2, decoder_depth=1),
+    "infilling": [],
+    "liftup": [],
+}
+# the backbone sizes of the scratch configs (a pretrained config takes its backbone from the checkpoint)
+TINY_BACKBONE = {
+    "grasp_pose": _model_args(
+        **{"backbone.init_args.dim": 16, "backbone.init_args.depth": 1, "backbone.init_args.num_heads": 2}
+    ),
+    "infilling": _model_args(
+        **{"backbone.init_args.dim": 16, "backbone.init_args.depth": 1, "backbone.init_args.num_heads": 2}
+    ),
+    "liftup": _model_args(
+        **{
+            "backbone.init_args.dim": 16,
+            "backbone.init_args.depth": 1,
+            "backbone.init_args.num_heads": 2,
+            "backbone.init_args.decoder_depth": 1,
+        }
+    ),
 }
 
 
@@ -121,6 +136,8 @@ def _header(tmp_path: Path) -> list[str]:
 def test_fit_then_test_synthetic_config(stage, pretrained, synthetic_cache_dir, tmp_path):
     name = f"stage_{stage}_synthetic" + ("_pretrained" if pretrained else "")
     args = _common(CONFIGS / f"{name}.yaml", synthetic_cache_dir, tmp_path / "run") + TINY[stage]
+    if not pretrained:
+        args += TINY_BACKBONE[stage]
     if pretrained:
         args += ["--model.init_args.backbone_ckpt", _pretraining_checkpoint(stage, tmp_path / "pre.ckpt")]
     ckpt_dir = tmp_path / "ckpt"
@@ -157,9 +174,7 @@ def test_fit_then_test_synthetic_config(stage, pretrained, synthetic_cache_dir, 
     main(
         [
             "test",
-            *test_args,
-            "--model.init_args.backbone_ckpt",
-            "null",
+            *test_args,  # the config's backbone_ckpt may be gone: --ckpt_path holds the weights
             "--checkpoint.dirpath",
             str(ckpt_dir),
             "--ckpt_path",
@@ -203,28 +218,23 @@ def test_grab_config_mirrors_the_synthetic_one(stage, pretrained):
 
 
 @pytest.mark.parametrize("stage", STAGES)
-def test_pretrained_configs_match_the_pretraining_backbone_sizes(stage):
-    """The stage's backbone sizes in each *_pretrained config equal the pretraining config's."""
+def test_configs_build_the_pretraining_backbone(stage):
+    """A *_pretrained config takes its backbone from the pretraining checkpoint it names (no sizes
+    to repeat), and the scratch config builds exactly the pretraining config's backbone, so the
+    two differ only in initialisation."""
     task = {"grasp_pose": "masked_marker", "infilling": "motion_denoising", "liftup": "liftup"}[stage]
+    load = lambda name: yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())["model"]["init_args"]  # noqa: E731
     # (stage data, pretraining data, suffix): the reference configs and their CPU-sized twins
     for data, source, twin in (
         ("synthetic", "synthetic", ""),
         ("grab", "amass", ""),
         ("synthetic", "synthetic", "_cpu"),
     ):
-        stage_args = yaml.safe_load((CONFIGS / f"stage_{stage}_{data}_pretrained{twin}.yaml").read_text())["model"][
-            "init_args"
-        ]
-        backbone = yaml.safe_load((CONFIGS / f"pretrain_{task}_{source}{twin}.yaml").read_text())["model"]["init_args"][
-            "backbone"
-        ]["init_args"]
-        assert stage_args["backbone_ckpt"] == f"runs/pretrain_{task}_{source}{twin}/checkpoints/last.ckpt"
-        if stage == "grasp_pose":
-            pairs = {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"}
-        elif stage == "infilling":
-            pairs = {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "mlp_ratio": "mlp_ratio"}
-            assert stage_args["backbone_residual"] == backbone.get("residual", True)
-        else:
-            pairs = {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "decoder_depth": "decoder_depth"}
-        for ours, theirs in pairs.items():
-            assert stage_args[ours] == backbone[theirs], (stage, data, ours)
+        pretrained = load(f"stage_{stage}_{data}_pretrained{twin}")
+        scratch = load(f"stage_{stage}_{data}{twin}")
+        backbone = load(f"pretrain_{task}_{source}{twin}")["backbone"]
+        assert pretrained["backbone_ckpt"] == f"runs/pretrain_{task}_{source}{twin}/checkpoints/last.ckpt"
+        assert "backbone" not in pretrained, (stage, data, twin)
+        assert scratch["backbone"]["class_path"] == backbone["class_path"]
+        built = {k: v for k, v in scratch["backbone"]["init_args"].items() if k != "dropout"}
+        assert built == {k: v for k, v in backbone["init_args"].items() if k != "dropout"}, (stage, data, twin)

@@ -68,14 +68,12 @@ def test_twin_is_the_same_task_cpu_sized(name):
     args = twin["model"]["init_args"]
     ref_args = reference["model"]["init_args"]
     assert ("backbone_ckpt" in args) == ("backbone_ckpt" in ref_args)
-    if "backbone" in args:  # a pretraining task
+    if "backbone" in args:  # a pretraining task or a stage from scratch
         assert args["backbone"]["class_path"] == ref_args["backbone"]["class_path"]
         assert args["backbone"]["init_args"]["dim"] <= ref_args["backbone"]["init_args"]["dim"]
         assert args["backbone"].get("init_args", {}).get("residual", True) is True
-    else:
+    if "dim" in args:
         assert args["dim"] <= ref_args["dim"]
-    if "backbone_residual" in args:
-        assert args["backbone_residual"] is True
     if "grasp_pose" in name:
         assert args["attention_points"] == 128
 
@@ -84,19 +82,14 @@ def test_twin_is_the_same_task_cpu_sized(name):
     "stage,task", [("grasp_pose", "masked_marker"), ("infilling", "motion_denoising"), ("liftup", "liftup")]
 )
 def test_pretrained_twin_loads_its_pretraining_twin(stage, task):
-    """A *_pretrained_cpu twin starts from the pretrain_*_synthetic_cpu run, with its backbone sizes."""
+    """A *_pretrained_cpu twin starts from the pretrain_*_synthetic_cpu run (its backbone rebuilt
+    from that checkpoint), and its scratch twin builds the same backbone."""
     args = _load(f"stage_{stage}_synthetic_pretrained_cpu")["model"]["init_args"]
     pre = _load(f"pretrain_{task}_synthetic_cpu")
-    backbone = pre["model"]["init_args"]["backbone"]["init_args"]
+    backbone = pre["model"]["init_args"]["backbone"]
     assert args["backbone_ckpt"] == f"{pre['checkpoint']['dirpath']}/last.ckpt"
-    pairs = {
-        "grasp_pose": {"refiner_dim": "dim", "refiner_depth": "depth", "refiner_heads": "num_heads"},
-        "infilling": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "mlp_ratio": "mlp_ratio"},
-        "liftup": {"dim": "dim", "depth": "depth", "num_heads": "num_heads", "decoder_depth": "decoder_depth"},
-    }[stage]
-    for ours, theirs in pairs.items():
-        assert args[ours] == backbone[theirs], (stage, ours)
-    # the same model as the from-scratch twin (only the learning rate and the checkpoint may differ)
     scratch = dict(_load(f"stage_{stage}_synthetic_cpu")["model"]["init_args"])
+    assert scratch.pop("backbone") == backbone
+    # the same model as the from-scratch twin (only the learning rate and the checkpoint may differ)
     mine = {k: v for k, v in args.items() if k not in ("backbone_ckpt", "freeze_backbone")}
     assert {k: v for k, v in mine.items() if k != "lr"} == {k: v for k, v in scratch.items() if k != "lr"}

@@ -6,13 +6,8 @@ import pytest
 import torch
 
 from graspgen.body.markers import load_marker_set
-from graspgen.stages.grasp_pose import (
-    GraspPoseOutput,
-    kl_annealing_weight,
-    marker_to_object_distance,
-    object_to_marker_distance,
-)
-from tests.stages.conftest import sphere_points, tiny_vae
+from graspgen.stages.grasp_pose import GraspPoseOutput
+from tests.stages.conftest import tiny_vae
 
 
 def test_sample_shapes_and_probabilities(grasp_batch):
@@ -51,37 +46,6 @@ def test_sample_rejects_bad_shapes(grasp_batch):
         )
 
 
-def test_kl_annealing_schedule():
-    assert kl_annealing_weight(0) == pytest.approx(0.005)
-    assert kl_annealing_weight(49) == pytest.approx(0.25)
-    assert kl_annealing_weight(99) == pytest.approx(0.5)
-    assert kl_annealing_weight(500) == pytest.approx(0.5)
-    assert kl_annealing_weight(0, kl_max=1.0, kl_anneal_epochs=4) == pytest.approx(0.25)
-
-
-def test_signed_distances_on_a_sphere():
-    radius = 0.05
-    points, normals = sphere_points(1, 4096, radius)
-    g = torch.Generator().manual_seed(3)
-    direction = torch.nn.functional.normalize(torch.randn(1, 50, 3, generator=g), dim=-1)
-    true = torch.linspace(-0.03, 0.1, 50)[None]  # signed: inside up to 3 cm, outside up to 10 cm
-    markers = direction * (radius + true)[..., None]
-    d = marker_to_object_distance(markers, points, normals)
-    # exact up to the sample spacing (~1.5 mm on this sphere), sign always right away from the surface
-    assert (d - true).abs().max() < 4e-3
-    far = true.abs() > 4e-3
-    assert torch.equal(torch.sign(d[far]), torch.sign(true[far]))
-    # object → marker: one marker inside at the centre-ish, the point nearest to it is "negative"
-    inner = torch.tensor([[[0.0, 0.0, 0.02]]])
-    d_obj = object_to_marker_distance(points, normals, inner)
-    top = points[0, :, 2].argmax()
-    assert d_obj[0, top] < 0 and d_obj[0, top] == pytest.approx(-(radius - 0.02), abs=2e-3)
-    # differentiable in the markers
-    markers = markers.clone().requires_grad_(True)
-    marker_to_object_distance(markers, points, normals).sum().backward()
-    assert torch.isfinite(markers.grad).all() and markers.grad.abs().sum() > 0
-
-
 def test_loss_terms_and_gradients(grasp_batch):
     model = tiny_vae()
     terms = model.compute_losses(grasp_batch)
@@ -114,7 +78,7 @@ def test_loss_terms_and_gradients(grasp_batch):
 
 
 def test_hand_markers_weigh_three_times():
-    w = tiny_vae().marker_weights
+    w = tiny_vae().loss_fn.marker_weights
     ms = load_marker_set("f15_p22")
     assert torch.all(w[ms.fingers] == 3) and torch.all(w[ms.palm] == 3)
     body = torch.ones(143, dtype=torch.bool)

@@ -2,7 +2,7 @@ import lightning as L
 import pytest
 import torch
 
-from graspgen.stages.backbone import cosine_warmup_factor
+from graspgen.stages.base import cosine_warmup_factor
 from tests.stages.conftest import tiny_infilling, tiny_liftup
 
 
@@ -28,8 +28,8 @@ def test_cosine_schedule_steps_the_learning_rate(make):
 
     batch = {"joints": torch.randn(2, 61, 22, 3), "markers": torch.randn(2, 61, 143, 3)}
     loader = torch.utils.data.DataLoader([batch] * 8, batch_size=None)
-    trainer = L.Trainer(max_steps=8, accelerator="cpu", logger=False, enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, callbacks=[Record()])  # fmt: skip
+    trainer = L.Trainer(max_steps=8, accelerator="cpu", logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False, callbacks=[Record()])  # fmt: skip
     trainer.fit(module, train_dataloaders=loader)
     expected = [1e-3 * cosine_warmup_factor(s, 8, 0.25) for s in range(8)]
     assert seen == pytest.approx(expected)

@@ -181,7 +181,8 @@ def test_motion_strip_and_video(tmp_path):
     contact = np.zeros(143)
     contact[load_marker_set("f15_p22").right_hand.numpy()] = 1.0
     strip = imageio.imread(render_motion_strip(tmp_path / "strip.png", joints, markers, _BOX_VERTS, _BOX_FACES,
-                                               num_panels=3, title="walk", marker_contact=contact, size=(160, 160)))  # fmt: skip
+                                               num_panels=3, title="walk", marker_contact=contact,
+                                               size=(160, 160)))  # fmt: skip
     assert strip.shape[1] > 2 * strip.shape[0]
     assert _object_pixels(strip).mean() > 0.002 and _body_pixels(strip).mean() > 0.02
     video = render_motion_video(tmp_path / "motion.mp4", joints, markers, _BOX_VERTS, _BOX_FACES, fps=10, size=160,

@@ -5,14 +5,14 @@ motions, grasps procedural objects (found by optimisation) and approaches them; 
 written with the real cache writers, so every DataModule reads it unchanged.
 """
 
-from graspgen.data.synthetic.builder import (
+from graspgen.synthetic.builder import (
     SIZES,
     build_objects,
     build_synthetic,
     object_split,
     subject_split,
 )
-from graspgen.data.synthetic.objects import (
+from graspgen.synthetic.objects import (
     OBJECT_KINDS,
     SyntheticObject,
     make_object,

@@ -35,12 +35,12 @@ import trimesh
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.cache import GraspPoseCacheWriter, MotionCacheWriter, object_seed
 from graspgen.data.grab import HOLDOUT_SPLIT
-from graspgen.data.synthetic.approach import GraspPose, approach_motion, render_grasp_pose
-from graspgen.data.synthetic.grasps import evaluate_contacts, optimise_grasps, sample_scene
-from graspgen.data.synthetic.motions import MOTION_KINDS, generate_motion
-from graspgen.data.synthetic.objects import OBJECT_KINDS, SyntheticObject, make_object
 from graspgen.geometry.mesh import sample_surface
 from graspgen.geometry.rotations import rotation_about_z
+from graspgen.synthetic.approach import GraspPose, approach_motion, render_grasp_pose
+from graspgen.synthetic.grasps import evaluate_contacts, optimise_grasps, sample_scene
+from graspgen.synthetic.motions import MOTION_KINDS, generate_motion
+from graspgen.synthetic.objects import OBJECT_KINDS, SyntheticObject, make_object
 
 __all__ = [
     "SIZES",
@@ -247,7 +247,7 @@ def _build_motions(
         }
         writer.finish(
             extra={
-                "generator": "graspgen.data.synthetic",
+                "generator": "graspgen.synthetic",
                 "seed": seed,
                 "size_config": cfg.__dict__ | {"steps": list(cfg.steps)},
                 **info,
@@ -362,7 +362,8 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                 batch_fingers.append(int(ev["fingers_in_contact"][i].sum()))
                 if not gp.is_done(key):
                     gp.add_grasp(
-                        markers[i], joints[i], ev["marker_contact"][i], obj.name, transl[i], rot[i], ev["object_contact"][i],
+                        markers[i], joints[i], ev["marker_contact"][i], obj.name, transl[i], rot[i],
+                        ev["object_contact"][i],
                         sequence=name, frame=0, subject=f"synth_s{subject}", split=grasp_split(subject, obj.kind),
                     )  # fmt: skip
                 if not gm.is_done(key):
@@ -374,7 +375,8 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
                         object_transl=np.repeat(transl[i][None], len(motion.joints), 0),
                         object_rotation=np.repeat(rot[i][None], len(motion.joints), 0),
                         source="synthetic/approach", subject=f"synth_s{subject}", gender="neutral",
-                        split=approach_split(subject, obj.kind), object=obj.name, grasp_frame=len(motion.joints) - 1, **info,
+                        split=approach_split(subject, obj.kind), object=obj.name, grasp_frame=len(motion.joints) - 1,
+                        **info,
                     )  # fmt: skip
             note = json.dumps(
                 {
@@ -407,7 +409,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
             "seconds_objects": round(t_objects, 2),
             "seconds": round(time.perf_counter() - t0, 2),
         }
-        extra = {"generator": "graspgen.data.synthetic", "seed": seed, **stats}
+        extra = {"generator": "graspgen.synthetic", "seed": seed, **stats}
         gp.finish(extra=extra)
         gm.finish(extra=extra)
     return stats
@@ -415,7 +417,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
 
 def _full_state(body: ProceduralBody, g: GraspPose) -> tuple[np.ndarray, np.ndarray]:
     """``all_joints (52, 3)`` and ``rotations (52, 3, 3)`` of a grasp pose (for the hand capsules)."""
-    from graspgen.data.synthetic.kinematics import (
+    from graspgen.synthetic.kinematics import (
         LegTargets,
         flat_foot_rotation,
         heading_vector,

@@ -12,8 +12,8 @@ import numpy as np
 import torch
 
 from graspgen.body.procedural import ProceduralBody
-from graspgen.data.synthetic.gait import ease_window, plan_footsteps, smoothstep
-from graspgen.data.synthetic.motions import (
+from graspgen.synthetic.gait import ease_window, plan_footsteps, smoothstep
+from graspgen.synthetic.motions import (
     Choreography,
     MotionSample,
     neutral_variant,
@@ -56,7 +56,7 @@ def render_grasp_pose(body: ProceduralBody, g: GraspPose) -> MotionSample:
 
 
 def _render_exact(body: ProceduralBody, ch: Choreography) -> MotionSample:
-    from graspgen.data.synthetic.kinematics import (
+    from graspgen.synthetic.kinematics import (
         LegTargets,
         flat_foot_rotation,
         heading_vector,

@@ -1,6 +1,6 @@
 """Pictures of the synthetic data for docs/synthetic.md (matplotlib, PNG).
 
-``python -m graspgen.data.synthetic.figures OUT_DIR [--cache ROOT]`` writes ``synthetic_body.png``
+``python -m graspgen.synthetic.figures OUT_DIR [--cache ROOT]`` writes ``synthetic_body.png``
 (the procedural body with its 143 markers), ``synthetic_grasps.png`` (accepted grasps on
 different objects, contact markers highlighted) and ``synthetic_motion.png`` (a walk and an
 approach as strips of skeletons). Without ``--cache`` a tiny build is made in a temp folder.
@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     cache = args.cache
     if cache is None:
-        from graspgen.data.synthetic import build_synthetic
+        from graspgen.synthetic import build_synthetic
 
         cache = tempfile.mkdtemp(prefix="graspgen-synth-fig-")
         build_synthetic(cache, size="tiny", seed=0, progress=False)

@@ -13,28 +13,28 @@ import trimesh
 from graspgen.body import body_forward
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.cache import GraspPoseCache, MotionCache
-from graspgen.data.synthetic import (
+from graspgen.geometry.interpolation import linear_interpolation
+from graspgen.geometry.mesh import signed_distance
+from graspgen.synthetic import (
     OBJECT_KINDS,
     build_objects,
     build_synthetic,
     make_object,
     marching_tetrahedra,
 )
-from graspgen.data.synthetic.approach import (
+from graspgen.synthetic.approach import (
     CLIP_FRAMES,
     GraspPose,
     approach_motion,
     render_grasp_pose,
 )
-from graspgen.data.synthetic.builder import TEST_OBJECTS, VAL_OBJECTS
-from graspgen.data.synthetic.grasps import (
+from graspgen.synthetic.builder import TEST_OBJECTS, VAL_OBJECTS
+from graspgen.synthetic.grasps import (
     MARKER_CONTACT_THRESHOLD,
     MAX_PENETRATION,
     finger_marker_groups,
 )
-from graspgen.data.synthetic.motions import MOTION_KINDS, generate_motion
-from graspgen.geometry.interpolation import linear_interpolation
-from graspgen.geometry.mesh import signed_distance
+from graspgen.synthetic.motions import MOTION_KINDS, generate_motion
 
 FOOT_MARKERS = ("LHEL", "LTOE", "RHEL", "RTOE")
 
@@ -153,7 +153,7 @@ def test_tiny_build_has_every_cache_and_split(synthetic_cache_dir):
 def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_cache_dir):
     """Approaches: synth_s8 is val except its approaches to test objects (train); grasp poses: a
     train object's grasp by synth_s9/synth_s10 ends a test approach, so it is "holdout"."""
-    from graspgen.data.synthetic.builder import approach_split, grasp_split
+    from graspgen.synthetic.builder import approach_split, grasp_split
 
     assert (
         approach_split(8, "mug") == "train"
@@ -314,7 +314,7 @@ def test_datamodules_read_the_synthetic_caches(synthetic_cache_dir):
 
 
 def test_same_seed_gives_identical_caches_and_resume_is_exact(synthetic_cache_dir, tmp_path, monkeypatch):
-    import graspgen.data.synthetic.builder as builder
+    import graspgen.synthetic.builder as builder
 
     ref = Path(synthetic_cache_dir)
     # An interrupted motion build (crash after 5 sequences) resumed to the end …

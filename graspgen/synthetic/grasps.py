@@ -25,15 +25,15 @@ import torch
 from torch import Tensor
 
 from graspgen.body.procedural import ProceduralBody, capsule_distance
-from graspgen.data.synthetic.gait import arm_angles
-from graspgen.data.synthetic.kinematics import (
+from graspgen.geometry.rotations import rotation_about_z
+from graspgen.synthetic.gait import arm_angles
+from graspgen.synthetic.kinematics import (
     LegTargets,
     flat_foot_rotation,
     heading_vector,
     pose_body,
 )
-from graspgen.data.synthetic.objects import SyntheticObject
-from graspgen.geometry.rotations import rotation_about_z
+from graspgen.synthetic.objects import SyntheticObject
 
 __all__ = [
     "MARKER_CONTACT_THRESHOLD",

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from graspgen.body.procedural import ProceduralBody
-from graspgen.data.synthetic.gait import (
+from graspgen.synthetic.gait import (
     FootPlan,
     arm_angles,
     ease_window,
@@ -21,7 +21,7 @@ from graspgen.data.synthetic.gait import (
     plan_footsteps,
     smoothstep,
 )
-from graspgen.data.synthetic.kinematics import (
+from graspgen.synthetic.kinematics import (
     LegTargets,
     flat_foot_rotation,
     heading_vector,

@@ -1,21 +1,31 @@
-"""Loading a pretrained sub-module (the ``backbone``) from a checkpoint file, strictly.
+"""Building backbones and loading their pretrained weights: the one place of the hand-off.
 
 A pretraining LightningModule (``graspgen.pretrain``) keeps its transferable network in a
 ``backbone`` attribute, so its checkpoint's ``state_dict`` holds the backbone weights under the
-``backbone.`` prefix. A stage builds a backbone of the same class and sizes and loads those keys
-with :func:`load_backbone` — from the checkpoint *file*, never by importing the pretraining module
-(docs/architecture.md). Files are read with ``torch.load(..., weights_only=True)``.
+``backbone.`` prefix, and its hyper-parameters hold the backbone as a *spec*
+``{"class_path": ..., "init_args": {...}}`` (:func:`module_spec`). A stage either
 
-Loading is strict: the checkpoint must hold exactly the backbone's keys with the same shapes, so
-a checkpoint of the wrong task, of other sizes or of another marker set fails loudly with a
-:class:`BackboneCheckpointError` that names the file and the offending keys.
+- gets a backbone module and copies those weights into it with :func:`load_backbone`, or
+- rebuilds the pretraining run's backbone from the checkpoint alone with
+  :func:`backbone_from_checkpoint` (sizes and settings from the spec, weights from the state),
+
+from the checkpoint *file*, never by importing the pretraining module (docs/architecture.md).
+Files are read with ``torch.load(..., weights_only=True)``; a spec may only name a class in
+``graspgen.nn`` (:func:`build_module`).
+
+Loading is strict: the checkpoint must hold exactly the backbone's keys with the same shapes, and
+the settings it records must agree with the backbone's ``config`` (``residual``,
+``center_on_pelvis``, ...: what no weight shape shows), so a checkpoint of the wrong task, of other
+sizes or of another marker set fails loudly with a :class:`BackboneCheckpointError` that names
+the file and the offending keys.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import pickle
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import torch
 from torch import Tensor, nn
@@ -23,14 +33,20 @@ from torch import Tensor, nn
 __all__ = [
     "BACKBONE_PREFIX",
     "BackboneCheckpointError",
+    "init_config",
+    "module_spec",
+    "build_module",
     "read_backbone_state",
     "saved_backbone_config",
     "load_backbone",
+    "backbone_from_checkpoint",
 ]
 
 BACKBONE_PREFIX = "backbone."
 _LISTED = 8  # key names quoted per category in an error message
 _FREE_SETTINGS = frozenset({"dropout"})  # constructor arguments a fine-tune may change
+# A checkpoint's hyper-parameters may name a module class; only these packages are trusted.
+_TRUSTED_PACKAGES = ("graspgen.nn.",)
 
 
 class BackboneCheckpointError(ValueError):
@@ -38,6 +54,53 @@ class BackboneCheckpointError(ValueError):
 
     The message names the checkpoint path and the missing, unexpected or mis-shaped keys.
     """
+
+
+def init_config(local_vars: dict) -> dict:
+    """A module's constructor arguments (its ``config``), from ``locals()`` at the top of its
+    ``__init__``; :func:`module_spec` saves them so that checkpoints rebuild the same module."""
+    return {k: v for k, v in local_vars.items() if k not in ("self", "__class__")}
+
+
+def module_spec(module: nn.Module) -> dict | None:
+    """``{"class_path", "init_args"}`` of a module with a ``config`` dict (None otherwise): what a
+    LightningModule saves in its hyper-parameters for an injected part.
+
+    >>> from graspgen.nn.losses import InfillingLoss
+    >>> module_spec(InfillingLoss(zeta=0.0))["class_path"]
+    'graspgen.nn.losses.InfillingLoss'
+    """
+    config = getattr(module, "config", None)
+    if not isinstance(config, Mapping):
+        return None
+    cls = type(module)
+    return {"class_path": f"{cls.__module__}.{cls.__qualname__}", "init_args": dict(config)}
+
+
+def build_module(module: nn.Module | Mapping | None, default: Callable[[], nn.Module]) -> nn.Module:
+    """The part a LightningModule was given: a module as is, ``None`` → ``default()``, or a spec
+    dict ``{"class_path": ..., "init_args": {...}}`` (what :func:`module_spec` saved, so
+    ``load_from_checkpoint`` rebuilds the same sizes). A spec may only name a class in
+    ``graspgen.nn``: checkpoints are data, never a way to run other code.
+
+    Raises:
+        ValueError: the spec names a class outside ``graspgen.nn`` or not an ``nn.Module``.
+        TypeError: ``module`` is none of the three.
+    """
+    if module is None:
+        return default()
+    if isinstance(module, nn.Module):
+        return module
+    if isinstance(module, Mapping) and "class_path" in module:
+        path = str(module["class_path"])
+        if not path.startswith(_TRUSTED_PACKAGES):
+            raise ValueError(f"class_path {path!r} is not in {_TRUSTED_PACKAGES}")
+        module_name, _, name = path.rpartition(".")
+        cls = getattr(importlib.import_module(module_name), name, None)
+        if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
+            raise ValueError(f"class_path {path!r} is not an nn.Module class")
+        return cls(**dict(module.get("init_args") or {}))
+    raise TypeError(f"expected an nn.Module, a class_path dict or None, got {type(module).__name__}")
 
 
 def _quote(keys: list[str]) -> str:
@@ -67,7 +130,8 @@ def _prefixed(checkpoint: Mapping, path: str, prefix: str) -> dict[str, Tensor]:
     found = {k[len(prefix) :]: v for k, v in state.items() if isinstance(k, str) and k.startswith(prefix)}
     if not found:
         raise BackboneCheckpointError(
-            f"backbone checkpoint {path} has no '{prefix}*' keys (it has e.g. {_quote(sorted(map(str, state))[:_LISTED])}); "
+            f"backbone checkpoint {path} has no '{prefix}*' keys "
+            f"(it has e.g. {_quote(sorted(map(str, state))[:_LISTED])}); "
             "pass the checkpoint of the matching graspgen.pretrain task"
         )
     return found
@@ -165,5 +229,42 @@ def _normalised(value):
     return list(value) if isinstance(value, tuple) else value
 
 
-def _normalised(value):
-    return list(value) if isinstance(value, tuple) else value
+def saved_backbone_spec(checkpoint: Mapping) -> dict | None:
+    """The ``{"class_path", "init_args"}`` spec of the backbone a checkpoint saved, or None."""
+    hparams = checkpoint.get("hyper_parameters")
+    spec = hparams.get("backbone") if isinstance(hparams, Mapping) else None
+    return dict(spec) if isinstance(spec, Mapping) and "class_path" in spec else None
+
+
+def backbone_from_checkpoint(path: str | os.PathLike, prefix: str = BACKBONE_PREFIX, **overrides) -> nn.Module:
+    """Rebuild the backbone a pretraining checkpoint was trained with and load its weights.
+
+    The class and constructor arguments come from the checkpoint's hyper-parameters (the spec
+    every ``graspgen.pretrain`` task saves), so a stage fine-tuned from ``path`` needs no sizes
+    repeated. ``overrides`` change constructor arguments that no weight depends on (``dropout``).
+
+    Raises:
+        FileNotFoundError: no such file.
+        BackboneCheckpointError: the checkpoint records no backbone spec (e.g. a plain state
+            dict: build the backbone yourself and use :func:`load_backbone`), an override of a
+            setting other than ``dropout``, or weights that do not fit.
+    """
+    path = os.fspath(path)
+    spec = saved_backbone_spec(_read_checkpoint(path))
+    if spec is None:
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} records no backbone class (hyper_parameters['backbone']); "
+            "pass the backbone module yourself (its weights are then loaded strictly)"
+        )
+    fixed = sorted(set(overrides) - _FREE_SETTINGS)
+    if fixed:
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path}: only {sorted(_FREE_SETTINGS)} may be overridden, got {fixed}"
+        )
+    spec["init_args"] = {**dict(spec.get("init_args") or {}), **overrides}
+    try:
+        backbone = build_module(spec, default=lambda: None)
+    except (TypeError, ValueError) as error:
+        raise BackboneCheckpointError(f"backbone checkpoint {path}: cannot rebuild its backbone: {error}") from error
+    load_backbone(backbone, path, prefix)
+    return backbone
