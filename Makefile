@@ -45,4 +45,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check graspgen tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) demo_out ablation .pytest_cache
+	rm -rf $(VENV) demo_out ablation .pytest_cache build

@@ -9,8 +9,8 @@ infilling loss ablation (full loss, −L_acc, −L_foot, −both; pretrained, 10
 
 Scratch and pretrained runs of a stage are built by the same call with the same arguments
 (:func:`build_stage`); only ``backbone_ckpt`` differs, and the pretraining task gets the same
-backbone (:func:`build_backbone`), so the two differ only in the initialisation. Same steps, data, fraction subset (``fraction_seed`` = the run's seed)
-and seed.
+backbone (:func:`build_backbone`), so the two differ only in the initialisation. Same steps, data,
+fraction subset (``fraction_seed`` = the run's seed) and seed.
 
 Every run writes ``<out>/runs/<name>.json`` atomically when it finishes; a rerun skips the runs
 whose JSON is there with the same settings fingerprint, so an interrupted ablation resumes.

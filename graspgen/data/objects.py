@@ -134,14 +134,14 @@ def object_sample_orders(object_points: np.ndarray, num_samples: int) -> np.ndar
     Args:
         object_points: ``(O, P, 3)`` points in the object mesh frame (e.g. :attr:`ObjectTable.points`).
         num_samples: S (S ≥ P gives every point in order, as
-            :func:`graspgen.nn.pointcloud.farthest_point_sample` does).
+            :func:`graspgen.geometry.sampling.farthest_point_sample` does).
 
     Returns:
         ``(O, min(S, P))`` int64 indices into P (about 30 ms per object at S = 512, P = 2048).
     """
     import torch
 
-    from graspgen.nn.pointcloud import farthest_point_sample  # the model package; only needed here
+    from graspgen.geometry.sampling import farthest_point_sample
 
     points = torch.from_numpy(np.array(object_points, dtype=np.float32))  # a copy: the cache is read-only
     if len(points) == 0:

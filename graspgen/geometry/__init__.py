@@ -25,6 +25,7 @@ from graspgen.geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_z,
 )
+from graspgen.geometry.sampling import farthest_point_sample, random_point_sample
 from graspgen.geometry.sdf import MeshSDF
 
 __all__ = [
@@ -38,6 +39,8 @@ __all__ = [
     "from_pelvis_tokens",
     "linear_interpolation",
     "fill_masked_frames",
+    "farthest_point_sample",
+    "random_point_sample",
     "matrix_to_axis_angle",
     "matrix_to_rot6d",
     "approach_frame",
