@@ -165,7 +165,6 @@ def run_demo(
     from graspgen.nn import (
         GraspPoseLoss,
         LiftUpTransformer,
-        MaskedMarkerTransformer,
         PointCloudEncoder,
         SpatioTemporalTransformer,
     )
@@ -200,11 +199,13 @@ def run_demo(
     pose = _train_or_load(
         "grasp_pose", GraspPoseVAE,
         # Small and quick; a low KL weight and a heavy marker term keep the samples body-shaped in a
-        # short run (the small grasp split is 8 steps an epoch: the schedule is in epochs).
+        # short run (the small grasp split is 8 steps an epoch: the schedule is in epochs). The
+        # refiner is given as a spec, so the VAE builds it between its decoder and contact heads
+        # and the demo's seeded initialisation (and results) stay those of earlier versions.
         lambda: GraspPoseVAE(
             dim=32, encoder_depth=1, decoder_depth=1, attention_points=128,
             object_encoder=PointCloudEncoder(num_centers=(64, 16), neighbors=16, dim=32, point_dim=32, global_dim=32),
-            backbone=MaskedMarkerTransformer(dim=32, depth=2),
+            backbone={"class_path": "graspgen.nn.MaskedMarkerTransformer", "init_args": {"dim": 32, "depth": 2}},
             loss=GraspPoseLoss(marker_weight=10.0, kl_max=0.005, kl_anneal_epochs=40),
             lr=2e-3, lr_milestones=(45, 60), lr_gamma=0.3,
         ),
