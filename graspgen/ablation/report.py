@@ -9,6 +9,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from graspgen._files import atomic_path
 from graspgen.ablation.runner import (
     LOSS_VARIANTS,
     STAGE_CLASSES,
@@ -277,11 +278,9 @@ def plot_curves(path: Path, sizes: AblationSizes, runs: dict[str, dict]) -> None
             if ax.lines:
                 ax.legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp)
+    with atomic_path(path) as tmp:  # ends in path's suffix (.png): savefig picks the format from it
+        fig.savefig(tmp)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def write_report(out: Path, sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], meta: dict) -> dict:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from graspgen._files import atomic_path
 from graspgen.ablation.sizes import AblationSizes
 from graspgen.data.cache import atomic_write_json
 
@@ -334,10 +335,8 @@ def execute_run(spec: RunSpec, s: AblationSizes, data: Path, out: Path, fingerpr
         trainer.fit(module, datamodule=dm)
         val = trainer.validate(module, datamodule=dm, verbose=False)
         ckpt = out / "pretrain" / f"{spec.stage}.ckpt"
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt.with_name(f".{ckpt.name}.tmp")
-        trainer.save_checkpoint(tmp, weights_only=True)
-        os.replace(tmp, ckpt)
+        with atomic_path(ckpt) as tmp:
+            trainer.save_checkpoint(tmp, weights_only=True)
         record.update(
             task=PRETRAINING_CLASSES[spec.stage], steps=steps, checkpoint=str(ckpt), split_sizes=_split_sizes(dm),
             val={k: _finite(v) for k, v in (val[0] if val else {}).items()}, backbone=dict(module.backbone.config),

@@ -124,6 +124,8 @@ def _train_or_load(
     import lightning as L
     from lightning.pytorch.loggers import CSVLogger
 
+    from graspgen._files import atomic_path
+
     ckpt = ckpt_dir / f"{name}.ckpt"
     if ckpt.is_file():
         from graspgen.stages import load_stage_checkpoint
@@ -141,10 +143,8 @@ def _train_or_load(
     )  # fmt: skip
     trainer.fit(module, datamodule=datamodule)
     val = L.Trainer(logger=False, limit_val_batches=4, **common).validate(module, datamodule=datamodule, verbose=False)
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
-    tmp = ckpt.with_name(ckpt.name + ".tmp")
-    trainer.save_checkpoint(tmp)
-    os.replace(tmp, ckpt)
+    with atomic_path(ckpt) as tmp:
+        trainer.save_checkpoint(tmp)
     loss = val[0].get("val/loss", float("nan")) if val else float("nan")
     print(f"  {name}: trained {steps} steps in {time.perf_counter() - start:.0f} s, val/loss {loss:.4f} -> {ckpt}")
     return module.cpu().eval()

@@ -19,13 +19,14 @@ What a file holds (numeric arrays only, readable with ``np.load(f, allow_pickle=
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
 from lightning.pytorch.callbacks import BasePredictionWriter
+
+from graspgen._files import atomic_path
 
 __all__ = ["NpzPredictionWriter", "prediction_arrays", "PREDICTION_NAMES"]
 
@@ -138,12 +139,5 @@ class NpzPredictionWriter(BasePredictionWriter):
 
 def _atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """``np.savez`` to a temp file next to ``path``, renamed into place (the usual permissions)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(f, **arrays)

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from graspgen._files import atomic_path
 from graspgen.data.amass import (
     AMASS_PRESETS,
     AMASS_VAL_DATASETS,
@@ -791,6 +792,5 @@ def grab_root(src: str | os.PathLike) -> tuple[Path, str]:
 
 
 def _copy_atomic(src: Path, dst: Path) -> None:
-    tmp = dst.with_name(dst.name + ".tmp")
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
+    with atomic_path(dst) as tmp:
+        shutil.copyfile(src, tmp)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graspgen._files import atomic_path
 from graspgen.body import regressor as _body
 from graspgen.body.regressor import MarkerToJoints, solve_joint_regressor
 from graspgen.data.cache import (
@@ -52,10 +53,8 @@ class JointRegressor(_body.JointRegressor):
     def save(self, cache_dir: str | os.PathLike) -> None:
         """Write ``joint_regressor.npy`` and ``joint_regressor.json`` into ``cache_dir`` atomically."""
         d = Path(cache_dir)
-        tmp = d / (REGRESSOR_FILE + ".tmp")
-        with open(tmp, "wb") as f:
+        with atomic_path(d / REGRESSOR_FILE) as tmp, open(tmp, "wb") as f:
             np.save(f, self.weights.astype(np.float32))
-        os.replace(tmp, d / REGRESSOR_FILE)
         atomic_write_json(
             d / REGRESSOR_INFO,
             {

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from graspgen._files import atomic_write_bytes
 
 __all__ = ["write_mesh", "write_frame_meshes", "write_scene_glb"]
 
@@ -25,25 +26,12 @@ def _check(vertices, faces, what: str) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
-def _atomic_bytes(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
-
-
 def write_mesh(path: str | os.PathLike, vertices, faces) -> Path:
     """One ``.ply``/``.obj``/``.glb`` (by suffix) of ``vertices (V, 3)`` and ``faces (F, 3)``."""
     path = Path(path)
     v, f = _check(vertices, faces, str(path))
     mesh = trimesh.Trimesh(vertices=v, faces=f, process=False)
-    return _atomic_bytes(path, mesh.export(file_type=path.suffix.lstrip(".").lower()))
+    return atomic_write_bytes(path, mesh.export(file_type=path.suffix.lstrip(".").lower()))
 
 
 def write_frame_meshes(
@@ -98,4 +86,4 @@ def write_scene_glb(
         obj = trimesh.Trimesh(vertices=ov, faces=of, process=False)
         obj.visual.face_colors = np.array([230, 140, 40, 255], dtype=np.uint8)
         scene.add_geometry(obj, node_name="object", geom_name="object")
-    return _atomic_bytes(path, scene.export(file_type="glb"))
+    return atomic_write_bytes(path, scene.export(file_type="glb"))

@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from graspgen._files import atomic_path, atomic_write_text
+
 __all__ = ["BUNDLE_FORMAT", "STAGE_FILES", "BundleError", "save_bundle", "load_bundle"]
 
 BUNDLE_FORMAT = "graspgen-pipeline/1"
@@ -37,10 +39,8 @@ class BundleError(ValueError):
 
 
 def _atomic_npy(path: Path, array: np.ndarray) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
         np.save(f, array)
-    os.replace(tmp, path)
 
 
 def save_bundle(
@@ -94,9 +94,7 @@ def save_bundle(
         "reference": pipeline.reference.to_dict() if pipeline.reference is not None else None,
         "standing_body": standing,
     }
-    tmp = d / ".manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1))
-    os.replace(tmp, d / "manifest.json")
+    atomic_write_text(d / "manifest.json", json.dumps(manifest, indent=1))
     return d
 
 

@@ -9,11 +9,12 @@ optimiser state, plus ``graspgen_stage``: the class name). Both load with
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import torch
 from torch import nn
+
+from graspgen._files import atomic_torch_save
 
 __all__ = ["StageCheckpointError", "save_stage_checkpoint", "load_stage_checkpoint"]
 
@@ -43,17 +44,7 @@ def save_stage_checkpoint(module: nn.Module, path: str | os.PathLike) -> Path:
         "pytorch-lightning_version": lightning.__version__,
         "graspgen_stage": type(module).__name__,
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
-    try:
-        torch.save(ckpt, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
+    return atomic_torch_save(ckpt, path)
 
 
 def load_stage_checkpoint(

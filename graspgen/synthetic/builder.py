@@ -32,6 +32,7 @@ import numpy as np
 import torch
 import trimesh
 
+from graspgen._files import atomic_write_bytes
 from graspgen.body.procedural import ProceduralBody
 from graspgen.data.cache import GraspPoseCacheWriter, MotionCacheWriter, object_seed
 from graspgen.data.grab import HOLDOUT_SPLIT
@@ -127,11 +128,7 @@ def build_objects(seed: int, instances_per_kind: int) -> list[SyntheticObject]:
 
 
 def _write_mesh(mesh: trimesh.Trimesh, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    data = trimesh.exchange.ply.export_ply(mesh, encoding="binary")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, trimesh.exchange.ply.export_ply(mesh, encoding="binary"))
 
 
 def _progress(total: int, enabled: bool, desc: str):

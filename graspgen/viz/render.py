@@ -9,14 +9,13 @@ plain arrays (numpy or tensors) in world coordinates, metres, z-up, and writes f
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
+from graspgen._files import atomic_path
 from graspgen.viz import shapes
 from graspgen.viz.raster import Backdrop, Camera, FrameBuffer, finish, fit_camera
 
@@ -414,26 +413,13 @@ def _sheet(panels: list[np.ndarray], columns: int, title: str | None = None, gap
     return _titled(np.asarray(sheet), title, height=32)
 
 
-def _temp(path: Path) -> str:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    return tmp
-
-
 def _save_png(path, image: np.ndarray) -> Path:
     from PIL import Image
 
     path = Path(path)
-    tmp = _temp(path)
-    try:
-        fmt = "PNG" if path.suffix.lower() in (".png", "") else None
+    fmt = "PNG" if path.suffix.lower() in (".png", "") else None
+    with atomic_path(path) as tmp:
         Image.fromarray(image).save(tmp, format=fmt)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
     return path
 
 
@@ -594,26 +580,19 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
     camera = scene_camera(j, m, verts, pts, size=(px, px))
     stage = _Stage(camera, (px, px), verts, faces, pts, _bounds(j, m, verts, pts))
     path = Path(path)
-    tmp = _temp(path)
     kwargs: dict = {"fps": fps}
     if path.suffix.lower() == ".mp4":
         kwargs.update(codec="libx264", macro_block_size=1, quality=7, pixelformat="yuv420p")
     elif path.suffix.lower() == ".gif":
         kwargs = {"duration": 1.0 / fps, "loop": 0}
-    try:
-        with imageio.get_writer(tmp, **kwargs) as writer:
-            for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
-                mesh = None if bv is None or bf is None else (bv[f], bf)
-                body = _body(
-                    None if j is None else j[f],
-                    None if m is None else m[f],
-                    _contact_for(contact, f, t, contact_frames),
-                    mesh,
-                )
-                writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    with atomic_path(path) as tmp, imageio.get_writer(str(tmp), **kwargs) as writer:
+        for f in tqdm(range(t), desc=f"render {path.name}", disable=not progress, leave=False):
+            mesh = None if bv is None or bf is None else (bv[f], bf)
+            body = _body(
+                None if j is None else j[f],
+                None if m is None else m[f],
+                _contact_for(contact, f, t, contact_frames),
+                mesh,
+            )
+            writer.append_data(stage.render(body, f"frame {f + 1}/{t}"))
     return path

@@ -1,4 +1,5 @@
-"""File helpers of the cache writers: atomic writes, hashes and the appenders of the partial files.
+"""File helpers of the cache writers: atomic writes (re-exported from :mod:`graspgen._files`), hashes
+and the appenders of the partial files.
 
 An array streams into ``<name>.npy.partial`` (:class:`NpyAppender`: a fixed-size ``.npy`` header,
 rewritten with the final row count when finished), a record list into ``<name>.jsonl.partial``
@@ -12,10 +13,11 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import BinaryIO
 
 import numpy as np
 
+from graspgen._files import atomic_write_json, atomic_write_text
 from graspgen.data.cache.format import CacheFormatError
 
 __all__ = [
@@ -29,22 +31,6 @@ __all__ = [
 ]
 
 HEADER_BYTES = 256  # fixed .npy header size, so the header can be rewritten in place
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and ``os.replace``."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_json(path: str | os.PathLike, obj: Any, **dumps_kwargs: Any) -> None:
-    """``json.dumps(obj, indent=1, **dumps_kwargs)`` written atomically."""
-    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=False, **dumps_kwargs) + "\n")
 
 
 def file_sha256(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
