@@ -8,9 +8,10 @@ checkpoint**, on 100 % and 10 % of the training split, over several seeds; plus 
 infilling loss ablation (full loss, −L_acc, −L_foot, −both; pretrained, 100 %).
 
 Scratch and pretrained runs of a stage are built by the same call with the same arguments
-(:func:`build_stage`); only ``backbone_ckpt`` differs, and the pretraining task gets the same
-backbone (:func:`build_backbone`), so the two differ only in the initialisation. Same steps, data,
-fraction subset (``fraction_seed`` = the run's seed) and seed.
+(:func:`build_stage`); only ``backbone_ckpt`` differs, and the pretraining backbone is built
+from the stage backbone's own constructor arguments (:func:`backbone_spec`), so the two differ
+only in the initialisation. Same steps, data, fraction subset (``fraction_seed`` = the run's
+seed) and seed.
 
 Every run writes ``<out>/runs/<name>.json`` atomically when it finishes; a rerun skips the runs
 whose JSON is there with the same settings fingerprint, so an interrupted ablation resumes.
@@ -44,7 +45,7 @@ __all__ = [
     "RunSpec",
     "plan_runs",
     "build_stage",
-    "build_backbone",
+    "backbone_spec",
     "build_pretraining",
     "build_datamodule",
     "execute_run",
@@ -152,7 +153,9 @@ def build_stage(
     from graspgen.nn import GraspPoseLoss, InfillingLoss, PointCloudEncoder
     from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
-    backbone = build_backbone(stage, s)  # the same architecture from scratch and pretrained
+    # the same architecture from scratch and pretrained; a spec, so each stage builds its backbone
+    # where it always did and seeded runs initialise as in earlier versions
+    backbone = backbone_spec(stage, s)
     if stage == "grasp_pose":
         milestones = pose_lr_milestones(s, train_size) if train_size else (10**9,)
         d = s.pose_dim
@@ -175,35 +178,35 @@ def build_stage(
     return LiftUp(backbone=backbone, lr=s.liftup_lr, lr_schedule="cosine", backbone_ckpt=backbone_ckpt)
 
 
-def build_backbone(stage: str, s: AblationSizes):
-    """The backbone of ``stage`` at sizes ``s``: what the pretraining task trains and the stage
-    fine-tunes (so the checkpoint loads strictly into the stage)."""
-    from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
-
+def backbone_spec(stage: str, s: AblationSizes) -> dict:
+    """The ``{"class_path", "init_args"}`` of ``stage``'s backbone at sizes ``s``: what the
+    pretraining task trains and the stage fine-tunes (so the checkpoint loads strictly)."""
     if stage == "grasp_pose":
-        return MaskedMarkerTransformer(
-            dim=s.pose_refiner_dim, depth=s.pose_refiner_depth, num_heads=s.pose_refiner_heads
-        )
-    if stage == "infilling":
-        return SpatioTemporalTransformer(
-            dim=s.infill_dim, depth=s.infill_depth, num_heads=s.infill_heads, residual=s.infill_residual
-        )
-    if stage == "liftup":
-        return LiftUpTransformer(
-            dim=s.liftup_dim, depth=s.liftup_depth, num_heads=s.liftup_heads, decoder_depth=s.liftup_decoder_depth
-        )
-    raise ValueError(f"unknown stage {stage!r}; expected one of {STAGES}")
+        cls, args = "MaskedMarkerTransformer", dict(dim=s.pose_refiner_dim, depth=s.pose_refiner_depth,
+                                                    num_heads=s.pose_refiner_heads)  # fmt: skip
+    elif stage == "infilling":
+        cls, args = "SpatioTemporalTransformer", dict(dim=s.infill_dim, depth=s.infill_depth,
+                                                      num_heads=s.infill_heads, residual=s.infill_residual)  # fmt: skip
+    elif stage == "liftup":
+        cls, args = "LiftUpTransformer", dict(dim=s.liftup_dim, depth=s.liftup_depth, num_heads=s.liftup_heads,
+                                              decoder_depth=s.liftup_decoder_depth)  # fmt: skip
+    else:
+        raise ValueError(f"unknown stage {stage!r}; expected one of {STAGES}")
+    return {"class_path": f"graspgen.nn.{cls}", "init_args": args}
 
 
 def build_pretraining(stage: str, s: AblationSizes):
-    """The pretraining task of ``stage`` with :func:`build_backbone`'s backbone."""
+    """The pretraining task of ``stage``, its backbone built from the stage backbone's own
+    constructor arguments (the stage is built first, as earlier versions did, so seeded
+    pretraining runs initialise as they did)."""
     from graspgen.pretrain import (
         LiftUpPretraining,
         MaskedMarkerPretraining,
         MotionDenoisingPretraining,
     )
 
-    backbone = build_backbone(stage, s)
+    reference = build_stage(stage, s).backbone
+    backbone = type(reference)(**dict(reference.config))
     steps = s.pretrain_steps(stage)
     warmup = max(1, steps // 20)
     if stage == "grasp_pose":

@@ -58,14 +58,23 @@ class GraspgenLightningCLI(LightningCLI):
 
     def _parse_ckpt_path(self) -> None:
         """The model of ``--ckpt_path``: its hyperparameters (:meth:`_parse_model_of_ckpt_path`),
-        and no ``backbone_ckpt`` — the checkpoint's weights replace the backbone's anyway, so the
+        and no ``backbone_ckpt`` when the checkpoint records its backbone's spec — the model is then
+        rebuilt with that backbone and the checkpoint's weights replace its weights, so the
         pretraining file a config names need not exist any more."""
         self._parse_model_of_ckpt_path()
         sub = self.config.get("subcommand")
         section = self.config.get(sub) if sub else None
         ckpt_path = section.get("ckpt_path") if section is not None else None
         init_args = getattr(section.get("model"), "init_args", None) if ckpt_path else None
-        if init_args is not None and Path(ckpt_path).is_file() and init_args.get("backbone_ckpt"):
+        if init_args is None or not init_args.get("backbone_ckpt") or not Path(ckpt_path).is_file():
+            return
+        try:  # mmap: only the pickled hyper-parameters are read, not the tensors
+            ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu", mmap=True)
+        except RuntimeError:  # a checkpoint in torch's legacy (non-zip) format
+            ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
+        hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
+        backbone = hparams.get("backbone") if isinstance(hparams, dict) else None
+        if isinstance(backbone, dict) and "class_path" in backbone:
             init_args["backbone_ckpt"] = None
 
     def _parse_model_of_ckpt_path(self) -> None:

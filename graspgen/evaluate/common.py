@@ -105,7 +105,10 @@ def _mesh_sdf(mesh: Path, name: str, device: str):
 
     path = Path(mesh).resolve()
     if not path.is_file():
-        raise EvaluationError(f"mesh of object {name!r} not found at {path}")
+        raise EvaluationError(
+            f"mesh of object {name!r} not found at {path} (the file its surface points were sampled from, as the "
+            "grasp_pose cache's objects.json records it)"
+        )
     stat = path.stat()
     key = (str(path), stat.st_size, stat.st_mtime_ns, str(device))
     if key not in _SDF_CACHE:

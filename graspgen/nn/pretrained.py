@@ -38,6 +38,7 @@ __all__ = [
     "build_module",
     "read_backbone_state",
     "saved_backbone_config",
+    "saved_backbone_spec",
     "load_backbone",
     "backbone_from_checkpoint",
 ]
@@ -236,18 +237,22 @@ def saved_backbone_spec(checkpoint: Mapping) -> dict | None:
     return dict(spec) if isinstance(spec, Mapping) and "class_path" in spec else None
 
 
-def backbone_from_checkpoint(path: str | os.PathLike, prefix: str = BACKBONE_PREFIX, **overrides) -> nn.Module:
+def backbone_from_checkpoint(
+    path: str | os.PathLike, prefix: str = BACKBONE_PREFIX, expected: type | None = None, **overrides
+) -> nn.Module:
     """Rebuild the backbone a pretraining checkpoint was trained with and load its weights.
 
     The class and constructor arguments come from the checkpoint's hyper-parameters (the spec
     every ``graspgen.pretrain`` task saves), so a stage fine-tuned from ``path`` needs no sizes
     repeated. ``overrides`` change constructor arguments that no weight depends on (``dropout``).
+    ``expected`` (a class) refuses the checkpoint of another task before anything is built.
 
     Raises:
         FileNotFoundError: no such file.
         BackboneCheckpointError: the checkpoint records no backbone spec (e.g. a plain state
-            dict: build the backbone yourself and use :func:`load_backbone`), an override of a
-            setting other than ``dropout``, or weights that do not fit.
+            dict: build the backbone yourself and use :func:`load_backbone`), a backbone that is not
+            an ``expected``, an override of a setting other than ``dropout``, or weights that do
+            not fit.
     """
     path = os.fspath(path)
     spec = saved_backbone_spec(_read_checkpoint(path))
@@ -266,5 +271,10 @@ def backbone_from_checkpoint(path: str | os.PathLike, prefix: str = BACKBONE_PRE
         backbone = build_module(spec, default=lambda: None)
     except (TypeError, ValueError) as error:
         raise BackboneCheckpointError(f"backbone checkpoint {path}: cannot rebuild its backbone: {error}") from error
+    if expected is not None and not isinstance(backbone, expected):
+        raise BackboneCheckpointError(
+            f"backbone checkpoint {path} holds a {type(backbone).__name__} ({spec['class_path']}), expected a "
+            f"{expected.__name__}: pass the checkpoint of the matching graspgen.pretrain task"
+        )
     load_backbone(backbone, path, prefix)
     return backbone

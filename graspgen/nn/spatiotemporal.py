@@ -93,7 +93,7 @@ class AxisAttention(nn.Module):
 
 class SpatialAttention(AxisAttention):
     """:class:`AxisAttention` over the ``J`` tokens of each frame;
-    ``forward(x (B, T, J, C), token_padding_mask (B, J) | None) → (B, T, J, C)``."""
+    ``forward(x (B, T, J, C), padding_mask (B, J) | None) → (B, T, J, C)`` (True = padding token)."""
 
     def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
         super().__init__(dim, num_heads, "space", dropout)
@@ -101,7 +101,7 @@ class SpatialAttention(AxisAttention):
 
 class TemporalAttention(AxisAttention):
     """:class:`AxisAttention` over the ``T`` frames of each token;
-    ``forward(x (B, T, J, C), frame_padding_mask (B, T) | None) → (B, T, J, C)``."""
+    ``forward(x (B, T, J, C), padding_mask (B, T) | None) → (B, T, J, C)`` (True = padding frame)."""
 
     def __init__(self, dim: int, num_heads: int, dropout: float = 0.0) -> None:
         super().__init__(dim, num_heads, "time", dropout)
@@ -134,7 +134,7 @@ class AxisBlock(nn.Module):
 
 class SpatialBlock(AxisBlock):
     """:class:`AxisBlock` over the ``J`` tokens of each frame;
-    ``forward(x (B, T, J, C), token_padding_mask (B, J) | None) → (B, T, J, C)``."""
+    ``forward(x (B, T, J, C), padding_mask (B, J) | None) → (B, T, J, C)`` (True = padding token)."""
 
     def __init__(self, dim: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__(dim, num_heads, "space", mlp_ratio, dropout)
@@ -142,7 +142,7 @@ class SpatialBlock(AxisBlock):
 
 class TemporalBlock(AxisBlock):
     """:class:`AxisBlock` over the ``T`` frames of each token;
-    ``forward(x (B, T, J, C), frame_padding_mask (B, T) | None) → (B, T, J, C)``."""
+    ``forward(x (B, T, J, C), padding_mask (B, T) | None) → (B, T, J, C)`` (True = padding frame)."""
 
     def __init__(self, dim: int, num_heads: int, mlp_ratio: float = 4.0, dropout: float = 0.0) -> None:
         super().__init__(dim, num_heads, "time", mlp_ratio, dropout)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import abc
 import inspect
 import math
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
@@ -73,9 +74,19 @@ class StageModule(L.LightningModule, abc.ABC):
         ignore = ["backbone_ckpt", *self._PARTS]
         self.save_hyperparameters(ignore=ignore, frame=inspect.currentframe().f_back)
         for name, part in parts.items():
-            spec = module_spec(part)
-            if spec is not None:
-                self.hparams[name] = spec
+            self._save_spec(name, part)
+
+    def _save_spec(self, name: str, part: nn.Module) -> None:
+        spec = module_spec(part)
+        if spec is not None:
+            self.hparams[name] = spec
+            return
+        warnings.warn(
+            f"{type(self).__name__}: the {name} {type(part).__name__} has no `config` dict, so checkpoints of this "
+            f"stage cannot rebuild it; load them with `{type(self).__name__}.load_from_checkpoint(path, "
+            f"{name}=<the same module>)`, or give the module a `config` of its constructor arguments",
+            stacklevel=3,
+        )
 
     def set_backbone(
         self,
@@ -83,22 +94,24 @@ class StageModule(L.LightningModule, abc.ABC):
         default: Callable[[], nn.Module],
         backbone_ckpt: str | None,
         freeze_backbone: bool,
+        expected: type | None = None,
+        **overrides: Any,
     ) -> nn.Module:
         """Set ``self.backbone`` (see the module docstring for which one) and freeze it if asked;
-        its spec is saved as the ``backbone`` hyper-parameter.
+        its spec is saved as the ``backbone`` hyper-parameter. A backbone rebuilt from
+        ``backbone_ckpt`` alone must be an ``expected`` (the default's class) and gets the
+        ``overrides`` (settings no weight depends on, e.g. ``dropout``).
 
         Raises:
             graspgen.nn.pretrained.BackboneCheckpointError: the checkpoint does not fit.
         """
         if backbone is None and backbone_ckpt is not None:
-            self.backbone = backbone_from_checkpoint(backbone_ckpt)
+            self.backbone = backbone_from_checkpoint(backbone_ckpt, expected=expected, **overrides)
         else:
             self.backbone = build_module(backbone, default)
             if backbone_ckpt is not None:
                 load_backbone(self.backbone, backbone_ckpt)
-        spec = module_spec(self.backbone)
-        if spec is not None:
-            self.hparams["backbone"] = spec
+        self._save_spec("backbone", self.backbone)
         self.freeze_backbone = bool(freeze_backbone)
         if self.freeze_backbone:
             freeze_module(self.backbone)
@@ -110,6 +123,7 @@ class StageModule(L.LightningModule, abc.ABC):
         config = getattr(part, "config", None)
         if not isinstance(config, Mapping):
             return
+        # a key the config lacks is not checked: a user's own module may name its settings otherwise
         wrong = [f"{k}={config[k]!r} (needs {v!r})" for k, v in expected.items() if k in config and config[k] != v]
         if wrong:
             raise ValueError(f"{type(self).__name__}: the {name} {type(part).__name__} has " + ", ".join(wrong))

@@ -221,8 +221,14 @@ class GraspPoseVAE(StageModule):
         self.object_position = nn.Linear(3, dim)
         self._build_encoder(markers, dim, latent_dim, encoder_depth, block)
         self._build_decoder(markers, dim, latent_dim, decoder_depth, block)
+        # rebuilt from backbone_ckpt alone, the refiner gets this stage's dropout (as the default does)
         self.set_backbone(
-            backbone, partial(MaskedMarkerTransformer, marker_set, dropout=dropout), backbone_ckpt, freeze_backbone
+            backbone,
+            partial(MaskedMarkerTransformer, marker_set, dropout=dropout),
+            backbone_ckpt,
+            freeze_backbone,
+            expected=MaskedMarkerTransformer,
+            dropout=dropout,
         )
         self.check_part("backbone", self.backbone, marker_set=marker_set)
         refiner_dim = self.backbone.dim

@@ -83,7 +83,11 @@ class TemporalInfilling(StageModule):
         self.num_frames = num_frames
         # Either way the stage applies backbone(x) − x as a correction, pinned at the ends.
         self.set_backbone(
-            backbone, lambda: SpatioTemporalTransformer(max_frames=num_frames), backbone_ckpt, freeze_backbone
+            backbone,
+            lambda: SpatioTemporalTransformer(max_frames=num_frames),
+            backbone_ckpt,
+            freeze_backbone,
+            expected=SpatioTemporalTransformer,
         )
         self.check_part("backbone", self.backbone, num_tokens=NUM_JOINTS + 1, in_dim=3, out_dim=3)
         if getattr(self.backbone, "max_frames", num_frames) < num_frames:

@@ -71,7 +71,7 @@ class LiftUp(StageModule):
             raise ValueError(f"loss must be one of {tuple(POINT_LOSSES)}, got {loss!r}")
         self.save_parts()
         self.point_loss = POINT_LOSSES[loss]
-        self.set_backbone(backbone, LiftUpTransformer, backbone_ckpt, freeze_backbone)
+        self.set_backbone(backbone, LiftUpTransformer, backbone_ckpt, freeze_backbone, expected=LiftUpTransformer)
         self.check_part("backbone", self.backbone, num_joints=NUM_JOINTS)
         self.num_markers = self.backbone.num_markers
         marker_set = getattr(self.backbone, "marker_set", "f15_p22")

@@ -101,6 +101,33 @@ def test_backbone_ckpt_alone_rebuilds_the_pretraining_backbone(name, tmp_path):
     assert stage.hparams["backbone"] == pre.hparams["backbone"]
 
 
+@pytest.mark.parametrize("name, other", [("infilling", "liftup"), ("liftup", "vae"), ("vae", "infilling")])
+def test_backbone_ckpt_alone_refuses_another_tasks_checkpoint(name, other, tmp_path):
+    path = _save_pretraining(PAIRS[other][1](), tmp_path / f"{other}.ckpt")
+    stage_cls = type(PAIRS[name][0]())
+    with pytest.raises(BackboneCheckpointError, match="expected a") as info:
+        stage_cls(backbone_ckpt=path)
+    assert path in str(info.value)
+
+
+def test_rebuilt_refiner_takes_the_stages_dropout(tmp_path):
+    pre = MaskedMarkerPretraining(backbone=MaskedMarkerTransformer(dim=16, depth=1, num_heads=2, dropout=0.3))
+    path = _save_pretraining(pre, tmp_path / "mm.ckpt")
+    vae = GraspPoseVAE(**TINY_VAE, dropout=0.1, object_encoder=tiny_vae().object_encoder, backbone_ckpt=path)
+    assert vae.backbone.config["dropout"] == 0.1
+
+
+def test_a_part_without_config_warns_that_checkpoints_cannot_rebuild_it():
+    class Plain(torch.nn.Module):
+        num_markers = 143
+
+        def forward(self, joints):
+            return joints.new_zeros(*joints.shape[:-2], 143, 3)
+
+    with pytest.warns(UserWarning, match="no `config` dict"):
+        LiftUp(backbone=Plain())
+
+
 def test_backbone_ckpt_alone_needs_a_recorded_backbone(tmp_path):
     path = tmp_path / "plain.ckpt"
     state = PAIRS["liftup"][1]().state_dict()
