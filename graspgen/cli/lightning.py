@@ -57,40 +57,28 @@ class GraspgenLightningCLI(LightningCLI):
         init_args["save_dir"] = str(Path(root) / "lightning_logs")
 
     def _parse_ckpt_path(self) -> None:
-        """The model of ``--ckpt_path``: its hyperparameters (:meth:`_parse_model_of_ckpt_path`),
-        and no ``backbone_ckpt`` when the checkpoint records its backbone's spec — the model is then
-        rebuilt with that backbone and the checkpoint's weights replace its weights, so the
-        pretraining file a config names need not exist any more."""
-        self._parse_model_of_ckpt_path()
-        sub = self.config.get("subcommand")
-        section = self.config.get(sub) if sub else None
-        ckpt_path = section.get("ckpt_path") if section is not None else None
-        init_args = getattr(section.get("model"), "init_args", None) if ckpt_path else None
-        if init_args is None or not init_args.get("backbone_ckpt") or not Path(ckpt_path).is_file():
-            return
-        try:  # mmap: only the pickled hyper-parameters are read, not the tensors
-            ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu", mmap=True)
-        except RuntimeError:  # a checkpoint in torch's legacy (non-zip) format
-            ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
-        hparams = ckpt.get("hyper_parameters") if isinstance(ckpt, dict) else None
-        backbone = hparams.get("backbone") if isinstance(hparams, dict) else None
-        if isinstance(backbone, dict) and "class_path" in backbone:
-            init_args["backbone_ckpt"] = None
-
-    def _parse_model_of_ckpt_path(self) -> None:
-        """``--ckpt_path`` of a checkpoint that was not written by ``graspgen fit``.
-
-        LightningCLI rebuilds the model from the checkpoint's hyperparameters, which in subclass
-        mode must name the class (``_class_path``, stored by ``graspgen fit``). Checkpoints of a
-        plain ``Trainer`` (the demo, your scripts) and of pipeline bundles do not: for them the
-        class is the checkpoint's ``graspgen_stage`` (bundles) or the one ``--model`` names, and
-        the checkpoint's hyperparameters replace that model's arguments."""
+        """The model of ``--ckpt_path``: rebuilt from the checkpoint's hyperparameters
+        (:meth:`_model_from_checkpoint`), without the ``backbone_ckpt`` a config names when the
+        checkpoint records its backbone's spec — the model then gets that backbone and the
+        checkpoint's weights replace its weights, so the pretraining file need not exist any more."""
         sub = self.config.get("subcommand")
         section = self.config.get(sub) if sub else None
         ckpt_path = section.get("ckpt_path") if section is not None else None
         if not (ckpt_path and Path(ckpt_path).is_file()):
             return super()._parse_ckpt_path()
-        ckpt = torch.load(ckpt_path, weights_only=True, map_location="cpu")
+        ckpt = _checkpoint_metadata(ckpt_path)
+        self._model_from_checkpoint(sub, section, ckpt_path, ckpt)
+        init_args = getattr(self.config[sub].get("model"), "init_args", None)
+        backbone = dict(ckpt.get("hyper_parameters") or {}).get("backbone")
+        if init_args is not None and init_args.get("backbone_ckpt") and isinstance(backbone, dict):
+            init_args["backbone_ckpt"] = None
+
+    def _model_from_checkpoint(self, sub: str, section, ckpt_path: str, ckpt: dict) -> None:
+        """LightningCLI rebuilds the model from the checkpoint's hyperparameters, which in subclass
+        mode must name the class (``_class_path``, stored by ``graspgen fit``). Checkpoints of a
+        plain ``Trainer`` (the demo, your scripts) and of pipeline bundles do not: for them the
+        class is the checkpoint's ``graspgen_stage`` (bundles) or the one ``--model`` names, and
+        the checkpoint's hyperparameters replace that model's arguments."""
         hparams = dict(ckpt.get("hyper_parameters") or {})
         hparams.pop("_instantiator", None)
         if not hparams or "_class_path" in hparams:
@@ -135,3 +123,13 @@ class GraspgenLightningCLI(LightningCLI):
                 "checkpoint.filename": "best-{epoch}-{step}",
             }
         )
+
+
+def _checkpoint_metadata(path: str) -> dict:
+    """A checkpoint's entries, read with ``weights_only=True`` and memory-mapped, so that looking at
+    its hyperparameters does not read its tensors (a legacy non-zip file is read whole)."""
+    try:
+        ckpt = torch.load(path, weights_only=True, map_location="cpu", mmap=True)
+    except RuntimeError:
+        ckpt = torch.load(path, weights_only=True, map_location="cpu")
+    return ckpt if isinstance(ckpt, dict) else {}

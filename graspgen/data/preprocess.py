@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import io
 import multiprocessing as mp
@@ -473,7 +474,7 @@ def _finish(writer, summary: PreprocessSummary, kind: str, extra: dict, fit_regr
             log(f"{path}: marker→joint regressor not fitted ({e})")
 
 
-class _Sink:
+class _Sink(abc.ABC):
     """Where a run's file results go: the writers of its caches and how a result is added to each.
 
     Args:
@@ -505,9 +506,9 @@ class _Sink:
                 self.add(kind, writer, res, summary)
                 writer.commit(res.key, res.sha256, res.status, res.note)
 
+    @abc.abstractmethod
     def add(self, kind: str, writer: Any, res: FileResult, summary: PreprocessSummary) -> None:
         """Append what ``res`` holds for cache ``kind`` to its ``writer``."""
-        raise NotImplementedError
 
     def extra(self, kind: str, summary: PreprocessSummary) -> dict:
         """The ``extra`` of cache ``kind``'s manifest (the driver adds ``skipped``)."""
@@ -529,6 +530,7 @@ class _AmassSink(_Sink):
             if rec.get("body_model") == "smplh" and SMPLH_SHAPE_WARNING not in summary.warnings:
                 summary.warnings.append(SMPLH_SHAPE_WARNING)  # once per run
                 self.log(f"warning: {SMPLH_SHAPE_WARNING}")
+            rec = dict(rec)
             writer.add_sequence(rec.pop("name"), arrays["markers"], arrays["joints"], **rec)
 
     def extra(self, kind: str, summary: PreprocessSummary) -> dict:

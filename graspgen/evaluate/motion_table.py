@@ -199,17 +199,17 @@ def resolve_regressor(data_root: Path, regressor: str | os.PathLike | None) -> t
     ``grasp_motion/``), as ``graspgen.data.regressor.fit_joint_regressor`` does.
     """
     from graspgen.body.regressor import MarkerToJoints
-    from graspgen.data.regressor import REGRESSOR_FILE, JointRegressor, fit_joint_regressor
+    from graspgen.data.regressor import REGRESSOR_FILE, fit_joint_regressor, load_marker_to_joints
 
     if regressor is not None:
         p = Path(regressor)
         folder = p.parent if p.is_file() else p
         if not (folder / REGRESSOR_FILE).is_file():
             raise FileNotFoundError(f"--regressor {p}: no {REGRESSOR_FILE} there")
-        return MarkerToJoints(JointRegressor.load(folder).weights), str(folder / REGRESSOR_FILE)
+        return load_marker_to_joints(folder), str(folder / REGRESSOR_FILE)
     for kind in ("grasp_motion", "motion", "grasp_pose"):
         if (data_root / kind / REGRESSOR_FILE).is_file():
-            return MarkerToJoints(JointRegressor.load(data_root / kind).weights), str(data_root / kind / REGRESSOR_FILE)
+            return load_marker_to_joints(data_root / kind), str(data_root / kind / REGRESSOR_FILE)
     for kind in ("motion", "grasp_motion"):
         if (data_root / kind / "manifest.json").is_file():
             fitted = fit_joint_regressor(data_root / kind)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import importlib
 import os
 import pickle
+import warnings
 from collections.abc import Callable, Mapping
 
 import torch
@@ -36,6 +37,7 @@ __all__ = [
     "init_config",
     "module_spec",
     "build_module",
+    "record_part_specs",
     "read_backbone_state",
     "saved_backbone_config",
     "saved_backbone_spec",
@@ -76,6 +78,24 @@ def module_spec(module: nn.Module) -> dict | None:
         return None
     cls = type(module)
     return {"class_path": f"{cls.__module__}.{cls.__qualname__}", "init_args": dict(config)}
+
+
+def record_part_specs(owner: nn.Module, **parts: nn.Module) -> None:
+    """Save each injected part as its spec in ``owner.hparams`` (a LightningModule's
+    hyper-parameters), so that ``load_from_checkpoint`` rebuilds the same modules; a part without
+    a ``config`` cannot be saved so and gets a warning that says how to load such checkpoints."""
+    for name, part in parts.items():
+        spec = module_spec(part)
+        if spec is not None:
+            owner.hparams[name] = spec
+            continue
+        cls = type(owner).__name__
+        warnings.warn(
+            f"{cls}: the {name} {type(part).__name__} has no `config` dict, so checkpoints of this module "
+            f"cannot rebuild it; load them with `{cls}.load_from_checkpoint(path, {name}=<the same module>)`, "
+            "or give the module a `config` of its constructor arguments",
+            stacklevel=3,
+        )
 
 
 def build_module(module: nn.Module | Mapping | None, default: Callable[[], nn.Module]) -> nn.Module:

@@ -10,7 +10,7 @@ import torch
 from lightning.pytorch import LightningModule
 from torch import Tensor, nn
 
-from graspgen.nn.pretrained import build_module, module_spec
+from graspgen.nn.pretrained import build_module, record_part_specs
 
 __all__ = ["PretrainingModule", "random_mask"]
 
@@ -64,10 +64,7 @@ class PretrainingModule(LightningModule, abc.ABC):
         # the hyper-parameters are the arguments of the subclass __init__ that called us
         self.save_hyperparameters(ignore=["backbone", *parts], frame=inspect.currentframe().f_back)
         self.backbone = build_module(backbone, default)
-        for name, part in {"backbone": self.backbone, **parts}.items():
-            spec = module_spec(part)
-            if spec is not None:
-                self.hparams[name] = spec
+        record_part_specs(self, backbone=self.backbone, **parts)
 
     def _eval_generator(self, batch_idx: int, device: torch.device) -> torch.Generator:
         generator = torch.Generator(device=device)

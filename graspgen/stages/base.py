@@ -15,7 +15,6 @@ from __future__ import annotations
 import abc
 import inspect
 import math
-import warnings
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
@@ -23,7 +22,7 @@ import lightning as L
 import torch
 from torch import Tensor, nn
 
-from graspgen.nn.pretrained import backbone_from_checkpoint, build_module, load_backbone, module_spec
+from graspgen.nn.pretrained import backbone_from_checkpoint, build_module, load_backbone, record_part_specs
 
 __all__ = ["freeze_module", "StageModule", "LR_SCHEDULES", "cosine_warmup_factor"]
 
@@ -73,20 +72,7 @@ class StageModule(L.LightningModule, abc.ABC):
         so that ``load_from_checkpoint`` rebuilds the same modules."""
         ignore = ["backbone_ckpt", *self._PARTS]
         self.save_hyperparameters(ignore=ignore, frame=inspect.currentframe().f_back)
-        for name, part in parts.items():
-            self._save_spec(name, part)
-
-    def _save_spec(self, name: str, part: nn.Module) -> None:
-        spec = module_spec(part)
-        if spec is not None:
-            self.hparams[name] = spec
-            return
-        warnings.warn(
-            f"{type(self).__name__}: the {name} {type(part).__name__} has no `config` dict, so checkpoints of this "
-            f"stage cannot rebuild it; load them with `{type(self).__name__}.load_from_checkpoint(path, "
-            f"{name}=<the same module>)`, or give the module a `config` of its constructor arguments",
-            stacklevel=3,
-        )
+        record_part_specs(self, **parts)
 
     def set_backbone(
         self,
@@ -111,7 +97,7 @@ class StageModule(L.LightningModule, abc.ABC):
             self.backbone = build_module(backbone, default)
             if backbone_ckpt is not None:
                 load_backbone(self.backbone, backbone_ckpt)
-        self._save_spec("backbone", self.backbone)
+        record_part_specs(self, backbone=self.backbone)
         self.freeze_backbone = bool(freeze_backbone)
         if self.freeze_backbone:
             freeze_module(self.backbone)

@@ -299,3 +299,10 @@ def write_grab_sequence_legacy(
     """:func:`write_grab_sequence`'s file as old numpy wrote it (see :func:`save_npz_legacy`)."""
     d = grab_sequence_dict(root, smplx_model_dir, subject=subject, gender=gender, obj=obj, intent=intent, **kwargs)
     return save_npz_legacy(root / "grab" / subject / (name or f"{obj}_{intent}_1.npz"), protocol=protocol, **d)
+
+
+def run_preprocess(kind: str, src, smplx_dir, out, *extra: str) -> int:
+    """``graspgen preprocess <kind> --src <src> --smplx-dir <smplx_dir> --out <out> [extra]``, its exit code."""
+    from graspgen.cli.main import main
+
+    return main(["preprocess", kind, "--src", str(src), "--smplx-dir", str(smplx_dir), "--out", str(out), *extra])

@@ -11,7 +11,6 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 
 from graspgen.body.markers import load_marker_set
-from graspgen.cli.main import main as graspgen_main
 from graspgen.data.amass import (
     SourceFileError,
     amass_split,
@@ -21,7 +20,7 @@ from graspgen.data.amass import (
 )
 from graspgen.data.cache import MotionCache, MotionCacheWriter
 from graspgen.data.preprocess import SMPLH_SHAPE_WARNING, preprocess_amass
-from tests.data.real_formats import write_amass_smplh, write_amass_smplx
+from tests.data.real_formats import run_preprocess, write_amass_smplh, write_amass_smplx
 
 MARKER_IDS = load_marker_set("f15_p22").vertex_ids
 
@@ -236,55 +235,16 @@ def test_cli_exit_codes_and_summary(tmp_path, smplx_model_dir, capsys):
     src = tmp_path / "amass"
     bad = write_amass_smplx(src / "KIT/1/bad.npz", 10)
     _break(bad, gender=np.array("robot"))
-    rc = graspgen_main(
-        [
-            "preprocess",
-            "amass",
-            "--src",
-            str(src),
-            "--smplx-dir",
-            smplx_model_dir,
-            "--out",
-            str(tmp_path / "out"),
-            "--workers",
-            "1",
-            "--no-progress",
-        ]
-    )
+    rc = run_preprocess("amass", src, smplx_model_dir, tmp_path / "out", "--workers", "1", "--no-progress")
     out = capsys.readouterr()
     assert rc == 1 and "nothing usable" in out.err and "BROKEN" in out.out and "unknown gender 'robot'" in out.out
     assert not (tmp_path / "out" / "motion" / "manifest.json").exists()
     write_amass_smplx(src / "KIT/1/good.npz", 10)
-    rc = graspgen_main(
-        [
-            "preprocess",
-            "amass",
-            "--src",
-            str(src),
-            "--smplx-dir",
-            smplx_model_dir,
-            "--out",
-            str(tmp_path / "out"),
-            "--workers",
-            "1",
-            "--no-progress",
-        ]
-    )
+    rc = run_preprocess("amass", src, smplx_model_dir, tmp_path / "out", "--workers", "1", "--no-progress")
     out = capsys.readouterr()
     assert rc == 0 and "1 used" in out.out and "1 broken" in out.out
     assert MotionCache.open(tmp_path / "out" / "motion").num_frames == 5
-    rc = graspgen_main(
-        [
-            "preprocess",
-            "amass",
-            "--src",
-            str(tmp_path / "nope"),
-            "--smplx-dir",
-            smplx_model_dir,
-            "--out",
-            str(tmp_path / "o2"),
-        ]
-    )
+    rc = run_preprocess("amass", tmp_path / "nope", smplx_model_dir, tmp_path / "o2")
     assert rc == 2
 
 

@@ -27,6 +27,7 @@ from graspgen.data.preprocess import preprocess_grab
 from graspgen.geometry.mesh import sample_surface
 from tests.data.real_formats import (
     grab_sequence_dict,
+    run_preprocess,
     write_grab_sequence,
     write_grab_sequence_legacy,
 )
@@ -273,7 +274,6 @@ def test_interrupt_between_the_two_caches_resumes_identically(
 
 
 def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model_dir, capsys):
-    from graspgen.cli.main import main as graspgen_main
 
     src = tmp_path / "g"
     write_grab_sequence(
@@ -282,21 +282,7 @@ def test_no_grasp_is_skipped_and_early_grasp_gives_no_clip(tmp_path, smplx_model
     write_grab_sequence(
         src, smplx_model_dir, "s2", "box", intent="lift", num_frames=120, grasp_start=30, lift_start=30
     )  # grasp at 0.3 s
-    rc = graspgen_main(
-        [
-            "preprocess",
-            "grab",
-            "--src",
-            str(src),
-            "--smplx-dir",
-            smplx_model_dir,
-            "--out",
-            str(tmp_path / "out"),
-            "--workers",
-            "1",
-            "--no-progress",
-        ]
-    )
+    rc = run_preprocess("grab", src, smplx_model_dir, tmp_path / "out", "--workers", "1", "--no-progress")
     out = capsys.readouterr().out
     assert rc == 0
     assert "skipped: grab/s1/mug_pass_1.npz: no frame where the right hand holds the lifted object" in out
@@ -522,28 +508,13 @@ def test_legacy_forms_are_accepted_only_with_their_exact_arguments(tmp_path, pay
 def test_src_grab_folder_verts_files_and_two_workers(grab_root, grab_cache, smplx_model_dir, tmp_path, capsys):
     """``--src GRAB/grab`` gives the cache of ``--src GRAB``; save_grab_vertices.py's files are
     skipped as not sequences; two worker processes give the same bytes as one."""
-    from graspgen.cli.main import main as graspgen_main
 
     src = tmp_path / "GRAB"
     shutil.copytree(grab_root, src)
     for part in ("body", "object"):  # as GRAB's save_grab_vertices.py writes them, beside the sequences
         np.savez_compressed(src / f"grab/s1/mug_lift_1_verts_{part}.npz", verts=np.zeros((3, 10, 3), dtype=np.float32))
     out = tmp_path / "out"
-    rc = graspgen_main(
-        [
-            "preprocess",
-            "grab",
-            "--src",
-            str(src / "grab"),
-            "--smplx-dir",
-            smplx_model_dir,
-            "--out",
-            str(out),
-            "--workers",
-            "2",
-            "--no-progress",
-        ]
-    )
+    rc = run_preprocess("grab", src / "grab", smplx_model_dir, out, "--workers", "2", "--no-progress")
     text = capsys.readouterr().out
     assert rc == 0 and "5 source files: 3 used, 2 skipped, 0 broken" in text
     assert "skipped: grab/s1/mug_lift_1_verts_body.npz: not a sequence" in text
