@@ -19,6 +19,7 @@ LAYERS = [
     "nn",
     "metrics",
     "fitting",
+    "refine",
     "pretrain",
     "stages",
     "pipeline",

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["marker_to_object_distance", "object_to_marker_distance"]
+__all__ = ["marker_to_object_distance", "object_to_marker_distance", "smooth_signed_distance"]
 
 
 def _gather(x: Tensor, index: Tensor) -> Tensor:
@@ -82,3 +82,49 @@ def object_to_marker_distance(points: Tensor, normals: Tensor, markers: Tensor) 
         nearest = torch.cdist(points, markers).argmin(-1)  # (B, P)
     diff = _gather(markers, nearest) - points
     return _safe_norm(diff) * _sign((diff * normals).sum(-1))
+
+
+def smooth_signed_distance(
+    query: Tensor, points: Tensor, normals: Tensor, k: int = 8, sigma: float | None = None
+) -> Tensor:
+    """Signed distance to the implicit surface of oriented points (implicit moving least squares).
+
+    ``f(x) = Σ_i φ_i (x − p_i)·n_i / Σ_i φ_i`` over the ``k`` surface points nearest to ``x``,
+    with ``φ_i = exp(−‖x − p_i‖² / σ²)``: a weighted mean of the distances to the tangent planes
+    of nearby points. Unlike the nearest point's distance with its normal's sign
+    (:func:`marker_to_object_distance`) it is smooth and its sign does not flip between two
+    samples, so an optimiser cannot slide a point through the surface where the samples are
+    sparse. Accurate near the surface (within about ``σ``), an underestimate of large distances.
+
+    Args:
+        query: ``(B, N, 3)``; points, normals: ``(B, P, 3)`` surface samples and outward normals.
+        k: neighbours.
+        sigma: kernel width (metres); default 1.5× the mean distance of a point to its nearest
+            neighbour.
+
+    Returns:
+        ``(B, N)``, negative inside; differentiable in ``query``.
+
+    Two points of a floor (normals +z) and a query 1 cm below it:
+
+    >>> import torch
+    >>> points = torch.tensor([[[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]]])
+    >>> normals = torch.tensor([[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]])
+    >>> smooth_signed_distance(torch.tensor([[[0.005, 0.0, -0.01]]]), points, normals, k=2)
+    tensor([[-0.0100]])
+    """
+    k = min(k, points.shape[1])
+    if sigma is None:
+        with torch.no_grad():
+            sample = points[:, :: max(1, points.shape[1] // 256)]
+            nn = torch.cdist(sample, points).topk(2, dim=-1, largest=False).values[..., 1]
+            sigma = float(nn.mean()) * 1.5
+    with torch.no_grad():
+        idx = torch.cdist(query, points).topk(k, dim=-1, largest=False).indices  # (B, N, k)
+    b, n = idx.shape[:2]
+    flat = idx.reshape(b, n * k)
+    p = _gather(points, flat).reshape(b, n, k, 3)
+    nrm = _gather(normals, flat).reshape(b, n, k, 3)
+    diff = query[:, :, None] - p
+    w = torch.softmax(-diff.pow(2).sum(-1) / max(sigma, 1e-9) ** 2, dim=-1)
+    return (w * (diff * nrm).sum(-1)).sum(-1)

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from graspgen.body.gait import ease_window, plan_footsteps, smoothstep
 from graspgen.body.procedural import ProceduralBody
-from graspgen.synthetic.gait import ease_window, plan_footsteps, smoothstep
 from graspgen.synthetic.motions import (
     Choreography,
     MotionSample,
@@ -56,7 +56,7 @@ def render_grasp_pose(body: ProceduralBody, g: GraspPose) -> MotionSample:
 
 
 def _render_exact(body: ProceduralBody, ch: Choreography) -> MotionSample:
-    from graspgen.synthetic.kinematics import (
+    from graspgen.body.kinematics import (
         LegTargets,
         flat_foot_rotation,
         heading_vector,

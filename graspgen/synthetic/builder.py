@@ -414,7 +414,7 @@ def _build_grasps(root: Path, body: ProceduralBody, cfg: SynthSize, seed: int, p
 
 def _full_state(body: ProceduralBody, g: GraspPose) -> tuple[np.ndarray, np.ndarray]:
     """``all_joints (52, 3)`` and ``rotations (52, 3, 3)`` of a grasp pose (for the hand capsules)."""
-    from graspgen.synthetic.kinematics import (
+    from graspgen.body.kinematics import (
         LegTargets,
         flat_foot_rotation,
         heading_vector,

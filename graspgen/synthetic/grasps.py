@@ -24,15 +24,15 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from graspgen.body.procedural import ProceduralBody, capsule_distance
-from graspgen.geometry.rotations import rotation_about_z
-from graspgen.synthetic.gait import arm_angles
-from graspgen.synthetic.kinematics import (
+from graspgen.body.kinematics import (
     LegTargets,
     flat_foot_rotation,
     heading_vector,
     pose_body,
 )
+from graspgen.body.procedural import ProceduralBody, capsule_distance
+from graspgen.geometry.rotations import rotation_about_z
+from graspgen.synthetic.gait import arm_angles
 from graspgen.synthetic.objects import SyntheticObject
 
 __all__ = [

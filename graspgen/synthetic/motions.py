@@ -12,21 +12,21 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from graspgen.body.procedural import ProceduralBody
-from graspgen.synthetic.gait import (
+from graspgen.body.gait import (
     FootPlan,
-    arm_angles,
     ease_window,
     max_pelvis_height,
     plan_footsteps,
     smoothstep,
 )
-from graspgen.synthetic.kinematics import (
+from graspgen.body.kinematics import (
     LegTargets,
     flat_foot_rotation,
     heading_vector,
     pose_body,
 )
+from graspgen.body.procedural import ProceduralBody
+from graspgen.synthetic.gait import arm_angles
 
 __all__ = ["MOTION_KINDS", "MotionSample", "Choreography", "generate_motion", "render_choreography", "neutral_variant"]
 

@@ -1,0 +1,239 @@
+"""Hands on the object, not in it: sampled grasps refined on the procedural body (SAGA's
+GraspPose-Opt, on graspgen's body).
+
+:func:`refine_grasps` takes grasp poses as the GraspPoseVAE gives them (143 markers, their
+regressed joints and the predicted marker contact probabilities), poses the procedural body of
+the given person on them in closed form (:func:`graspgen.fitting.solve_pose`), stands it with
+both feet flat on the floor where it stood, and then optimises its pose (Adam, every joint but
+the legs, which follow by IK; the pelvis position and heading) for
+
+* **contact** — the right-hand markers predicted in contact (probability > ``contact_threshold``)
+  within ``contact_band`` of the surface (the data's contact labels), and the ``touch`` of them
+  closest to it (of all hand markers when none is predicted) at ``contact_offset`` outside it;
+* **no penetration** — every right-hand marker and finger joint outside the object, the rest of
+  the body ``body_clearance`` away from it;
+* **the sample** — markers near the sampled ones and angles near the closed-form pose;
+* **legs within reach** of the planted feet.
+
+The object's signed distance comes from its surface points and normals
+(:func:`graspgen.geometry.surface.smooth_signed_distance`, smooth so the optimiser cannot slip a
+marker through between two samples), or from any callable such as a
+:class:`graspgen.geometry.GridSDF`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor
+
+from graspgen.body.joints import NUM_JOINTS
+from graspgen.body.kinematics import LegTargets, flat_foot_rotation, heading_vector, pose_body
+from graspgen.body.procedural import ProceduralBody
+from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, solve_pose
+from graspgen.geometry.rotations import matrix_to_euler
+from graspgen.geometry.surface import smooth_signed_distance
+from graspgen.refine.motion import legs_of
+
+__all__ = ["GraspRefinement", "RefinedGrasps", "refine_grasps", "stand_on_floor"]
+
+SignedDistance = Callable[[Tensor], Tensor]
+
+
+@dataclass
+class GraspRefinement:
+    """Settings of :func:`refine_grasps` (distances in metres).
+
+    Attributes:
+        steps: Adam steps (0: only the closed-form pose and the feet on the floor).
+        lr: Adam step size of the joint angles (the body's heading moves at a tenth of it, the pelvis at 3 %).
+        contact_threshold: predicted contact probability above which a hand marker is in contact.
+        contact_band: how far from the surface a marker in contact may be.
+        touch: how many markers in contact must touch the surface.
+        contact_offset: where a touching marker sits, outside the surface.
+        hand_margin: how far outside the surface every right-hand marker must stay.
+        body_clearance: how far from the object every non-hand marker must stay.
+        marker_weight, angle_weight: pull towards the sampled markers / closed-form angles; the
+            markers off the right hand count ``body_weight`` times as much, and the angles of the
+            spine, head and left arm 10× as much as the right arm's (100× the fingers'), so the
+            grasping arm and hand do the moving.
+        body_weight: see ``marker_weight``.
+        contact_weight, penetration_weight, clearance_weight: weights of those terms.
+    """
+
+    steps: int = 80
+    lr: float = 0.03
+    contact_threshold: float = 0.5
+    contact_band: float = 0.008
+    touch: int = 3
+    contact_offset: float = 0.001
+    hand_margin: float = 0.0015
+    body_clearance: float = 0.02
+    marker_weight: float = 300.0
+    body_weight: float = 10.0
+    angle_weight: float = 0.02
+    contact_weight: float = 3e4
+    penetration_weight: float = 3e5
+    clearance_weight: float = 3e3
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class RefinedGrasps:
+    """Grasps on the procedural body.
+
+    Attributes:
+        pose: the bodies (:class:`ProceduralPose`, ``M`` of them), legs settled by IK.
+        markers: ``(M, 143, 3)``; joints: ``(M, 22, 3)`` world.
+        initial_markers: ``(M, 143, 3)`` the closed-form pose before the optimisation.
+        contact_markers: ``(M, 143)`` bool, the markers that were pulled onto the surface.
+    """
+
+    pose: ProceduralPose
+    markers: Tensor
+    joints: Tensor
+    initial_markers: Tensor
+    contact_markers: Tensor
+
+
+def stand_on_floor(body: ProceduralBody, pose: ProceduralPose) -> tuple[LegTargets, Tensor]:
+    """Leg targets that put both feet of ``pose`` flat on the floor where they stand (ankles at
+    the body's standing ankle height, the heading kept) and the pelvis ``(B, 3)`` lowered if the
+    feet would be out of reach."""
+    legs = legs_of(body, pose)
+    _, _, height = body.scaled_offsets(pose.betas, len(pose.betas))
+    ankle = legs.ankle.clone()
+    ankle[..., 2] = 0.08 * height.to(ankle)[:, None]  # the rest pose's ankle height
+    yaw = torch.atan2(-legs.rotation[..., 0, 1], legs.rotation[..., 1, 1])
+    return LegTargets(ankle, flat_foot_rotation(yaw), heading_vector(yaw)), pose.pelvis(body)
+
+
+def _hand_sets(body: ProceduralBody) -> tuple[Tensor, Tensor, list[int]]:
+    ms = body.marker_set
+    hand = ms.right_hand
+    others = torch.ones(len(ms), dtype=torch.bool)
+    for group in ("fingers", "palm", "hand"):
+        others[ms.groups[group]] = False
+    right_fingers = list(range(FIRST_FINGER + 15, FIRST_FINGER + 30))
+    return hand, others, right_fingers
+
+
+def refine_grasps(
+    body: ProceduralBody,
+    markers: Tensor,
+    joints: Tensor,
+    marker_contact: Tensor,
+    object_points: Tensor,
+    object_normals: Tensor,
+    betas: Tensor,
+    settings: GraspRefinement | None = None,
+    signed_distance: SignedDistance | None = None,
+) -> RefinedGrasps:
+    """Refine ``M`` sampled grasps of one object on the procedural body of shape ``betas``.
+
+    Args:
+        markers: ``(M, 143, 3)`` sampled grasp markers (world); joints: ``(M, 22, 3)`` their joints.
+        marker_contact: ``(M, 143)`` predicted contact probabilities.
+        object_points, object_normals: ``(P, 3)`` world.
+        betas: ``(4,)`` or ``(M, 4)`` the person.
+        signed_distance: ``(..., 3) → (...)`` the object's signed distance (negative inside);
+            default: from the points and normals.
+
+    Returns:
+        :class:`RefinedGrasps`.
+    """
+    s = settings or GraspRefinement()
+    m = markers.shape[0]
+    dt = markers.dtype
+    betas = betas.to(markers).expand(m, -1) if betas.dim() == 1 else betas.to(markers)
+    points = object_points.to(markers)[None].expand(m, -1, -1)
+    normals = object_normals.to(markers)[None].expand(m, -1, -1)
+
+    with torch.no_grad():
+        sample = points[0, :: max(1, points.shape[1] // 256)]
+        sigma = 1.5 * float(torch.cdist(sample, points[0]).topk(2, dim=-1, largest=False).values[:, 1].mean())
+
+    def sdf(x: Tensor) -> Tensor:
+        if signed_distance is not None:
+            return signed_distance(x)
+        return smooth_signed_distance(x, points, normals, sigma=sigma)
+
+    hand, others, right_fingers = _hand_sets(body)
+    hand, others = hand.to(markers.device), others.to(markers.device)
+    with torch.no_grad():
+        initial = solve_pose(body, betas, joints, markers)
+        legs, pelvis0 = stand_on_floor(body, initial)
+        out0, _, _ = pose_body(body, initial.angles, pelvis0, legs, betas)
+        d0 = sdf(out0.markers)[:, hand]
+        p = marker_contact[:, hand].to(markers)
+        contact = p > s.contact_threshold
+        # the markers that touch: the closest to the surface of those in contact (of all, if none is)
+        rank = torch.where(contact | ~contact.any(1, keepdim=True), d0.abs(), torch.full_like(d0, float("inf")))
+        touch = torch.zeros_like(contact)
+        touch.scatter_(1, rank.topk(min(s.touch, rank.shape[1]), dim=1, largest=False).indices, True)
+        contact = contact | touch
+
+    lo, hi = body.angle_limits[..., 0].to(dt), body.angle_limits[..., 1].to(dt)
+    u0 = body.unconstrained_from_angles(initial.angles, margin=1e-3)
+    u = u0.clone().requires_grad_(True)
+    root = initial.angles[:, 0].clone().requires_grad_(True)
+    pelvis = pelvis0.clone().requires_grad_(True)
+    free = torch.ones(body.angle_limits.shape[0], dtype=torch.bool)
+    free[[1, 2, 4, 5, 7, 8, 10, 11]] = False  # legs come from IK
+    free[0] = False
+    free = free.to(markers.device)[None, :, None]
+    marker_w = torch.where(others, s.body_weight, 1.0).to(markers)
+    j = body.joint_index
+    angle_w = torch.full((len(free[0]),), 1.0, dtype=dt, device=markers.device)
+    angle_w[[j(f"right_{n}") for n in ("collar", "shoulder", "elbow", "wrist")]] = 0.1
+    angle_w[FIRST_FINGER:] = 0.01
+
+    def pose_of() -> Tensor:
+        angles = lo + (hi - lo) * torch.sigmoid(u)
+        angles = torch.where(free, angles, initial.angles)
+        return torch.cat([root[:, None], angles[:, 1:]], 1)
+
+    if s.steps > 0:
+        opt = torch.optim.Adam(
+            [{"params": [u], "lr": s.lr}, {"params": [root], "lr": s.lr * 0.1}, {"params": [pelvis], "lr": s.lr * 0.03}]
+        )
+        with torch.enable_grad():
+            for _ in range(s.steps):
+                out, _, reach = pose_body(body, pose_of(), pelvis, legs, betas)
+                d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1))
+                d_markers, d_fingers = d[:, : out.markers.shape[1]], d[:, out.markers.shape[1] :]
+                d_hand = d_markers[:, hand]
+                loss = s.marker_weight * (marker_w * (out.markers - markers).square().sum(-1)).mean(-1)
+                loss = loss + s.angle_weight * (angle_w[:, None] * (u - u0).square()).sum((-1, -2))
+                band = (d_hand.abs() - s.contact_band).clamp_min(0)
+                loss = loss + s.contact_weight * (contact * band.square()).sum(-1)
+                loss = loss + s.contact_weight * (touch * (d_hand - s.contact_offset).square()).sum(-1)
+                loss = loss + s.penetration_weight * (s.hand_margin - d_hand).clamp_min(0).square().sum(-1)
+                loss = loss + s.penetration_weight * (0.005 - d_fingers).clamp_min(0).square().sum(-1)
+                loss = loss + s.clearance_weight * (s.body_clearance - d_markers[:, others]).clamp_min(0).square().sum(
+                    -1
+                )
+                loss = loss + 1e5 * (reach - 0.975).clamp_min(0).square().sum(-1)
+                opt.zero_grad()
+                loss.sum().backward()
+                opt.step()
+
+    with torch.no_grad():
+        out, rot, _ = pose_body(body, pose_of(), pelvis, legs, betas)
+        angles = matrix_to_euler(rot)
+        angles[:, 0] = root
+        rest = body.rest_pelvis_height(betas, m).to(dt)
+        transl = pelvis - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)
+        contact_markers = torch.zeros(m, markers.shape[1], dtype=torch.bool, device=markers.device)
+        contact_markers[:, hand] = contact
+    return RefinedGrasps(
+        pose=ProceduralPose(angles.detach(), transl.detach(), betas),
+        markers=out.markers.detach(),
+        joints=out.joints[:, :NUM_JOINTS].detach(),
+        initial_markers=out0.markers,
+        contact_markers=contact_markers,
+    )
