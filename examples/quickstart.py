@@ -1,9 +1,10 @@
 """Quickstart: a person walks up to a mug on a table and grasps it.
 
-    graspgen demo                                  # trains the stages, writes demo_out/pipeline
+    graspgen demo                                  # trains the stages, writes demo_out/checkpoints
     python examples/quickstart.py [BUNDLE_DIR] [OUT_DIR]
 
-BUNDLE_DIR is a pipeline bundle (``GraspPipeline.save``; default ``demo_out/pipeline``). Writes
+BUNDLE_DIR is a pipeline bundle (``GraspPipeline.save``; default ``demo_out/checkpoints``, what
+``graspgen demo`` writes). Writes
 ``OUT_DIR/motion.npz`` (all K motions; ``graspgen render OUT_DIR/motion.npz --out x.mp4``
 makes a video of one) and ``OUT_DIR/motion.png`` (a strip of the best one), and prints a
 summary. World coordinates: metres, z-up, the floor at z = 0.
@@ -38,7 +39,7 @@ def make_mug() -> trimesh.Trimesh:
     return trimesh.util.concatenate([body, handle])
 
 
-def main(bundle: str = "demo_out/pipeline", out: str = "quickstart_out") -> int:
+def main(bundle: str = "demo_out/checkpoints", out: str = "quickstart_out") -> int:
     if not Path(bundle).is_dir():
         print(f"{bundle}: no pipeline bundle there; run `graspgen demo` first, or pass BUNDLE_DIR", file=sys.stderr)
         return 2

@@ -6,6 +6,8 @@ Any object with an ``infill(start_joints (B, 22, 3), end_joints (B, 22, 3)) -> (
 method fills the infiller's role (:class:`graspgen.pipeline.MotionInfiller`). Here it is a
 minimum-jerk interpolation of every joint; the grasps (sampled before the infiller runs) are the
 same for the same seed, so the two runs differ only in the motion between the start and the grasp.
+Both motions are carried by the same procedural body with planted feet (``generate``'s default);
+``body="markers"`` would give the infillers' joints unchanged.
 
 Writes ``OUT_DIR/learned.npz`` and ``OUT_DIR/min_jerk.npz`` (K motions each), ``learned.png``
 and ``min_jerk.png`` (strips of sample 0), and prints a comparison.
@@ -75,7 +77,7 @@ def jerk(joints: Tensor, fps: float) -> float:
     return float(d3.norm(dim=-1).mean())
 
 
-def main(bundle: str = "demo_out/pipeline", out: str = "swap_stage_out") -> int:
+def main(bundle: str = "demo_out/checkpoints", out: str = "swap_stage_out") -> int:
     if not Path(bundle).is_dir():
         print(f"{bundle}: no pipeline bundle there; run `graspgen demo` first, or pass BUNDLE_DIR", file=sys.stderr)
         return 2

@@ -49,15 +49,15 @@ def test_swap_stage(tiny_bundle, tmp_path):
     for key in ("grasp_markers", "grasp_joints", "marker_contact", "object_contact", "object_points"):
         assert torch.equal(getattr(learned, key), getattr(swapped, key)), key
     # the motions share their ends and differ in between
-    assert torch.allclose(learned.joints[:, [0, -1]], swapped.joints[:, [0, -1]], atol=1e-6)
+    assert torch.allclose(learned.joints[:, [0, -1]], swapped.joints[:, [0, -1]], atol=1e-5)
     assert float((learned.joints[:, 1:-1] - swapped.joints[:, 1:-1]).abs().max()) > 1e-3
     assert torch.allclose(learned.markers[:, -1], swapped.markers[:, -1], atol=1e-5)  # both end in the grasp
-    # the swapped motion is the minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ of every joint
+    # the body carries the minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵: its pelvis follows it on the floor
     t = swapped.num_frames
     tau = torch.linspace(0, 1, t)
-    s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5)[None, :, None, None]
-    start, end = swapped.joints[:, :1], swapped.joints[:, -1:]
-    assert torch.allclose(swapped.joints, start + s * (end - start), atol=1e-5)
+    s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5)[None, :, None]
+    start, end = swapped.joints[:, :1, 0, :2], swapped.joints[:, -1:, 0, :2]
+    assert (swapped.joints[:, :, 0, :2] - (start + s * (end - start))).norm(dim=-1).max() < 0.02
     assert t == 61
 
 

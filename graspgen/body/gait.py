@@ -109,24 +109,26 @@ def max_pelvis_height(
     betas: np.ndarray | None = None,
     reach: float = 0.99,
 ) -> np.ndarray:
-    """``(T,)`` highest pelvis at which both ankle targets stay within ``reach`` of the leg length.
+    """``(T,)`` highest pelvis at which both ankle targets stay within ``reach`` of the leg length
+    (numpy form of :func:`graspgen.body.kinematics.reachable_pelvis_height`).
 
     Args:
-        root_angles: ``(T, 3)`` pelvis Euler angles; pelvis_xy: ``(T, 2)``; ankle: ``(T, 2, 3)``.
+        root_angles: ``(T, 3)`` pelvis Euler angles; pelvis_xy: ``(T, 2)``; ankle: ``(T, 2, 3)``;
+        betas: ``(4,)`` shared by every frame.
     """
+    from graspgen.body.kinematics import reachable_pelvis_height
+
     t = root_angles.shape[0]
-    b = None if betas is None else torch.as_tensor(betas, dtype=torch.float32).reshape(1, -1).expand(t, -1)
-    off, _, _ = body.scaled_offsets(b, t)
-    off = off.double().numpy()
-    rot = euler_to_matrix(torch.from_numpy(root_angles)).numpy()
-    best = np.full(t, np.inf)
-    for s, (hip_j, knee_j, ankle_j) in enumerate(((1, 4, 7), (2, 5, 8))):
-        hip_rel = np.einsum("tij,tj->ti", rot, off[:, hip_j])
-        length = (np.linalg.norm(off[:, knee_j], axis=-1) + np.linalg.norm(off[:, ankle_j], axis=-1)) * reach
-        dh = np.linalg.norm(pelvis_xy + hip_rel[:, :2] - ankle[:, s, :2], axis=-1)
-        vertical = np.sqrt(np.clip(length**2 - dh**2, 1e-6, None))
-        best = np.minimum(best, ankle[:, s, 2] + vertical - hip_rel[:, 2])
-    return best
+    b = None if betas is None else torch.as_tensor(betas, dtype=torch.float64).reshape(1, -1).expand(t, -1)
+    z = reachable_pelvis_height(
+        body,
+        euler_to_matrix(torch.as_tensor(root_angles, dtype=torch.float64)),
+        torch.as_tensor(pelvis_xy, dtype=torch.float64),
+        torch.as_tensor(ankle, dtype=torch.float64),
+        b,
+        reach,
+    )
+    return z.numpy()
 
 
 def swing_runs(planted: np.ndarray) -> list[tuple[int, int]]:

@@ -15,7 +15,15 @@ from torch import Tensor
 from graspgen.body.procedural import ProceduralBody, ProceduralOutput
 from graspgen.geometry.rotations import euler_to_matrix, rotation_about_z
 
-__all__ = ["LegTargets", "pose_body", "leg_ik", "flat_foot_rotation", "heading_vector", "LEGS"]
+__all__ = [
+    "LegTargets",
+    "pose_body",
+    "leg_ik",
+    "flat_foot_rotation",
+    "heading_vector",
+    "reachable_pelvis_height",
+    "LEGS",
+]
 
 # (hip, knee, ankle, foot) joint indices per side.
 LEGS = {"left": (1, 4, 7, 10), "right": (2, 5, 8, 11)}
@@ -84,6 +92,34 @@ def leg_ik(
     up = -t
     right = torch.cross(fwd, up, dim=-1)
     return torch.stack([right, fwd, up], dim=-1), knee_flex, reach
+
+
+def reachable_pelvis_height(
+    body: ProceduralBody,
+    root_rotation: Tensor,
+    pelvis_xy: Tensor,
+    ankle: Tensor,
+    betas: Tensor | None = None,
+    reach: float = 0.99,
+) -> Tensor:
+    """``(B,)`` the highest pelvis at which both ankle targets stay within ``reach`` of the legs'
+    length.
+
+    Args:
+        root_rotation: ``(B, 3, 3)`` pelvis orientations; pelvis_xy: ``(B, 2)``;
+        ankle: ``(B, 2, 3)`` ankle targets (left, right); betas: ``(B, 4)`` or ``None``.
+    """
+    b = root_rotation.shape[0]
+    off, _, _ = body.scaled_offsets(betas, b)
+    off = off.to(root_rotation)
+    best = torch.full((b,), torch.inf, dtype=root_rotation.dtype, device=root_rotation.device)
+    for s, (hip_j, knee_j, ankle_j, _) in enumerate(LEGS.values()):
+        hip = (root_rotation @ off[:, hip_j, :, None])[..., 0]
+        length = (off[:, knee_j].norm(dim=-1) + off[:, ankle_j].norm(dim=-1)) * reach
+        dh = (pelvis_xy + hip[:, :2] - ankle[:, s, :2]).norm(dim=-1)
+        vertical = (length.square() - dh.square()).clamp_min(1e-6).sqrt()
+        best = torch.minimum(best, ankle[:, s, 2] + vertical - hip[:, 2])
+    return best
 
 
 def pose_body(

@@ -464,6 +464,12 @@ class ProceduralBody(BodyModel):
         self.register_buffer(
             "_inverse_order", torch.tensor([self._order_pos[j] for j in range(NUM_ALL_JOINTS)]), persistent=False
         )
+        # Per level: its joints and their parents' positions in the level above (every parent is
+        # one level up); buffers, so FK builds no index tensors per call and follows the device.
+        for d, level in enumerate(self._levels[1:], start=1):
+            self.register_buffer(f"_level{d}", torch.tensor(level), persistent=False)
+            parents = [self._levels[d - 1].index(ALL_JOINT_PARENTS[j]) for j in level]
+            self.register_buffer(f"_level{d}_parents", torch.tensor(parents), persistent=False)
 
     # -- names and limits
     @staticmethod
@@ -521,7 +527,11 @@ class ProceduralBody(BodyModel):
     def rest_pelvis_height(self, betas: Tensor | None = None, batch: int = 1) -> Tensor:
         """``(B,)`` pelvis height at which the rest-pose soles touch z = 0."""
         off, _, height = self.scaled_offsets(betas, batch)
-        hip, knee, ankle = (self.joint_index(n) for n in ("right_hip", "right_knee", "right_ankle"))
+        return self._rest_pelvis_height(off, height)
+
+    @staticmethod
+    def _rest_pelvis_height(off: Tensor, height: Tensor) -> Tensor:
+        hip, knee, ankle = _J["right_hip"], _J["right_knee"], _J["right_ankle"]
         return -(off[:, hip, 2] + off[:, knee, 2] + off[:, ankle, 2]) + _ANKLE_HEIGHT * height
 
     def forward_rotations(
@@ -546,24 +556,20 @@ class ProceduralBody(BodyModel):
         if rotations.dim() != 4 or rotations.shape[1:] != (NUM_ALL_JOINTS, 3, 3):
             raise ValueError(f"rotations must be (B, {NUM_ALL_JOINTS}, 3, 3), got {tuple(rotations.shape)}")
         b = rotations.shape[0]
-        off, moff, _ = self.scaled_offsets(betas, b)
+        off, moff, height = self.scaled_offsets(betas, b)
         off = off.to(rotations.dtype)
         root = torch.zeros(b, 3, dtype=rotations.dtype, device=rotations.device)
-        root = torch.cat([root[:, :2], self.rest_pelvis_height(betas, b).to(rotations.dtype)[:, None]], dim=-1)
+        root = torch.cat([root[:, :2], self._rest_pelvis_height(off, height.to(off))[:, None]], dim=-1)
         if transl is not None:
             root = root + transl
-        g_done = rotations[:, :1]
-        p_done = root[:, None]
-        for level in self._levels[1:]:
-            idx = torch.tensor(level, device=rotations.device)
-            par = torch.tensor([self._order_pos[ALL_JOINT_PARENTS[j]] for j in level], device=rotations.device)
-            g_par = g_done[:, par]
-            g = g_par @ rotations[:, idx]
-            p = p_done[:, par] + (g_par @ off[:, idx, :, None])[..., 0]
-            g_done = torch.cat([g_done, g], dim=1)
-            p_done = torch.cat([p_done, p], dim=1)
-        g_all = g_done[:, self._inverse_order]
-        p_all = p_done[:, self._inverse_order]
+        g_levels, p_levels = [rotations[:, :1]], [root[:, None]]
+        for d in range(1, len(self._levels)):
+            idx, par = getattr(self, f"_level{d}"), getattr(self, f"_level{d}_parents")
+            g_par = g_levels[-1][:, par]
+            g_levels.append(g_par @ rotations[:, idx])
+            p_levels.append(p_levels[-1][:, par] + (g_par @ off[:, idx, :, None])[..., 0])
+        g_all = torch.cat(g_levels, dim=1)[:, self._inverse_order]
+        p_all = torch.cat(p_levels, dim=1)[:, self._inverse_order]
         mb = self.marker_bones
         markers = p_all[:, mb] + (g_all[:, mb] @ moff.to(rotations.dtype)[..., None])[..., 0]
         vertices = faces = None

@@ -101,10 +101,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     g.add_argument(
         "--body",
-        choices=("procedural", "smplx"),
-        default=None,
-        help="also fit a body surface to the markers (saved in motion.npz, drawn in the pictures): "
-        "the built-in procedural body, or SMPL-X from --smplx-dir (docs/bodies.md)",
+        choices=("procedural", "smplx", "markers"),
+        default="procedural",
+        help="what the motion is made of (docs/pipeline.md): one procedural body with planted feet and grasps "
+        "refined on it (default); the same with SMPL-X fitted to it (--smplx-dir); or the paper's marker-only "
+        "path (LiftUp's markers, no body)",
     )
     g.add_argument(
         "--smplx-dir",
@@ -157,7 +158,7 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.checkpoints is None:
         if not given:
             raise GenerateError(
-                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/pipeline) "
+                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/checkpoints) "
                 "or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
             )
         missing = [k for k, v in separate.items() if v is None]

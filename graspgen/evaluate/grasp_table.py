@@ -4,7 +4,10 @@ For every test grasp of the ``grasp_pose`` cache (held-out objects), the object 
 cache is put in the object frame exactly as :class:`graspgen.data.GraspPoseDataset` does, K grasps
 are sampled, and their right-hand markers (the grasping hand, docs/conventions.md) are measured
 against the object's mesh (a :class:`graspgen.geometry.MeshSDF` in the mesh frame; hand points are
-moved into it). Rows: the model and the recorded (ground-truth) grasps; per object and overall.
+moved into it). Rows: the model, the model's grasps refined on the procedural body (with a
+marker→joint regressor; :func:`graspgen.refine.refine_grasps`, each on the body of its own
+proportions, as ``generate`` refines them on the start pose's) and the recorded (ground-truth)
+grasps; per object and overall.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import torch
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set
+from graspgen.body.procedural import ProceduralBody
 from graspgen.evaluate.common import EvaluationError, EvaluationSettings, _bar, _float, _mesh_sdf
 
 __all__ = ["evaluate_grasp_pose"]
@@ -62,6 +66,24 @@ def _batches_by_object(
             yield oid, run[start : start + batch_size]
 
 
+def _refined(body, regressor: nn.Module, samples: Tensor, contact: Tensor, batch: dict, device: str) -> Tensor:
+    """``samples (B, K, 143, 3)`` (object frame, floor at z = 0) refined on the procedural body,
+    each with the shape of its own regressed joints: ``(B, K, 143, 3)``."""
+    from graspgen.fitting import fit_betas
+    from graspgen.refine import refine_grasps
+
+    out = []
+    for i in range(samples.shape[0]):
+        markers = samples[i].to(device)
+        joints = regressor.to(device)(markers)
+        refined = refine_grasps(
+            body, markers, joints, contact[i].to(device), batch["object_points"][i].to(device),
+            batch["object_normals"][i].to(device), fit_betas(joints, body),
+        )  # fmt: skip
+        out.append(refined.markers.float().cpu())
+    return torch.stack(out)
+
+
 def _hand_distances(frames, points: Tensor, sdf: nn.Module, device: str) -> tuple[Tensor, Tensor]:
     """Points ``(B, M, 3)`` of a batch's grasp frame in the object's mesh frame ``(B, M, 3)`` and
     their signed distances ``(B, M)`` (metres), ``frames`` the batch's
@@ -71,12 +93,16 @@ def _hand_distances(frames, points: Tensor, sdf: nn.Module, device: str) -> tupl
 
 
 @torch.no_grad()
-def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: EvaluationSettings) -> dict:
+def evaluate_grasp_pose(
+    vae: nn.Module, pose_dir: str | os.PathLike, settings: EvaluationSettings, regressor: nn.Module | None = None
+) -> dict:
     """The grasp-pose table on the test split of a ``grasp_pose`` cache.
 
     Per test grasp (a condition: an object in the pose it has in the cache), ``K = num_samples``
     grasps ``(K, 143, 3)`` are drawn; APD is over all 143 markers, contact ratio and
-    interpenetration over the 37 right-hand markers against the object mesh.
+    interpenetration over the 37 right-hand markers against the object mesh. With ``regressor``
+    (the marker→joint map) the samples are also refined on the procedural body and measured as
+    the row ``GraspPoseVAE + refinement``.
 
     Returns:
         ``{"num_samples", "hand_points", "objects", "rows"}``; each row has ``method``, ``object``
@@ -103,7 +129,15 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
     device, k = settings.device, settings.num_samples
     generator = torch.Generator().manual_seed(settings.seed)
 
-    methods = ("GraspPoseVAE", "ground truth")
+    methods = (
+        ("GraspPoseVAE", "GraspPoseVAE + refinement", "ground truth")
+        if regressor is not None
+        else (
+            "GraspPoseVAE",
+            "ground truth",
+        )
+    )
+    body = ProceduralBody().to(device) if regressor is not None else None
     names = [objects.names[i] for i in sorted({int(object_ids[r]) for r in rows})]
     metrics = {(m, o): _grasp_metrics(settings.contact_threshold) for m in methods for o in (*names, "overall")}
     bar = _bar(len(rows), "grasp poses", settings.progress)
@@ -119,19 +153,28 @@ def evaluate_grasp_pose(vae: nn.Module, pose_dir: str | os.PathLike, settings: E
         sample_p, sample_d = _hand_distances(frames, samples[:, :, hand].reshape(b, k * len(hand), 3), sdf, device)
         sample_p, sample_d = sample_p.reshape(b * k, len(hand), 3), sample_d.reshape(b * k, len(hand))
         gt_p, gt_d = _hand_distances(frames, batch["markers"][:, hand], sdf, device)
+        measured = [("GraspPoseVAE", sample_p, sample_d, samples)]
+        if regressor is not None:
+            refined = _refined(body, regressor, samples, out.marker_contact.float().cpu(), batch, device)
+            ref_p, ref_d = _hand_distances(frames, refined[:, :, hand].reshape(b, k * len(hand), 3), sdf, device)
+            measured.append(
+                ("GraspPoseVAE + refinement", ref_p.reshape(b * k, len(hand), 3), ref_d.reshape(b * k, -1), refined)
+            )
+        measured.append(("ground truth", gt_p, gt_d, None))
         for obj in (objects.names[oid], "overall"):
-            for method, p, d in (("GraspPoseVAE", sample_p, sample_d), ("ground truth", gt_p, gt_d)):
+            for method, p, d, _ in measured:
                 m = metrics[(method, obj)]
                 m["contact"].update(p, d)  # signed distances precomputed once for both metrics
                 m["penetration"].update(p, d)
                 m["conditions"] += b
                 m["samples"] += d.shape[0]
             if k >= 2:
-                metrics[("GraspPoseVAE", obj)]["apd"].update(samples)
+                for method, _, _, markers in measured[:-1]:
+                    metrics[(method, obj)]["apd"].update(markers)
         bar.update(b)
     bar.close()
     table = [
-        _grasp_row(m, o, metrics[(m, o)], with_apd=(m == "GraspPoseVAE" and k >= 2))
+        _grasp_row(m, o, metrics[(m, o)], with_apd=(m != "ground truth" and k >= 2))
         for m in methods
         for o in (*names, "overall")
     ]

@@ -119,15 +119,12 @@ def run_evaluation(inputs: EvaluationInputs) -> dict:
     liftup = load_stage(LiftUp, inputs.liftup_ckpt, "--liftup-ckpt", s.device) if inputs.liftup_ckpt else None
 
     skipped: dict[str, str] = {}
-    grasp = evaluate_grasp_pose(pose, pose_dir, s) if pose is not None else None
+    regressor, regressor_source = resolve_regressor(root, inputs.regressor) if pose is not None else (None, None)
+    grasp = evaluate_grasp_pose(pose, pose_dir, s, regressor) if pose is not None else None
     if grasp is None:
         skipped["grasp_pose"] = "no --pose-ckpt"
     motion = None
-    regressor_source = None
     if infill is not None:
-        regressor = None
-        if pose is not None:
-            regressor, regressor_source = resolve_regressor(root, inputs.regressor)
         motion = evaluate_motion(infill, liftup, motion_dir, s, pose=pose, regressor=regressor, pose_dir=pose_dir)
         if liftup is None:
             skipped["motion_markers"] = "no --liftup-ckpt: joints-only rows"

@@ -2,13 +2,22 @@
 
 Needs a TemporalInfilling; LiftUp adds the marker columns. For every test clip of the
 ``grasp_motion`` cache, the model infills the motion between the clip's **ground-truth** start
-and end joints and LiftUp lifts it to markers. Rows: the model, linear interpolation (joints and
-lifted by the same LiftUp), LiftUp of the ground-truth joints, the ground truth itself, and — only
-when a GraspPoseVAE is also given — the full pipeline, where K grasp poses sampled for the clip's
-object go through the marker→joint regressor to give the end poses (best of K: min-ADE), on the
-test clips whose end grasp is not in the VAE's training split (:mod:`graspgen.evaluate.leakage`).
-Every row also gets the plausibility-over-the-motion columns (foot height, whole-body–object
-penetration, bone-length consistency).
+and end joints and LiftUp lifts it to markers. Rows come in two paths, each with its linear
+interpolation baseline post-processed exactly like the model:
+
+- the **marker path** (the paper's protocol): the model, linear interpolation (joints and lifted
+  by the same LiftUp), LiftUp of the ground-truth joints, and — only when a GraspPoseVAE is also
+  given — the full pipeline with ``body="markers"``, where K grasp poses sampled for the clip's
+  object give the end poses (best of K: min-ADE);
+- the **body path** (what ``generate`` returns by default): the same motions carried by one
+  procedural body with planted feet (:func:`graspgen.refine.compose_motion`; start and end poses
+  fitted to the clip's, one shape), and the pipeline with ``body="procedural"`` (grasps refined
+  on the start pose's body before the ranking).
+
+The ground truth is a row of both. Pipeline rows use the test clips whose end grasp is not in the
+VAE's training split (:mod:`graspgen.evaluate.leakage`). Every row also gets the heel-contact
+columns (floor contact, median heel speed, steps per clip) and the plausibility-over-the-motion
+columns (foot height, whole-body–object penetration, bone-length consistency).
 """
 
 from __future__ import annotations
@@ -23,8 +32,10 @@ from torch import Tensor, nn
 
 from graspgen.body.joints import FOOT_JOINTS, NUM_JOINTS
 from graspgen.body.markers import load_marker_set
+from graspgen.body.procedural import ProceduralBody
 from graspgen.evaluate.baselines import MotionCandidate, ground_truth, lifted, linear_baseline
 from graspgen.evaluate.common import EvaluationError, EvaluationSettings, _bar, _float, _mesh_sdf
+from graspgen.metrics.plausibility import BodyReference
 
 __all__ = ["ALL_MOTION_COLUMNS", "evaluate_motion", "resolve_regressor", "summarise_plausibility"]
 
@@ -45,6 +56,7 @@ ALL_MOTION_COLUMNS = (
     "ade_markers",
     "ade_joints",
     "skating_heels",
+    "heel_contact",
     "skating_foot_joints",
     "pskl",
     "foot_height",
@@ -64,11 +76,13 @@ class _MotionRow:
         columns: tuple[str, ...],
         num_samples: int = 1,
         protocol: str | None = SINGLE_OUTPUT,
+        path: str = "markers",
     ) -> None:
         from graspgen.metrics import (
             PSKL,
             BodyObjectPenetration,
             BoneLengthConsistency,
+            FootContact,
             FootHeight,
             FootSkating,
             MinADE,
@@ -81,6 +95,8 @@ class _MotionRow:
             setup,
             protocol,
         )
+        self.path = path
+        self.contact = FootContact(fps=setup.fps)
         self.clips = 0
         self.has_markers = False
         self.ade_markers, self.ade_joints = MinADE(), MinADE()
@@ -116,6 +132,8 @@ class _MotionRow:
                 self.ade_markers.update(m, gt_markers)
             if "skating_heels" in self.columns:
                 self.skating_heels.update(m.flatten(0, 1)[:, :, self.setup.heels])
+            if "heel_contact" in self.columns:
+                self.contact.update(m.flatten(0, 1)[:, :, self.setup.heels])
             if "foot_height" in self.columns and self.setup.foot_source == "markers":
                 self.foot_height.update(m.flatten(0, 1)[:, :, self.setup.feet])
                 self.has["foot_height"] = True
@@ -134,9 +152,11 @@ class _MotionRow:
             return _float(metric.compute()[key] * factor) if has and self.has[column] else None
 
         pskl = self.pskl.compute() if has and "pskl" in cols else (None, None)
+        contact = self.contact.compute() if has and self.has_markers and "heel_contact" in cols else None
         has_ade = has and (("ade_markers" in cols and self.has_markers) or "ade_joints" in cols)
         return {
             "method": self.method,
+            "path": self.path,
             "clips": self.clips,
             "samples_per_clip": self.num_samples,
             "ade_protocol": self.protocol if has_ade else None,
@@ -144,6 +164,9 @@ class _MotionRow:
             "ade_joints_m": value(self.ade_joints, "ade_joints"),
             "skating_heels": value(self.skating_heels, "skating_heels", self.has_markers),
             "skating_foot_joints": value(self.skating_joints, "skating_foot_joints"),
+            "heel_contact_pct": _float(contact["contact"] * 100) if contact else None,
+            "median_heel_speed": _float(contact["median_speed"]) if contact else None,
+            "steps_per_clip": _float(contact["steps"]) if contact else None,
             "pskl_j_pred_to_gt": _float(pskl[0]),
             "pskl_j_gt_to_pred": _float(pskl[1]),
             "foot_height_cm": scaled(self.foot_height, "foot_height", "mean_height", 100),
@@ -244,7 +267,8 @@ def _fetch(dataset, idx: list[int], object_sdf: Callable[[int], tuple], body: Te
 
 def _baseline_rows(setup: _MotionSetup, liftup: nn.Module | None, columns: tuple[str, ...]) -> dict[str, _MotionRow]:
     """The rows computed from each clip's ground-truth start and end: the model, linear
-    interpolation, LiftUp of the ground-truth joints (with a LiftUp) and the ground truth."""
+    interpolation, LiftUp of the ground-truth joints (with a LiftUp) and the ground truth; with a
+    LiftUp also the model and linear interpolation carried by the body."""
     lift = " + LiftUp" if liftup is not None else ""
     rows = {
         "model": _MotionRow(f"TemporalInfilling{lift}", setup, columns),
@@ -252,32 +276,52 @@ def _baseline_rows(setup: _MotionSetup, liftup: nn.Module | None, columns: tuple
     }
     if liftup is not None:
         rows["lift_gt"] = _MotionRow(
-            "LiftUp of ground-truth joints", setup, ("ade_markers", "skating_heels", "foot_height", "body_penetration")
+            "LiftUp of ground-truth joints",
+            setup,
+            ("ade_markers", "skating_heels", "heel_contact", "foot_height", "body_penetration"),
         )
-    rows["gt"] = _MotionRow(
-        "ground truth",
-        setup,
-        ("skating_heels", "skating_foot_joints", "foot_height", "body_penetration", "bones"),
-        protocol=None,
-    )
+    gt_columns = ("skating_heels", "heel_contact", "skating_foot_joints", "foot_height", "body_penetration", "bones")
+    rows["gt"] = _MotionRow("ground truth", setup, gt_columns, protocol=None, path="both")
+    if liftup is not None:
+        rows["model_body"] = _MotionRow(f"TemporalInfilling{lift} → body", setup, columns, path="body")
+        rows["linear_body"] = _MotionRow(f"linear interpolation{lift} → body", setup, columns, path="body")
     return rows
 
 
 def _update_baseline_rows(
-    rows: dict[str, _MotionRow], batch: dict, dist, infill: nn.Module, liftup: nn.Module | None, device: str
+    rows: dict[str, _MotionRow],
+    batch: dict,
+    dist,
+    infill: nn.Module,
+    liftup: nn.Module | None,
+    device: str,
+    body: nn.Module | None = None,
+    gait=None,
 ) -> None:
-    """One batch of clips into the :func:`_baseline_rows`."""
+    """One batch of clips into the :func:`_baseline_rows` (``body``: the procedural body of the
+    body-path rows)."""
+    from graspgen.refine import compose_motion, person_poses
+
     gt_joints, gt_markers = batch["joints"], batch["markers"]  # (B, T, 22, 3), (B, T, 143, 3)
     s, e = batch["start_joints"].to(device), batch["end_joints"].to(device)
     num_frames = gt_joints.shape[1]
     model_joints = infill.infill(s, e)
-    rows["model"].update(
-        MotionCandidate(model_joints[:, None], _unsqueeze(lifted(liftup, model_joints))), gt_joints, gt_markers, dist
-    )
+    model_markers = lifted(liftup, model_joints)
+    rows["model"].update(MotionCandidate(model_joints[:, None], _unsqueeze(model_markers)), gt_joints, gt_markers, dist)
     linear = linear_baseline(s, e, num_frames)
-    rows["linear"].update(
-        MotionCandidate(linear[:, None], _unsqueeze(lifted(liftup, linear))), gt_joints, gt_markers, dist
-    )
+    linear_markers = lifted(liftup, linear)
+    rows["linear"].update(MotionCandidate(linear[:, None], _unsqueeze(linear_markers)), gt_joints, gt_markers, dist)
+    if "model_body" in rows and body is not None:
+        m = gt_markers.to(device)
+        start, end = person_poses(body, s, m[:, 0], e, m[:, -1])
+        for key, joints, markers in (
+            ("model_body", model_joints, model_markers),
+            ("linear_body", linear, linear_markers),
+        ):
+            carried = compose_motion(body, joints, start, end, markers=markers, gait=gait)
+            rows[key].update(
+                MotionCandidate(carried.joints[:, None], carried.markers[:, None]), gt_joints, gt_markers, dist
+            )
     if liftup is not None:
         rows["lift_gt"].update(
             MotionCandidate(gt_joints[:, None], _unsqueeze(lifted(liftup, gt_joints.to(device)))),
@@ -289,10 +333,13 @@ def _update_baseline_rows(
 
 
 class _PipelineRows:
-    """The two pipeline rows: K grasp poses sampled by the GraspPoseVAE for each clip's object →
-    the marker→joint regressor → TemporalInfilling (+ LiftUp) from the clip's ground-truth start,
-    and linear interpolation to the same sampled grasps; only on the test clips whose end grasp is
-    not in the VAE's training split (:func:`graspgen.evaluate.leakage.split_pipeline_clips`).
+    """The pipeline rows, on both paths: K grasp poses sampled by the GraspPoseVAE for each clip's
+    object, from the clip's ground-truth start pose (its markers), by ``GraspPipeline.generate``
+    with ``body="markers"`` (the paper's protocol) and with ``body="procedural"`` (the default);
+    beside each, linear interpolation to the same grasps, post-processed as that path does (the
+    end blend into the sampled grasp; the body with planted feet, the same first foot). Only on
+    the test clips whose end grasp is not in the VAE's training split
+    (:func:`graspgen.evaluate.leakage.split_pipeline_clips`).
 
     Raises:
         EvaluationError: ``pose_dir`` holds no grasp_pose cache to check the clips against.
@@ -325,58 +372,105 @@ class _PipelineRows:
         )
         reference = BodyReference.from_motion_cache(motion_dir, grasp_motion_dir=motion_dir, grasp_pose_dir=pose_dir)
         self.device, self.k, self.batch_size = settings.device, settings.num_samples, settings.batch_size
+        self.seed = settings.seed
         self.liftup = liftup
         self.chain = GraspPipeline(
             pose, infill, liftup if liftup is not None else _NoLift(), regressor.to(self.device), reference=reference
         ).eval()
+        self.paths = ("markers", "procedural") if liftup is not None else ("markers",)
         k, lift = self.k, " + LiftUp" if liftup is not None else ""
         protocol = f"min over K={k} samples"
         suffix = f" [best of K={k}: min-ADE; other columns over all K]"
         self.rows = {
             "pipeline": _MotionRow(
-                f"pipeline: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}", setup, columns, k, protocol
+                f"pipeline, marker path: GraspPoseVAE → regressor → TemporalInfilling{lift}{suffix}",
+                setup, columns, k, protocol,
             ),
             "pipeline_linear": _MotionRow(
                 f"linear interpolation to the sampled grasps{lift}{suffix}", setup, columns, k, protocol
             ),
-        }
+        }  # fmt: skip
+        if "procedural" in self.paths:
+            self.rows["pipeline_body"] = _MotionRow(
+                f"pipeline: GraspPoseVAE → refined on the body → TemporalInfilling{lift} → body{suffix}",
+                setup, columns, k, protocol, path="body",
+            )  # fmt: skip
+            self.rows["pipeline_linear_body"] = _MotionRow(
+                f"linear interpolation to the refined grasps{lift} → body{suffix}",
+                setup, columns, k, protocol, path="body",
+            )  # fmt: skip
 
-    def run(self, dataset, objects, object_sdf, body: Tensor, generator: torch.Generator, bar) -> list[dict]:
+    def run(self, dataset, objects, object_sdf, body: Tensor, bar) -> dict[str, list[dict]]:
         """Generate for the kept clips of ``dataset`` (a :class:`graspgen.data.datamodules.GraspMotionDataset`)
-        and update the rows; returns the pipeline's plausibility reports (one per sample)."""
+        and update the rows; returns each path's plausibility reports (one per sample)."""
+        from graspgen.pipeline.placement import blend_into
+        from graspgen.refine import compose_motion
+
         k, device = self.k, self.device
         normals_table = torch.from_numpy(objects.normals)  # (O, P, 3) mesh frame, as sampled with the points
-        plausibility: list[dict] = []
+        generators = {path: torch.Generator().manual_seed(self.seed) for path in self.paths}
+        plausibility: dict[str, list[dict]] = {path: [] for path in self.paths}
         for start in range(0, len(self.kept), self.batch_size):
             idx = self.kept[start : start + self.batch_size]
             batch, poses, dist = _fetch(dataset, idx, object_sdf, body, device)
             gt_joints, gt_markers = batch["joints"], batch["markers"]
             num_frames = gt_joints.shape[1]
-            s = batch["start_joints"].to(device)
             rot = poses.object_rotation[:, -1].contiguous()  # (B, 3, 3) mesh → world at the grasp frame
             normals = normals_table[batch["object_id"]] @ rot.transpose(1, 2) @ poses.canonical.rotation.transpose(1, 2)
-            motions = [
-                self.chain.generate(
-                    (batch["object_points"][i], normals[i]),
-                    batch["start_joints"][i],
-                    num_samples=k,
-                    generator=generator,
-                    warn=False,
+            for path in self.paths:
+                motions = [
+                    self.chain.generate(
+                        (batch["object_points"][i], normals[i]),
+                        gt_markers[i, 0],
+                        num_samples=k,
+                        generator=generators[path],
+                        warn=False,
+                        body=path,
+                    )
+                    for i in range(len(idx))
+                ]
+                plausibility[path] += [r for m in motions for r in m.metadata["plausibility"]]
+                suffix = "_body" if path == "procedural" else ""
+                joints = torch.stack([m.joints for m in motions])  # (B, K, T, 22, 3)
+                markers = torch.stack([m.markers for m in motions]) if self.liftup is not None else None
+                self.rows["pipeline" + suffix].update(MotionCandidate(joints, markers), gt_joints, gt_markers, dist)
+                lin_joints, lin_markers = [], []
+                for m in motions:
+                    lin = linear_baseline(m.joints[:, 0], m.joints[:, -1], num_frames)
+                    lin_m = lifted(self.liftup, lin)
+                    if path == "markers" and lin_m is not None:
+                        lin_m = blend_into(lin_m, m.grasp_markers, self.chain.blend_frames, at="end")
+                        lin_m = blend_into(lin_m, m.markers[:, 0], self.chain.blend_frames, at="start")
+                    elif path == "procedural":
+                        bp = m.body_params
+                        first, last = _pose_at(bp, 0), _pose_at(bp, -1)
+                        feet = [["left", "right"].index(st["first_foot"]) if st["first_foot"] else None
+                                for st in m.metadata["steps"]]  # fmt: skip
+                        carried = compose_motion(
+                            self.chain.procedural, lin, first, last, markers=lin_m,
+                            gait=self.chain.reference.gait, blend_frames=self.chain.blend_frames, first_foot=feet,
+                        )  # fmt: skip
+                        lin, lin_m = carried.joints, carried.markers
+                    lin_joints.append(lin)
+                    lin_markers.append(lin_m)
+                self.rows["pipeline_linear" + suffix].update(
+                    MotionCandidate(
+                        torch.stack(lin_joints), None if lin_markers[0] is None else torch.stack(lin_markers)
+                    ),
+                    gt_joints,
+                    gt_markers,
+                    dist,
                 )
-                for i in range(len(idx))
-            ]
-            plausibility += [r for m in motions for r in m.metadata["plausibility"]]
-            joints = torch.stack([m.joints for m in motions])  # (B, K, T, 22, 3)
-            markers = torch.stack([m.markers for m in motions]) if self.liftup is not None else None
-            self.rows["pipeline"].update(MotionCandidate(joints, markers), gt_joints, gt_markers, dist)
-            ends = torch.stack([m.grasp_joints for m in motions])  # (B, K, 22, 3)
-            lin = linear_baseline(s.repeat_interleave(k, 0), ends.flatten(0, 1).to(device), num_frames)
-            lin = lin.reshape(len(idx), k, *lin.shape[1:])
-            self.rows["pipeline_linear"].update(
-                MotionCandidate(lin, lifted(self.liftup, lin)), gt_joints, gt_markers, dist
-            )
             bar.update(len(idx))
         return plausibility
+
+
+def _pose_at(params: dict, frame: int):
+    """The :class:`graspgen.fitting.ProceduralPose` of every motion at ``frame`` from a
+    GraspMotion's procedural ``body_params``."""
+    from graspgen.fitting.procedural_ik import ProceduralPose
+
+    return ProceduralPose(params["angles"][:, frame], params["transl"][:, frame], params["betas"])
 
 
 @torch.no_grad()
@@ -442,10 +536,11 @@ def evaluate_motion(
         num_frames, fps, marker_set.heels, marker_set.feet, "markers" if liftup is not None else "joints"
     )
     device, k = settings.device, settings.num_samples
-    generator = torch.Generator().manual_seed(settings.seed)
     object_sdf = _clip_object_sdfs(objects, device)
+    procedural = ProceduralBody().to(device) if liftup is not None else None
+    gait = BodyReference.from_motion_cache(motion_dir, grasp_motion_dir=motion_dir).gait
 
-    marker_cols = ("ade_markers", "skating_heels", "body_penetration") if liftup is not None else ()
+    marker_cols = ("ade_markers", "skating_heels", "heel_contact", "body_penetration") if liftup is not None else ()
     joint_cols = ("ade_joints", "skating_foot_joints", "pskl", "foot_height", "bones")
     rows = _baseline_rows(setup, liftup, marker_cols + joint_cols)
     clip_records = dataset.clip_sequences(range(count))
@@ -470,9 +565,9 @@ def evaluate_motion(
     for start in range(0, count, settings.batch_size):
         idx = list(range(start, min(start + settings.batch_size, count)))
         batch, _, dist = _fetch(dataset, idx, object_sdf, body, device)
-        _update_baseline_rows(rows, batch, dist, infill, liftup, device)
+        _update_baseline_rows(rows, batch, dist, infill, liftup, device, procedural, gait)
         bar.update(len(idx))
-    plausibility = branch.run(dataset, objects, object_sdf, body, generator, bar) if branch is not None else []
+    plausibility = branch.run(dataset, objects, object_sdf, body, bar) if branch is not None else {}
     bar.close()
     pipeline = branch is not None
     return {
@@ -480,9 +575,11 @@ def evaluate_motion(
         "num_frames": num_frames,
         "fps": fps,
         "num_samples": k if pipeline else 1,
-        "end_pose": "ground-truth start and end joints of each test clip"
+        "end_pose": "ground-truth start and end joints of each test clip (body rows: the body fitted to the clip's "
+        "start and end poses, one shape)"
         + (
-            "; pipeline rows: sampled grasp poses (placed facing the start, best of 4 by physical score) → regressor"
+            "; pipeline rows: from the clip's start markers, K grasp poses sampled (placed facing the start; "
+            "on the body path refined on the start pose's body) and the best K of 4·K by physical score kept"
             if pipeline
             else ""
         ),
@@ -508,7 +605,9 @@ def evaluate_motion(
         if pipeline
         else None,
         "rows": [r.row() for r in rows.values()],
-        "plausibility": summarise_plausibility(plausibility) if pipeline and liftup is not None else None,
+        "plausibility": {path: summarise_plausibility(r) for path, r in plausibility.items()}
+        if pipeline and liftup is not None
+        else None,
     }
 
 
@@ -525,6 +624,8 @@ def summarise_plausibility(reports: list[dict]) -> dict:
         "foot_height_end",
         "peak_pelvis_speed",
         "final_hand_distance",
+        "hand_depth",
+        "heel_skating",
         "body_markers_inside",
     )
     out = {"samples": n, **{f"mean_{key}": sum(r[key] for r in reports) / n for key in numeric}}

@@ -21,6 +21,9 @@ MOTION_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("ade_markers_m", "ADE markers (m) ↓", "{:.3f}"),
     ("ade_joints_m", "ADE joints (m) ↓", "{:.3f}"),
     ("skating_heels", "skating heels ↓", "{:.3f}"),
+    ("heel_contact_pct", "heel on floor (%)", "{:.0f}"),
+    ("median_heel_speed", "median heel speed (m/s) ↓", "{:.3f}"),
+    ("steps_per_clip", "steps / clip", "{:.2f}"),
     ("skating_foot_joints", "skating foot joints ↓", "{:.3f}"),
     ("pskl_j_pred_to_gt", "PSKL-J pred→GT ↓", "{:.3f}"),
     ("pskl_j_gt_to_pred", "PSKL-J GT→pred ↓", "{:.3f}"),
@@ -78,6 +81,30 @@ def _plausibility_note(motion: dict) -> str:
     )
 
 
+def _contact_note() -> str:
+    return (
+        "Heel contact (docs/metrics.md): heel on floor = % of frames with a heel marker within 5 cm of the floor; "
+        "median heel speed over all frames and both heels; steps / clip = swings of the heels (a swing: at least "
+        "3 frames not planted between two planted frames, planted = within 5 cm of the floor and slower than "
+        "0.22 m/s), the stride measure. Low skating only counts beside heels on the floor that are still."
+    )
+
+
+def _plausibility_summary(plaus: dict, label: str) -> str:
+    fails = ", ".join(f"{name} {frac:.0%}" for name, frac in plaus["fail"].items()) or "none"
+    return (
+        f"{label}: over {plaus['samples']} generated motions, against the training data's body (docs/metrics.md): "
+        f"largest bone-length deviation {plaus['mean_bone_length_error']:.1%} (mean over samples), shoulder width "
+        f"{plaus['mean_shoulder_width_error']:.1%}; "
+        f"lowest foot marker {plaus['mean_foot_height_start'] * 100:.1f} cm at the "
+        f"start, {plaus['mean_foot_height_end'] * 100:.1f} cm at the grasp; peak pelvis speed "
+        f"{plaus['mean_peak_pelvis_speed']:.2f} m/s; heel skating {plaus.get('mean_heel_skating', 0):.3f}; "
+        f"final right hand–object distance {plaus['mean_final_hand_distance'] * 100:.1f} cm, deepest right-hand "
+        f"marker {plaus.get('mean_hand_depth', 0) * 100:.2f} cm inside; non-hand markers inside the object "
+        f"{plaus['mean_body_markers_inside']:.2f}. Samples failing a check: {plaus['fail_any']:.0%} ({fails})."
+    )
+
+
 def render_markdown(results: dict) -> str:
     """``results.md``: a header with the run's inputs, then the grasp-pose and motion tables
     (each replaced by a one-line note when its stage was left out)."""
@@ -123,8 +150,22 @@ def render_markdown(results: dict) -> str:
             "",
             _plausibility_note(motion),
             "",
-            markdown_table(motion["rows"], MOTION_COLUMNS),
+            _contact_note(),
+            "",
         ]
+        paths = (
+            ("markers", "### Marker path (the paper's protocol)",
+             "LiftUp's markers; the pipeline with `body=\"markers\"`."),
+            ("body", "### Body path (what `generate` returns)",
+             "The same motions carried by one procedural body from start to grasp: its shape fitted to the start pose, "
+             "footsteps planned and planted, the legs by IK; the pipeline with `body=\"procedural\"` (the default), "
+             "whose grasps are refined on that body before the ranking. Baselines get the same post-processing."),
+        )  # fmt: skip
+        for path, title, text in paths:
+            group = [r for r in motion["rows"] if r.get("path", "markers") in (path, "both")]
+            if path == "body" and len(group) <= 1:
+                continue
+            out += [title, "", text, "", markdown_table(group, MOTION_COLUMNS), ""]
         pc = motion.get("pipeline_clips")
         if pc:
             splits = ", ".join(pc["vae_train_splits"])
@@ -138,20 +179,12 @@ def render_markdown(results: dict) -> str:
             ]
     plaus = (motion or {}).get("plausibility")
     if plaus:
-        fails = ", ".join(f"{name} {frac:.0%}" for name, frac in plaus["fail"].items()) or "none"
-        out += [
-            "",
-            "### Plausibility of the pipeline's samples",
-            "",
-            f"Over {plaus['samples']} generated motions, against the training data's body (docs/metrics.md): "
-            f"largest bone-length deviation {plaus['mean_bone_length_error']:.1%} (mean over samples), shoulder width "
-            f"{plaus['mean_shoulder_width_error']:.1%}; "
-            f"lowest foot marker {plaus['mean_foot_height_start'] * 100:.1f} cm at the "
-            f"start, {plaus['mean_foot_height_end'] * 100:.1f} cm at the grasp; peak pelvis speed "
-            f"{plaus['mean_peak_pelvis_speed']:.2f} m/s; final right hand–object distance "
-            f"{plaus['mean_final_hand_distance'] * 100:.1f} cm; non-hand markers inside the object "
-            f"{plaus['mean_body_markers_inside']:.2f}. Samples failing a check: {plaus['fail_any']:.0%} ({fails}).",
-        ]
+        if "samples" in plaus:  # results of an earlier version: one summary, the marker path
+            plaus = {"markers": plaus}
+        out += ["", "### Plausibility of the pipeline's samples", ""]
+        for path, label in (("procedural", "Body path (default)"), ("markers", "Marker path")):
+            if plaus.get(path):
+                out += [_plausibility_summary(plaus[path], label), ""]
     if results.get("regressor"):
         out += ["", f"marker→joint regressor (pipeline rows): {results['regressor']}"]
     return "\n".join(out) + "\n"

@@ -6,8 +6,10 @@ offsets — to where they are, parents first, so each bone is solved from where 
 joint. It takes no iterations over the pose, so a whole batch of motions (``K·T`` bodies) is
 posed in milliseconds; :func:`~graspgen.fitting.fit_procedural` is the slower, tighter fit. A
 bone whose points cannot fix its twist (one child and no marker, e.g. the neck) is pulled
-towards its parent's orientation by a small prior. Every local rotation is kept inside the
-body's joint limits. The fingers are not solved: they take the given angles.
+towards its parent's orientation by a small prior. Without markers, a bone whose one child is
+a hinge (upper arm, thigh) takes its twist from where the grandchild (wrist, ankle) is. Every
+local rotation is kept inside the body's joint limits. The fingers are not solved: they take
+the given angles.
 
 :func:`fit_betas` finds the shape ``betas (4,)`` whose bone lengths match given joints, so that
 one person (the start pose of a motion) can be carried through a whole motion.
@@ -20,14 +22,18 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from graspgen.body.joints import JOINT_PARENTS, NUM_JOINTS
+from graspgen.body.joints import JOINT_NAMES, JOINT_PARENTS, NUM_JOINTS
 from graspgen.body.procedural import NUM_ALL_JOINTS, NUM_SHAPE_PARAMS, ProceduralBody, ProceduralOutput
-from graspgen.geometry.rotations import euler_to_matrix, matrix_to_euler
+from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_euler
 
-__all__ = ["ProceduralPose", "fit_betas", "solve_pose", "weighted_kabsch"]
+__all__ = ["ProceduralPose", "euler_within_limits", "fit_betas", "solve_pose", "weighted_kabsch"]
 
 #: Index of the first finger joint in the procedural skeleton (22 body joints come first).
 FIRST_FINGER = NUM_JOINTS
+#: The bones whose one child is a hinge: the upper arms (elbows) and thighs (knees).
+HINGED = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
+#: A limb bent less than this (perpendicular offset of the grandchild, metres) keeps its twist.
+STRAIGHT_LIMB = 0.01
 
 
 @dataclass
@@ -87,6 +93,30 @@ def weighted_kabsch(source: Tensor, target: Tensor, weights: Tensor, prior: Tens
     return (u @ fix @ vt).to(source.dtype)
 
 
+def _wrap(x: Tensor) -> Tensor:
+    return torch.remainder(x + torch.pi, 2 * torch.pi) - torch.pi
+
+
+def euler_within_limits(matrix: Tensor, limits: Tensor) -> Tensor:
+    """Euler angles ``(..., 3)`` of rotations ``(..., 3, 3)`` inside ``limits (3, 2)``.
+
+    A rotation has two Euler triples, ``(α, β, γ)`` with ``|β| ≤ π/2`` (what
+    :func:`~graspgen.geometry.rotations.matrix_to_euler` returns) and ``(α + π, π − β, γ + π)``;
+    joint limits may admit either (a shoulder's β reaches past π/2). The one closer to the limits
+    is kept, then clamped into them.
+    """
+    a = matrix_to_euler(matrix)
+    b = _wrap(a + torch.tensor([torch.pi, 0.0, torch.pi], dtype=a.dtype, device=a.device))
+    b = torch.stack([b[..., 0], _wrap(torch.pi - a[..., 1]), b[..., 2]], -1)
+    lo, hi = limits[..., 0], limits[..., 1]
+
+    def outside(x: Tensor) -> Tensor:
+        return ((lo - x).clamp_min(0) + (x - hi).clamp_min(0)).sum(-1, keepdim=True)
+
+    best = torch.where(outside(b) < outside(a), b, a)
+    return torch.maximum(torch.minimum(best, hi), lo)
+
+
 def fit_betas(joints: Tensor, body: ProceduralBody | None = None, iterations: int = 50, prior: float = 1e-6) -> Tensor:
     """Shape parameters whose bone lengths match ``joints``.
 
@@ -124,14 +154,37 @@ def fit_betas(joints: Tensor, body: ProceduralBody | None = None, iterations: in
     return out[0] if single else out
 
 
-def _bone_points(body: ProceduralBody) -> dict[int, tuple[list[int], list[int]]]:
-    """For each of the 22 body bones: ``(marker indices, child joint indices)`` it carries."""
+def _hinge_twist(rot: Tensor, off: Tensor, limits: Tensor, hinge: tuple[int, int], grand: Tensor) -> Tensor:
+    """Turn bones ``rot (B, 3, 3)`` about their child axis so that the grandchild, where it is
+    (``grand (B, 3)``, relative to the bone's joint), lies in the plane in which the child hinge
+    bends it (the bend halfway through the child's range fixes which side). A limb that is
+    nearly straight keeps its twist."""
+    child, g = hinge
+    axis_local = torch.nn.functional.normalize(off[:, child], dim=-1)
+    bent = off[:, child] + (euler_to_matrix(limits[child].mean(-1)).to(off) @ off[:, g, :, None])[..., 0]
+
+    def perpendicular(x: Tensor, a: Tensor) -> Tensor:
+        return x - (x * a).sum(-1, keepdim=True) * a
+
+    axis = (rot @ axis_local[..., None])[..., 0]
+    want = perpendicular(grand, axis)
+    have = perpendicular((rot @ bent[..., None])[..., 0], axis)
+    angle = torch.atan2((torch.cross(have, want, dim=-1) * axis).sum(-1), (have * want).sum(-1))
+    angle = torch.where(want.norm(dim=-1) > STRAIGHT_LIMB, angle, torch.zeros_like(angle))
+    turn = axis_angle_to_matrix(axis * angle[:, None])
+    return turn @ rot
+
+
+def _bone_points(body: ProceduralBody) -> dict[int, tuple[list[int], list[int], tuple[int, int] | None]]:
+    """For each of the 22 body bones: ``(marker indices, child joint indices, hinge)`` it carries;
+    ``hinge = (child, grandchild)`` when the bone has one child that has one child."""
     bones = body.marker_bones.tolist()
+    children = {b: [c for c in range(1, NUM_JOINTS) if JOINT_PARENTS[c] == b] for b in range(NUM_JOINTS)}
     out = {}
     for b in range(NUM_JOINTS):
         markers = [i for i, owner in enumerate(bones) if owner == b]
-        children = [c for c in range(1, NUM_JOINTS) if JOINT_PARENTS[c] == b]
-        out[b] = (markers, children)
+        hinge = (children[b][0], children[children[b][0]][0]) if JOINT_NAMES[b] in HINGED else None
+        out[b] = (markers, children[b], hinge)
     return out
 
 
@@ -182,7 +235,7 @@ def solve_pose(
     prior_scale = prior_weight * 0.01  # one point of weight prior_weight at 10 cm
 
     def gather(bone: int) -> tuple[Tensor, Tensor, Tensor]:
-        m_idx, children = carried[bone]
+        m_idx, children, _ = carried[bone]
         src, dst, w = [], [], []
         if markers is not None and m_idx:
             src.append(moff[:, m_idx])
@@ -196,17 +249,18 @@ def solve_pose(
             return (torch.zeros(b, 0, 3, dtype=dt, device=dev),) * 2 + (torch.zeros(0, dtype=dt, device=dev),)
         return torch.cat(src, 1), torch.cat(dst, 1), torch.cat(w)
 
-    # Root: rotation and position together (weighted centroids), the pelvis joint as a point.
+    # Root: about the given pelvis joint; from markers alone, rotation and position together
+    # (weighted centroids).
     src, dst, w = gather(0)
     if joints is not None:
-        src = torch.cat([torch.zeros(b, 1, 3, dtype=dt, device=dev), src], 1)
-        dst = torch.cat([joints[:, :1], dst], 1)
-        w = torch.cat([torch.full((1,), 4 * joint_weight, dtype=dt, device=dev), w])
-    wn = w / w.sum()
-    src_c = (src * wn[None, :, None]).sum(1, keepdim=True)
-    dst_c = (dst * wn[None, :, None]).sum(1, keepdim=True)
-    g[0] = weighted_kabsch(src - src_c, dst - dst_c, w)
-    p[0] = dst_c[:, 0] - (g[0] @ src_c[:, 0, :, None])[..., 0]
+        p[0] = joints[:, 0]
+        g[0] = weighted_kabsch(src, dst - p[0][:, None], w)
+    else:
+        wn = w / w.sum()
+        src_c = (src * wn[None, :, None]).sum(1, keepdim=True)
+        dst_c = (dst * wn[None, :, None]).sum(1, keepdim=True)
+        g[0] = weighted_kabsch(src - src_c, dst - dst_c, w)
+        p[0] = dst_c[:, 0] - (g[0] @ src_c[:, 0, :, None])[..., 0]
     local[:, 0] = matrix_to_euler(g[0])
 
     for level in body._levels[1:]:
@@ -216,8 +270,10 @@ def solve_pose(
             src, dst, w = gather(bone)
             prior = g[parent] * prior_scale
             rot = weighted_kabsch(src, dst - p[bone][:, None], w, prior) if len(w) else g[parent]
-            euler = matrix_to_euler(g[parent].transpose(1, 2) @ rot)
-            euler = torch.maximum(torch.minimum(euler, limits[bone, :, 1]), limits[bone, :, 0])
+            hinge = carried[bone][2]
+            if hinge is not None and joints is not None and (markers is None or not carried[bone][0]):
+                rot = _hinge_twist(rot, off, limits, hinge, joints[:, hinge[1]] - p[bone])
+            euler = euler_within_limits(g[parent].transpose(1, 2) @ rot, limits[bone])
             local[:, bone] = euler
             g[bone] = g[parent] @ euler_to_matrix(euler)
 

@@ -10,7 +10,13 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["marker_to_object_distance", "object_to_marker_distance", "smooth_signed_distance"]
+__all__ = [
+    "marker_to_object_distance",
+    "object_to_marker_distance",
+    "smooth_signed_distance",
+    "nearest_points",
+    "point_spacing",
+]
 
 
 def _gather(x: Tensor, index: Tensor) -> Tensor:
@@ -84,8 +90,28 @@ def object_to_marker_distance(points: Tensor, normals: Tensor, markers: Tensor) 
     return _safe_norm(diff) * _sign((diff * normals).sum(-1))
 
 
+def nearest_points(query: Tensor, points: Tensor, k: int) -> Tensor:
+    """``(B, N, k)`` indices of the ``k`` points of ``points (B, P, 3)`` nearest to each of
+    ``query (B, N, 3)`` (no gradient)."""
+    with torch.no_grad():
+        return torch.cdist(query, points).topk(min(k, points.shape[1]), dim=-1, largest=False).indices
+
+
+def point_spacing(points: Tensor, samples: int = 256) -> float:
+    """Mean distance from a point of ``points (B, P, 3)`` to its nearest neighbour (over up to
+    ``samples`` points of the first cloud)."""
+    with torch.no_grad():
+        sample = points[:1, :: max(1, points.shape[1] // samples)]
+        return float(torch.cdist(sample, points[:1]).topk(2, dim=-1, largest=False).values[..., 1].mean())
+
+
 def smooth_signed_distance(
-    query: Tensor, points: Tensor, normals: Tensor, k: int = 8, sigma: float | None = None
+    query: Tensor,
+    points: Tensor,
+    normals: Tensor,
+    k: int = 8,
+    sigma: float | None = None,
+    neighbours: Tensor | None = None,
 ) -> Tensor:
     """Signed distance to the implicit surface of oriented points (implicit moving least squares).
 
@@ -99,8 +125,9 @@ def smooth_signed_distance(
     Args:
         query: ``(B, N, 3)``; points, normals: ``(B, P, 3)`` surface samples and outward normals.
         k: neighbours.
-        sigma: kernel width (metres); default 1.5× the mean distance of a point to its nearest
-            neighbour.
+        sigma: kernel width (metres); default 1.5× :func:`point_spacing`.
+        neighbours: ``(B, N, k)`` the neighbours' indices (:func:`nearest_points`), e.g. kept
+            over several steps of an optimisation in which the query points move little.
 
     Returns:
         ``(B, N)``, negative inside; differentiable in ``query``.
@@ -113,15 +140,10 @@ def smooth_signed_distance(
     >>> smooth_signed_distance(torch.tensor([[[0.005, 0.0, -0.01]]]), points, normals, k=2)
     tensor([[-0.0100]])
     """
-    k = min(k, points.shape[1])
     if sigma is None:
-        with torch.no_grad():
-            sample = points[:, :: max(1, points.shape[1] // 256)]
-            nn = torch.cdist(sample, points).topk(2, dim=-1, largest=False).values[..., 1]
-            sigma = float(nn.mean()) * 1.5
-    with torch.no_grad():
-        idx = torch.cdist(query, points).topk(k, dim=-1, largest=False).indices  # (B, N, k)
-    b, n = idx.shape[:2]
+        sigma = 1.5 * point_spacing(points)
+    idx = nearest_points(query, points, k) if neighbours is None else neighbours
+    b, n, k = idx.shape
     flat = idx.reshape(b, n * k)
     p = _gather(points, flat).reshape(b, n, k, 3)
     nrm = _gather(normals, flat).reshape(b, n, k, 3)

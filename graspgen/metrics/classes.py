@@ -19,6 +19,7 @@ __all__ = [
     "BodyObjectPenetration",
     "BoneLengthConsistency",
     "ContactRatio",
+    "FootContact",
     "FootHeight",
     "FootSkating",
     "MinADE",
@@ -164,6 +165,46 @@ class FootSkating(_SumMetric):
 
     def compute(self) -> Tensor:
         return self.skating / self.steps
+
+
+class FootContact(_SumMetric):
+    """How a motion's heels touch the floor; ``update(heels (B, T, F, 3))``; compute →
+    ``{"contact": fraction of frames with a heel within 5 cm of the floor, "median_speed": the
+    median horizontal heel speed (m/s, to the histogram's 1 mm/s), "steps": mean steps per
+    sequence}`` (:func:`~graspgen.metrics.functional.heel_contact`,
+    :func:`~graspgen.metrics.functional.foot_steps`). A gliding motion can be low and slow on
+    average yet make no step; a lifted one can be slow and step but not touch the floor: read
+    the three together with the skating."""
+
+    higher_is_better = None
+
+    def __init__(self, fps: float = 30.0, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.fps = fps
+        self._sum_state("contact_frames")
+        self._sum_state("frames")
+        self._sum_state("steps")
+        self._sum_state("sequences")
+        self._sum_state("speed_counts", int(F.SPEED_HISTOGRAM_MAX / F.SPEED_BIN) + 1)
+
+    def update(self, heels: Tensor) -> None:
+        F._check("heels", heels, 4, "(B, T, F, 3)")
+        frames = heels.shape[0] * heels.shape[1]
+        self.contact_frames += F.heel_contact(heels).to(self.frames) * frames
+        self.frames += frames
+        self.steps += F.foot_steps(heels, self.fps).sum().to(self.steps)
+        self.sequences += heels.shape[0]
+        bins = (F.foot_speeds(heels, self.fps) / F.SPEED_BIN).long().clamp(0, len(self.speed_counts) - 1)
+        self.speed_counts += torch.bincount(bins.flatten().cpu(), minlength=len(self.speed_counts)).to(
+            self.speed_counts
+        )
+
+    def compute(self) -> dict[str, Tensor]:
+        return {
+            "contact": self.contact_frames / self.frames,
+            "median_speed": F.median_from_histogram(self.speed_counts, F.SPEED_BIN),
+            "steps": self.steps / self.sequences,
+        }
 
 
 class ContactRatio(_SumMetric):

@@ -29,6 +29,10 @@ __all__ = [
     "floating_fraction",
     "foot_height_sums",
     "foot_skating",
+    "foot_speeds",
+    "foot_steps",
+    "heel_contact",
+    "median_from_histogram",
     "lowest_foot_height",
     "mean_foot_height",
     "max_penetration_depth",
@@ -53,6 +57,16 @@ INSIDE_MARGIN = 0.005
 # Bone-length deviation: bones shorter than this are measured relative to it (metres; as
 # graspgen.metrics.plausibility.bone_length_deviation).
 SHORT_BONE = 0.2
+
+# Foot contact (docs/metrics.md): a heel is on the floor within this height (the skating band), and
+# planted when also slower than this (the contact labels' speed, m/s); a step is a swing of at
+# least STEP_MIN_FRAMES frames between two planted frames.
+CONTACT_HEIGHT = 0.05
+PLANTED_SPEED = 0.22
+STEP_MIN_FRAMES = 3
+# Median heel speed: from a histogram of this bin width (m/s) up to SPEED_HISTOGRAM_MAX.
+SPEED_BIN = 0.001
+SPEED_HISTOGRAM_MAX = 5.0
 
 # PSKL constants (docs/metrics.md): series flatter than this in the target set are dropped, and
 # this floor keeps the log finite for empty frequency bins.
@@ -259,6 +273,91 @@ def foot_skating(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: f
     """
     skating, total = foot_skating_counts(feet, fps, height, speed)
     return skating.double() / total
+
+
+def heel_contact(feet: Tensor, height: float = CONTACT_HEIGHT) -> Tensor:
+    """Fraction of frames in which at least one foot point is within ``height`` of the floor.
+
+    Args:
+        feet: ``(B, T, F, 3)`` heel markers (or foot joints), z-up world.
+
+    Returns:
+        ``()`` fraction in [0, 1], float64.
+
+    >>> import torch
+    >>> heels = torch.zeros(1, 4, 2, 3)
+    >>> heels[0, 2:, :, 2] = 0.2  # both heels lifted in the last two frames
+    >>> heel_contact(heels)
+    tensor(0.5000, dtype=torch.float64)
+    """
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    return (feet[..., 2] <= height).any(-1).double().mean()
+
+
+def foot_speeds(feet: Tensor, fps: float = 30.0) -> Tensor:
+    """Horizontal speeds ``(B, T − 1, F)`` (m/s) of foot points ``(B, T, F, 3)`` between frames."""
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    return (feet[:, 1:, :, :2] - feet[:, :-1, :, :2]).double().norm(dim=-1) * fps
+
+
+def foot_steps(
+    feet: Tensor,
+    fps: float = 30.0,
+    height: float = CONTACT_HEIGHT,
+    speed: float = PLANTED_SPEED,
+    min_frames: int = STEP_MIN_FRAMES,
+) -> Tensor:
+    """Steps of each sequence: swings of its feet, summed over feet (the stride measure).
+
+    A foot point is *planted* in a frame when it is within ``height`` of the floor and its speed
+    to the next frame is below ``speed``; a step is a run of at least ``min_frames`` frames that
+    are not planted, with a planted frame before and after it. A foot that glides (never slow)
+    makes no step, and neither does a short flicker of the speed around the threshold.
+
+    Args:
+        feet: ``(B, T, F, 3)`` heel markers, z-up world.
+
+    Returns:
+        ``(B,)`` float64 step counts (each step is two contact switches).
+
+    One heel that lifts off for five frames and lands again makes one step:
+
+    >>> import torch
+    >>> heel = torch.zeros(1, 12, 1, 3)
+    >>> heel[0, 3:8, 0, 2] = 0.1
+    >>> heel[0, 3:8, 0, 1] = torch.linspace(0.1, 0.5, 5)
+    >>> heel[0, 8:, 0, 1] = 0.6
+    >>> foot_steps(heel)
+    tensor([1.], dtype=torch.float64)
+    """
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    if feet.shape[1] < 2:
+        return torch.zeros(feet.shape[0], dtype=torch.float64, device=feet.device)
+    v = foot_speeds(feet, fps)
+    v = torch.cat([v, v[:, -1:]], 1)  # the last frame keeps the speed of the step into it
+    planted = (feet[..., 2] <= height) & (v < speed)  # (B, T, F)
+    p = planted.transpose(1, 2).reshape(-1, planted.shape[1]).cpu()
+    counts = []
+    for row in p.tolist():
+        n, run, seen = 0, 0, False
+        for flag in row:
+            if flag:
+                if seen and run >= min_frames:
+                    n += 1
+                seen, run = True, 0
+            else:
+                run += 1
+        counts.append(n)
+    c = torch.tensor(counts, dtype=torch.float64).reshape(feet.shape[0], feet.shape[2])
+    return c.sum(-1).to(feet.device)
+
+
+def median_from_histogram(counts: Tensor, bin_width: float) -> Tensor:
+    """The median of values counted in bins ``[i·w, (i+1)·w)`` (``counts (n,)``): the lower edge
+    of the bin that holds it (so a motion whose feet mostly stand still reads exactly 0)."""
+    cum = counts.double().cumsum(0)
+    i = int(torch.searchsorted(cum, cum[-1] / 2))
+    return torch.tensor(i * bin_width, dtype=torch.float64)
 
 
 def signed_distances(points: Tensor, sdf: SignedDistance) -> Tensor:

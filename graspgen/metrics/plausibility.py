@@ -9,11 +9,12 @@ proportions and ranges, or the start pose's) and flag what is off. Pure function
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import torch
 from torch import Tensor
 
+from graspgen.body.gait import GaitStatistics
 from graspgen.body.joints import JOINT_PARENTS, NUM_JOINTS
 from graspgen.body.markers import load_marker_set
 from graspgen.geometry.surface import marker_to_object_distance
@@ -28,6 +29,8 @@ __all__ = [
     "foot_height",
     "pelvis_speed",
     "hand_object_distance",
+    "hand_depth",
+    "heel_skating",
     "body_markers_inside",
     "non_hand_markers",
     "proportion_error",
@@ -79,6 +82,25 @@ def hand_object_distance(markers: Tensor, points: Tensor, normals: Tensor, marke
     return d.abs().amin(dim=-1)
 
 
+def hand_depth(markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22") -> Tensor:
+    """``markers (B, 143, 3)`` and the object ``points, normals (P, 3)`` → ``(B,)``: how deep the
+    deepest right-hand marker is inside the object (metres, 0 when none is inside)."""
+    hand = markers[:, load_marker_set(marker_set).right_hand]
+    d = marker_to_object_distance(hand, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
+    return (-d).clamp_min(0).amax(dim=-1)
+
+
+def heel_skating(markers: Tensor, fps: float = 30.0, marker_set: str = "f15_p22") -> Tensor:
+    """``(K, T, 143, 3)`` → ``(K,)``: foot skating of each motion's heel markers (the fraction of
+    (step, heel) pairs within 5 cm of the floor moving faster than 75 mm/s,
+    :func:`graspgen.metrics.functional.foot_skating`)."""
+    from graspgen.metrics.functional import foot_skating_counts
+
+    heels = markers[:, :, load_marker_set(marker_set).heels]
+    counts = [foot_skating_counts(h[None], fps) for h in heels]
+    return torch.stack([n.double() / total for n, total in counts])
+
+
 def non_hand_markers(marker_set: str = "f15_p22") -> Tensor:
     """``(N,)`` bool: the markers that are not on a hand (fingers, palm and hand groups)."""
     ms = load_marker_set(marker_set)
@@ -117,6 +139,8 @@ class BodyReference:
         max_start_distance: the farthest horizontal start-pelvis → object distance of the
             training clips (metres).
         object_height_range: ``(low, high)`` object centroid heights of the training grasps.
+        gait: how the training clips step (:class:`graspgen.body.gait.GaitStatistics`; the
+            motion refinement plans its footsteps with it).
         source: where the numbers come from.
     """
 
@@ -126,6 +150,7 @@ class BodyReference:
     max_pelvis_speed: float = 2.0
     max_start_distance: float = 2.5
     object_height_range: tuple[float, float] = (0.3, 1.6)
+    gait: GaitStatistics = field(default_factory=GaitStatistics)
     source: str = "defaults"
 
     @classmethod
@@ -166,17 +191,25 @@ class BodyReference:
         )
         if grasp_motion_dir is not None:
             clips = MotionCache.open(grasp_motion_dir, kinds=("grasp_motion",))
-            speeds, distances = [], []
+            speeds, distances, paths, contacts, ankles = [], [], [], [], []
             for q in clips.sequences:
                 if q["split"] != "train":
                     continue
-                j = torch.from_numpy(np.array(clips.joints[q["start"] : q["start"] + q["length"]])).double()
+                rows = slice(q["start"], q["start"] + q["length"])
+                j = torch.from_numpy(np.array(clips.joints[rows])).double()
                 speeds.append(float(pelvis_speed(j, clips.fps).max()))
                 end = q["start"] + int(q.get("grasp_frame", q["length"] - 1))
                 obj = np.asarray(clips.object_transl[end])[:2]
                 distances.append(float(np.linalg.norm(obj - np.asarray(j[0, 0, :2]))))
+                paths.append(j[:, 0, :2].numpy())
+                contacts.append(np.array(clips.foot_contact[rows]))
+                ankles.append(j[:, [7, 8], 2].numpy())
             if speeds:
                 ref.max_pelvis_speed, ref.max_start_distance = max(speeds), max(distances)
+            if len(paths) >= 2:
+                ref.gait = GaitStatistics.from_clips(
+                    paths, contacts, ankles, source=f"train clips of {grasp_motion_dir}"
+                )
         if grasp_pose_dir is not None:
             poses = GraspPoseCache.open(grasp_pose_dir)
             z = np.asarray(poses.object_transl)[:, 2]
@@ -192,6 +225,8 @@ class BodyReference:
         d = dict(d)
         if "object_height_range" in d:
             d["object_height_range"] = tuple(d["object_height_range"])
+        if isinstance(d.get("gait"), dict):
+            d["gait"] = GaitStatistics(**d["gait"])
         return cls(**d)
 
 
@@ -205,6 +240,8 @@ class PlausibilityThresholds:
         floating, sinking: lowest foot marker above / below the reference foot height by more.
         speed_factor: peak pelvis speed above ``speed_factor × reference.max_pelvis_speed``.
         hand_distance: final closest right-hand marker farther from the object than this.
+        hand_depth: the deepest right-hand marker at the grasp further inside the object.
+        skating: heel skating of the motion (:func:`heel_skating`) above this.
         body_inside: more non-hand markers inside the object than this.
     """
 
@@ -213,6 +250,8 @@ class PlausibilityThresholds:
     sinking: float = 0.03
     speed_factor: float = 1.5
     hand_distance: float = 0.02
+    hand_depth: float = 0.005
+    skating: float = 0.2
     body_inside: int = 0
 
 
@@ -236,8 +275,10 @@ def check_motion(
         ``K`` dicts: ``bone_length_error`` (largest :func:`bone_length_deviation` of any bone
         in any frame),
         ``shoulder_width_error`` (at the grasp), ``foot_height_start``, ``foot_height_end`` (m),
-        ``peak_pelvis_speed`` (m/s), ``final_hand_distance`` (m), ``body_markers_inside``
-        (grasp frame), and ``failed``: the names of the checks the sample fails.
+        ``peak_pelvis_speed`` (m/s), ``final_hand_distance`` (m), ``hand_depth`` (m, the
+        deepest right-hand marker inside the object at the grasp), ``heel_skating`` (fraction),
+        ``body_markers_inside`` (grasp frame), and ``failed``: the names of the checks the sample
+        fails.
     """
     t = thresholds or PlausibilityThresholds()
     if joints.dim() != 4 or joints.shape[-2:] != (NUM_JOINTS, 3):
@@ -248,6 +289,8 @@ def check_motion(
     speed = pelvis_speed(joints, fps).amax(dim=-1) if joints.shape[1] > 1 else torch.zeros(len(joints))
     points, normals = object_points.to(markers), object_normals.to(markers)
     hand = hand_object_distance(markers[:, -1], points, normals)
+    depth = hand_depth(markers[:, -1], points, normals)
+    skating = heel_skating(markers, fps) if markers.shape[1] > 1 else torch.zeros(len(markers))
     inside = body_markers_inside(markers[:, -1], points, normals)
     reports = []
     for k in range(len(joints)):
@@ -265,6 +308,10 @@ def check_motion(
             failed.append("pelvis_speed")
         if hand[k] > t.hand_distance:
             failed.append("hand_object_distance")
+        if depth[k] > t.hand_depth:
+            failed.append("hand_inside_object")
+        if skating[k] > t.skating:
+            failed.append("foot_skating")
         if inside[k] > t.body_inside:
             failed.append("body_inside_object")
         reports.append(
@@ -275,6 +322,8 @@ def check_motion(
                 "foot_height_end": float(feet_end[k]),
                 "peak_pelvis_speed": float(speed[k]),
                 "final_hand_distance": float(hand[k]),
+                "hand_depth": float(depth[k]),
+                "heel_skating": float(skating[k]),
                 "body_markers_inside": int(inside[k]),
                 "failed": failed,
             }

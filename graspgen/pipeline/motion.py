@@ -46,10 +46,11 @@ class GraspMotion:
         fps: frame rate of ``markers``/``joints``.
         metadata: settings, seed, checkpoints, per-sample ``plausibility`` and ``scores``, ...
             (JSON-serialisable).
-        body_model: ``"smplx"`` or ``"procedural"`` when a body was fitted to the markers
-            (``generate(..., body=...)``, :mod:`graspgen.fitting`), else ``None``.
-        body_vertices, body_faces: ``(K, T, V, 3)``, ``(F, 3)`` the fitted body surface.
-        body_params: the fitted parameters, each ``(K, ...)`` (SMPL-X: ``betas (K, 10)``,
+        body_model: ``"procedural"`` (the default of ``generate``: the motion is that body's) or
+            ``"smplx"`` (SMPL-X fitted to it), ``None`` for the marker-only path.
+        body_vertices, body_faces: ``(K, T, V, 3)``, ``(F, 3)`` the body surface (SMPL-X; the
+            procedural body's capsule skin is rebuilt from ``body_params`` by :meth:`sample`).
+        body_params: the body's parameters, each ``(K, ...)`` (SMPL-X: ``betas (K, 10)``,
             ``global_orient``, ``body_pose``, ``left_hand_pose``, ``right_hand_pose``,
             ``jaw_pose``, ``transl`` ``(K, T, ·)``; procedural: ``angles (K, T, 52, 3)``,
             ``transl (K, T, 3)``, ``betas (K, 4)``).
@@ -97,7 +98,8 @@ class GraspMotion:
     def sample(self, k: int) -> dict[str, np.ndarray]:
         """Arrays of motion ``k`` (numpy, for pictures and exports): ``joints (T, 22, 3)``,
         ``markers (T, 143, 3)``, ``grasp_markers (143, 3)``, ``marker_contact (143,)``, and with
-        a fitted body ``body_vertices (T, V, 3)``, ``body_faces (F, 3)``."""
+        a body ``body_vertices (T, V, 3)``, ``body_faces (F, 3)`` (the procedural body's
+        capsule skin built here from ``body_params``)."""
         if not 0 <= k < self.num_samples:
             raise IndexError(f"sample {k} out of range: the motion file has {self.num_samples} samples")
         out = {
@@ -109,7 +111,19 @@ class GraspMotion:
         if self.body_vertices is not None and self.body_faces is not None:
             out["body_vertices"] = self.body_vertices[k].detach().cpu().numpy()
             out["body_faces"] = self.body_faces.detach().cpu().numpy()
+        elif self.body_model == "procedural" and {"angles", "transl", "betas"} <= set(self.body_params):
+            out["body_vertices"], out["body_faces"] = self._procedural_surface(k)
         return out
+
+    def _procedural_surface(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        from graspgen.body.procedural import ProceduralBody
+
+        body = ProceduralBody()
+        p = {name: v.detach().cpu().float() for name, v in self.body_params.items()}
+        t = p["angles"].shape[1]
+        with torch.no_grad():
+            out = body.forward_angles(p["angles"][k], p["transl"][k], p["betas"][k].expand(t, -1), return_vertices=True)
+        return out.vertices.numpy(), body.faces.numpy()
 
     # ---- file format ----------------------------------------------------------------------
     _ARRAYS = (

@@ -13,16 +13,20 @@ from torch import Tensor, nn
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.body.markers import load_marker_set
+from graspgen.body.procedural import ProceduralBody
+from graspgen.fitting.procedural_ik import ProceduralPose, fit_betas, solve_pose
 from graspgen.geometry.frames import approach_frame, object_frame
 from graspgen.metrics.plausibility import BodyReference, PlausibilityThresholds, check_motion
 from graspgen.pipeline.motion import GraspMotion
 from graspgen.pipeline.objects import GraspObject, as_tensor
 from graspgen.pipeline.placement import RankingWeights, blend_into, grasp_scores, turn_to_face
+from graspgen.refine import GraspRefinement, RefinedGrasps, compose_motion, refine_grasps, settle_pose
 
 __all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS"]
 
 NUM_MARKERS = 143
 PLACEMENTS = ("facing", "sampled")
+BODIES = ("procedural", "smplx", "markers")
 ROLES = ("pose", "infill", "liftup", "marker_to_joints")
 
 
@@ -64,6 +68,7 @@ class GraspPipeline(nn.Module):
         blend_frames: frames over which LiftUp's output is blended into the grasp (10).
         ranking: the weights of the grasp ranking.
         thresholds: the plausibility thresholds.
+        grasp_refinement: the settings of the grasp refinement (:class:`graspgen.refine.GraspRefinement`).
         fps: frame rate of the motions.
     """
 
@@ -78,6 +83,7 @@ class GraspPipeline(nn.Module):
         blend_frames: int = 10,
         ranking: RankingWeights | None = None,
         thresholds: PlausibilityThresholds | None = None,
+        grasp_refinement: GraspRefinement | None = None,
         fps: float = 30.0,
     ) -> None:
         super().__init__()
@@ -90,7 +96,9 @@ class GraspPipeline(nn.Module):
         self.blend_frames = blend_frames
         self.ranking = ranking or RankingWeights()
         self.thresholds = thresholds or PlausibilityThresholds()
+        self.grasp_refinement = grasp_refinement or GraspRefinement()
         self.fps = fps
+        self.procedural = ProceduralBody()  # the body of the default motions (constants only, no weights)
         self.info: dict = {}  # what the pipeline was loaded from (checkpoints, manifest)
 
     def __setattr__(self, name: str, value) -> None:
@@ -272,7 +280,7 @@ class GraspPipeline(nn.Module):
         oversample: int = 4,
         generator: torch.Generator | None = None,
         body_model: nn.Module | None = None,
-        body: str | None = None,
+        body: str | None = "procedural",
         model_dir: str | os.PathLike | None = None,
         warn: bool = True,
     ) -> GraspMotion:
@@ -291,20 +299,28 @@ class GraspPipeline(nn.Module):
             oversample: grasps drawn per kept grasp; the best ``K`` by physical score are kept.
             generator: for reproducible samples.
             body_model: the body model that turns SMPL-X parameters of ``start_pose`` into joints.
-            body: also fit a body surface to the generated markers (:mod:`graspgen.fitting`):
-                ``"procedural"`` (the built-in body, no files) or ``"smplx"`` (SMPL-X from
-                ``model_dir`` or ``$GRASPGEN_SMPLX_DIR``, with the predicted contacts and the
-                object's grid SDF at the grasp); ``None`` (default) fits nothing.
+            body: what the motion is made of (docs/pipeline.md):
+
+                * ``"procedural"`` (default): one procedural body from start to grasp — its shape
+                  fitted to the start pose, each sampled grasp refined on it (hand on the object,
+                  not in it; feet on the floor) before the ranking, the generated motion carried
+                  by it with planted, alternating feet; markers and joints are that body's;
+                * ``"smplx"``: the same, then SMPL-X (``model_dir`` or ``$GRASPGEN_SMPLX_DIR``)
+                  fitted to its markers with one shape for all frames; markers and joints are
+                  SMPL-X's;
+                * ``"markers"`` (or ``None``): the paper's marker-only path — LiftUp's markers,
+                  blended into the sampled grasp over the last frames; no body, no refinement.
             warn: issue :class:`PlausibilityWarning` for unusual scenes and failing samples.
 
         Returns:
             :class:`GraspMotion`; ``metadata`` holds the settings, per-sample ``scores`` and
-            ``plausibility``, and the scene ``warnings``.
+            ``plausibility``, the scene ``warnings`` and, for a body, the ``steps`` of each motion.
         """
+        body = "markers" if body is None else body
         if placement not in PLACEMENTS:
             raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
-        if body not in (None, "procedural", "smplx"):
-            raise ValueError(f"body must be None, 'procedural' or 'smplx', got {body!r}")
+        if body not in BODIES:
+            raise ValueError(f"body must be one of {BODIES} (or None for 'markers'), got {body!r}")
         if num_samples < 1 or oversample < 1:
             raise ValueError(f"num_samples and oversample must be >= 1, got {num_samples} and {oversample}")
         obj = GraspObject.coerce(object, normals=object_normals, pose=object_pose)
@@ -323,19 +339,45 @@ class GraspPipeline(nn.Module):
         device = self.device
         dev_obj = obj.to(device)
         start_j = start_joints.to(device)
+        person, body_start = None, start_j
+        if body != "markers":
+            person, body_start = self._person(start_j, None if start_markers is None else start_markers.to(device))
         per_start = k // s  # kept grasps per start pose
         drawn = per_start * oversample
-        grasp, contact_m, contact_o, scores = self._sample_grasps(
-            dev_obj, start_j, drawn, per_start, placement, reference, generator
+        grasp, contact_m, contact_o, scores, refined = self._sample_grasps(
+            dev_obj, start_j, drawn, per_start, placement, reference, generator, person
         )
-        starts = start_j.expand(k, -1, -1) if s == 1 else start_j
-        grasp_joints = self.marker_to_joints(grasp)
+        starts = body_start.expand(k, -1, -1) if s == 1 else body_start
+        grasp_joints = refined.joints if refined is not None else self.marker_to_joints(grasp)
         joints = self.infill.infill(starts, grasp_joints)
         # the ends are the given poses whatever the infiller's round-off
         joints = torch.cat([starts[:, None], joints[:, 1:-1], grasp_joints[:, None]], dim=1)
-        markers = blend_into(self.liftup.lift(joints), grasp, self.blend_frames, at="end")
-        if start_markers is not None:
-            markers = blend_into(markers, start_markers.to(device).expand(k, -1, -1), self.blend_frames, at="start")
+        lifted = self.liftup.lift(joints)
+        fitted, steps = {}, None
+        if body == "markers":
+            markers = blend_into(lifted, grasp, self.blend_frames, at="end")
+            if start_markers is not None:
+                start_m = start_markers.to(device).expand(k, -1, -1)
+                markers = blend_into(markers, start_m, self.blend_frames, at="start")
+        else:
+            first = torch.randint(0, 2, (k,), generator=generator, device=generator.device if generator else None)
+            motion = compose_motion(
+                self.procedural, joints, _select(person, s, k), refined.pose, markers=lifted,
+                gait=reference.gait, blend_frames=self.blend_frames, first_foot=first.tolist(),
+            )  # fmt: skip
+            markers, joints = motion.markers, motion.joints
+            steps = [
+                {"first_foot": ["left", "right"][p.first_foot] if p.first_foot is not None else None,
+                 "swings": [{"foot": ["left", "right"][f], "frames": [a, b]} for f, a, b, _, _ in p.steps]}
+                for p in motion.plans
+            ]  # fmt: skip
+            fitted = {
+                "body_model": "procedural",
+                "body_params": {"angles": motion.angles, "transl": motion.transl, "betas": motion.betas},
+            }
+            if body == "smplx":
+                fitted = self._fit_smplx(model_dir, markers, contact_m, obj)
+                markers, joints = fitted.pop("markers"), fitted.pop("joints")
 
         plausibility = check_motion(
             joints, markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps
@@ -350,7 +392,7 @@ class GraspPipeline(nn.Module):
             )
         metadata = {
             **self.info,
-            "settings": {"num_samples": k, "placement": placement, "oversample": oversample,
+            "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "body": body,
                          "blend_frames": self.blend_frames, "grasp_frame": getattr(self.pose, "grasp_frame", "object"),
                          "seed": generator.initial_seed() if generator is not None else None},
             "object": obj.name,
@@ -359,7 +401,9 @@ class GraspPipeline(nn.Module):
             "plausibility": plausibility,
             "warnings": notes,
         }  # fmt: skip
-        fitted = self._fit_body(body, model_dir, markers, contact_m, obj) if body is not None else {}
+        if steps is not None:
+            metadata["steps"] = steps
+            metadata["grasp_refinement"] = self.grasp_refinement.to_dict()
         return GraspMotion(
             **fitted,
             markers=markers,
@@ -376,33 +420,31 @@ class GraspPipeline(nn.Module):
             metadata=metadata,
         )
 
-    @staticmethod
-    def _fit_body(body: str, model_dir, markers: Tensor, contact: Tensor, obj: GraspObject) -> dict:
-        """Fit ``body`` to the motions' markers ``(K, T, 143, 3)``; the GraspMotion body fields."""
-        from graspgen.fitting import fit_procedural, fit_smplx
+    def _person(self, start_joints: Tensor, start_markers: Tensor | None) -> tuple[ProceduralPose, Tensor]:
+        """The procedural body of the start pose(s) ``(S, 22, 3)``: its shape from the bone
+        lengths, its pose onto the joints (and the markers, when the start was given as markers);
+        returns the poses and their joints ``(S, 22, 3)``."""
+        betas = fit_betas(start_joints, self.procedural)
+        pose = settle_pose(self.procedural, solve_pose(self.procedural, betas, start_joints, start_markers))
+        return pose, pose.forward(self.procedural).joints
 
+    def _fit_smplx(self, model_dir, markers: Tensor, contact: Tensor, obj: GraspObject) -> dict:
+        """SMPL-X fitted to the body motions' markers ``(K, T, 143, 3)`` (one shape per motion):
+        the GraspMotion body fields plus its ``markers`` and ``joints``."""
+        from graspgen.fitting import fit_smplx
+
+        sdf = obj.grid_sdf() if obj.vertices is not None else None
         with torch.enable_grad():
-            if body == "procedural":
-                fit = fit_procedural(markers.detach().cpu())
-                names = ("angles", "transl", "betas")
-            else:
-                sdf = obj.grid_sdf() if obj.vertices is not None else None
-                fit = fit_smplx(markers.detach().cpu(), model_dir, contact=contact.detach().cpu(), object_sdf=sdf)
-                names = (
-                    "betas",
-                    "global_orient",
-                    "body_pose",
-                    "left_hand_pose",
-                    "right_hand_pose",
-                    "jaw_pose",
-                    "transl",
-                )
+            fit = fit_smplx(markers.detach().cpu(), model_dir, contact=contact.detach().cpu(), object_sdf=sdf)
+        names = ("betas", "global_orient", "body_pose", "left_hand_pose", "right_hand_pose", "jaw_pose", "transl")
         device = markers.device
         return {
-            "body_model": body,
+            "body_model": "smplx",
             "body_vertices": fit.vertices().to(device),
             "body_faces": torch.as_tensor(fit.faces, dtype=torch.long, device=device),
             "body_params": {n: getattr(fit, n).detach().to(device) for n in names},
+            "markers": fit.markers.to(device),
+            "joints": fit.joints.to(device),
         }
 
     def _sample_grasps(
@@ -414,11 +456,14 @@ class GraspPipeline(nn.Module):
         placement: str,
         reference: BodyReference,
         generator,
+        person: ProceduralPose | None = None,
     ):
-        """``drawn`` grasps per start pose, placed and ranked; the best ``keep`` of each.
+        """``drawn`` grasps per start pose, placed, refined on ``person`` (when given) and ranked;
+        the best ``keep`` of each.
 
         Returns ``(markers (S·keep, 143, 3), marker contact (S·keep, 143), object contact
-        (S·keep, P), scores: a list of dicts)``, world.
+        (S·keep, P), scores: a list of dicts, refined: RefinedGrasps of the kept ones or None)``,
+        world.
         """
         s = len(start_joints)
         points = obj.points.expand(s, -1, -1)
@@ -431,11 +476,20 @@ class GraspPipeline(nn.Module):
         normals = obj.normals.expand(s, -1, -1) @ frame.rotation.transpose(1, 2)
         out = self.pose.sample(local, normals, points.mean(dim=1)[:, 2], num_samples=drawn, generator=generator)
         markers = frame.invert(out.markers.reshape(s, drawn * NUM_MARKERS, 3)).reshape(s * drawn, NUM_MARKERS, 3)
+        marker_contact = out.marker_contact.reshape(s * drawn, -1)
         targets = pelvis.repeat_interleave(drawn, dim=0)
         yaw = torch.zeros(len(markers), device=markers.device)
         if placement == "facing":
             markers, yaw = turn_to_face(markers, self.marker_to_joints(markers)[:, 0], obj.centroid, targets)
-        terms = grasp_scores(markers, self.marker_to_joints(markers), obj.points, obj.normals, reference, self.ranking)
+        refined = None
+        if person is not None:
+            refined = refine_grasps(
+                self.procedural, markers, self.marker_to_joints(markers), marker_contact, obj.points, obj.normals,
+                person.betas.repeat_interleave(drawn, dim=0), self.grasp_refinement,
+            )  # fmt: skip
+            markers = refined.markers
+        joints = refined.joints if refined is not None else self.marker_to_joints(markers)
+        terms = grasp_scores(markers, joints, obj.points, obj.normals, reference, self.ranking)
         score = terms["score"].view(s, drawn)
         best = score.argsort(dim=1, stable=True)[:, :keep]  # (S, keep)
         rows = (best + torch.arange(s, device=best.device)[:, None] * drawn).reshape(-1)
@@ -447,12 +501,29 @@ class GraspPipeline(nn.Module):
             }
             for r in rows.tolist()
         ]
+        if refined is not None:
+            refined = RefinedGrasps(
+                pose=_select_rows(refined.pose, rows), markers=refined.markers[rows], joints=refined.joints[rows],
+                initial_markers=refined.initial_markers[rows], contact_markers=refined.contact_markers[rows],
+            )  # fmt: skip
         return (
             markers[rows],
-            out.marker_contact.reshape(s * drawn, -1)[rows],
+            marker_contact[rows],
             out.object_contact.reshape(s * drawn, -1)[rows],
             scores,
+            refined,
         )
+
+
+def _select_rows(pose: ProceduralPose, rows: Tensor) -> ProceduralPose:
+    return ProceduralPose(pose.angles[rows], pose.transl[rows], pose.betas[rows])
+
+
+def _select(pose: ProceduralPose, starts: int, k: int) -> ProceduralPose:
+    """The start pose of each of the ``k`` motions from ``starts`` (1 or k) start poses."""
+    if starts == k:
+        return pose
+    return ProceduralPose(*(x.expand(k, *x.shape[1:]) for x in (pose.angles, pose.transl, pose.betas)))
 
 
 def load_regressor(regressor) -> nn.Module:

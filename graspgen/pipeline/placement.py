@@ -19,7 +19,7 @@ from graspgen.metrics.plausibility import (
     proportion_error,
 )
 
-__all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "standing_pose"]
+__all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "soft_standing_body", "standing_pose"]
 
 
 def turn_to_face(markers: Tensor, pelvis: Tensor, centre: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
@@ -55,6 +55,7 @@ class RankingWeights:
         hand_gap: metres; the mean unsigned distance of the 3 right-hand markers closest to
             the object surface (0 when the hand touches it).
         penetration: metres; the sum over all markers of how deep they are inside the object.
+        hand_depth: metres; how deep the deepest right-hand marker is inside the object.
         body_inside: per non-hand marker more than 5 mm inside the object.
         foot_gap: metres; |lowest foot marker − the reference's standing foot height|.
         below_floor: per marker below z = −1 cm.
@@ -64,6 +65,7 @@ class RankingWeights:
 
     hand_gap: float = 0.01
     penetration: float = 0.01
+    hand_depth: float = 0.005
     body_inside: float = 1.0
     foot_gap: float = 0.02
     below_floor: float = 1.0
@@ -87,8 +89,8 @@ def grasp_scores(
         reference: proportions and foot height to compare with.
 
     Returns:
-        ``{"score", "hand_gap", "penetration", "body_inside", "foot_gap", "below_floor",
-        "proportions"}``, each ``(M,)``.
+        ``{"score", "hand_gap", "penetration", "hand_depth", "body_inside", "foot_gap",
+        "below_floor", "proportions"}``, each ``(M,)``.
     """
     w = weights or RankingWeights()
     ms = load_marker_set(marker_set)
@@ -99,6 +101,7 @@ def grasp_scores(
     hand = d[:, ms.right_hand].abs()
     hand_gap = hand.topk(min(3, hand.shape[1]), dim=1, largest=False).values.mean(dim=1)
     penetration = (-d).clamp_min(0).sum(dim=1)
+    depth = (-d[:, ms.right_hand]).clamp_min(0).amax(dim=1)
     body_inside = (d[:, non_hand_markers(marker_set).to(d.device)] < -0.005).sum(dim=1).to(markers.dtype)
     foot_gap = (foot_height(markers, marker_set) - reference.foot_height).abs()
     below_floor = (markers[..., 2] < -0.01).sum(dim=1).to(markers.dtype)
@@ -106,6 +109,7 @@ def grasp_scores(
     terms = {
         "hand_gap": hand_gap,
         "penetration": penetration,
+        "hand_depth": depth,
         "body_inside": body_inside,
         "foot_gap": foot_gap,
         "below_floor": below_floor,
@@ -147,6 +151,23 @@ def blend_into(markers: Tensor, target: Tensor, frames: int, at: str = "end") ->
     return torch.cat([target[:, None], out[:, 1:]], dim=1)
 
 
+def soft_standing_body() -> tuple[Tensor, Tensor]:
+    """The built-in procedural body's relaxed standing pose, knees soft (a leg locked straight is
+    the leg IK's singular point, and nobody stands like that), feet on the floor where the rest
+    pose has them; canonical ``(joints (22, 3), markers (143, 3))``."""
+    from graspgen.body.procedural import ProceduralBody
+
+    body = ProceduralBody()
+    angles = body.neutral_angles(1)
+    for side in ("left", "right"):
+        for joint, angle in (("hip", 0.1), ("knee", -0.2), ("ankle", 0.1)):
+            angles[:, body.joint_index(f"{side}_{joint}"), 0] = angle
+    rest, out = body.forward_angles(body.neutral_angles(1)), body.forward_angles(angles)
+    drop = (rest.joints[0, 7, 2] - out.joints[0, 7, 2]).item()  # keep the ankles where they were
+    shift = out.joints[0, 0] * torch.tensor([1.0, 1.0, 0.0]) - torch.tensor([0.0, 0.0, drop])
+    return out.joints[0] - shift, out.markers[0] - shift
+
+
 def standing_pose(
     centre: Tensor, distance: float = 1.0, angle_deg: float = 0.0, body: tuple[Tensor, Tensor] | None = None
 ) -> tuple[Tensor, Tensor]:
@@ -156,8 +177,7 @@ def standing_pose(
     Args:
         centre: ``(3,)`` the object centroid (world).
         body: canonical ``(joints (22, 3), markers (143, 3))`` of a standing body (pelvis at
-            x = y = 0, facing +y, feet on the floor); the built-in procedural body's neutral
-            pose when omitted.
+            x = y = 0, facing +y, feet on the floor); :func:`soft_standing_body` when omitted.
 
     Returns:
         ``(joints (22, 3), markers (143, 3))`` world.
@@ -165,13 +185,7 @@ def standing_pose(
     if distance <= 0:
         raise ValueError(f"start distance must be > 0 metres, got {distance}")
     if body is None:
-        from graspgen.body.procedural import ProceduralBody
-
-        procedural = ProceduralBody()
-        out = procedural.forward_angles(procedural.neutral_angles(1))
-        joints, markers = out.joints[0], out.markers[0]
-        shift = joints[0] * torch.tensor([1.0, 1.0, 0.0])
-        body = (joints - shift, markers - shift)
+        body = soft_standing_body()
     joints, markers = body
     a = math.radians(angle_deg)
     place = torch.tensor([math.cos(a), math.sin(a)], dtype=torch.float32) * distance

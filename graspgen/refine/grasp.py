@@ -30,16 +30,23 @@ import torch
 from torch import Tensor
 
 from graspgen.body.joints import NUM_JOINTS
-from graspgen.body.kinematics import LegTargets, flat_foot_rotation, heading_vector, pose_body
+from graspgen.body.kinematics import (
+    LegTargets,
+    flat_foot_rotation,
+    heading_vector,
+    pose_body,
+    reachable_pelvis_height,
+)
 from graspgen.body.procedural import ProceduralBody
 from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, solve_pose
-from graspgen.geometry.rotations import matrix_to_euler
-from graspgen.geometry.surface import smooth_signed_distance
-from graspgen.refine.motion import legs_of
+from graspgen.geometry.rotations import euler_to_matrix, matrix_to_euler
+from graspgen.geometry.surface import nearest_points, point_spacing, smooth_signed_distance
+from graspgen.refine.motion import LEG_REACH, legs_of
 
 __all__ = ["GraspRefinement", "RefinedGrasps", "refine_grasps", "stand_on_floor"]
 
 SignedDistance = Callable[[Tensor], Tensor]
+NEIGHBOUR_REFRESH = 10  # optimiser steps between searches for the surface points near each marker
 
 
 @dataclass
@@ -67,7 +74,7 @@ class GraspRefinement:
     lr: float = 0.03
     contact_threshold: float = 0.5
     contact_band: float = 0.008
-    touch: int = 3
+    touch: int = 4
     contact_offset: float = 0.001
     hand_margin: float = 0.0015
     body_clearance: float = 0.02
@@ -75,7 +82,7 @@ class GraspRefinement:
     body_weight: float = 10.0
     angle_weight: float = 0.02
     contact_weight: float = 3e4
-    penetration_weight: float = 3e5
+    penetration_weight: float = 3e6
     clearance_weight: float = 3e3
 
     def to_dict(self) -> dict:
@@ -102,14 +109,17 @@ class RefinedGrasps:
 
 def stand_on_floor(body: ProceduralBody, pose: ProceduralPose) -> tuple[LegTargets, Tensor]:
     """Leg targets that put both feet of ``pose`` flat on the floor where they stand (ankles at
-    the body's standing ankle height, the heading kept) and the pelvis ``(B, 3)`` lowered if the
-    feet would be out of reach."""
+    the body's standing ankle height, the heading kept) and the pelvis ``(B, 3)``, lowered where
+    the feet would be out of reach."""
     legs = legs_of(body, pose)
     _, _, height = body.scaled_offsets(pose.betas, len(pose.betas))
     ankle = legs.ankle.clone()
     ankle[..., 2] = 0.08 * height.to(ankle)[:, None]  # the rest pose's ankle height
     yaw = torch.atan2(-legs.rotation[..., 0, 1], legs.rotation[..., 1, 1])
-    return LegTargets(ankle, flat_foot_rotation(yaw), heading_vector(yaw)), pose.pelvis(body)
+    pelvis = pose.pelvis(body).clone()
+    top = reachable_pelvis_height(body, euler_to_matrix(pose.angles[:, 0]), pelvis[:, :2], ankle, pose.betas, LEG_REACH)
+    pelvis[:, 2] = torch.minimum(pelvis[:, 2], top)
+    return LegTargets(ankle, flat_foot_rotation(yaw), heading_vector(yaw)), pelvis
 
 
 def _hand_sets(body: ProceduralBody) -> tuple[Tensor, Tensor, list[int]]:
@@ -150,17 +160,25 @@ def refine_grasps(
     m = markers.shape[0]
     dt = markers.dtype
     betas = betas.to(markers).expand(m, -1) if betas.dim() == 1 else betas.to(markers)
-    points = object_points.to(markers)[None].expand(m, -1, -1)
+    # Refined about the object (centroid at x = y = 0, the floor kept): the optimisation then sees
+    # the same numbers wherever the scene stands, and the result moves with it.
+    origin = object_points.to(markers).mean(0) * torch.tensor([1.0, 1.0, 0.0], dtype=dt, device=markers.device)
+    markers, joints = markers - origin, joints - origin
+    if signed_distance is not None:
+        world_sdf = signed_distance
+        signed_distance = lambda x: world_sdf(x + origin)  # noqa: E731
+    points = (object_points.to(markers) - origin)[None].expand(m, -1, -1)
     normals = object_normals.to(markers)[None].expand(m, -1, -1)
 
-    with torch.no_grad():
-        sample = points[0, :: max(1, points.shape[1] // 256)]
-        sigma = 1.5 * float(torch.cdist(sample, points[0]).topk(2, dim=-1, largest=False).values[:, 1].mean())
+    sigma = 1.5 * point_spacing(points)
+    neighbours: list[Tensor | None] = [None]
 
-    def sdf(x: Tensor) -> Tensor:
+    def sdf(x: Tensor, step: int = 0) -> Tensor:
         if signed_distance is not None:
             return signed_distance(x)
-        return smooth_signed_distance(x, points, normals, sigma=sigma)
+        if step % NEIGHBOUR_REFRESH == 0 or neighbours[0] is None:  # the body moves little between refreshes
+            neighbours[0] = nearest_points(x, points, 8)
+        return smooth_signed_distance(x, points, normals, sigma=sigma, neighbours=neighbours[0])
 
     hand, others, right_fingers = _hand_sets(body)
     hand, others = hand.to(markers.device), others.to(markers.device)
@@ -168,7 +186,11 @@ def refine_grasps(
         initial = solve_pose(body, betas, joints, markers)
         legs, pelvis0 = stand_on_floor(body, initial)
         out0, _, _ = pose_body(body, initial.angles, pelvis0, legs, betas)
-        d0 = sdf(out0.markers)[:, hand]
+        d0 = (
+            smooth_signed_distance(out0.markers[:, hand], points, normals, sigma=sigma)
+            if signed_distance is None
+            else signed_distance(out0.markers[:, hand])
+        )
         p = marker_contact[:, hand].to(markers)
         contact = p > s.contact_threshold
         # the markers that touch: the closest to the surface of those in contact (of all, if none is)
@@ -202,9 +224,9 @@ def refine_grasps(
             [{"params": [u], "lr": s.lr}, {"params": [root], "lr": s.lr * 0.1}, {"params": [pelvis], "lr": s.lr * 0.03}]
         )
         with torch.enable_grad():
-            for _ in range(s.steps):
+            for step in range(s.steps):
                 out, _, reach = pose_body(body, pose_of(), pelvis, legs, betas)
-                d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1))
+                d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1), step)
                 d_markers, d_fingers = d[:, : out.markers.shape[1]], d[:, out.markers.shape[1] :]
                 d_hand = d_markers[:, hand]
                 loss = s.marker_weight * (marker_w * (out.markers - markers).square().sum(-1)).mean(-1)
@@ -227,13 +249,13 @@ def refine_grasps(
         angles = matrix_to_euler(rot)
         angles[:, 0] = root
         rest = body.rest_pelvis_height(betas, m).to(dt)
-        transl = pelvis - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)
+        transl = pelvis + origin - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)
         contact_markers = torch.zeros(m, markers.shape[1], dtype=torch.bool, device=markers.device)
         contact_markers[:, hand] = contact
     return RefinedGrasps(
         pose=ProceduralPose(angles.detach(), transl.detach(), betas),
-        markers=out.markers.detach(),
-        joints=out.joints[:, :NUM_JOINTS].detach(),
-        initial_markers=out0.markers,
+        markers=out.markers.detach() + origin,
+        joints=out.joints[:, :NUM_JOINTS].detach() + origin,
+        initial_markers=out0.markers + origin,
         contact_markers=contact_markers,
     )

@@ -5,7 +5,8 @@ planted feet.
 lifted markers) into the motion of one procedural body whose shape every frame shares:
 
 1. every frame is posed in closed form onto the generated joints and markers
-   (:func:`graspgen.fitting.solve_pose`), the fingers eased from the start hand to the grasp hand;
+   (:func:`graspgen.fitting.solve_pose`; the joints place the bones, the markers set the twists
+   the joints leave free), the fingers eased from the start hand to the grasp hand;
 2. the first and last frames are blended onto the given start and end poses (angles and pelvis,
    smoothstep over ``blend_frames``), so the motion starts in the start pose and ends in the
    grasp exactly;
@@ -24,17 +25,30 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from graspgen.body.gait import GaitStatistics, ease_window, max_pelvis_height, smoothstep
+from graspgen.body.gait import GaitStatistics, ease_window, smoothstep
 from graspgen.body.joints import NUM_JOINTS
-from graspgen.body.kinematics import LEGS, LegTargets, flat_foot_rotation, heading_vector, pose_body
+from graspgen.body.kinematics import (
+    LEGS,
+    LegTargets,
+    flat_foot_rotation,
+    heading_vector,
+    pose_body,
+    reachable_pelvis_height,
+)
 from graspgen.body.procedural import ProceduralBody
-from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, solve_pose
-from graspgen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_euler
+from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, fit_betas, solve_pose
+from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_axis_angle, matrix_to_euler
 from graspgen.refine.steps import StepPlan, plan_steps
 
-__all__ = ["BodyMotion", "compose_motion", "legs_of", "settle_pose"]
+__all__ = ["BodyMotion", "compose_motion", "legs_of", "person_poses", "settle_pose"]
 
 ANKLES = (7, 8)
+#: Weight of a generated joint against one generated marker in the pose of a frame: the joints
+#: place the bones, the markers turn them where the joints leave a twist free.
+JOINT_WEIGHT = 10.0
+#: The pelvis is lowered where a leg would have to stretch beyond this fraction of its length (the
+#: leg IK's own limit is 0.999).
+LEG_REACH = 0.995
 
 
 @dataclass
@@ -101,6 +115,20 @@ def settle_pose(body: ProceduralBody, pose: ProceduralPose) -> ProceduralPose:
     angles = matrix_to_euler(rot)
     angles[:, 0] = pose.angles[:, 0]
     return ProceduralPose(angles, pose.transl, pose.betas)
+
+
+def person_poses(
+    body: ProceduralBody,
+    start_joints: Tensor,
+    start_markers: Tensor | None,
+    end_joints: Tensor,
+    end_markers: Tensor | None,
+) -> tuple[ProceduralPose, ProceduralPose]:
+    """One person in two given poses: the shape fitted to the start joints ``(B, 22, 3)``
+    (:func:`fit_betas`), both poses solved onto their joints and markers ``(B, 143, 3)`` with it.
+    For the start and end of :func:`compose_motion` when both ends are given poses."""
+    betas = fit_betas(start_joints, body)
+    return solve_pose(body, betas, start_joints, start_markers), solve_pose(body, betas, end_joints, end_markers)
 
 
 def _blend_weights(t: int, frames: int, dtype, device) -> tuple[Tensor, Tensor]:
@@ -172,6 +200,7 @@ def compose_motion(
         joints.reshape(k * t, NUM_JOINTS, 3),
         None if markers is None else markers.reshape(k * t, -1, 3),
         fingers.reshape(k * t, -1, 3),
+        joint_weight=JOINT_WEIGHT,
     )
     angles = flat.angles.reshape(k, t, -1, 3).clone()
     pelvis = flat.pelvis(body).reshape(k, t, 3)
@@ -210,20 +239,20 @@ def compose_motion(
         knees.append(kn)
         planted.append(torch.from_numpy(plan.feet.planted))
     ankles, rotations, knees = torch.stack(ankles), torch.stack(rotations), torch.stack(knees)
-    zmax = np.stack(
-        [
-            max_pelvis_height(
-                body,
-                angles[i, :, 0].cpu().double().numpy(),
-                pelvis[i, :, :2].cpu().double().numpy(),
-                ankles[i].cpu().double().numpy(),
-                betas[i].cpu().double().numpy(),
-            )
-            for i in range(k)
-        ]
-    )
+    zmax = reachable_pelvis_height(
+        body,
+        euler_to_matrix(angles[:, :, 0]).reshape(k * t, 3, 3),
+        pelvis[..., :2].reshape(k * t, 2),
+        ankles.reshape(k * t, 2, 3),
+        betas.repeat_interleave(t, 0),
+        LEG_REACH,
+    ).reshape(k, t)
+    # lowered where a foot would be out of reach — except at the given first and last frames,
+    # whose legs reach their feet by construction
+    lower = (pelvis[..., 2] - zmax).clamp_min(0)
+    lower[:, 0] = lower[:, -1] = 0
     pelvis = pelvis.clone()
-    pelvis[..., 2] = torch.minimum(pelvis[..., 2], torch.from_numpy(zmax).to(pelvis))
+    pelvis[..., 2] = pelvis[..., 2] - lower
     legs = LegTargets(ankles.reshape(k * t, 2, 3), rotations.reshape(k * t, 2, 3, 3), knees.reshape(k * t, 2, 3))
     out, rot, _ = pose_body(
         body, angles.reshape(k * t, -1, 3), pelvis.reshape(k * t, 3), legs, betas.repeat_interleave(t, 0)

@@ -86,14 +86,15 @@ def test_start_pose_file_is_the_first_frame(tiny_bundle, mug, tmp_path, kind):
     motion = GraspMotion.load(tmp_path / "out" / "motion.npz")
     assert (tmp_path / "out" / "motion.png").is_file() and (tmp_path / "out" / "grasps.png").is_file()
     assert not (tmp_path / "out" / "motion.mp4").exists()
+    # the motion starts in the procedural body fitted to the start pose (the default body path)
     if kind == "joints":
         expected = torch.from_numpy(start).float().expand(2, -1, -1)
-        assert torch.allclose(motion.joints[:, 0], expected, atol=1e-6)
-        assert torch.allclose(motion.start_joints, expected[0], atol=1e-6)
-    else:  # markers: the motion starts exactly in them, its joints are their regressed joints
-        assert torch.allclose(motion.markers[:, 0], torch.from_numpy(start).float().expand(2, -1, -1), atol=1e-5)
+        assert (motion.joints[:, 0] - expected).norm(dim=-1).max() < 0.005
+        assert torch.allclose(motion.start_joints, expected[0], atol=1e-6)  # the pose as given
+    else:  # markers: its joints are their regressed joints
+        assert (motion.markers[:, 0] - torch.from_numpy(start).float()).norm(dim=-1).max() < 0.01
         regressed = pipe.marker_to_joints(torch.from_numpy(start).float()[None])[0]
-        assert torch.allclose(motion.joints[:, 0], regressed.expand(2, -1, -1), atol=1e-5)
+        assert torch.allclose(motion.start_joints, regressed, atol=1e-5)
     assert motion.metadata["command"]["start_pose"] == str(tmp_path / "start.npy")
 
 
@@ -217,14 +218,17 @@ def test_generate_with_a_fitted_procedural_body_and_render_it(tiny_bundle, mug, 
                  "--checkpoints", str(tiny_bundle), "--num-samples", "1", "--oversample", "1", "--no-video",
                  "--body", "procedural", "--out", str(out)]) == 0  # fmt: skip
     motion = GraspMotion.load(out / "motion.npz")
-    assert motion.body_model == "procedural" and motion.body_vertices.shape[:2] == (1, 61)
+    assert motion.body_model == "procedural" and motion.body_vertices is None  # rebuilt from its parameters
     assert set(motion.body_params) == {"angles", "transl", "betas"} and motion.body_params["angles"].shape == (
         1,
         61,
         52,
         3,
     )
-    assert int(motion.body_faces.max()) < motion.body_vertices.shape[2]
+    surface = motion.sample(0)
+    assert (
+        surface["body_vertices"].shape[0] == 61 and int(surface["body_faces"].max()) < surface["body_vertices"].shape[1]
+    )
     assert main(["render", str(out / "motion.npz"), "--out", str(tmp_path / "surface.png")]) == 0
     assert (tmp_path / "surface.png").stat().st_size > 0
 

@@ -34,11 +34,15 @@ GRASP_KEYS = {
 }
 MOTION_KEYS = {
     "method",
+    "path",
     "clips",
     "samples_per_clip",
     "ade_markers_m",
     "ade_joints_m",
     "skating_heels",
+    "heel_contact_pct",
+    "median_heel_speed",
+    "steps_per_clip",
     "skating_foot_joints",
     "pskl_j_pred_to_gt",
     "pskl_j_gt_to_pred",
@@ -73,7 +77,11 @@ def full_run(tiny_checkpoints, synthetic_cache_dir, tmp_path_factory):
 
 
 def _row(rows: list[dict], method_prefix: str, obj: str | None = None) -> dict:
-    found = [r for r in rows if r["method"].startswith(method_prefix) and (obj is None or r["object"] == obj)]
+    """The row whose method is ``method_prefix`` (or, when none is, starts with it)."""
+    rows = [r for r in rows if obj is None or r["object"] == obj]
+    found = [r for r in rows if r["method"] == method_prefix] or [
+        r for r in rows if r["method"].startswith(method_prefix)
+    ]
     assert len(found) == 1, [r["method"] for r in rows]
     return found[0]
 
@@ -86,7 +94,9 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert grasp["num_samples"] == K and grasp["hand_points"] == "right-hand markers (37)"
     assert all(set(r) == GRASP_KEYS for r in grasp["rows"])
     assert {(r["method"], r["object"]) for r in grasp["rows"]} == {
-        (m, o) for m in ("GraspPoseVAE", "ground truth") for o in (*grasp["objects"], "overall")
+        (m, o)
+        for m in ("GraspPoseVAE", "GraspPoseVAE + refinement", "ground truth")
+        for o in (*grasp["objects"], "overall")
     }
     model = _row(grasp["rows"], "GraspPoseVAE", "overall")
     n_grasps = min(
@@ -94,60 +104,74 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     )
     assert model["conditions"] == n_grasps and model["samples"] == n_grasps * K and model["apd"] > 0
     assert 0 <= model["contact_ratio_pct"] <= 100 and model["penetration_max_cm"] >= model["penetration_mean_cm"] >= 0
+    refined = _row(grasp["rows"], "GraspPoseVAE + refinement", "overall")
+    assert refined["samples"] == model["samples"] and refined["apd"] > 0
     assert _row(grasp["rows"], "ground truth", "overall")["apd"] is None  # one sample per condition
 
     assert motion["num_clips"] == LIMIT and motion["num_frames"] == 61 and motion["num_samples"] == K
     assert all(set(r) == MOTION_KEYS | PLAUSIBILITY_KEYS for r in motion["rows"])
-    methods = [r["method"] for r in motion["rows"]]
-    assert methods[:4] == [
+    by_path = {path: [r["method"] for r in motion["rows"] if r["path"] == path] for path in ("markers", "body", "both")}
+    assert by_path["both"] == ["ground truth"]
+    assert by_path["markers"][:3] == [
         "TemporalInfilling + LiftUp",
         "linear interpolation + LiftUp",
         "LiftUp of ground-truth joints",
-        "ground truth",
     ]
-    assert (
-        len(methods) == 6
-        and methods[4].startswith("pipeline:")
-        and methods[5].startswith("linear interpolation to the sampled")
-    )
+    assert by_path["markers"][3].startswith("pipeline, marker path:")
+    assert by_path["markers"][4].startswith("linear interpolation to the sampled")
+    assert by_path["body"][:2] == ["TemporalInfilling + LiftUp → body", "linear interpolation + LiftUp → body"]
+    assert by_path["body"][2].startswith("pipeline: GraspPoseVAE → refined on the body")
+    assert by_path["body"][3].startswith("linear interpolation to the refined grasps")
     gt = _row(motion["rows"], "ground truth")
     assert gt["ade_joints_m"] is None and gt["pskl_j_pred_to_gt"] is None and gt["skating_heels"] is not None
     kept, leaked = _expected_pipeline_clips(Path(res["data"]), LIMIT)
     pc = motion["pipeline_clips"]
     assert pc == {"used": len(kept), "test_clips": LIMIT, "excluded": len(leaked), "excluded_clips": leaked,
                   "vae_train_splits": ["train"], "grasp_pose": str(Path(res["data"]) / "grasp_pose")}  # fmt: skip
-    assert motion["rows"][4]["clips"] == motion["rows"][5]["clips"] == len(kept) >= 1
-    for r in motion["rows"][:2] + motion["rows"][4:]:  # the model rows' values: see test_model_row_*
-        assert r["ade_markers_m"] > 0 and r["ade_joints_m"] > 0
-    # both pipeline rows score the same K sampled end poses per clip (min-ADE over K)
-    assert motion["rows"][4]["samples_per_clip"] == motion["rows"][5]["samples_per_clip"] == K
-    assert motion["rows"][4]["ade_protocol"] == motion["rows"][5]["ade_protocol"] == f"min over K={K} samples"
-    assert (
-        all(r["ade_protocol"] == "single deterministic output" for r in motion["rows"][:3])
-        and gt["ade_protocol"] is None
+    pipeline_rows = [r for r in motion["rows"] if r["samples_per_clip"] == K]
+    assert len(pipeline_rows) == 4 and all(r["clips"] == len(kept) >= 1 for r in pipeline_rows)
+    for r in motion["rows"]:
+        if r["method"] not in ("ground truth", "LiftUp of ground-truth joints"):
+            assert r["ade_markers_m"] > 0 and r["ade_joints_m"] > 0
+    # the pipeline rows score the same K sampled end poses per clip (min-ADE over K)
+    assert all(r["ade_protocol"] == f"min over K={K} samples" for r in pipeline_rows)
+    assert all(
+        r["ade_protocol"] == "single deterministic output"
+        for r in motion["rows"]
+        if r not in pipeline_rows and r is not gt
     )
-    assert "[best of K=2: min-ADE" in methods[4]
+    assert gt["ade_protocol"] is None and all("[best of K=2: min-ADE" in r["method"] for r in pipeline_rows)
     # the plausibility-over-the-motion columns are there for every row, ground truth and linear interpolation included
     for r in motion["rows"]:
         assert r["foot_height_cm"] is not None and 0 <= r["floating_pct"] <= 100 and 0 <= r["sinking_pct"] <= 100
         assert r["body_penetration_cm"] >= 0 and r["body_markers_inside"] >= 0
-    for r in motion["rows"][:2] + motion["rows"][3:]:  # LiftUp of GT joints: the GT's bones
-        assert r["bone_length_std_cm"] >= 0 and r["bone_length_max_dev_pct"] >= 0
+        assert 0 <= r["heel_contact_pct"] <= 100 and r["median_heel_speed"] >= 0 and r["steps_per_clip"] >= 0
+    for r in motion["rows"]:
+        if r["method"] != "LiftUp of ground-truth joints":
+            assert r["bone_length_std_cm"] >= 0 and r["bone_length_max_dev_pct"] >= 0
     assert _row(motion["rows"], "LiftUp of ground-truth joints")["bone_length_std_cm"] is None
     assert (
         gt["bone_length_std_cm"] == pytest.approx(0, abs=0.05) and gt["floating_pct"] == 0
     )  # recorded bodies are rigid and on the floor
+    for r in motion["rows"]:  # the body path: one body from start to grasp whose heels are on the floor
+        if r["path"] == "body":
+            assert r["bone_length_max_dev_pct"] == pytest.approx(0, abs=0.05), r["method"]
+            assert r["heel_contact_pct"] == 100, (r["method"], r["heel_contact_pct"])
     assert motion["foot_points"].startswith("foot markers") and motion["thresholds"]["floating_m"] == 0.10
     assert res["regressor"] == str(Path(res["data"]) / "motion" / "joint_regressor.npy")  # graspgen synth saves one
-    plaus = motion["plausibility"]
-    assert plaus["samples"] == LIMIT * K and 0 <= plaus["fail_any"] <= 1
-    assert plaus["mean_bone_length_error"] >= 0 and plaus["mean_final_hand_distance"] >= 0
-    assert all(0 < f <= plaus["fail_any"] for f in plaus["fail"].values())
+    assert set(motion["plausibility"]) == {"markers", "procedural"}
+    for plaus in motion["plausibility"].values():
+        assert plaus["samples"] == len(kept) * K and 0 <= plaus["fail_any"] <= 1
+        assert plaus["mean_bone_length_error"] >= 0 and plaus["mean_final_hand_distance"] >= 0
+        assert plaus["mean_hand_depth"] >= 0 and 0 <= plaus["mean_heel_skating"] <= 1
+        assert all(0 < f <= plaus["fail_any"] for f in plaus["fail"].values())
 
     md = (out / "results.md").read_text()
     assert "## Grasp pose" in md and "## Motion" in md and "| GraspPoseVAE | overall |" in md
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
     assert "### Plausibility of the pipeline's samples" in md
+    assert "### Marker path (the paper's protocol)" in md and "### Body path (what `generate` returns)" in md
+    assert "| heel on floor (%) | median heel speed (m/s) ↓ | steps / clip |" in md
     assert (
         f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp "
         "is in the VAE training split (train)" in md
@@ -222,7 +246,8 @@ def test_leaving_out_stages_skips_their_tables(tiny_checkpoints, synthetic_cache
             data=synthetic_cache_dir, out=str(tmp_path / "b"), pose_ckpt=tiny_checkpoints["pose"], settings=settings
         )
     )
-    assert pose_only["motion"] is None and pose_only["grasp_pose"] is not None and pose_only["regressor"] is None
+    assert pose_only["motion"] is None and pose_only["grasp_pose"] is not None
+    assert pose_only["regressor"].endswith("joint_regressor.npy")  # the grasp table's refinement row uses it
     assert "skipped: no --infill-ckpt" in (tmp_path / "b" / "results.md").read_text()
 
 
@@ -440,9 +465,9 @@ def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(
     starts = []
     generate = GraspPipeline.generate
 
-    def recording(self, obj, start_joints, *args, **kwargs):
-        starts.append(start_joints.clone())
-        return generate(self, obj, start_joints, *args, **kwargs)
+    def recording(self, obj, start_pose, *args, **kwargs):
+        starts.append(start_pose.clone())
+        return generate(self, obj, start_pose, *args, **kwargs)
 
     monkeypatch.setattr(GraspPipeline, "generate", recording)
     settings = EvaluationSettings(num_samples=1, limit=LIMIT, progress=False, vae_train_splits=splits)
@@ -459,7 +484,7 @@ def test_pipeline_rows_use_no_clip_whose_end_grasp_the_vae_trained_on(
     assert pc["excluded_clips"] == leaked and pc["used"] == len(kept) and pc["vae_train_splits"] == list(splits)
     dm = GraspMotionDataModule(str(root / "grasp_motion"))
     dm.setup("test")
-    test_starts = dm.datasets["test"].__getitems__(list(range(LIMIT)))["start_joints"]
+    test_starts = dm.datasets["test"].__getitems__(list(range(LIMIT)))["markers"][:, 0]  # the start, as markers
     names = [q["name"] for q in MotionCache.open(root / "grasp_motion").sequences if q["split"] == "test"][:LIMIT]
     used = [names[next(i for i in range(LIMIT) if torch.allclose(s, test_starts[i]))] for s in starts]
     assert used == kept and not set(used) & set(leaked)

@@ -66,9 +66,10 @@ class TemplateSampler(torch.nn.Module):
 
     grasp_frame = "approach"
 
-    def __init__(self, markers: torch.Tensor, yaw_deg: float = 20.0) -> None:
+    def __init__(self, markers: torch.Tensor, yaw_deg: float = 20.0, contact: torch.Tensor | None = None) -> None:
         super().__init__()
         self.register_buffer("template", markers + torch.tensor([0.0, -0.45, 0.0]))
+        self.register_buffer("contact", torch.zeros(len(markers)) if contact is None else contact)
         self.yaw_deg = yaw_deg
 
     def sample(self, object_points, object_normals, object_height, num_samples=1, generator=None):
@@ -79,7 +80,7 @@ class TemplateSampler(torch.nn.Module):
         rot[..., 0, 0], rot[..., 0, 1], rot[..., 1, 0], rot[..., 1, 1], rot[..., 2, 2] = c, -s, s, c, 1.0
         noise = torch.randn(b, num_samples, *self.template.shape, generator=generator) * 0.005
         markers = self.template @ rot.transpose(-1, -2) + noise
-        contact = torch.zeros(b, num_samples, self.template.shape[0])
+        contact = self.contact.expand(b, num_samples, -1)
         return GraspPoseOutput(markers, contact, torch.zeros(b, num_samples, p))
 
 
@@ -95,15 +96,132 @@ def rigid_world() -> GraspPipeline:
     ).eval()
 
 
+class ProceduralLifter(torch.nn.Module):
+    """Markers of the procedural body posed onto the joints (an exact LiftUp for that body)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.body = ProceduralBody()
+
+    def lift(self, joints):
+        from graspgen.fitting import fit_betas, solve_pose
+
+        flat = joints.reshape(-1, 22, 3)
+        betas = fit_betas(flat[:1], self.body).expand(len(flat), -1)
+        return solve_pose(self.body, betas, flat).forward(self.body).markers.reshape(*joints.shape[:-2], 143, 3)
+
+
+def _soft_body(reach: bool):
+    """The procedural body standing with soft knees (as people and the synthetic data stand: a
+    locked-straight leg is the leg IK's singular point), its right arm reaching forward when
+    ``reach``; canonical ``(joints, markers)``."""
+    body = ProceduralBody()
+    angles = body.neutral_angles(1)
+    if reach:
+        angles[:, body.joint_index("right_shoulder")] = torch.tensor([0.0, 0.5, 1.2])
+        angles[:, body.joint_index("right_elbow")] = torch.tensor([0.0, 0.0, 0.4])
+    for side in ("left", "right"):
+        angles[:, body.joint_index(f"{side}_hip"), 0] = 0.1
+        angles[:, body.joint_index(f"{side}_knee"), 0] = -0.2
+        angles[:, body.joint_index(f"{side}_ankle"), 0] = 0.1
+    out = body.forward_angles(angles, torch.tensor([[0.0, 0.0, -0.01]]))
+    shift = out.joints[0, 0] * torch.tensor([1.0, 1.0, 0.0])
+    return out.joints[0] - shift, out.markers[0] - shift
+
+
+def _procedural_regressor(seed: int = 0) -> MarkerToJoints:
+    """The marker → joint map fitted (rows summing to 1) on random poses of the procedural body."""
+    from graspgen.body.regressor import solve_joint_regressor
+
+    body = ProceduralBody()
+    g = torch.Generator().manual_seed(seed)
+    angles = body.neutral_angles(300) + (torch.rand(300, 52, 3, generator=g) - 0.5) * 0.6
+    angles = body.clamp_angles(angles)
+    out = body.forward_angles(angles, None, torch.randn(300, 4, generator=g))
+    a = out.markers.double().permute(0, 2, 1).reshape(-1, 143).numpy()  # (R·3, N)
+    b = out.joints.double().permute(0, 2, 1).reshape(-1, 22).numpy()
+    return MarkerToJoints(solve_joint_regressor(a.T @ a, a.T @ b))
+
+
+@pytest.fixture(scope="module")
+def procedural_world() -> GraspPipeline:
+    """A world where every part is the procedural body's: grasps of a reaching body placed in
+    front of the object, a regressor and a lifter of that body, the linear interpolation."""
+    _, markers = _soft_body(reach=True)
+    contact = torch.zeros(143)
+    contact[ProceduralBody().marker_set.groups["right_palm"]] = 0.9  # the palm is predicted to touch
+    return GraspPipeline(
+        TemplateSampler(markers, contact=contact), tiny_infilling(), ProceduralLifter(), _procedural_regressor(),
+        standing_body=_soft_body(reach=False),
+    ).eval()  # fmt: skip
+
+
 # ---- generation -------------------------------------------------------------------------------
 
 
-def test_generate_shapes_endpoints_and_metadata(pipeline):
+def test_the_default_body_path_is_one_person_with_planted_feet_and_the_hand_on_the_object(procedural_world, tmp_path):
+    from graspgen.metrics import functional as MF
+    from graspgen.metrics.plausibility import bone_lengths
+
+    obj = mug(position=(0.0, 0.0, 0.9))
+    _, start_markers = procedural_world.standing_start(obj, 1.2, 30.0)
+    motion = procedural_world.generate(obj, start_markers, num_samples=2, generator=torch.Generator().manual_seed(0))
+    assert motion.body_model == "procedural" and motion.metadata["settings"]["body"] == "procedural"
+    assert motion.body_params["angles"].shape == (2, 61, 52, 3) and motion.body_params["betas"].shape == (2, 4)
+    lengths = bone_lengths(motion.joints)
+    assert (lengths - lengths[:, :1]).abs().max() < 1e-4  # one body from start to grasp
+    assert torch.equal(motion.body_params["betas"][0], motion.body_params["betas"][1])  # the start pose's person
+    # the motion ends exactly in its (refined) grasp and starts in the body fitted to the start pose
+    torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=1e-5)
+    torch.testing.assert_close(motion.joints[:, -1], motion.grasp_joints, rtol=0, atol=1e-5)
+    assert (motion.markers[:, 0] - start_markers).norm(dim=-1).max() < 0.01
+    heels = motion.markers[:, :, procedural_world.procedural.marker_set.heels]
+    assert MF.foot_skating(heels) < 0.2 and MF.heel_contact(heels) == 1.0
+    steps = motion.metadata["steps"]
+    assert len(steps) == 2 and all(len(s["swings"]) >= 2 for s in steps)
+    assert MF.foot_steps(heels).tolist() == [len(s["swings"]) for s in steps]
+    for report in motion.metadata["plausibility"]:
+        assert report["final_hand_distance"] < 0.01 and report["hand_depth"] < 0.005
+        assert not {"bone_lengths", "shoulder_width", "foot_skating", "hand_inside_object"} & set(report["failed"])
+    # the file keeps the body's parameters; its surface is rebuilt from them
+    back = GraspMotion.load(motion.save(tmp_path / "m.npz"))
+    assert back.body_model == "procedural" and back.body_vertices is None
+    surface = back.sample(1)
+    assert (
+        surface["body_vertices"].shape[0] == 61 and int(surface["body_faces"].max()) < surface["body_vertices"].shape[1]
+    )
+
+
+def test_the_body_path_is_reproducible_and_moves_with_the_scene(procedural_world):
+    obj = mug(position=(0.0, 0.0, 0.9))
+    start, _ = procedural_world.standing_start(obj, 1.0, 200.0)
+    kw = dict(num_samples=2, warn=False)
+    a = procedural_world.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
+    b = procedural_world.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
+    torch.testing.assert_close(a.markers, b.markers, rtol=0, atol=0)
+    assert a.metadata["steps"] == b.metadata["steps"]
+    # without the ranking (whose choice between near-equal grasps float round-off may flip) the
+    # refinement, steps and body move with the scene (to 1 cm: the refinement's Adam steps amplify
+    # the round-off of the moved scene most in the fingers)
+    kw["oversample"] = 1
+    a = procedural_world.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
+    shift = torch.tensor([0.7, -0.3, 0.0])
+    c = procedural_world.generate(
+        mug(position=(0.7, -0.3, 0.9)), start + shift, generator=torch.Generator().manual_seed(5), **kw
+    )
+    assert c.metadata["steps"] == a.metadata["steps"]
+    torch.testing.assert_close(c.markers, a.markers + shift, rtol=0, atol=1e-2)
+    torch.testing.assert_close(c.joints[:, :20], a.joints[:, :20] + shift, rtol=0, atol=2e-3)
+
+
+def test_generate_shapes_endpoints_and_metadata_on_the_marker_path(pipeline):
     obj = mug()
     start, _ = pipeline.standing_start(obj, 1.0, -90.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PlausibilityWarning)  # untrained stages: nothing is plausible
-        motion = pipeline.generate(obj, start, num_samples=3, generator=torch.Generator().manual_seed(0))
+        motion = pipeline.generate(
+            obj, start, num_samples=3, generator=torch.Generator().manual_seed(0), body="markers"
+        )
     assert isinstance(motion, GraspMotion)
     assert motion.markers.shape == (3, 61, 143, 3) and motion.joints.shape == (3, 61, 22, 3)
     assert motion.grasp_markers.shape == (3, 143, 3) and motion.grasp_joints.shape == (3, 22, 3)
@@ -126,7 +244,7 @@ def test_generate_shapes_endpoints_and_metadata(pipeline):
 def test_same_seed_same_motions_and_moving_the_scene_moves_the_motion(pipeline):
     obj = mug()
     start, _ = pipeline.standing_start(obj, 1.2, 200.0)
-    kw = dict(num_samples=2, warn=False)
+    kw = dict(num_samples=2, warn=False, body="markers")
     a = pipeline.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
     b = pipeline.generate(obj, start, generator=torch.Generator().manual_seed(5), **kw)
     torch.testing.assert_close(a.markers, b.markers, rtol=0, atol=0)
@@ -144,7 +262,9 @@ def test_placement_faces_the_start(pipeline, angle):
     """The grasp body stands on the side of the object that faces the start pose, wherever it is."""
     obj = mug()
     start, _ = pipeline.standing_start(obj, 1.0, angle)
-    motion = pipeline.generate(obj, start, num_samples=4, generator=torch.Generator().manual_seed(1), warn=False)
+    motion = pipeline.generate(
+        obj, start, num_samples=4, generator=torch.Generator().manual_seed(1), warn=False, body="markers"
+    )
     centre = obj.centroid[:2]
     to_grasp = motion.grasp_joints[:, 0, :2] - centre
     to_start = start[0, :2] - centre
@@ -152,8 +272,9 @@ def test_placement_faces_the_start(pipeline, angle):
     assert (cos > 1 - 1e-4).all()
     # "sampled" keeps the sampler's yaw: the untrained VAE puts its bodies anywhere
     sampled = pipeline.generate(
-        obj, start, num_samples=4, placement="sampled", generator=torch.Generator().manual_seed(1), warn=False
-    )
+        obj, start, num_samples=4, placement="sampled", generator=torch.Generator().manual_seed(1), warn=False,
+        body="markers",
+    )  # fmt: skip
     to_grasp = sampled.grasp_joints[:, 0, :2] - centre
     assert (torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1) < 1 - 1e-3).any()
 
@@ -196,7 +317,7 @@ def test_motion_ends_in_the_grasp_without_a_velocity_spike(rigid_world):
     obj = mug(position=(0.0, 0.0, 0.8))
     start, start_markers = rigid_world.standing_start(obj, 1.3, 120.0)
     motion = rigid_world.generate(
-        obj, start_markers, num_samples=4, generator=torch.Generator().manual_seed(0), warn=False
+        obj, start_markers, num_samples=4, generator=torch.Generator().manual_seed(0), warn=False, body="markers"
     )
     torch.testing.assert_close(motion.markers[:, -1], motion.grasp_markers, rtol=0, atol=0)
     torch.testing.assert_close(
@@ -238,7 +359,7 @@ def test_inputs_in_every_accepted_form(pipeline, tmp_path):
     assert obj.name == "box" and obj.vertices.shape == (8, 3) and obj.faces.shape == (12, 3)
     start, start_markers = pipeline.standing_start(obj, 1.0, 0.0)
     g = lambda: torch.Generator().manual_seed(2)  # noqa: E731
-    kw = dict(num_samples=2, warn=False)
+    kw = dict(num_samples=2, warn=False, body="markers")
     ref = pipeline.generate(path, start, generator=g(), **kw)
     # trimesh, points + normals (numpy, batched), joints with a leading batch, numpy joints
     same = [
@@ -394,11 +515,11 @@ def test_swapping_a_stage_changes_only_that_stage(pipeline):
     obj = mug()
     start, _ = pipeline.standing_start(obj)
     g = lambda: torch.Generator().manual_seed(4)  # noqa: E731
-    learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False)
+    learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers")
     swapped = GraspPipeline(pipeline.pose, pipeline.infill, pipeline.liftup, pipeline.marker_to_joints).eval()
     swapped.infill = MinimumJerk()
     assert "infill" not in dict(swapped.named_children()) and isinstance(swapped.infill, MotionInfiller)
-    other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False)
+    other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers")
     torch.testing.assert_close(other.grasp_markers, learned.grasp_markers, rtol=0, atol=0)  # same grasps
     torch.testing.assert_close(other.joints[:, [0, -1]], learned.joints[:, [0, -1]], rtol=0, atol=0)  # same ends
     assert not torch.allclose(other.joints[:, 1:-1], learned.joints[:, 1:-1])
@@ -434,8 +555,9 @@ def test_start_pose_as_smplx_parameters(pipeline, smplx_model_dir):
     with pytest.raises(ValueError, match="body_model="):
         pipeline.generate(mug(), params, num_samples=1)
     motion = pipeline.generate(
-        mug(), params, num_samples=1, body_model=body, generator=torch.Generator().manual_seed(0), warn=False
-    )
+        mug(), params, num_samples=1, body_model=body, generator=torch.Generator().manual_seed(0), warn=False,
+        body="markers",
+    )  # fmt: skip
     expected = body(**{k: torch.from_numpy(v)[None] for k, v in params.items()})
     torch.testing.assert_close(motion.joints[0, 0], expected.joints[0])
     torch.testing.assert_close(motion.markers[0, 0], expected.markers[0])  # the start markers are blended in
