@@ -3,11 +3,19 @@
 For one object (a mug, 2048 points) and a standing start 1 m away, untrained reference-size
 stages (GraspPoseVAE, TemporalInfilling, LiftUp defaults), ``torch.no_grad()``:
 
-- latency of one call for K = 1 and throughput for K = 64, each split into its steps — grasp
-  sampling (``oversample × K`` grasps), placement + ranking, marker→joint regression,
-  infilling, lifting + end blend, plausibility checks — timed the way ``generate`` runs them;
-- the whole ``generate`` next to the sum of its steps, and ``oversample = 4`` (the default,
-  ranking) next to ``oversample = 1`` (no ranking): the ratio is the price of ranking.
+- latency of one call for K = 1 and throughput for K = 64 (``--throughput-k``), each split into
+  its steps, timed the way ``generate`` runs them: grasp sampling (``oversample × K`` grasps),
+  placement + ranking, marker→joint regression, infilling, lifting + end blend, plausibility
+  checks — and the steps only the default body path has: the start pose's body
+  (``person``), the grasp refinement of the ``oversample × K`` drawn grasps (``refine``) and the
+  body motion with its footsteps (``compose``);
+- the whole ``generate`` on the body path (the default) next to the marker path
+  (``body="markers"``, the baseline) in the same process: the ratio is the price of one body
+  with planted feet and refined grasps; and ``oversample = 4`` next to ``oversample = 1`` on
+  the marker path (the price of ranking).
+
+The step costs of the body path do not depend on the weights (a fixed number of refinement
+steps, closed-form poses), so untrained stages time it as a trained bundle runs.
 
 Run: ``.venv/bin/python benchmarks/bench_pipeline.py [--repeats 3] [--threads 2] [--device cpu]``.
 """
@@ -25,6 +33,7 @@ from graspgen.geometry.frames import approach_frame
 from graspgen.metrics.plausibility import BodyReference, check_motion
 from graspgen.pipeline import GraspObject, GraspPipeline
 from graspgen.pipeline.placement import blend_into, grasp_scores, turn_to_face
+from graspgen.refine import compose_motion, refine_grasps
 from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
 
 
@@ -73,7 +82,18 @@ def steps(
     grasp_joints = pipe.marker_to_joints(grasp)
     starts = start.expand(k, -1, -1)
     joints = pipe.infill.infill(starts, grasp_joints)
-    markers_t = blend_into(pipe.liftup.lift(joints), grasp, pipe.blend_frames)
+    lifted = pipe.liftup.lift(joints)
+    markers_t = blend_into(lifted, grasp, pipe.blend_frames)
+    person, _ = pipe._person(start, None)
+
+    def refine():
+        return refine_grasps(
+            pipe.procedural, markers, pipe.marker_to_joints(markers), out.marker_contact.reshape(drawn, -1),
+            obj.points, obj.normals, person.betas.expand(drawn, -1), pipe.grasp_refinement,
+        )  # fmt: skip
+
+    refined = refine()
+    end = type(person)(*(x[:k] for x in (refined.pose.angles, refined.pose.transl, refined.pose.betas)))
     return {
         "sample": best_time(
             lambda: pipe.pose.sample(local, local_normals, height, num_samples=drawn, generator=g), repeats, device
@@ -87,7 +107,18 @@ def steps(
         "checks": best_time(
             lambda: check_motion(joints, markers_t, obj.points, obj.normals, reference), repeats, device
         ),
+        "person": best_time(lambda: pipe._person(start, None), repeats, device),
+        "refine": best_time(refine, repeats, device),
+        "compose": best_time(
+            lambda: compose_motion(pipe.procedural, joints, person, end, markers=lifted, gait=reference.gait),
+            repeats,
+            device,
+        ),
     }
+
+
+MARKER_STEPS = ("sample", "place+rank", "regress", "infill", "lift+blend", "checks")
+BODY_STEPS = ("sample", "person", "refine", "place+rank", "infill", "lift+blend", "compose", "checks")
 
 
 def main() -> None:
@@ -117,23 +148,29 @@ def main() -> None:
         pipe.reference = reference
         for k in (1, args.throughput_k):
             t = steps(pipe, obj, start[None], k, 4, reference, dev, args.repeats)
-            total = sum(t.values())
 
             def g():
                 return torch.Generator(device=dev).manual_seed(0)
 
-            def run(k=k, oversample=4):
-                return pipe.generate(obj, start, num_samples=k, oversample=oversample, generator=g(), warn=False)
+            def run(k=k, oversample=4, body="procedural"):
+                return pipe.generate(
+                    obj, start, num_samples=k, oversample=oversample, generator=g(), warn=False, body=body
+                )
 
-            whole = best_time(run, args.repeats, dev)
-            single = best_time(lambda: run(oversample=1), args.repeats, dev)
-            parts = ", ".join(f"{name} {v * 1e3:.1f} ms" for name, v in t.items())
-            print(f"K={k:<3d} steps: {parts}")
+            body = best_time(run, args.repeats, dev)
+            markers = best_time(lambda: run(body="markers"), args.repeats, dev)
+            single = best_time(lambda: run(oversample=1, body="markers"), args.repeats, dev)
+            for name, keys, whole in (("body path", BODY_STEPS, body), ("marker path", MARKER_STEPS, markers)):
+                total = sum(t[key] for key in keys)
+                parts = ", ".join(f"{key} {t[key] * 1e3:.1f} ms" for key in keys)
+                print(f"K={k:<3d} {name} steps: {parts}")
+                print(
+                    f"K={k:<3d} {name} generate: {whole * 1e3:9.1f} ms = {k / whole:7.2f} motions/s "
+                    f"(sum of steps {total * 1e3:.1f} ms, ratio {whole / total:.2f})"
+                )
             print(
-                f"K={k:<3d} generate (oversample 4): {whole * 1e3:9.1f} ms = {k / whole:7.2f} motions/s "
-                f"(sum of steps {total * 1e3:.1f} ms, ratio {whole / total:.2f}); "
-                f"oversample 1: {single * 1e3:9.1f} ms; "
-                f"ranking costs {whole / single:.2f}x (place+rank alone {t['place+rank'] / whole:.1%} of the call)"
+                f"K={k:<3d} body path / marker path: {body / markers:.2f}x; marker path with oversample 1: "
+                f"{single * 1e3:.1f} ms, ranking costs {markers / single:.2f}x"
             )
         lift_frames = args.throughput_k * 61
         t_lift = best_time(

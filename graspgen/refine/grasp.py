@@ -10,8 +10,8 @@ the legs, which follow by IK; the pelvis position and heading) for
 * **contact** — the right-hand markers predicted in contact (probability > ``contact_threshold``)
   within ``contact_band`` of the surface (the data's contact labels), and the ``touch`` of them
   closest to it (of all hand markers when none is predicted) at ``contact_offset`` outside it;
-* **no penetration** — every right-hand marker and finger joint outside the object, the rest of
-  the body ``body_clearance`` away from it;
+* **no penetration** — every right-hand and right-forearm marker and finger joint outside the
+  object, the rest of the body ``body_clearance`` away from it;
 * **the sample** — markers near the sampled ones and angles near the closed-form pose;
 * **legs within reach** of the planted feet.
 
@@ -60,7 +60,7 @@ class GraspRefinement:
         contact_band: how far from the surface a marker in contact may be.
         touch: how many markers in contact must touch the surface.
         contact_offset: where a touching marker sits, outside the surface.
-        hand_margin: how far outside the surface every right-hand marker must stay.
+        hand_margin: how far outside the surface every right-hand (and right-forearm) marker must stay.
         body_clearance: how far from the object every non-hand marker must stay.
         marker_weight, angle_weight: pull towards the sampled markers / closed-form angles; the
             markers off the right hand count ``body_weight`` times as much, and the angles of the
@@ -74,7 +74,7 @@ class GraspRefinement:
     lr: float = 0.03
     contact_threshold: float = 0.5
     contact_band: float = 0.008
-    touch: int = 4
+    touch: int = 5
     contact_offset: float = 0.001
     hand_margin: float = 0.0015
     body_clearance: float = 0.02
@@ -122,14 +122,18 @@ def stand_on_floor(body: ProceduralBody, pose: ProceduralPose) -> tuple[LegTarge
     return LegTargets(ankle, flat_foot_rotation(yaw), heading_vector(yaw)), pelvis
 
 
-def _hand_sets(body: ProceduralBody) -> tuple[Tensor, Tensor, list[int]]:
+def _hand_sets(body: ProceduralBody) -> tuple[Tensor, Tensor, Tensor, list[int]]:
+    """Right-hand marker indices, the non-hand markers (bool), the right forearm's markers
+    (bool; next to the hand, they may touch the object but not enter it) and the right finger
+    joints."""
     ms = body.marker_set
     hand = ms.right_hand
     others = torch.ones(len(ms), dtype=torch.bool)
     for group in ("fingers", "palm", "hand"):
         others[ms.groups[group]] = False
+    forearm = (body.marker_bones == body.joint_index("right_elbow")) & others
     right_fingers = list(range(FIRST_FINGER + 15, FIRST_FINGER + 30))
-    return hand, others, right_fingers
+    return hand, others & ~forearm, forearm, right_fingers
 
 
 def refine_grasps(
@@ -180,8 +184,8 @@ def refine_grasps(
             neighbours[0] = nearest_points(x, points, 8)
         return smooth_signed_distance(x, points, normals, sigma=sigma, neighbours=neighbours[0])
 
-    hand, others, right_fingers = _hand_sets(body)
-    hand, others = hand.to(markers.device), others.to(markers.device)
+    hand, others, forearm, right_fingers = _hand_sets(body)
+    hand, others, forearm = hand.to(markers.device), others.to(markers.device), forearm.to(markers.device)
     with torch.no_grad():
         initial = solve_pose(body, betas, joints, markers)
         legs, pelvis0 = stand_on_floor(body, initial)
@@ -208,7 +212,7 @@ def refine_grasps(
     free[[1, 2, 4, 5, 7, 8, 10, 11]] = False  # legs come from IK
     free[0] = False
     free = free.to(markers.device)[None, :, None]
-    marker_w = torch.where(others, s.body_weight, 1.0).to(markers)
+    marker_w = torch.where(others | forearm, s.body_weight, 1.0).to(markers)
     j = body.joint_index
     angle_w = torch.full((len(free[0]),), 1.0, dtype=dt, device=markers.device)
     angle_w[[j(f"right_{n}") for n in ("collar", "shoulder", "elbow", "wrist")]] = 0.1
@@ -236,6 +240,9 @@ def refine_grasps(
                 loss = loss + s.contact_weight * (touch * (d_hand - s.contact_offset).square()).sum(-1)
                 loss = loss + s.penetration_weight * (s.hand_margin - d_hand).clamp_min(0).square().sum(-1)
                 loss = loss + s.penetration_weight * (0.005 - d_fingers).clamp_min(0).square().sum(-1)
+                loss = loss + s.penetration_weight * (s.hand_margin - d_markers[:, forearm]).clamp_min(0).square().sum(
+                    -1
+                )
                 loss = loss + s.clearance_weight * (s.body_clearance - d_markers[:, others]).clamp_min(0).square().sum(
                     -1
                 )
