@@ -4,16 +4,16 @@ GraspPose-Opt, on graspgen's body).
 :func:`refine_grasps` takes grasp poses as the GraspPoseVAE gives them (143 markers, their
 regressed joints and the predicted marker contact probabilities), poses the procedural body of
 the given person on them in closed form (:func:`graspgen.fitting.solve_pose`), stands it with
-both feet flat on the floor where it stood, and then optimises its pose (Adam, every joint but
-the legs, which follow by IK; the pelvis position and heading) for
+both feet flat on the floor where it stood (the legs by IK, the pelvis lowered where a foot
+would be out of reach), and then optimises the joint angles above the pelvis — spine, head,
+arms, fingers; the body keeps where it stands — (Adam, all grasps at once) for
 
 * **contact** — the right-hand markers predicted in contact (probability > ``contact_threshold``)
   within ``contact_band`` of the surface (the data's contact labels), and the ``touch`` of them
   closest to it (of all hand markers when none is predicted) at ``contact_offset`` outside it;
 * **no penetration** — every right-hand and right-forearm marker and finger joint outside the
   object, the rest of the body ``body_clearance`` away from it;
-* **the sample** — markers near the sampled ones and angles near the closed-form pose;
-* **legs within reach** of the planted feet.
+* **the sample** — markers near the sampled ones and angles near the closed-form pose.
 
 The object's signed distance comes from its surface points and normals
 (:func:`graspgen.geometry.surface.smooth_signed_distance`, smooth so the optimiser cannot slip a
@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor
 
-from graspgen.body.joints import NUM_JOINTS
+from graspgen.body.joints import LEG_JOINTS, NUM_JOINTS
 from graspgen.body.kinematics import (
     LegTargets,
     flat_foot_rotation,
@@ -46,7 +46,7 @@ from graspgen.refine.motion import LEG_REACH, legs_of
 __all__ = ["GraspRefinement", "RefinedGrasps", "refine_grasps", "stand_on_floor"]
 
 SignedDistance = Callable[[Tensor], Tensor]
-NEIGHBOUR_REFRESH = 10  # optimiser steps between searches for the surface points near each marker
+NEIGHBOUR_REFRESH = 1  # optimiser steps between searches for the surface points near each marker (stale ones slow it)
 
 
 @dataclass
@@ -54,8 +54,13 @@ class GraspRefinement:
     """Settings of :func:`refine_grasps` (distances in metres).
 
     Attributes:
-        steps: Adam steps (0: only the closed-form pose and the feet on the floor).
-        lr: Adam step size of the joint angles (the body's heading moves at a tenth of it, the pelvis at 3 %).
+        steps: at most this many Adam steps (0: only the closed-form pose and the feet on the floor).
+        min_steps, settle_tolerance: after ``min_steps``, the optimisation stops (checked every 10
+            steps) once no right-hand or forearm marker and no finger joint is inside the object,
+            the touching markers are (their median) within ``contact_band`` of the surface and the
+            batch's loss fell by less than ``settle_tolerance`` (relative) over the last 10 steps:
+            what is left is the last millimetres.
+        lr: Adam step size of the joint angles.
         contact_threshold: predicted contact probability above which a hand marker is in contact.
         contact_band: how far from the surface a marker in contact may be.
         touch: how many markers in contact must touch the surface.
@@ -70,7 +75,9 @@ class GraspRefinement:
         contact_weight, penetration_weight, clearance_weight: weights of those terms.
     """
 
-    steps: int = 80
+    steps: int = 150
+    min_steps: int = 30
+    settle_tolerance: float = 0.1
     lr: float = 0.03
     contact_threshold: float = 0.5
     contact_band: float = 0.008
@@ -189,7 +196,7 @@ def refine_grasps(
     with torch.no_grad():
         initial = solve_pose(body, betas, joints, markers)
         legs, pelvis0 = stand_on_floor(body, initial)
-        out0, _, _ = pose_body(body, initial.angles, pelvis0, legs, betas)
+        out0, settled, _ = pose_body(body, initial.angles, pelvis0, legs, betas)  # local rotations, legs solved
         d0 = (
             smooth_signed_distance(out0.markers[:, hand], points, normals, sigma=sigma)
             if signed_distance is None
@@ -204,32 +211,32 @@ def refine_grasps(
         contact = contact | touch
 
     lo, hi = body.angle_limits[..., 0].to(dt), body.angle_limits[..., 1].to(dt)
-    u0 = body.unconstrained_from_angles(initial.angles, margin=1e-3)
+    # The body stays where it stands (pelvis, heading, legs on the planted feet): only the spine,
+    # head, arms and fingers move. So the legs are solved once, and each step is forward kinematics.
+    free = torch.ones(body.angle_limits.shape[0], dtype=torch.bool, device=markers.device)
+    free[list(LEG_JOINTS) + [0]] = False
+    lo, hi = lo[free], hi[free]
+    u0 = body.unconstrained_from_angles(initial.angles, margin=1e-3)[:, free]
     u = u0.clone().requires_grad_(True)
-    root = initial.angles[:, 0].clone().requires_grad_(True)
-    pelvis = pelvis0.clone().requires_grad_(True)
-    free = torch.ones(body.angle_limits.shape[0], dtype=torch.bool)
-    free[[1, 2, 4, 5, 7, 8, 10, 11]] = False  # legs come from IK
-    free[0] = False
-    free = free.to(markers.device)[None, :, None]
+    rest = body.rest_pelvis_height(betas, m).to(dt)
+    transl = pelvis0 - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)
     marker_w = torch.where(others | forearm, s.body_weight, 1.0).to(markers)
-    j = body.joint_index
-    angle_w = torch.full((len(free[0]),), 1.0, dtype=dt, device=markers.device)
-    angle_w[[j(f"right_{n}") for n in ("collar", "shoulder", "elbow", "wrist")]] = 0.1
+    angle_w = torch.full((body.angle_limits.shape[0],), 1.0, dtype=dt, device=markers.device)
+    angle_w[[body.joint_index(f"right_{n}") for n in ("collar", "shoulder", "elbow", "wrist")]] = 0.1
     angle_w[FIRST_FINGER:] = 0.01
+    angle_w = angle_w[free]
 
-    def pose_of() -> Tensor:
-        angles = lo + (hi - lo) * torch.sigmoid(u)
-        angles = torch.where(free, angles, initial.angles)
-        return torch.cat([root[:, None], angles[:, 1:]], 1)
+    def posed():
+        rotations = settled.clone()
+        rotations[:, free] = euler_to_matrix(lo + (hi - lo) * torch.sigmoid(u))
+        return body.forward_rotations(rotations, transl, betas), rotations
 
     if s.steps > 0:
-        opt = torch.optim.Adam(
-            [{"params": [u], "lr": s.lr}, {"params": [root], "lr": s.lr * 0.1}, {"params": [pelvis], "lr": s.lr * 0.03}]
-        )
+        opt = torch.optim.Adam([u], lr=s.lr)
         with torch.enable_grad():
+            last = float("inf")
             for step in range(s.steps):
-                out, _, reach = pose_body(body, pose_of(), pelvis, legs, betas)
+                out, _ = posed()
                 d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1), step)
                 d_markers, d_fingers = d[:, : out.markers.shape[1]], d[:, out.markers.shape[1] :]
                 d_hand = d_markers[:, hand]
@@ -238,29 +245,32 @@ def refine_grasps(
                 band = (d_hand.abs() - s.contact_band).clamp_min(0)
                 loss = loss + s.contact_weight * (contact * band.square()).sum(-1)
                 loss = loss + s.contact_weight * (touch * (d_hand - s.contact_offset).square()).sum(-1)
-                loss = loss + s.penetration_weight * (s.hand_margin - d_hand).clamp_min(0).square().sum(-1)
-                loss = loss + s.penetration_weight * (0.005 - d_fingers).clamp_min(0).square().sum(-1)
-                loss = loss + s.penetration_weight * (s.hand_margin - d_markers[:, forearm]).clamp_min(0).square().sum(
-                    -1
+                inside = torch.cat(
+                    [s.hand_margin - d_hand, 0.005 - d_fingers, s.hand_margin - d_markers[:, forearm]], 1
                 )
-                loss = loss + s.clearance_weight * (s.body_clearance - d_markers[:, others]).clamp_min(0).square().sum(
-                    -1
-                )
-                loss = loss + 1e5 * (reach - 0.975).clamp_min(0).square().sum(-1)
+                loss = loss + s.penetration_weight * inside.clamp_min(0).square().sum(-1)
+                clear = (s.body_clearance - d_markers[:, others]).clamp_min(0)
+                loss = loss + s.clearance_weight * clear.square().sum(-1)
                 opt.zero_grad()
                 loss.sum().backward()
                 opt.step()
+                if step % 10 == 0:  # stop once the whole batch has settled (its loss barely moves)
+                    total = float(loss.detach().sum())
+                    if step >= s.min_steps and total > (1 - s.settle_tolerance) * last:
+                        gap = torch.where(touch, d_hand.detach().abs(), torch.nan).nanmedian(-1).values
+                        # ... with nothing of the hand in the object and the hand at the surface
+                        if float(inside.detach().amax()) < 0.001 and float(gap.amax()) < s.contact_band:
+                            break
+                    last = total
 
     with torch.no_grad():
-        out, rot, _ = pose_body(body, pose_of(), pelvis, legs, betas)
-        angles = matrix_to_euler(rot)
-        angles[:, 0] = root
-        rest = body.rest_pelvis_height(betas, m).to(dt)
-        transl = pelvis + origin - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)
+        out, rotations = posed()
+        angles = matrix_to_euler(rotations)
+        angles[:, 0] = initial.angles[:, 0]
         contact_markers = torch.zeros(m, markers.shape[1], dtype=torch.bool, device=markers.device)
         contact_markers[:, hand] = contact
     return RefinedGrasps(
-        pose=ProceduralPose(angles.detach(), transl.detach(), betas),
+        pose=ProceduralPose(angles, transl + origin, betas),
         markers=out.markers.detach() + origin,
         joints=out.joints[:, :NUM_JOINTS].detach() + origin,
         initial_markers=out0.markers + origin,

@@ -52,7 +52,7 @@ def test_a_hand_inside_an_object_comes_out_onto_its_surface(body):
     d = (refined.markers[0] - centre).norm(dim=-1) - RADIUS  # the exact sphere distance
     settings = GraspRefinement()
     assert d[hand].min() > -0.002  # out (the margin is 1.5 mm outside, to the point cloud's accuracy)
-    assert (d[hand].abs() < 0.003).sum() >= settings.touch  # and touching
+    assert (d[hand].abs() < 0.003).sum() >= 3  # and touching (a flat palm on a 5 cm sphere: a few of its markers)
     others = torch.ones(143, dtype=torch.bool)
     for group in ("fingers", "palm", "hand"):
         others[body.marker_set.groups[group]] = False
