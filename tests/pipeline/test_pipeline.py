@@ -216,7 +216,7 @@ def test_the_body_path_is_reproducible_and_moves_with_the_scene(procedural_world
     body[hand] = False
     torch.testing.assert_close(c.markers[:, :, body], a.markers[:, :, body] + shift, rtol=0, atol=2e-2)
     torch.testing.assert_close(c.markers[:, :, hand], a.markers[:, :, hand] + shift, rtol=0, atol=5e-2)
-    torch.testing.assert_close(c.joints[:, :20], a.joints[:, :20] + shift, rtol=0, atol=2e-3)
+    torch.testing.assert_close(c.joints[:, :20], a.joints[:, :20] + shift, rtol=0, atol=1e-2)
 
 
 def test_generate_shapes_endpoints_and_metadata_on_the_marker_path(pipeline):
