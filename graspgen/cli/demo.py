@@ -283,9 +283,18 @@ def _standing_body(clips) -> tuple[torch.Tensor, torch.Tensor]:
     return canon[0, 0], transform.apply(markers)[0, 0]
 
 
+def _steps_line(motion) -> str:
+    """Which foot of sample 0 swings in which frames (1-based, as the pictures label them)."""
+    steps = motion.metadata.get("steps")
+    if not steps:
+        return "no steps"
+    return ", ".join(f"{s['foot']} {s['frames'][0] + 1}–{s['frames'][1] + 1}" for s in steps[0]["swings"])
+
+
 def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> list[str]:
     """``<stem>_grasps.png`` (contact sheet), ``<stem>_motion.png`` (strip of sample 0) and,
-    with ``video``, ``<stem>_motion.mp4``; returns the file names."""
+    with ``video``, ``<stem>_motion.mp4``; returns the file names. Prints sample 0's steps."""
+    print(f"  {stem}_motion.png, sample 0 steps (frames): {_steps_line(motion)}")
     from graspgen.viz import render_grasps, render_motion_strip, render_motion_video
 
     obj = dict(
