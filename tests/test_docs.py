@@ -203,3 +203,25 @@ def test_more_doc_commands_run(name, bundle, workdir):
     assert ran
     if name == "README.md":
         assert (workdir / "synth_out").is_dir() and (workdir / "eval" / "results.json").is_file()
+
+
+# numbers of the README's demo paragraph that are not the demo's (the paper's GRAB figure)
+NOT_FROM_THE_DEMO = {"0.124"}
+
+
+def test_the_readme_quotes_the_committed_demo_report():
+    """Every number in the README's demo paragraph is a number of docs/demo/results.md (to the
+    README's precision), so the figures cannot drift from the run they come from."""
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    start, end = readme.index("<!-- demo-numbers"), readme.index("<!-- /demo-numbers -->")
+    paragraph = re.sub(r"\(\S*\.md\S*\)|<!--.*?-->", "", readme[start:end])  # links and the marker itself
+    quoted = set(re.findall(r"(?<![\w.])\d+(?:\.\d+)?(?![\w.])", paragraph)) - NOT_FROM_THE_DEMO
+    report = (REPO / "docs" / "demo" / "results.md").read_text(encoding="utf-8")
+    values = [float(v) for v in re.findall(r"(?<![\w.])-?\d+(?:\.\d+)?", report)]
+    assert len(quoted) > 15
+    missing = []
+    for number in sorted(quoted):
+        places = len(number.split(".")[1]) if "." in number else 0
+        if not any(abs(round(v, places) - float(number)) < 1e-9 for v in values):
+            missing.append(number)
+    assert not missing, f"README demo numbers not in docs/demo/results.md: {missing}"
