@@ -97,13 +97,14 @@ def _wrap(x: Tensor) -> Tensor:
     return torch.remainder(x + torch.pi, 2 * torch.pi) - torch.pi
 
 
-def euler_within_limits(matrix: Tensor, limits: Tensor) -> Tensor:
-    """Euler angles ``(..., 3)`` of rotations ``(..., 3, 3)`` inside ``limits (3, 2)``.
+def euler_within_limits(matrix: Tensor, limits: Tensor, clamp: bool = True) -> Tensor:
+    """Euler angles ``(..., 3)`` of rotations ``(..., 3, 3)`` inside ``limits (..., 3, 2)``.
 
     A rotation has two Euler triples, ``(α, β, γ)`` with ``|β| ≤ π/2`` (what
     :func:`~graspgen.geometry.rotations.matrix_to_euler` returns) and ``(α + π, π − β, γ + π)``;
     joint limits may admit either (a shoulder's β reaches past π/2). The one closer to the limits
-    is kept, then clamped into them.
+    is kept, then clamped into them (``clamp=False``: kept as it is, so that it gives back the
+    same rotation).
     """
     a = matrix_to_euler(matrix)
     b = _wrap(a + torch.tensor([torch.pi, 0.0, torch.pi], dtype=a.dtype, device=a.device))
@@ -114,7 +115,7 @@ def euler_within_limits(matrix: Tensor, limits: Tensor) -> Tensor:
         return ((lo - x).clamp_min(0) + (x - hi).clamp_min(0)).sum(-1, keepdim=True)
 
     best = torch.where(outside(b) < outside(a), b, a)
-    return torch.maximum(torch.minimum(best, hi), lo)
+    return torch.maximum(torch.minimum(best, hi), lo) if clamp else best
 
 
 def fit_betas(joints: Tensor, body: ProceduralBody | None = None, iterations: int = 50, prior: float = 1e-6) -> Tensor:

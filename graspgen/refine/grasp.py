@@ -38,15 +38,14 @@ from graspgen.body.kinematics import (
     reachable_pelvis_height,
 )
 from graspgen.body.procedural import ProceduralBody
-from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, solve_pose
-from graspgen.geometry.rotations import euler_to_matrix, matrix_to_euler
-from graspgen.geometry.surface import nearest_points, point_spacing, smooth_signed_distance
+from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, euler_within_limits, solve_pose
+from graspgen.geometry.rotations import euler_to_matrix
+from graspgen.geometry.surface import point_spacing, smooth_signed_distance
 from graspgen.refine.motion import LEG_REACH, legs_of
 
 __all__ = ["GraspRefinement", "RefinedGrasps", "refine_grasps", "stand_on_floor"]
 
 SignedDistance = Callable[[Tensor], Tensor]
-NEIGHBOUR_REFRESH = 1  # optimiser steps between searches for the surface points near each marker (stale ones slow it)
 
 
 @dataclass
@@ -182,14 +181,11 @@ def refine_grasps(
     normals = object_normals.to(markers)[None].expand(m, -1, -1)
 
     sigma = 1.5 * point_spacing(points)
-    neighbours: list[Tensor | None] = [None]
 
-    def sdf(x: Tensor, step: int = 0) -> Tensor:
+    def sdf(x: Tensor) -> Tensor:
         if signed_distance is not None:
             return signed_distance(x)
-        if step % NEIGHBOUR_REFRESH == 0 or neighbours[0] is None:  # the body moves little between refreshes
-            neighbours[0] = nearest_points(x, points, 8)
-        return smooth_signed_distance(x, points, normals, sigma=sigma, neighbours=neighbours[0])
+        return smooth_signed_distance(x, points, normals, sigma=sigma)
 
     hand, others, forearm, right_fingers = _hand_sets(body)
     hand, others, forearm = hand.to(markers.device), others.to(markers.device), forearm.to(markers.device)
@@ -197,11 +193,7 @@ def refine_grasps(
         initial = solve_pose(body, betas, joints, markers)
         legs, pelvis0 = stand_on_floor(body, initial)
         out0, settled, _ = pose_body(body, initial.angles, pelvis0, legs, betas)  # local rotations, legs solved
-        d0 = (
-            smooth_signed_distance(out0.markers[:, hand], points, normals, sigma=sigma)
-            if signed_distance is None
-            else signed_distance(out0.markers[:, hand])
-        )
+        d0 = sdf(out0.markers[:, hand])
         p = marker_contact[:, hand].to(markers)
         contact = p > s.contact_threshold
         # the markers that touch: the closest to the surface of those in contact (of all, if none is)
@@ -226,18 +218,21 @@ def refine_grasps(
     angle_w[FIRST_FINGER:] = 0.01
     angle_w = angle_w[free]
 
+    def free_angles() -> Tensor:
+        return lo + (hi - lo) * torch.sigmoid(u)
+
     def posed():
         rotations = settled.clone()
-        rotations[:, free] = euler_to_matrix(lo + (hi - lo) * torch.sigmoid(u))
-        return body.forward_rotations(rotations, transl, betas), rotations
+        rotations[:, free] = euler_to_matrix(free_angles())
+        return body.forward_rotations(rotations, transl, betas)
 
     if s.steps > 0:
         opt = torch.optim.Adam([u], lr=s.lr)
         with torch.enable_grad():
             last = float("inf")
             for step in range(s.steps):
-                out, _ = posed()
-                d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1), step)
+                out = posed()
+                d = sdf(torch.cat([out.markers, out.all_joints[:, right_fingers]], 1))
                 d_markers, d_fingers = d[:, : out.markers.shape[1]], d[:, out.markers.shape[1] :]
                 d_hand = d_markers[:, hand]
                 loss = s.marker_weight * (marker_w * (out.markers - markers).square().sum(-1)).mean(-1)
@@ -264,8 +259,9 @@ def refine_grasps(
                     last = total
 
     with torch.no_grad():
-        out, rotations = posed()
-        angles = matrix_to_euler(rotations)
+        out = posed()
+        angles = euler_within_limits(settled, body.angle_limits.to(dt), clamp=False)  # the legs as solved
+        angles[:, free] = free_angles()
         angles[:, 0] = initial.angles[:, 0]
         contact_markers = torch.zeros(m, markers.shape[1], dtype=torch.bool, device=markers.device)
         contact_markers[:, hand] = contact

@@ -36,8 +36,8 @@ from graspgen.body.kinematics import (
     reachable_pelvis_height,
 )
 from graspgen.body.procedural import ProceduralBody
-from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, fit_betas, solve_pose
-from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_axis_angle, matrix_to_euler
+from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, euler_within_limits, fit_betas, solve_pose
+from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_axis_angle
 from graspgen.refine.steps import StepPlan, plan_steps
 
 __all__ = ["BodyMotion", "compose_motion", "legs_of", "person_poses", "settle_pose"]
@@ -112,7 +112,7 @@ def settle_pose(body: ProceduralBody, pose: ProceduralPose) -> ProceduralPose:
     legs = legs_of(body, pose)
     pelvis = pose.pelvis(body)
     out, rot, _ = pose_body(body, pose.angles, pelvis, LegTargets(legs.ankle, legs.rotation, legs.knee), pose.betas)
-    angles = matrix_to_euler(rot)
+    angles = euler_within_limits(rot, body.angle_limits.to(rot.dtype), clamp=False)
     angles[:, 0] = pose.angles[:, 0]
     return ProceduralPose(angles, pose.transl, pose.betas)
 
@@ -257,7 +257,7 @@ def compose_motion(
     out, rot, _ = pose_body(
         body, angles.reshape(k * t, -1, 3), pelvis.reshape(k * t, 3), legs, betas.repeat_interleave(t, 0)
     )
-    final = matrix_to_euler(rot).reshape(k, t, -1, 3)
+    final = euler_within_limits(rot, body.angle_limits.to(rot.dtype), clamp=False).reshape(k, t, -1, 3)
     final[..., 0, :] = angles[..., 0, :]  # keep the unwrapped heading
     rest = body.rest_pelvis_height(betas, k).to(dt)
     transl = pelvis - torch.stack([torch.zeros_like(rest), torch.zeros_like(rest), rest], -1)[:, None]

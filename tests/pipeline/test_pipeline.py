@@ -183,6 +183,12 @@ def test_the_default_body_path_is_one_person_with_planted_feet_and_the_hand_on_t
     for report in motion.metadata["plausibility"]:
         assert report["final_hand_distance"] < 0.01 and report["hand_depth"] < 0.005
         assert not {"bone_lengths", "shoulder_width", "foot_skating", "hand_inside_object"} & set(report["failed"])
+    # the body's parameters give back its markers (and the surface built from them is that body's)
+    p = motion.body_params
+    again = procedural_world.procedural.forward_angles(
+        p["angles"].flatten(0, 1), p["transl"].flatten(0, 1), p["betas"].repeat_interleave(61, 0)
+    )
+    torch.testing.assert_close(again.markers.reshape(motion.markers.shape), motion.markers, rtol=0, atol=1e-4)
     # the file keeps the body's parameters; its surface is rebuilt from them
     back = GraspMotion.load(motion.save(tmp_path / "m.npz"))
     assert back.body_model == "procedural" and back.body_vertices is None
