@@ -36,9 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="joint_regressor.npy (or its folder) for the pipeline rows; default: the cache's, else fitted in memory",
     )
     parser.add_argument(
-        "--vae-train-splits", default="train",
-        help="comma-separated grasp_pose splits the VAE was trained on (default train); test clips whose end grasp "
-        "is in them are left out of the pipeline rows",
+        "--vae-train-splits", default="train,val",
+        help="comma-separated grasp_pose splits the VAE has seen: trained on or chosen its checkpoint on (default "
+        "train,val); test clips whose end grasp is in them are left out of the pipeline rows",
     )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 

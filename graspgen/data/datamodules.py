@@ -308,6 +308,7 @@ class GraspMotionDataset(MotionClipsDataset):
 
 
 GRASP_FRAMES = ("approach", "object")
+APPROACH_SOURCES = ("grasp", "random")  # where the approach frame's body direction comes from
 
 
 @dataclass
@@ -343,7 +344,10 @@ class GraspPoseDataset(_BatchedDataset):
       centroid direction is +y (:func:`graspgen.geometry.approach_frame`); the body always
       stands at −y. In training the turn is jittered by a uniform ``±approach_jitter`` degrees.
       A pipeline turns the object into the approach frame of its *start pose* before sampling,
-      so the sampled body stands on the side of the object that faces the start.
+      so the sampled body stands on the side of the object that faces the start. With
+      ``approach_from="random"`` the direction is not the recorded body's but a uniformly random
+      one, seeded per cache row (``direction_seed``): the evaluation's condition is then the
+      object alone, and never tells a model the side the recorded person stood on.
     - ``"object"``: the world orientation kept; with ``yaw_augmentation`` a uniform random yaw
       in training (the paper's protocol; a VAE whose latent does not carry the yaw then decodes
       the yaw-average of a body, docs/stages.md).
@@ -363,6 +367,9 @@ class GraspPoseDataset(_BatchedDataset):
             one DataModule); computed from :attr:`objects` when ``None``.
         objects: the cache's :class:`ObjectTable` (e.g. shared by one DataModule's datasets); read
             from the cache when ``None``.
+        approach_from: ``"grasp"`` (the recorded grasp's body centroid; training) or ``"random"``
+            (a random horizontal direction per row; evaluation), ``frame="approach"`` only.
+        direction_seed: the seed of those random directions (row ``r`` always gets the same one).
     """
 
     def __init__(
@@ -376,11 +383,17 @@ class GraspPoseDataset(_BatchedDataset):
         sample_order_length: int = 512,
         sample_orders: np.ndarray | None = None,
         objects: ObjectTable | None = None,
+        approach_from: str = "grasp",
+        direction_seed: int = 0,
     ) -> None:
         super().__init__(cache_path, index, train)
         self._objects = objects
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
+        if approach_from not in APPROACH_SOURCES:
+            raise ValueError(f"approach_from must be one of {APPROACH_SOURCES}, got {approach_from!r}")
+        self.approach_from = approach_from
+        self.direction_seed = int(direction_seed)
         if sample_order_length < 0:
             raise ValueError(
                 f"sample_order_length must be ≥ 0 (0 turns object_sample_order off), got {sample_order_length}"
@@ -408,12 +421,27 @@ class GraspPoseDataset(_BatchedDataset):
             self._objects = ObjectTable.from_grasp_pose_cache(self.cache)
         return self._objects
 
-    def grasp_frame(self, points: Tensor, markers: Tensor) -> FloorTransform:
+    def random_directions(self, rows: np.ndarray) -> Tensor:
+        """``(B, 2)`` unit horizontal directions, one per cache row, the same for a row whatever
+        the batch (seeded by ``direction_seed`` and the row)."""
+        angles = [np.random.default_rng((self.direction_seed, int(r))).uniform(0, 2 * math.pi) for r in rows]
+        a = torch.tensor(angles, dtype=torch.float64)
+        return torch.stack([a.cos(), a.sin()], dim=-1)
+
+    def grasp_frame(self, points: Tensor, markers: Tensor, rows: np.ndarray | None = None) -> FloorTransform:
         """World → this dataset's grasp frame for posed object ``points (B, P, 3)`` and grasp
-        ``markers (B, 143, 3)`` (world)."""
+        ``markers (B, 143, 3)`` (world) of cache ``rows (B,)`` (needed with ``approach_from="random"``)."""
         b = len(points)
         if self.frame == "approach":
-            frame = approach_frame(points, markers.mean(dim=1))
+            if self.approach_from == "random":
+                if rows is None:
+                    raise ValueError('approach_from="random" needs the cache rows of the batch')
+                # a point 1 m from the centroid: the body's side of a random approach
+                away = points.mean(dim=1).clone()
+                away[:, :2] -= self.random_directions(rows).to(points.dtype)
+                frame = approach_frame(points, away)
+            else:
+                frame = approach_frame(points, markers.mean(dim=1))
             if self.train and self.approach_jitter > 0:
                 jitter = (torch.rand(b, dtype=points.dtype) * 2 - 1) * math.radians(self.approach_jitter)
                 frame = FloorTransform.from_yaw_translation(frame.yaw + jitter, frame.translation)
@@ -437,7 +465,7 @@ class GraspPoseDataset(_BatchedDataset):
         points = _t(self.objects.points[oid]) @ rot.transpose(1, 2) + transl[:, None]
         normals = _t(self.objects.normals[oid]) @ rot.transpose(1, 2)
         markers = _t(c.markers[rows])
-        frame = self.grasp_frame(points, markers)
+        frame = self.grasp_frame(points, markers, rows)
         batch = {
             "markers": frame.apply(markers),
             "marker_contact": _t(c.marker_contact[rows]).float(),

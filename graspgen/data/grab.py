@@ -407,7 +407,8 @@ def grab_grasp_split(
     test_subjects: tuple[str, ...] = GRAB_MOTION_TEST_SUBJECTS,
 ) -> str:
     """Split of one GRAB grasp pose: its object's split (:func:`grab_object_split`), except that a
-    grasp of a train object by a motion-test subject (s9, s10) is :data:`HOLDOUT_SPLIT`: it is the
-    end grasp of a test motion clip and must not be in the grasp-pose VAE's training data."""
+    grasp of a train or val object by a motion-test subject (s9, s10) is :data:`HOLDOUT_SPLIT`: it
+    is the end grasp of a test motion clip, so it must neither train the grasp-pose VAE nor choose
+    its checkpoint."""
     split = grab_object_split(object_name, test_objects, val_objects)
-    return HOLDOUT_SPLIT if split == "train" and subject in test_subjects else split
+    return HOLDOUT_SPLIT if split in ("train", "val") and subject in test_subjects else split

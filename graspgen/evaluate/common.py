@@ -30,8 +30,9 @@ class EvaluationSettings:
         device: where the stages run (``cpu``, ``cuda``, ``cuda:1``, ...).
         progress: tqdm bars over the test items.
         contact_threshold: metres (3 mm, docs/metrics.md).
-        vae_train_splits: the grasp-pose splits the VAE was trained on; test clips whose end
-            grasp is in one of them are left out of the pipeline rows (:mod:`graspgen.evaluate.leakage`).
+        vae_train_splits: the grasp-pose splits the VAE has seen: trained on (train) or had its
+            checkpoint chosen on (val); test clips whose end grasp is in one of them are left out of
+            the pipeline rows (:mod:`graspgen.evaluate.leakage`).
     """
 
     num_samples: int = 10
@@ -41,7 +42,7 @@ class EvaluationSettings:
     device: str = "cpu"
     progress: bool = True
     contact_threshold: float = 0.003
-    vae_train_splits: tuple[str, ...] = ("train",)
+    vae_train_splits: tuple[str, ...] = ("train", "val")
 
     def __post_init__(self) -> None:
         self.vae_train_splits = tuple(self.vae_train_splits)

@@ -121,9 +121,12 @@ def evaluate_grasp_pose(
         raise EvaluationError(f"{pose_dir / 'grasps.json'}: no grasps in the test split")
     object_ids = np.asarray(cache.object_id)
     rows = sorted(rows, key=lambda r: (int(object_ids[r]), r))  # one object per batch: one SDF
+    frame = getattr(vae, "grasp_frame", "object")
+    # The condition is the object alone: never the side the recorded person stood on.
     dataset = GraspPoseDataset(
-        pose_dir, np.asarray(rows, np.int64), train=False, frame=getattr(vae, "grasp_frame", "object")
-    )
+        pose_dir, np.asarray(rows, np.int64), train=False, frame=frame, approach_from="random",
+        direction_seed=settings.seed,
+    )  # fmt: skip
     objects = dataset.objects
     hand = load_marker_set(cache.manifest["marker_set"]).right_hand
     device, k = settings.device, settings.num_samples
@@ -178,4 +181,15 @@ def evaluate_grasp_pose(
         for m in methods
         for o in (*names, "overall")
     ]
-    return {"num_samples": k, "hand_points": f"right-hand markers ({len(hand)})", "objects": names, "rows": table}
+    return {
+        "num_samples": k,
+        "hand_points": f"right-hand markers ({len(hand)})",
+        "objects": names,
+        "frame": frame,
+        "frame_source": (
+            "a random approach direction per test grasp (seeded), not the recorded body's side"
+            if frame == "approach"
+            else "the object's world orientation"
+        ),
+        "rows": table,
+    }

@@ -1,9 +1,10 @@
-"""Which test clips may the pipeline rows use? Not those whose end grasp the VAE was trained on.
+"""Which test clips may the pipeline rows use? Not those whose end grasp the VAE has seen.
 
 The grasp-pose cache splits its grasps by **object** (GRAB: held-out objects), the grasp-motion
 cache its clips by **subject**, so a test clip's own end grasp can sit in the VAE's training
 split. The pipeline rows sample the VAE for the clip's object and compare with the clip: if the
-VAE saw that very grasp, the row measures memorisation. :func:`split_pipeline_clips` drops every
+VAE saw that very grasp, in training or when its checkpoint was chosen on the val split, the row
+measures memorisation. :func:`split_pipeline_clips` drops every
 clip whose source sequence appears among the grasps of the VAE's training splits.
 
 Matching (docs/metrics.md, "Evaluation harness"): a grasp record names its source sequence in
@@ -20,8 +21,9 @@ from collections.abc import Iterable, Sequence
 
 __all__ = ["DEFAULT_VAE_TRAIN_SPLITS", "clip_keys", "split_pipeline_clips", "training_sequences"]
 
-#: The grasp-pose splits a GraspPoseVAE trains on (``GraspPoseDataModule``'s fit split).
-DEFAULT_VAE_TRAIN_SPLITS: tuple[str, ...] = ("train",)
+#: The grasp-pose splits a GraspPoseVAE has seen: it trains on ``train`` and its checkpoint is
+#: chosen on ``val`` (``GraspPoseDataModule``'s fit splits).
+DEFAULT_VAE_TRAIN_SPLITS: tuple[str, ...] = ("train", "val")
 
 _DATASET_PREFIXES = ("grab/", "amass/")
 
@@ -59,7 +61,7 @@ def split_pipeline_clips(
     Args:
         clips: grasp-motion ``sequences.json`` records (the test clips, in evaluation order).
         grasps: grasp-pose ``grasps.json`` records.
-        train_splits: the VAE's training splits (default ``("train",)``).
+        train_splits: the splits the VAE has seen (default ``("train", "val")``).
 
     Returns:
         ``(kept, excluded)``: ascending positions; a clip is excluded when one of its

@@ -173,7 +173,7 @@ def render_markdown(results: dict) -> str:
                 "",
                 f"pipeline rows: {pc['used']} of {pc['test_clips']} test clips; "
                 f"{pc['excluded']} excluded because their end grasp "
-                f"is in the VAE training split ({splits})"
+                f"is in a split the VAE has seen in training or checkpoint selection ({splits})"
                 + (f": {', '.join(pc['excluded_clips'])}" if pc["excluded_clips"] else "")
                 + ".",
             ]

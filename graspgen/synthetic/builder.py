@@ -16,8 +16,8 @@ Splits: motions and approaches by subject (``synth_s1`` … ``synth_s7`` train, 
 ``synth_s9``/``synth_s10`` test, like GRAB's s9/s10; an approach of ``synth_s8`` to a test object
 goes to train, since validation must not see the test objects); grasp poses by object type (test:
 mug, wineglass, binoculars; val: camera; the rest train), like GRAB's held-out objects, except
-that a grasp of a train object by a test subject is ``"holdout"`` (it is the end grasp of a test
-approach, so the grasp-pose VAE must not train on it).
+that a grasp of a train or val object by a test subject is ``"holdout"`` (it is the end grasp of
+a test approach, so the grasp-pose VAE must neither train on it nor be chosen by it).
 """
 
 from __future__ import annotations
@@ -105,11 +105,11 @@ def approach_split(subject: int, kind: str) -> str:
 
 
 def grasp_split(subject: int, kind: str) -> str:
-    """Split of a grasp pose: its object type's split, except that a grasp of a train object by a
-    test subject (9, 10) is ``"holdout"``: it ends a test approach clip, so it must not train
-    the grasp-pose VAE."""
+    """Split of a grasp pose: its object type's split, except that a grasp of a train or val object
+    by a test subject (9, 10) is ``"holdout"``: it ends a test approach clip, so it must neither
+    train the grasp-pose VAE nor choose its checkpoint (val)."""
     split = object_split(kind)
-    return HOLDOUT_SPLIT if split == "train" and subject_split(subject) == "test" else split
+    return HOLDOUT_SPLIT if split in ("train", "val") and subject_split(subject) == "test" else split
 
 
 def subject_betas(seed: int, subject: int) -> np.ndarray:

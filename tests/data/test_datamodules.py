@@ -283,6 +283,49 @@ def test_grasp_pose_approach_frame(tiny_cache_root, jitter):
     )
 
 
+def test_random_approach_frames_do_not_tell_where_the_recorded_body_stood(tiny_cache_root):
+    """With ``approach_from="random"`` (the grasp table's condition) the object in the batch is the
+    same whatever the recorded markers are, each row keeps its own direction whatever the batch,
+    the directions are spread, and the returned transform still maps world to the frame."""
+    from graspgen.data.datamodules import GraspPoseDataset
+
+    path = tiny_cache_root / "grasp_pose"
+    cache = GraspPoseCache.open(path)
+    index = np.arange(len(cache.grasps), dtype=np.int64)
+    ds = GraspPoseDataset(path, index, approach_from="random", direction_seed=3, sample_order_length=0)
+    rows = index[:3]
+    batch, _ = ds.fetch_with_frames(rows)
+    # the recorded grasp on the other side of the object: the condition does not move
+    moved = np.asarray(cache.markers).copy()
+    moved[..., :2] = 2 * np.asarray(cache.object_transl)[:, None, :2] - moved[..., :2]
+    flipped = GraspPoseDataset(path, index, approach_from="random", direction_seed=3, sample_order_length=0)
+    flipped.cache.markers = moved
+    again, _ = flipped.fetch_with_frames(rows)
+    torch.testing.assert_close(again["object_points"], batch["object_points"])
+    assert not torch.allclose(again["markers"], batch["markers"])
+    # ... while the recorded body's direction (training) turns the object with it
+    recorded = GraspPoseDataset(path, index, sample_order_length=0)
+    recorded_flipped = GraspPoseDataset(path, index, sample_order_length=0)
+    recorded_flipped.cache.markers = moved
+    assert not torch.allclose(
+        recorded.fetch_with_frames(rows)[0]["object_points"],
+        recorded_flipped.fetch_with_frames(rows)[0]["object_points"],
+    )
+    # per row, not per batch; another seed, other directions
+    alone, _ = ds.fetch_with_frames(rows[1:2])
+    torch.testing.assert_close(alone["object_points"][0], batch["object_points"][1])
+    other = GraspPoseDataset(path, index, approach_from="random", direction_seed=4, sample_order_length=0)
+    assert not torch.allclose(other.fetch_with_frames(rows)[0]["frame_yaw"], batch["frame_yaw"])
+    d = ds.random_directions(np.arange(400))
+    torch.testing.assert_close(d.norm(dim=-1), torch.ones(400, dtype=d.dtype))
+    assert d.mean(0).norm() < 0.15  # uniform on the circle
+    frame = FloorTransform.from_yaw_translation(batch["frame_yaw"], batch["frame_translation"])
+    world = torch.from_numpy(np.asarray(cache.markers[rows]))
+    torch.testing.assert_close(frame.apply(world), batch["markers"], atol=1e-5, rtol=0)
+    with pytest.raises(ValueError, match="approach_from"):
+        GraspPoseDataset(path, index, approach_from="recorded")
+
+
 def test_grasp_motion_datamodule(tiny_cache_root):
     dm = GraspMotionDataModule(str(tiny_cache_root), batch_size=2, val_splits=("test",))
     batch = _first(dm)

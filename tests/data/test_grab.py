@@ -374,7 +374,8 @@ def test_default_val_is_s8_without_test_objects_or_test_subjects(grab_root, smpl
         and grab_subject_split("s3", object_name="apple") == "train"
     )
     assert (
-        grab_grasp_split("apple", "s10") == "val"
+        grab_grasp_split("apple", "s10") == "holdout"  # a val object's grasp by a test subject chose no checkpoint
+        and grab_grasp_split("apple", "s8") == "val"
         and grab_grasp_split("mug", "s9") == "test"
         and grab_grasp_split("cup", "s10") == "holdout"
     )

@@ -174,7 +174,7 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert "| heel on floor (%) | median heel speed (m/s) ↓ | steps / clip |" in md
     assert (
         f"pipeline rows: {len(kept)} of {LIMIT} test clips; {len(leaked)} excluded because their end grasp "
-        "is in the VAE training split (train)" in md
+        "is in a split the VAE has seen in training or checkpoint selection (train, val)" in md
     )
     assert (
         "| foot height (cm) | floating (%) ↓ | sinking (%) ↓ | body in object (cm) ↓ |" in md
@@ -182,7 +182,7 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     )
 
 
-def _expected_pipeline_clips(root: Path, limit: int, train_splits=("train",)) -> tuple[list[str], list[str]]:
+def _expected_pipeline_clips(root: Path, limit: int, train_splits=("train", "val")) -> tuple[list[str], list[str]]:
     """Names of the first ``limit`` test clips whose end grasp (the grasp of the same source
     sequence) is / is not in the VAE's training split, from the raw JSON records."""
     seen = {g["sequence"] for g in GraspPoseCache.open(root / "grasp_pose").grasps if g["split"] in train_splits}
@@ -442,8 +442,13 @@ def test_leak_filter_matches_synthetic_and_grab_records():
         {"name": "s2/mug_drink_2", "source": "grab/s2/mug_drink_2.npz", "split": "test"},
     ]
     assert clip_keys(clips[3]) == {"renamed", "s1/apple_eat_1"} and clip_keys(clips[0]) == {clips[0]["name"]}
-    assert split_pipeline_clips(clips, grasps) == ([1, 4], [0, 2, 3])
-    assert split_pipeline_clips(clips, grasps, ("train", "val")) == ([4], [0, 1, 2, 3])
+    assert split_pipeline_clips(clips, grasps, ("train",)) == ([1, 4], [0, 2, 3])
+    # by default val counts as seen: the VAE's checkpoint was chosen on it
+    assert (
+        split_pipeline_clips(clips, grasps)
+        == split_pipeline_clips(clips, grasps, ("train", "val"))
+        == ([4], [0, 1, 2, 3])
+    )
     assert split_pipeline_clips(clips, grasps, ("test",)) == ([0, 1, 2, 3, 4], [])
 
 

@@ -152,7 +152,7 @@ def test_tiny_build_has_every_cache_and_split(synthetic_cache_dir):
 
 def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_cache_dir):
     """Approaches: synth_s8 is val except its approaches to test objects (train); grasp poses: a
-    train object's grasp by synth_s9/synth_s10 ends a test approach, so it is "holdout"."""
+    train or val object's grasp by synth_s9/synth_s10 ends a test approach, so it is "holdout"."""
     from graspgen.synthetic.builder import approach_split, grasp_split
 
     assert (
@@ -165,7 +165,10 @@ def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_c
     assert (
         grasp_split(9, train_kind) == grasp_split(10, train_kind) == "holdout" and grasp_split(8, train_kind) == "train"
     )
-    assert grasp_split(9, "mug") == "test" and grasp_split(10, "camera") == "val"
+    # a val object's grasp by a test subject would choose the VAE's checkpoint on a test clip's end grasp
+    assert (
+        grasp_split(9, "mug") == "test" and grasp_split(10, "camera") == "holdout" and grasp_split(8, "camera") == "val"
+    )
     root = Path(synthetic_cache_dir)
     kind_of = {o["name"]: o["kind"] for o in GraspPoseCache.open(root / "grasp_pose").objects}
     for s in MotionCache.open(root / "grasp_motion").sequences:
@@ -177,7 +180,7 @@ def test_val_has_no_test_object_and_test_subject_grasps_are_held_out(synthetic_c
         assert g["split"] == grasp_split(int(g["subject"][len("synth_s") :]), kind_of[g["object"]]), g["sequence"]
         assert g["sequence"]  # kept per grasp, so the leak can be checked
         if g["subject"] in ("synth_s9", "synth_s10"):
-            assert g["split"] != "train"
+            assert g["split"] in ("test", "holdout")  # neither trains nor chooses the VAE
     assert {o["split"] for o in gp.objects} <= {"train", "val", "test"}  # objects keep their split
 
 
