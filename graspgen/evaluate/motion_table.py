@@ -35,6 +35,7 @@ from graspgen.body.markers import load_marker_set
 from graspgen.body.procedural import ProceduralBody
 from graspgen.evaluate.baselines import MotionCandidate, ground_truth, lifted, linear_baseline
 from graspgen.evaluate.common import EvaluationError, EvaluationSettings, _bar, _float, _mesh_sdf
+from graspgen.metrics import functional as MF
 from graspgen.metrics.plausibility import BodyReference
 
 __all__ = ["ALL_MOTION_COLUMNS", "evaluate_motion", "resolve_regressor", "summarise_plausibility"]
@@ -116,7 +117,9 @@ class _MotionRow:
         if "ade_joints" in self.columns:
             self.ade_joints.update(j, gt_joints)
         if "skating_foot_joints" in self.columns:
-            self.skating_joints.update(flat[:, :, list(FOOT_JOINTS)])
+            # each joint's floor: its planted height in the recorded clip (an ankle stands ≈ 8 cm up)
+            planted = MF.planted_heights(gt_joints.float().cpu()[:, :, list(FOOT_JOINTS)]).repeat_interleave(k, 0)
+            self.skating_joints.update(flat[:, :, list(FOOT_JOINTS)], planted)
         if "pskl" in self.columns:
             self.pskl.update(flat, gt_joints.repeat_interleave(k, dim=0))
         if "bones" in self.columns:
@@ -506,7 +509,8 @@ def evaluate_motion(
         ``{"num_clips", "num_frames", "fps", "num_samples", "end_pose", "foot_points",
         "body_points", "thresholds", "pipeline_clips", "rows", "plausibility"}``; each row has
         ``method``, ``clips``, ``samples_per_clip``, ``ade_protocol``, ``ade_markers_m``, ``ade_joints_m``,
-        ``skating_heels`` (heel markers LHEL/RHEL), ``skating_foot_joints`` (joints 7, 8, 10, 11),
+        ``skating_heels`` (heel markers LHEL/RHEL), ``skating_foot_joints`` (joints 7, 8, 10, 11,
+        each measured above its planted height in the clip),
         ``pskl_j_pred_to_gt``, ``pskl_j_gt_to_pred`` (joint accelerations), ``foot_height_cm``,
         ``floating_pct``, ``sinking_pct``, ``body_penetration_cm``, ``body_markers_inside``,
         ``bone_length_std_cm``, ``bone_length_max_dev_pct``; ``None`` where a metric does not
@@ -514,7 +518,6 @@ def evaluate_motion(
     """
     from graspgen.data.cache import MotionCache
     from graspgen.data.datamodules import GraspMotionDataModule
-    from graspgen.metrics import functional as MF
     from graspgen.metrics.plausibility import non_hand_markers
 
     motion_dir = Path(motion_dir)

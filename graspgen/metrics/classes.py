@@ -148,7 +148,8 @@ class PSKL(_SumMetric):
 
 
 class FootSkating(_SumMetric):
-    """Fraction of skating (sample, step, foot); ``update(feet (B, T, F, 3))`` (arguments as in the function)."""
+    """Fraction of skating (sample, step, foot); ``update(feet (B, T, F, 3), floor_offsets=None)``
+    (arguments as in :func:`~graspgen.metrics.functional.foot_skating`)."""
 
     higher_is_better = False
 
@@ -158,8 +159,8 @@ class FootSkating(_SumMetric):
         self._sum_state("skating")
         self._sum_state("steps")
 
-    def update(self, feet: Tensor) -> None:
-        skating, total = F.foot_skating_counts(feet, self.fps, self.height, self.speed)
+    def update(self, feet: Tensor, floor_offsets: Tensor | None = None) -> None:
+        skating, total = F.foot_skating_counts(feet, self.fps, self.height, self.speed, floor_offsets)
         self.skating += skating
         self.steps += total
 

@@ -29,6 +29,7 @@ __all__ = [
     "floating_fraction",
     "foot_height_sums",
     "foot_skating",
+    "planted_heights",
     "foot_speeds",
     "foot_steps",
     "heel_contact",
@@ -245,34 +246,62 @@ def pskl(pred: Tensor, target: Tensor, order: int = 2) -> tuple[Tensor, Tensor]:
 
 
 def foot_skating_counts(
-    feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075
+    feet: Tensor,
+    fps: float = 30.0,
+    height: float = 0.05,
+    speed: float = 0.075,
+    floor_offsets: Tensor | None = None,
 ) -> tuple[Tensor, int]:
     """Number of skating (sample, step, foot) triples and the number of triples (see :func:`foot_skating`)."""
     _check("feet", feet, 4, "(B, T, F, 3)")
     if feet.shape[1] < 2:
         raise ValueError(f"foot skating needs T >= 2 frames, got {feet.shape[1]}")
     x = feet.double()
-    low = torch.minimum(x[:, :-1, :, 2], x[:, 1:, :, 2]) <= height
+    z = x[..., 2]
+    if floor_offsets is not None:
+        offsets = torch.as_tensor(floor_offsets, dtype=torch.float64, device=x.device)
+        if offsets.shape not in ((feet.shape[2],), (feet.shape[0], feet.shape[2])):
+            raise ValueError(
+                f"floor_offsets must be (F,) or (B, F) = ({feet.shape[0]}, {feet.shape[2]}), got {tuple(offsets.shape)}"
+            )
+        z = z - (offsets if offsets.ndim == 1 else offsets[:, None])
+    low = torch.minimum(z[:, :-1], z[:, 1:]) <= height
     moving = (x[:, 1:, :, :2] - x[:, :-1, :, :2]).norm(dim=-1) * fps > speed
     skating = low & moving
     return skating.sum(), skating.numel()
 
 
-def foot_skating(feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075) -> Tensor:
+def foot_skating(
+    feet: Tensor, fps: float = 30.0, height: float = 0.05, speed: float = 0.075, floor_offsets: Tensor | None = None
+) -> Tensor:
     """Fraction of (sample, step t = 1..T−1, foot) where the foot is low and slides.
 
-    A step skates when min(z_{t−1}, z_t) ≤ ``height`` (near the floor, z = 0) and the horizontal
-    speed ‖xy_t − xy_{t−1}‖·fps > ``speed``.
+    A step skates when min(z_{t−1}, z_t) − o ≤ ``height`` (near the floor, z = 0) and the
+    horizontal speed ‖xy_t − xy_{t−1}‖·fps > ``speed``, o the foot point's ``floor_offsets``
+    (0 by default: heel markers sit on the floor).
+
+    Joints do not: a planted ankle joint is ≈ 8 cm up, so without an offset it never passes a
+    5 cm test and only dilutes the fraction. Give foot joints their height when planted, e.g.
+    :func:`planted_heights` of the recorded motion.
 
     Args:
         feet: ``(B, T, F, 3)`` heel markers or foot joints, z-up world (floor at 0).
         fps: frame rate; height: metres; speed: metres per second (75 mm/s).
+        floor_offsets: ``(F,)`` or ``(B, F)`` metres, each foot point's height when planted.
 
     Returns:
         ``()`` fraction in [0, 1], float64.
     """
-    skating, total = foot_skating_counts(feet, fps, height, speed)
+    skating, total = foot_skating_counts(feet, fps, height, speed, floor_offsets)
     return skating.double() / total
+
+
+def planted_heights(feet: Tensor) -> Tensor:
+    """``(B, F)`` each foot point's lowest height over the sequence of ``feet (B, T, F, 3)``: its
+    height when planted, in a motion that plants each foot at least once (a recorded walk or stand),
+    the ``floor_offsets`` of :func:`foot_skating`."""
+    _check("feet", feet, 4, "(B, T, F, 3)")
+    return feet[..., 2].amin(dim=1).clamp_min(0.0)
 
 
 def heel_contact(feet: Tensor, height: float = CONTACT_HEIGHT) -> Tensor:

@@ -18,6 +18,7 @@ from graspgen.body.joints import FOOT_JOINTS, NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion, from_pelvis_tokens, to_pelvis_tokens
 from graspgen.geometry.interpolation import linear_interpolation
 from graspgen.metrics import ADE, PSKL, FootSkating
+from graspgen.metrics import functional as MF
 from graspgen.nn.backbones import SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss
 from graspgen.nn.pretrained import build_module
@@ -191,15 +192,18 @@ class TemporalInfilling(StageModule):
 
     def _update_metrics(self, stage: str, target: Tensor, pred: Tensor, linear: Tensor, size: int) -> None:
         """``{stage}/ade`` and ``{stage}/ade_linear`` (metres); in test also foot skating of the
-        foot joints (fraction; canonical z is world z) and PSKL-J of the joints (both
-        directions), for the model and the linear interpolation."""
+        foot joints (fraction; canonical z is world z; each joint's floor is its planted height
+        in the recorded clip, so the ankles count) and PSKL-J of the joints (both directions), for
+        the model and the linear interpolation."""
+        feet = list(FOOT_JOINTS)
+        planted = MF.planted_heights(target[:, :, feet]) if stage == "test" else None
         for source, joints in (("", pred), ("_linear", linear)):
             ade = self.metrics[f"{stage}_ade{source}"]
             ade.update(joints, target)
             self.log(f"{stage}/ade{source}", ade, on_step=False, on_epoch=True, batch_size=size)
             if stage == "test":
                 skating = self.metrics[f"test_foot_skating{source}"]
-                skating.update(joints[:, :, list(FOOT_JOINTS)])
+                skating.update(joints[:, :, feet], planted)
                 self.log(f"test/foot_skating{source}", skating, on_step=False, on_epoch=True, batch_size=size)
                 self.metrics[f"test_pskl{source}"].update(joints, target)
 

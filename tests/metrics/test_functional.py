@@ -63,12 +63,13 @@ def pskl_reference(pred: np.ndarray, target: np.ndarray, order: int) -> tuple[fl
     return float(np.mean(kl_pq)), float(np.mean(kl_qp))
 
 
-def foot_skating_reference(feet: np.ndarray, fps: float, height: float, speed: float) -> float:
+def foot_skating_reference(feet: np.ndarray, fps: float, height: float, speed: float, offsets=None) -> float:
     skating, total = 0, 0
     for b in range(feet.shape[0]):
         for t in range(1, feet.shape[1]):
             for f in range(feet.shape[2]):
-                low = min(feet[b, t - 1, f, 2], feet[b, t, f, 2]) <= height
+                o = 0.0 if offsets is None else offsets[b, f]
+                low = min(feet[b, t - 1, f, 2], feet[b, t, f, 2]) - o <= height
                 v = math.hypot(*(feet[b, t, f, :2] - feet[b, t - 1, f, :2])) * fps
                 skating += int(low and v > speed)
                 total += 1
@@ -116,6 +117,30 @@ def test_foot_skating_matches_reference():
     ours = float(F.foot_skating(feet))
     assert ours == pytest.approx(foot_skating_reference(feet.numpy(), 30.0, 0.05, 0.075), abs=1e-12)
     assert 0 < ours < 1  # the random walk exercises both outcomes
+
+
+def test_foot_skating_counts_ankles_above_their_planted_height():
+    """Gliding feet whose ankles stand 8 cm up: with no offset the ankles never count and halve the
+    figure; with their planted heights (from the clip) every gliding joint counts."""
+    t = torch.arange(10, dtype=torch.float64)
+    joints = torch.zeros(2, 10, 4, 3, dtype=torch.float64)
+    joints[..., 1] = 0.02 * t[None, :, None]  # 0.6 m/s, all four joints
+    joints[:, :, :2, 2] = 0.08  # ankles
+    joints[:, :, 2:, 2] = 0.03  # feet
+    assert float(F.foot_skating(joints)) == 0.5  # the old, diluted figure
+    planted = F.planted_heights(joints)
+    torch.testing.assert_close(planted, torch.tensor([[0.08, 0.08, 0.03, 0.03]] * 2, dtype=torch.float64))
+    assert float(F.foot_skating(joints, floor_offsets=planted)) == 1.0
+    assert float(F.foot_skating(joints, floor_offsets=planted[0])) == 1.0  # (F,) broadcasts
+    # against the loop reference on a random walk with random offsets
+    torch.manual_seed(5)
+    feet = torch.rand(3, 20, 4, 3, dtype=torch.float64) * torch.tensor([0.01, 0.01, 0.15], dtype=torch.float64)
+    feet = feet.cumsum(1) * torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64) + feet * torch.tensor([0, 0, 1.0])
+    offsets = torch.rand(3, 4, dtype=torch.float64) * 0.1
+    ours = float(F.foot_skating(feet, floor_offsets=offsets))
+    assert ours == pytest.approx(foot_skating_reference(feet.numpy(), 30.0, 0.05, 0.075, offsets.numpy()), abs=1e-12)
+    with pytest.raises(ValueError, match=r"floor_offsets must be \(F,\) or \(B, F\)"):
+        F.foot_skating(feet, floor_offsets=torch.zeros(3))
 
 
 def test_contact_and_penetration_match_reference():
