@@ -10,8 +10,9 @@ import tempfile
 from pathlib import Path
 
 from graspgen._files import atomic_path
-from graspgen.ablation.runner import (
+from graspgen.ablation.records import (
     LOSS_VARIANTS,
+    PRETRAINING_CLASSES,
     STAGE_CLASSES,
     STAGES,
     VAL_METRIC,
@@ -146,8 +147,6 @@ def _markdown(sizes: AblationSizes, plan: list[RunSpec], runs: dict[str, dict], 
         f"{min(sizes.fractions):.0%}) | val / test items |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    from graspgen.ablation.runner import PRETRAINING_CLASSES
-
     cache = {"grasp_pose": "grasp_pose", "infilling": "grasp_motion clips", "liftup": "grasp_motion frames"}
     for stage in STAGES:
         p, f, g = pre[stage], any_ft[stage], small_ft[stage]

@@ -98,8 +98,11 @@ def save_bundle(
     return d
 
 
-def load_bundle(directory: str | os.PathLike, map_location: str | torch.device = "cpu"):
+def load_bundle(directory: str | os.PathLike, map_location: str | torch.device = "cpu", *, pipeline_cls):
     """Read a bundle (see the module docstring) into a :class:`graspgen.GraspPipeline`.
+
+    ``pipeline_cls`` is the pipeline class to build (:meth:`GraspPipeline.load` passes its own
+    class; this module does not import :mod:`graspgen.pipeline.pipeline`, which imports it).
 
     Raises:
         FileNotFoundError: no such folder, or a file of the bundle is missing.
@@ -107,7 +110,6 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
         graspgen.stages.StageCheckpointError: a checkpoint of the wrong stage.
     """
     from graspgen.metrics.plausibility import BodyReference
-    from graspgen.pipeline.pipeline import GraspPipeline
 
     d = Path(directory)
     if not d.is_dir():
@@ -132,7 +134,7 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
     standing = manifest.get("standing_body")
     standing_body = (torch.tensor(standing["joints"]), torch.tensor(standing["markers"])) if standing else None
     settings = manifest.get("settings", {})
-    pipe = GraspPipeline.from_checkpoints(
+    pipe = pipeline_cls.from_checkpoints(
         *(d / n for n in STAGE_FILES.values()),
         d / REGRESSOR,
         map_location=map_location,

@@ -17,6 +17,7 @@ from graspgen.body.procedural import ProceduralBody
 from graspgen.fitting.procedural_ik import ProceduralPose, fit_betas, solve_pose
 from graspgen.geometry.frames import approach_frame, object_frame
 from graspgen.metrics.plausibility import BodyReference, PlausibilityThresholds, check_motion
+from graspgen.pipeline.bundle import load_bundle, save_bundle
 from graspgen.pipeline.motion import GraspMotion
 from graspgen.pipeline.objects import GraspObject, as_tensor
 from graspgen.pipeline.placement import RankingWeights, blend_into, grasp_scores, turn_to_face
@@ -152,17 +153,13 @@ class GraspPipeline(nn.Module):
         self, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None
     ) -> Path:
         """Write the pipeline as one bundle folder (see :mod:`graspgen.pipeline.bundle`)."""
-        from graspgen.pipeline.bundle import save_bundle
-
         return save_bundle(self, directory, training_data=training_data, settings=settings)
 
     @classmethod
     def load(cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> GraspPipeline:
         """Read a bundle written by :meth:`save` (or a folder holding ``grasp_pose.ckpt``,
         ``infilling.ckpt``, ``liftup.ckpt`` and ``joint_regressor.npy``)."""
-        from graspgen.pipeline.bundle import load_bundle
-
-        return load_bundle(directory, map_location=map_location)
+        return load_bundle(directory, map_location=map_location, pipeline_cls=cls)
 
     @property
     def device(self) -> torch.device:
