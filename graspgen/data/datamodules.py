@@ -21,6 +21,7 @@ keeps a seeded random fraction of the train split (data-efficiency experiments).
 from __future__ import annotations
 
 import abc
+import inspect
 import logging
 import math
 import os
@@ -560,6 +561,16 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
         self.val_carved_from_train = False
         self.datasets: dict[str, Dataset] = {}
 
+    @staticmethod
+    def _base_args(init_locals: dict) -> dict:
+        """The arguments of this class's ``__init__``, taken by name from ``locals()`` of a subclass
+        ``__init__``. Each subclass lists them again in its own signature, typed and with its
+        defaults, because LightningCLI and ``save_hyperparameters()`` read that signature (a
+        ``**kwargs`` would hide them from ``inspect.signature`` and keep the defaults out of the
+        hyperparameters); here the list of names is written once."""
+        names = list(inspect.signature(_CacheDataModule.__init__).parameters)[1:]
+        return {name: init_locals[name] for name in names}
+
     @property
     def cache_path(self) -> Path:
         return resolve_cache_dir(self.cache_dir, self.kinds)
@@ -672,17 +683,7 @@ class FramesDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(
-            cache_dir,
-            batch_size,
-            num_workers,
-            train_splits,
-            val_splits,
-            test_splits,
-            pin_memory,
-            train_fraction,
-            fraction_seed,
-        )
+        super().__init__(**self._base_args(locals()))
         if frame_stride < 1:
             raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
         self.frame_stride = frame_stride
@@ -732,17 +733,7 @@ class MotionClipsDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(
-            cache_dir,
-            batch_size,
-            num_workers,
-            train_splits,
-            val_splits,
-            test_splits,
-            pin_memory,
-            train_fraction,
-            fraction_seed,
-        )
+        super().__init__(**self._base_args(locals()))
         self.clip_length, self.stride, self.eval_stride = clip_length, stride, eval_stride
         self.save_hyperparameters()
 
@@ -798,17 +789,7 @@ class GraspPoseDataModule(_CacheDataModule):
         fraction_seed: int = 0,
         sample_order_length: int = 512,
     ) -> None:
-        super().__init__(
-            cache_dir,
-            batch_size,
-            num_workers,
-            train_splits,
-            val_splits,
-            test_splits,
-            pin_memory,
-            train_fraction,
-            fraction_seed,
-        )
+        super().__init__(**self._base_args(locals()))
         if frame not in GRASP_FRAMES:
             raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
         self.frame = frame
@@ -895,17 +876,7 @@ class GraspMotionDataModule(_CacheDataModule):
         train_fraction: float = 1.0,
         fraction_seed: int = 0,
     ) -> None:
-        super().__init__(
-            cache_dir,
-            batch_size,
-            num_workers,
-            train_splits,
-            val_splits,
-            test_splits,
-            pin_memory,
-            train_fraction,
-            fraction_seed,
-        )
+        super().__init__(**self._base_args(locals()))
         self.clip_length = clip_length
         self.objects_cache = objects_cache
         self._objects: ObjectTable | None = None

@@ -182,6 +182,26 @@ def test_train_fraction_is_checked_and_typed_for_the_cli(tiny_cache_root, cls):
     assert dm.hparams["train_fraction"] == 0.5 and dm.hparams["fraction_seed"] == 3
 
 
+@pytest.mark.parametrize("cls", [FramesDataModule, MotionClipsDataModule, GraspPoseDataModule, GraspMotionDataModule])
+def test_every_datamodule_lists_the_shared_arguments_in_its_signature(cls):
+    """The shared arguments stand in each DataModule's own signature (LightningCLI and
+    save_hyperparameters read it), typed as in the base class and with its defaults."""
+    import inspect
+
+    from graspgen.data.datamodules import _CacheDataModule
+
+    own = inspect.signature(cls.__init__).parameters
+    shared = list(inspect.signature(_CacheDataModule.__init__).parameters.values())[1:]
+    for p in shared:
+        assert p.name in own, f"{cls.__name__} does not list {p.name}"
+        assert own[p.name].annotation == p.annotation and own[p.name].kind is p.kind
+        assert p.default is inspect.Parameter.empty or own[p.name].default == p.default
+    assert [n for n in own if n in {p.name for p in shared}] == [p.name for p in shared]  # in the base's order
+    dm = cls("cache", train_splits=["a"], pin_memory=True, fraction_seed=4)
+    assert dm.train_splits == ("a",) and dm.pin_memory and dm.fraction_seed == 4
+    assert {p.name for p in shared} <= set(dm.hparams)
+
+
 def test_object_sample_order_is_the_fps_order_of_the_posed_points(tiny_cache_root):
     from graspgen.nn.pointcloud import farthest_point_sample
 
