@@ -565,9 +565,9 @@ class _CacheDataModule(LightningDataModule, abc.ABC):
     def _base_args(init_locals: dict) -> dict:
         """The arguments of this class's ``__init__``, taken by name from ``locals()`` of a subclass
         ``__init__``. Each subclass lists them again in its own signature, typed and with its
-        defaults, because LightningCLI and ``save_hyperparameters()`` read that signature (a
-        ``**kwargs`` would hide them from ``inspect.signature`` and keep the defaults out of the
-        hyperparameters); here the list of names is written once."""
+        defaults, because LightningCLI and ``save_hyperparameters()`` read that signature (behind a
+        ``**kwargs`` they would be gone from ``inspect.signature`` and from each class's own help
+        text); here the list of names is written once."""
         names = list(inspect.signature(_CacheDataModule.__init__).parameters)[1:]
         return {name: init_locals[name] for name in names}
 
