@@ -34,9 +34,16 @@ def test_the_plan_has_every_run_once():
         sizes_for("huge")
 
 
-def test_ablate_tiny_end_to_end_and_rerun_skips(synthetic_cache_dir, tmp_path, capsys):
-    out = tmp_path / "ablation"
-    assert _ablate(out, synthetic_cache_dir) == 0
+@pytest.fixture(scope="module")
+def tiny_ablation(synthetic_cache_dir, tmp_path_factory):
+    """The tiny ablation, one seed, in one process (``--jobs 1``): its output folder."""
+    out = tmp_path_factory.mktemp("tiny_ablation") / "ablation"
+    assert _ablate(out, synthetic_cache_dir, "--jobs", "1") == 0
+    return out
+
+
+def test_ablate_tiny_end_to_end_and_rerun_skips(tiny_ablation, synthetic_cache_dir, capsys):
+    out = tiny_ablation
     for name in ("results.md", "results.json", "val_curves.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert (out / "val_curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -107,9 +114,21 @@ def test_ablate_tiny_end_to_end_and_rerun_skips(synthetic_cache_dir, tmp_path, c
     assert again["summary"] == results["summary"]
 
 
-@pytest.mark.slow  # spawns two worker processes (each imports torch and Lightning)
-def test_ablate_tiny_in_two_processes(synthetic_cache_dir, tmp_path):
+def test_ablate_tiny_in_two_processes(tiny_ablation, synthetic_cache_dir, tmp_path):
+    """``--jobs 2`` (what ``make ablation`` runs, the medium preset's default): two spawned
+    worker processes finish every run of the plan, write the report, and get the numbers the
+    runs get in one process (each run is seeded and runs on one thread either way)."""
     out = tmp_path / "ablation"
     assert _ablate(out, synthetic_cache_dir, "--jobs", "2", "--fractions", "1", "--no-progress") == 0
     results = json.loads((out / "results.json").read_text())
     assert results["missing"] == [] and len(results["runs"]) == 3 + 6 + 3
+    assert not results["meta"]["failures"] and "2 job(s)" in results["meta"]["machine"]
+    assert (out / "results.md").is_file() and "runs finished: 12 of 12" in (out / "results.md").read_text()
+    for run in results["runs"]:
+        one = json.loads((tiny_ablation / "runs" / f"{run['name']}.json").read_text())
+        assert run["fingerprint"] == one["fingerprint"], run["name"]
+        if run["spec"]["kind"] == "pretrain":
+            assert run["val"] == one["val"], run["name"]
+        else:
+            assert run["test"] == one["test"], run["name"]
+            assert run["curve"] == one["curve"], run["name"]
