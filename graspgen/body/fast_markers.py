@@ -21,7 +21,7 @@ from torch import Tensor
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.body.model import BodyModel, BodyOutput
-from graspgen.body.smplx_body import SMPLXBody, smplx_full_pose
+from graspgen.body.smplx_body import SMPLXBody, smplx_full_pose, smplx_shape, smplx_shape_dirs
 from graspgen.geometry.rotations import axis_angle_to_matrix
 
 __all__ = ["MarkerSMPLX", "smplx_full_pose"]
@@ -84,7 +84,7 @@ class MarkerSMPLX(BodyModel):
         if int(ids.max()) >= num_vertices:
             raise ValueError(f"{self.model_path}: vertex id {int(ids.max())} out of range for {num_vertices} vertices")
 
-        shapedirs = torch.cat([m.shapedirs, m.expr_dirs], dim=-1)  # (V, 3, S)
+        shapedirs = smplx_shape_dirs(m)  # (V, 3, S)
         v_template_full = m.v_template
         regressor = m.J_regressor  # (55, V)
         # posedirs is stored as (486, V * 3): vertex v owns columns 3v, 3v+1, 3v+2.
@@ -130,18 +130,10 @@ class MarkerSMPLX(BodyModel):
             ``vertex_ids`` were given, ``vertices (B, K, 3)`` at those ids.
         """
         b = global_orient.shape[0]
-        dtype, device = self.shapedirs.dtype, self.shapedirs.device
         pose = smplx_full_pose(
             self, b, global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose
         )
-        if betas is None:
-            betas = torch.zeros(b, self.num_betas, dtype=dtype, device=device)
-        elif betas.dim() == 1:
-            betas = betas.expand(b, -1)
-        if expression is None:
-            expression = torch.zeros(b, self.num_expression_coeffs, dtype=dtype, device=device)
-        shape = torch.cat([betas, expression], dim=-1)  # (B, S)
-        joints, points = self.pose_points(shape, pose)
+        joints, points = self.pose_points(smplx_shape(self, b, betas, expression), pose)
         if transl is not None:
             joints = joints + transl[:, None]
             points = points + transl[:, None]

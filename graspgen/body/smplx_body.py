@@ -19,7 +19,15 @@ from graspgen.body.joints import NUM_JOINTS
 from graspgen.body.markers import MarkerSet, load_marker_set
 from graspgen.body.model import BodyModel, BodyOutput
 
-__all__ = ["SMPLXBody", "SMPLXModelNotFoundError", "find_smplx_file", "smplx_full_pose", "SMPLX_ENV_VAR"]
+__all__ = [
+    "SMPLXBody",
+    "SMPLXModelNotFoundError",
+    "find_smplx_file",
+    "smplx_full_pose",
+    "smplx_shape",
+    "smplx_shape_dirs",
+    "SMPLX_ENV_VAR",
+]
 
 SMPLX_ENV_VAR = "GRASPGEN_SMPLX_DIR"
 SMPLX_URL = "https://smpl-x.is.tue.mpg.de"
@@ -109,6 +117,31 @@ def smplx_full_pose(
         dim=1,
     )
     return pose + model.pose_mean
+
+
+def smplx_shape(model, batch: int, betas: Tensor | None = None, expression: Tensor | None = None) -> Tensor:
+    """The ``(B, S)`` shape coefficients of a forward pass: betas then expression, the order of
+    :func:`smplx_shape_dirs`' columns. Omitted parts are zero; ``(num_betas,)`` betas are shared by
+    the batch.
+
+    Args:
+        model: as for :func:`smplx_full_pose`, with ``num_betas`` and ``num_expression_coeffs``.
+        batch: ``B``.
+    """
+    dtype, device = model.shapedirs.dtype, model.shapedirs.device
+    if betas is None:
+        betas = torch.zeros(batch, model.num_betas, dtype=dtype, device=device)
+    elif betas.dim() == 1:
+        betas = betas.expand(batch, -1)
+    if expression is None:
+        expression = torch.zeros(batch, model.num_expression_coeffs, dtype=dtype, device=device)
+    return torch.cat([betas, expression], dim=-1)
+
+
+def smplx_shape_dirs(model) -> Tensor:
+    """``(V, 3, S)`` blend shapes of an ``smplx.SMPLX`` module: its shape then its expression
+    directions (what :func:`smplx_shape`'s coefficients weigh)."""
+    return torch.cat([model.shapedirs, model.expr_dirs], dim=-1)
 
 
 class SMPLXBody(BodyModel):
@@ -215,24 +248,14 @@ class SMPLXBody(BodyModel):
 
         m = self.smplx
         b = global_orient.shape[0]
-        dtype, device = m.shapedirs.dtype, m.shapedirs.device
-
-        def zeros(n: int) -> Tensor:
-            return torch.zeros(b, n, dtype=dtype, device=device)
-
         full_pose = smplx_full_pose(
             m, b, global_orient, body_pose, left_hand_pose, right_hand_pose, jaw_pose, leye_pose, reye_pose
         )
-        if betas is None:
-            betas = zeros(m.num_betas)
-        elif betas.dim() == 1:
-            betas = betas.expand(b, -1)
-        transl = zeros(3) if transl is None else transl
-        expression = zeros(m.num_expression_coeffs) if expression is None else expression
-        shape = torch.cat([betas, expression], dim=-1)
-        shapedirs = torch.cat([m.shapedirs, m.expr_dirs], dim=-1)
+        shape = smplx_shape(m, b, betas, expression)
+        if transl is None:
+            transl = torch.zeros(b, 3, dtype=m.shapedirs.dtype, device=m.shapedirs.device)
         vertices, joints = lbs(
-            shape, full_pose, m.v_template, shapedirs, m.posedirs, m.J_regressor, m.parents, m.lbs_weights
+            shape, full_pose, m.v_template, smplx_shape_dirs(m), m.posedirs, m.J_regressor, m.parents, m.lbs_weights
         )
         vertices = vertices + transl[:, None]
         joints = joints[:, :NUM_JOINTS] + transl[:, None]

@@ -4,7 +4,7 @@ import smplx
 import torch
 
 from graspgen.body import MarkerSMPLX, SMPLXBody, SMPLXModelNotFoundError, body_forward, load_marker_set
-from graspgen.body.smplx_body import smplx_full_pose
+from graspgen.body.smplx_body import smplx_full_pose, smplx_shape, smplx_shape_dirs
 from graspgen.geometry import axis_angle_to_matrix
 
 
@@ -123,3 +123,19 @@ def test_one_full_pose_assembly_for_both_backends(smplx_model_dir, use_pca):
     # omitted parts are zero
     zero = smplx_full_pose(body.smplx, b, parts["global_orient"], parts["body_pose"])
     assert zero[:, 66:].abs().max() == 0
+
+
+def test_one_shape_vector_and_blend_shapes_for_both_backends(smplx_model_dir):
+    """betas then expression, zeros where omitted, (num_betas,) betas shared by the batch; the
+    blend shapes in the same order, the ones MarkerSMPLX keeps at the marker vertices."""
+    body = SMPLXBody(smplx_model_dir)
+    fast = MarkerSMPLX.from_body(body)
+    betas, expression = torch.arange(10.0), torch.ones(3, 10)
+    for model in (body.smplx, fast):
+        shape = smplx_shape(model, 3, betas, expression)
+        assert shape.shape == (3, 20)
+        torch.testing.assert_close(shape, torch.cat([betas.expand(3, -1), expression], dim=-1))
+        assert smplx_shape(model, 2).abs().max() == 0 and smplx_shape(model, 2).shape == (2, 20)
+    dirs = smplx_shape_dirs(body.smplx)
+    assert dirs.shape[-1] == 20
+    torch.testing.assert_close(dirs[body.marker_set.vertex_ids.long()], fast.shapedirs)
