@@ -9,7 +9,7 @@ from graspgen.data import GraspMotionDataModule
 from graspgen.geometry.frames import from_pelvis_tokens
 from tests.stages.conftest import tiny_infilling
 
-STEPS = 50
+STEPS = 100
 
 
 def _validation_ade(model, loader) -> tuple[float, float]:
@@ -31,7 +31,7 @@ def test_short_finetune_beats_linear_interpolation(synthetic_cache_dir):
     data = GraspMotionDataModule(synthetic_cache_dir, batch_size=8)
     data.setup("fit")
     model = tiny_infilling(dim=32, depth=1, num_heads=4)
-    optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-4)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3, weight_decay=1e-4)
     before, linear = _validation_ade(model, data.val_dataloader())
     steps = 0
     while steps < STEPS:
