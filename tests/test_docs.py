@@ -73,8 +73,13 @@ TINY_TRAINER = [
 def bash_commands(path: Path) -> list[str]:
     """The commands of a Markdown file's ```bash blocks: continuation lines joined, comments and
     blank lines dropped."""
+    return bash_commands_of(path.read_text())
+
+
+def bash_commands_of(markdown: str) -> list[str]:
+    """:func:`bash_commands` of a Markdown string."""
     out = []
-    for block in re.findall(r"^```bash\n(.*?)^```", path.read_text(), re.S | re.M):
+    for block in re.findall(r"^```bash\n(.*?)^```", markdown, re.S | re.M):
         for line in block.replace("\\\n", " ").splitlines():
             words = shlex.split(line, comments=True)
             if words:
@@ -144,7 +149,16 @@ def _rewrite(command: str, bundle: Path, n: int) -> list[str]:
     stand_in = {"demo_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"),
                 "I": str(bundle / "infilling.ckpt"), "L": str(bundle / "liftup.ckpt"),
                 "L.ckpt": str(bundle / "liftup.ckpt"), "/path/to/cache_root": "cache/synthetic"}  # fmt: skip
-    words = [stand_in.get(w, w) for w in shlex.split(command)[1:]]
+    # what the demo writes: its bundle (the tiny one) and its synthetic data (the tiny build)
+    prefixes = {"demo_out/checkpoints/": f"{bundle}/", "demo_out/data/": "cache/synthetic/"}
+
+    def swap(word: str) -> str:
+        for prefix, there in prefixes.items():
+            if word.startswith(prefix):
+                return there + word[len(prefix) :]
+        return stand_in.get(word, word)
+
+    words = [swap(w) for w in shlex.split(command)[1:]]
     words = [w.strip("[]") for w in words]  # optional arguments, written [--opt value]
     if words[0] == "synth":  # a fresh tiny build, not the (already finished) cache/synthetic
         words = [{"small": "tiny", "medium": "tiny"}.get(w, w) for w in words]
@@ -203,6 +217,73 @@ def test_more_doc_commands_run(name, bundle, workdir):
     assert ran
     if name == "README.md":
         assert (workdir / "synth_out").is_dir() and (workdir / "eval" / "results.json").is_file()
+
+
+# --------------------------------------------------------------------------------------------
+# the files the README's command-line quick start reads
+
+# options whose value is a file or folder the command reads
+INPUT_OPTIONS = ("--object", "--start-pose", "--checkpoints", "--pose-ckpt", "--infill-ckpt", "--liftup-ckpt",
+                 "--regressor", "--data", "--config", "--ckpt_path", "--src", "--smplx-dir")  # fmt: skip
+# what a user brings: the licensed downloads (README "Licensed assets")
+USER_SUPPLIED = {"AMASS/", "GRAB/", "models/"}
+# what `graspgen demo --out demo_out` writes (tests/demo/test_demo.py checks the checkpoints;
+# demo_out/data is a `graspgen synth` build, whose objects test_quick_start_reads_only_files_it_has checks)
+DEMO_WRITES = {"checkpoints", "checkpoints/grasp_pose.ckpt", "checkpoints/infilling.ckpt", "checkpoints/liftup.ckpt"}
+
+
+def _section(text: str, title: str) -> str:
+    start = text.index(f"## {title}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start : end if end >= 0 else None]
+
+
+def _inputs_and_outputs(command: str) -> tuple[list[str], list[str]]:
+    """The paths a documented command reads and the folders it writes."""
+    words = shlex.split(command)
+    inputs, outputs = [], []
+    for i, w in enumerate(words[:-1]):
+        if w in INPUT_OPTIONS:
+            inputs.append(words[i + 1])
+        if w == "--out":
+            outputs.append(words[i + 1].rstrip("/"))
+    if words[:2] in (["graspgen", "render"], ["graspgen", "fit-body"]):
+        inputs.append(words[2])  # the motion file
+    if words[:2] == ["graspgen", "fit"]:  # a training run writes under its config's default_root_dir
+        import yaml
+
+        for config in (words[i + 1] for i, w in enumerate(words[:-1]) if w == "--config"):
+            root = (yaml.safe_load((REPO / config).read_text()).get("trainer") or {}).get("default_root_dir")
+            if root:
+                outputs.append(root.rstrip("/"))
+    return inputs, outputs
+
+
+def test_quick_start_reads_only_files_it_has():
+    """Each file or folder a command of the README's command-line quick start reads is in the
+    repository, written by an earlier command of the block (`--out`, a training run's folder, the
+    demo's bundle and data) or a licensed download the user brings."""
+    from graspgen.synthetic.builder import build_objects
+
+    commands = bash_commands_of(_section((REPO / "README.md").read_text(encoding="utf-8"), "Command-line quick start"))
+    assert any(c.startswith("graspgen generate ") for c in commands)
+    demo_objects = {f"data/objects/{o.name}.ply" for o in build_objects(0, 1)}  # every size has instance 00
+    written: list[str] = []
+    unknown = []
+    for command in commands:
+        inputs, outputs = _inputs_and_outputs(command)
+        for path in inputs:
+            parent = next((w for w in written if path == w or path.startswith(w + "/")), None)
+            if parent == "demo_out":  # only what the demo writes (not what a local demo_out/ holds)
+                known = path[len("demo_out/") :] in DEMO_WRITES | demo_objects
+            else:
+                known = parent is not None or path in USER_SUPPLIED or (REPO / path).exists()
+            if not known:
+                unknown.append(f"{command}: {path}")
+        written += outputs
+    assert not unknown, "README quick-start commands read files that nothing before them creates:\n" + "\n".join(
+        unknown
+    )
 
 
 # numbers of the README's demo paragraph that are not the demo's (the paper's GRAB figure)
