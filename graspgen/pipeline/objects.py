@@ -10,7 +10,31 @@ import numpy as np
 import torch
 from torch import Tensor
 
-__all__ = ["GraspObject", "as_tensor"]
+__all__ = ["MIN_OBJECT_POINTS", "GraspObject", "as_tensor", "check_mesh", "load_mesh"]
+
+MIN_OBJECT_POINTS = 512
+"""The fewest surface points an object may have. The default object encoder
+(``configs/stage_grasp_pose_*.yaml``) takes 512 farthest-point centres from the cloud in its first
+level: with fewer points every point is a centre and the object's features are unlike those of
+the 2048-point clouds the models are trained with. Hand–object distances (ranking, refinement,
+plausibility checks) are measured to the nearest point: on a mug-sized object 512 points lie
+about 1 cm apart, so a distance reads up to ~5 mm off (2048 points: ~2.5 mm)."""
+
+
+def _non_finite_rows(x) -> np.ndarray:
+    """Indices of the rows of ``x (N, C)`` (numpy or torch) holding a NaN or inf."""
+    x = x.detach().cpu().numpy() if isinstance(x, Tensor) else np.asarray(x)
+    if x.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(~np.isfinite(x.reshape(len(x), -1)).all(axis=1))
+
+
+def _describe_rows(bad: np.ndarray, total: int, what: str, shown: int = 5) -> str:
+    """``"2 of 8 vertices are NaN or inf (indices 2, 5)"``."""
+    first = ", ".join(str(int(i)) for i in bad[:shown])
+    more = ", ..." if len(bad) > shown else ""
+    verb = "is" if len(bad) == 1 else "are"
+    return f"{len(bad)} of {total} {what} {verb} NaN or inf (indices {first}{more})"
 
 
 def as_tensor(x, name: str, dtype=torch.float32) -> Tensor:
@@ -36,6 +60,57 @@ def _pose_matrix(pose) -> Tensor:
     return m
 
 
+def load_mesh(path: str | os.PathLike):
+    """Read a mesh file (anything trimesh reads) as one :class:`trimesh.Trimesh`, unprocessed
+    (vertices as written); checked with :func:`check_mesh`.
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: unreadable, a point cloud, no faces or area, NaN or inf vertices.
+    """
+    import trimesh
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"object mesh {path}: no such file")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as e:
+        raise ValueError(f"object mesh {path}: trimesh cannot read it ({type(e).__name__}: {e})") from e
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise ValueError(f"object mesh {path}: not a triangle mesh (trimesh read a {type(mesh).__name__})")
+    if len(mesh.faces) == 0:
+        try:  # force="mesh" drops a point cloud's vertices: say what the file holds
+            plain = trimesh.load(path, process=False)
+        except Exception:
+            plain = None
+        if isinstance(plain, trimesh.PointCloud):
+            raise ValueError(
+                f"object mesh {path}: a point cloud of {len(plain.vertices)} points without faces, not a mesh; "
+                "give a triangle mesh, or from Python GraspObject.from_points(points (P, 3), normals (P, 3)) "
+                f"with P >= {MIN_OBJECT_POINTS} surface points"
+            )
+    check_mesh(mesh, f"object mesh {path}")
+    return mesh
+
+
+def check_mesh(mesh, where: str = "object mesh") -> None:
+    """Raise ``ValueError`` (starting with ``where``) for a mesh without faces or area, or with
+    NaN / inf vertices (their count and first indices)."""
+    vertices = np.asarray(mesh.vertices)
+    bad = _non_finite_rows(vertices)
+    if len(bad):
+        raise ValueError(
+            f"{where}: {_describe_rows(bad, len(vertices), 'vertices')}; every vertex must be (x, y, z) "
+            "finite, in metres"
+        )
+    if len(mesh.faces) == 0 or not mesh.area > 0:
+        raise ValueError(
+            f"{where}: {len(vertices)} vertices, {len(mesh.faces)} faces, area {float(mesh.area):g} m²: "
+            "it has no faces or zero area (an empty mesh); expected a triangle mesh with faces (F, 3), F > 0"
+        )
+
+
 @dataclass
 class GraspObject:
     """An object in the world: surface points with normals, and its mesh when there is one.
@@ -43,7 +118,8 @@ class GraspObject:
     World is z-up with the floor at z = 0, metres.
 
     Attributes:
-        points: ``(P, 3)`` surface samples (P = 2048 for the default models).
+        points: ``(P, 3)`` surface samples, ``P >= MIN_OBJECT_POINTS`` (512; the default models
+            are trained with 2048).
         normals: ``(P, 3)`` unit outward normals.
         vertices: ``(V, 3)`` mesh vertices, or ``None``.
         faces: ``(F, 3)`` int64 triangle indices, or ``None``.
@@ -57,14 +133,26 @@ class GraspObject:
     name: str = "object"
 
     def __post_init__(self) -> None:
-        if self.points.dim() != 2 or self.points.shape[-1] != 3 or len(self.points) == 0:
-            raise ValueError(f"object points must be (P, 3) with P > 0, got {tuple(self.points.shape)}")
+        label = "object" if self.name == "object" else f"object {self.name}"
+        if self.points.dim() != 2 or self.points.shape[-1] != 3:
+            raise ValueError(
+                f"{label}: points must be (P, 3) with P >= {MIN_OBJECT_POINTS}, got shape {tuple(self.points.shape)}"
+            )
+        if len(self.points) < MIN_OBJECT_POINTS:
+            raise ValueError(
+                f"{label}: {len(self.points)} surface points, shape {tuple(self.points.shape)}; "
+                f"at least {MIN_OBJECT_POINTS} are needed, (P, 3) with P >= {MIN_OBJECT_POINTS} (the object "
+                f"encoder samples {MIN_OBJECT_POINTS} centres from them; the models are trained with 2048). "
+                "Sample more points from the object's surface, e.g. GraspObject.from_mesh(mesh, num_points=2048)"
+            )
         if self.normals.shape != self.points.shape:
             raise ValueError(
-                f"object normals must be {tuple(self.points.shape)} like the points, got {tuple(self.normals.shape)}"
+                f"{label}: normals must be {tuple(self.points.shape)} like the points, got {tuple(self.normals.shape)}"
             )
-        if not (torch.isfinite(self.points).all() and torch.isfinite(self.normals).all()):
-            raise ValueError("object points/normals contain NaN or inf")
+        for what, x in (("points", self.points), ("normals", self.normals)):
+            bad = _non_finite_rows(x)
+            if len(bad):
+                raise ValueError(f"{label}: {_describe_rows(bad, len(x), what)}")
 
     @property
     def centroid(self) -> Tensor:
@@ -74,7 +162,12 @@ class GraspObject:
     @classmethod
     def from_points(cls, points, normals, pose=None, name: str = "object") -> GraspObject:
         """From ``points (P, 3)`` and ``normals (P, 3)`` (numpy or torch, optionally ``(1, P, 3)``),
-        moved by ``pose`` (``(4, 4)`` or ``(R, t)``: ``x_world = R x + t``) when given."""
+        moved by ``pose`` (``(4, 4)`` or ``(R, t)``: ``x_world = R x + t``) when given.
+
+        Raises:
+            ValueError: fewer than :data:`MIN_OBJECT_POINTS` (512) points, shapes that differ,
+                NaN or inf (the count and the first indices).
+        """
         p, n = as_tensor(points, "object points"), as_tensor(normals, "object normals")
         if p.dim() == 3 and p.shape[0] == 1:
             p = p[0]
@@ -101,33 +194,39 @@ class GraspObject:
             mesh: path or mesh, in world coordinates (metres, z-up) unless ``pose``/``position``
                 move it.
             num_points: surface samples P (area-weighted, seeded: the same mesh and seed give
-                the same points).
+                the same points); at least :data:`MIN_OBJECT_POINTS` (512).
             pose: ``(4, 4)`` or ``(R, t)`` applied to the mesh first.
             position: ``(3,)`` where the bottom centre of the (posed) mesh's bounding box goes,
                 e.g. ``(0, 0, 0.8)`` stands it on a 0.8 m table at x = y = 0.
+
+        Raises:
+            FileNotFoundError: no such file.
+            ValueError: a file trimesh cannot read, a point cloud or a mesh without faces or
+                area, NaN or inf vertices (their count and first indices), ``num_points`` below
+                :data:`MIN_OBJECT_POINTS`.
         """
         import trimesh
 
         from graspgen.geometry.mesh import sample_surface
 
+        if num_points < MIN_OBJECT_POINTS:
+            raise ValueError(
+                f"num_points must be >= {MIN_OBJECT_POINTS} (the object encoder samples {MIN_OBJECT_POINTS} centres "
+                f"from the surface points; the models are trained with 2048), got {num_points}"
+            )
         label = name
         if isinstance(mesh, str | os.PathLike):
             path = Path(mesh)
-            if not path.is_file():
-                raise FileNotFoundError(f"object mesh {path}: no such file")
-            try:
-                loaded = trimesh.load(path, force="mesh", process=False)
-            except Exception as e:
-                raise ValueError(f"object mesh {path}: trimesh cannot read it ({type(e).__name__}: {e})") from e
+            mesh = load_mesh(path)
             label = label or path.stem
-            mesh = loaded
-        if not isinstance(mesh, trimesh.Trimesh):
+            where = f"object mesh {path}"
+        elif isinstance(mesh, trimesh.Trimesh):
+            where = f"object mesh {label}" if label else "object mesh (trimesh.Trimesh)"
+        else:
             raise TypeError(
                 f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}"
             )
-        if len(mesh.faces) == 0 or mesh.area <= 0:
-            where = f" {label}" if label else ""
-            raise ValueError(f"object mesh{where}: it has no faces or zero area (an empty mesh)")
+        check_mesh(mesh, where)
         mesh = mesh.copy()
         if pose is not None:
             mesh.apply_transform(_pose_matrix(pose).numpy())

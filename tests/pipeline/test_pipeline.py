@@ -423,6 +423,14 @@ def test_bad_inputs_raise_clear_errors(pipeline, tmp_path):
         pipeline.generate(obj.points, start)
     with pytest.raises(ValueError, match="below the floor"):
         pipeline.generate(mug(position=(1.0, 0.5, -0.3)), start)
+    # a 3-point cloud (once a silent motion with the hand 6.5 cm off), a mesh with NaN vertices
+    with pytest.raises(ValueError, match=r"3 surface points, shape \(3, 3\); at least 512"):
+        pipeline.generate((obj.points[:3], obj.normals[:3]), start)
+    broken = trimesh.creation.box(extents=(0.1, 0.06, 0.12))
+    broken.vertices[[1, 6]] = np.nan
+    broken.export(tmp_path / "broken.obj")
+    with pytest.raises(ValueError, match=r"broken\.obj: 2 of 8 vertices are NaN or inf \(indices 1, 6\)"):
+        pipeline.generate(tmp_path / "broken.obj", start)
 
 
 def test_unusual_scenes_warn(pipeline):
