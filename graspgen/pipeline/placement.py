@@ -19,7 +19,49 @@ from graspgen.metrics.plausibility import (
     proportion_error,
 )
 
-__all__ = ["RankingWeights", "turn_to_face", "grasp_scores", "blend_into", "soft_standing_body", "standing_pose"]
+__all__ = [
+    "HEIGHT_MARGIN",
+    "RankingWeights",
+    "turn_to_face",
+    "grasp_scores",
+    "blend_into",
+    "object_height_warning",
+    "soft_standing_body",
+    "standing_pose",
+]
+
+HEIGHT_MARGIN = 0.15
+"""Metres an object's centroid may lie beyond the training grasps' object heights before the
+scene is flagged as out of reach (:func:`object_height_warning`)."""
+
+
+def object_height_warning(
+    height: float, height_range: tuple[float, float], margin: float = HEIGHT_MARGIN
+) -> str | None:
+    """The scene warning for an object centroid at ``height`` (metres, z-up), or ``None`` when it
+    is within reach.
+
+    The accepted heights are ``[low − margin, high + margin]`` with ``(low, high)`` the object
+    centroid heights of the training grasps (``BodyReference.object_height_range``), and the
+    warning quotes exactly that interval (and where it comes from): with the training range
+    0.60–1.20 m, 0.45 m passes and 0.44 m warns "outside 0.450–1.350 m".
+
+    >>> object_height_warning(0.45, (0.6, 1.2)) is None
+    True
+    >>> note = object_height_warning(0.44, (0.6, 1.2))
+    >>> note.split(" (")[0]
+    'object centroid height 0.440 m is outside 0.450–1.350 m'
+    >>> note.split(" (")[1]
+    "the training grasps' object heights 0.600–1.200 m ± 0.150 m): out of reach"
+    """
+    low, high = float(height_range[0]), float(height_range[1])
+    lo, hi = low - margin, high + margin
+    if lo - 1e-9 <= height <= hi + 1e-9:  # the bounds as printed (to the mm) pass
+        return None
+    return (
+        f"object centroid height {height:.3f} m is outside {lo:.3f}–{hi:.3f} m (the training grasps' object "
+        f"heights {low:.3f}–{high:.3f} m ± {margin:.3f} m): out of reach"
+    )
 
 
 def turn_to_face(markers: Tensor, pelvis: Tensor, centre: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:

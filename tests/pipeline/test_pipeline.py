@@ -447,6 +447,27 @@ def test_unusual_scenes_warn(pipeline):
         pipeline.generate(obj, floating + torch.tensor([0.0, 0.0, 0.5]), num_samples=1)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="GraspPipeline._check_scene (pipeline.py, not edited here) still inlines the height check with a "
+    "hidden ±0.15 m margin and quotes the range without it; it should use "
+    "graspgen.pipeline.placement.object_height_warning(height, reference.object_height_range)",
+)
+def test_the_height_warning_quotes_the_range_it_checks(pipeline):
+    base = mug(position=(1.0, 0.5, 0.0))
+    joints, _ = pipeline.standing_start(base, 1.0, 0.0)
+    reference = pipeline._reference(joints[None], None)
+    low, high = reference.object_height_range  # a start pose's reference: the default 0.30–1.60 m
+    for centroid, warns in ((high + 0.14, False), (high + 0.16, True), (low - 0.14, False), (low - 0.16, True)):
+        obj = mug(position=(1.0, 0.5, centroid - float(base.centroid[2])))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PlausibilityWarning)
+            notes = [n for n in pipeline._check_scene(obj, joints[None], reference) if "height" in n]
+        assert bool(notes) == warns, (centroid, notes)
+        if warns:
+            assert f"outside {low - 0.15:.3f}–{high + 0.15:.3f} m" in notes[0], notes[0]
+
+
 # ---- files ----------------------------------------------------------------------------------
 
 
