@@ -1,13 +1,23 @@
-"""``graspgen generate``: K grasping motions towards a mesh, from a start pose, with pictures."""
+"""``graspgen generate``: K grasping motions towards a mesh, from a start pose, with pictures.
+
+Every input is checked before a model is loaded: first the command line and the files it names
+(no heavy import: a typo is reported at once), then the mesh and the SMPL-X folder, then the
+models (10-40 s).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import warnings
 from pathlib import Path
 
 NUM_JOINTS, NUM_MARKERS = 22, 143
+# graspgen.pipeline.objects.MIN_OBJECT_POINTS (tests/cli keep the two equal), here so that the
+# command-line checks import neither torch nor the pipeline
+MIN_OBJECT_POINTS = 512
 
 
 class GenerateError(ValueError):
@@ -40,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--num-points",
         type=int,
         default=2048,
-        help="object surface samples (default 2048, what the models are trained with)",
+        help=f"object surface samples (default 2048, what the models are trained with; at least {MIN_OBJECT_POINTS})",
     )
 
     g = parser.add_argument_group("start pose (a file, or a built-in standing pose)")
@@ -121,36 +131,69 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from graspgen.pipeline import BundleError, MotionFileError
-
     try:
         return _run(args)
-    except (GenerateError, FileNotFoundError, BundleError, MotionFileError) as e:
+    except (GenerateError, OSError, ValueError) as e:
+        # OSError: files (missing, unreadable, no SMPL-X model); ValueError: the pipeline's input
+        # checks (meshes, shapes, NaNs), BundleError and MotionFileError (both ValueErrors)
         print(f"graspgen generate: error: {e}", file=sys.stderr)
         return 2
-    except ValueError as e:  # the pipeline's input checks (shapes, NaNs, meshes, checkpoints of the wrong stage)
-        print(f"graspgen generate: error: {e}", file=sys.stderr)
-        return 2
+
+
+def _check_readable_file(path: str | Path, option: str, what: str) -> None:
+    path = Path(path)
+    if path.is_dir():
+        raise GenerateError(f"{option} {path}: a folder, not a {what}")
+    if not path.is_file():
+        raise GenerateError(f"{option} {path}: no such {what}")
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except OSError as e:
+        raise GenerateError(f"{option} {path}: cannot read the {what} ({e.strerror or e})") from e
+
+
+def _check_out(out: str | Path) -> None:
+    """``--out`` is a folder that can be written, or can be created."""
+    path = Path(out)
+    if path.exists():
+        if not path.is_dir():
+            raise GenerateError(f"--out {out}: exists and is not a folder")
+        target = path
+    else:
+        target = next(p for p in path.absolute().parents if p.exists())
+        if not target.is_dir():
+            raise GenerateError(f"--out {out}: cannot create the folder: {target} is a file, not a folder")
+    if not os.access(target, os.W_OK | os.X_OK):
+        raise GenerateError(f"--out {out}: cannot write there ({target} is not writable)")
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    """The command line and the files it names, before anything heavy is imported."""
     if args.num_samples < 1:
         raise GenerateError(f"--num-samples must be >= 1, got {args.num_samples}")
     if args.oversample < 1:
         raise GenerateError(f"--oversample must be >= 1, got {args.oversample}")
-    if args.num_points < 1:
-        raise GenerateError(f"--num-points must be >= 1, got {args.num_points}")
-    if not Path(args.object).is_file():
-        raise GenerateError(f"--object {args.object}: no such mesh file")
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise GenerateError(f"--out {args.out}: exists and is not a folder")
+    if args.num_points < MIN_OBJECT_POINTS:
+        raise GenerateError(
+            f"--num-points must be >= {MIN_OBJECT_POINTS} (the object encoder samples {MIN_OBJECT_POINTS} centres "
+            f"from the surface points; the models are trained with 2048), got {args.num_points}"
+        )
+    if args.object_position is not None and not all(math.isfinite(v) for v in args.object_position):
+        raise GenerateError(f"--object-position must be 3 finite numbers X Y Z (metres), got {args.object_position}")
+    _check_readable_file(args.object, "--object", "mesh file")
+    _check_out(args.out)
     if args.start_pose is not None and (args.start_distance is not None or args.start_angle is not None):
         raise GenerateError(
             "--start-pose cannot be combined with --start-distance/--start-angle "
             "(they place the built-in standing pose)"
         )
-    if args.start_distance is not None and args.start_distance <= 0:
-        raise GenerateError(f"--start-distance must be > 0 metres, got {args.start_distance}")
+    if args.start_distance is not None and not (math.isfinite(args.start_distance) and args.start_distance > 0):
+        raise GenerateError(f"--start-distance must be a finite number > 0 (metres), got {args.start_distance}")
+    if args.start_angle is not None and not math.isfinite(args.start_angle):
+        raise GenerateError(f"--start-angle must be a finite number of degrees, got {args.start_angle}")
+    if args.body == "smplx" and args.smplx_dir is not None and not Path(args.smplx_dir).is_dir():
+        raise GenerateError(f"--smplx-dir {args.smplx_dir}: no such folder (expected <dir>/smplx/SMPLX_NEUTRAL.npz)")
     separate = {"--pose-ckpt": args.pose_ckpt, "--infill-ckpt": args.infill_ckpt, "--liftup-ckpt": args.liftup_ckpt}
     given = [k for k, v in separate.items() if v is not None]
     if args.checkpoints is not None and given:
@@ -171,6 +214,15 @@ def _check_args(args: argparse.Namespace) -> None:
                 "--pose-ckpt/--infill-ckpt/--liftup-ckpt need --regressor "
                 "(joint_regressor.npy or a cache folder holding it)"
             )
+        for option, path in separate.items():
+            _check_readable_file(path, option, "checkpoint file")
+    elif not Path(args.checkpoints).is_dir():
+        raise GenerateError(
+            f"--checkpoints {args.checkpoints}: no such folder (a pipeline bundle, e.g. demo_out/checkpoints "
+            "after `graspgen demo --out demo_out`)"
+        )
+    if args.regressor is not None and not Path(args.regressor).exists():
+        raise GenerateError(f"--regressor {args.regressor}: no such file or folder (joint_regressor.npy or its cache)")
 
 
 def load_start_pose(path: str | Path, num_samples: int = 1):
@@ -254,8 +306,10 @@ def _resolve_device(name: str):
 
 
 def _run(args: argparse.Namespace) -> int:
+    # 1. the command line and its files: numpy at most
     _check_args(args)
     start = load_start_pose(args.start_pose, args.num_samples) if args.start_pose is not None else None
+    # 2. the device, the mesh and the SMPL-X files: torch and the pipeline's code (a few seconds)
     _resolve_device(args.device)
 
     import torch
@@ -265,6 +319,11 @@ def _run(args: argparse.Namespace) -> int:
     obj = GraspObject.from_mesh(
         args.object, num_points=args.num_points, position=args.object_position
     )  # surface samples: seed 0
+    if args.body == "smplx":
+        from graspgen.body.smplx_body import find_smplx_file
+
+        find_smplx_file(args.smplx_dir)  # SMPLXModelNotFoundError (an OSError) names where it looked
+    # 3. the models, only now (10-40 s)
     pipe = load_pipeline(args)
     if start is None:
         distance = 1.0 if args.start_distance is None else args.start_distance
