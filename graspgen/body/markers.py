@@ -18,7 +18,15 @@ from torch import Tensor
 
 from graspgen.geometry.frames import FloorTransform, body_frame
 
-__all__ = ["MarkerSet", "load_marker_set", "marker_body_frame", "MARKER_SETS", "BODY_PARTS", "WAIST_MARKERS"]
+__all__ = [
+    "MarkerSet",
+    "load_marker_set",
+    "marker_body_frame",
+    "keep_waist_visible",
+    "MARKER_SETS",
+    "BODY_PARTS",
+    "WAIST_MARKERS",
+]
 
 # The waist ring (front/back, left/right/middle): the pelvis of a marker-only body.
 WAIST_MARKERS = {"left": ("LFWT", "LBWT"), "right": ("RFWT", "RBWT"), "middle": ("MFWT", "MBWT")}
@@ -119,7 +127,10 @@ def _waist_indices(marker_set: str) -> dict[str, tuple[int, ...]]:
 
 
 def marker_body_frame(
-    markers: Tensor, marker_set: MarkerSet | str = "f15_p22", differentiable: bool = False
+    markers: Tensor,
+    marker_set: MarkerSet | str = "f15_p22",
+    differentiable: bool = False,
+    visible: Tensor | None = None,
 ) -> FloorTransform:
     """The body-canonical frame of marker-only bodies: the centre of the six waist markers at
     x = y = 0 (z kept), facing +y (the left → right waist direction turned onto +x).
@@ -133,6 +144,10 @@ def marker_body_frame(
         marker_set: the set the markers follow (its name or a :class:`MarkerSet`).
         differentiable: keep the gradient to ``markers`` (a model that predicts the markers
             learns where its body frame is); by default the frame is a data normalisation.
+        visible: ``(B, N)`` bool, the markers the frame may read (e.g. not the ones a
+            masked-marker task hides, so that a hidden marker moves no visible input); each of
+            the three waist pairs (left, middle, right) needs a visible marker
+            (:func:`keep_waist_visible`). All markers by default.
 
     Returns:
         The :class:`~graspgen.geometry.FloorTransform` world → body frame.
@@ -153,10 +168,36 @@ def marker_body_frame(
     ms = load_marker_set(marker_set) if isinstance(marker_set, str) else marker_set
     if markers.dim() != 3 or markers.shape[1:] != (len(ms), 3):
         raise ValueError(f"markers must be (B, {len(ms)}, 3) for marker set {ms.name!r}, got {tuple(markers.shape)}")
+    groups = _waist_indices(ms.name)
+    if visible is not None:
+        if visible.shape != markers.shape[:2]:
+            raise ValueError(f"visible must be (B, N) = {tuple(markers.shape[:2])}, got {tuple(visible.shape)}")
+        for name, index in groups.items():
+            if not visible[:, list(index)].any(dim=1).all():
+                raise ValueError(f"visible hides both {name} waist markers of a frame; see keep_waist_visible")
     with torch.set_grad_enabled(differentiable and torch.is_grad_enabled()):
-        side = {k: markers[:, list(index)].mean(dim=1) for k, index in _waist_indices(ms.name).items()}
+        side = {}
+        for k, index in groups.items():
+            pts = markers[:, list(index)]
+            if visible is None:
+                side[k] = pts.mean(dim=1)
+            else:
+                w = visible[:, list(index), None].to(pts.dtype)
+                side[k] = (pts * w).sum(dim=1) / w.sum(dim=1)
         origin = (side["left"] + side["right"] + side["middle"]) / 3  # the six markers' mean
         return body_frame(origin, side["left"], side["right"])
+
+
+def keep_waist_visible(mask: Tensor, marker_set: MarkerSet | str = "f15_p22") -> Tensor:
+    """``mask (B, N)`` bool (True = hidden) with, in every row, the first marker of each waist pair
+    shown again where both were hidden: then :func:`marker_body_frame` can be built from the
+    visible markers alone. Rows that hide no whole pair are unchanged."""
+    ms = load_marker_set(marker_set) if isinstance(marker_set, str) else marker_set
+    mask = mask.clone()
+    for index in _waist_indices(ms.name).values():
+        both = mask[:, list(index)].all(dim=1)
+        mask[both, index[0]] = False
+    return mask
 
 
 def _indices(values) -> Tensor:

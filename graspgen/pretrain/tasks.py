@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from graspgen.body.joints import FOOT_JOINTS
-from graspgen.body.markers import marker_body_frame
+from graspgen.body.markers import keep_waist_visible, marker_body_frame
 from graspgen.geometry.frames import from_pelvis_tokens
 from graspgen.nn.backbones import (
     LiftUpTransformer,
@@ -31,11 +31,13 @@ def _randn_like(x: Tensor, generator: torch.Generator | None) -> Tensor:
 class MaskedMarkerPretraining(PretrainingModule):
     """Generalized Spatial Transformer: recover hidden markers of one frame.
 
-    Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token; the
-    loss is the L1 error on those markers (+ ``all_markers_weight`` × L1 on all markers).
-    Every frame is first put in the marker body frame
-    (:func:`graspgen.body.markers.marker_body_frame`: waist centre at x = y = 0, facing +y), the
-    frame the GraspPoseVAE's refiner uses the pretrained backbone in.
+    Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token (a waist
+    pair is never hidden whole: :func:`graspgen.body.markers.keep_waist_visible`); the loss is the
+    L1 error on those markers (+ ``all_markers_weight`` × L1 on all markers; the paper's sum runs
+    over all N, docs/stages.md). Every frame is first put in the marker body frame
+    (:func:`graspgen.body.markers.marker_body_frame`: waist centre at x = y = 0, facing +y) read
+    from the visible markers only, so a hidden marker moves no visible input; it is the frame the
+    GraspPoseVAE's refiner uses the pretrained backbone in.
 
     Batch (``FramesDataModule``): ``markers (B, 143, 3)``.
 
@@ -71,14 +73,19 @@ class MaskedMarkerPretraining(PretrainingModule):
         """``(B, N, 3)`` markers (marker body frame), ``(B, N)`` bool hidden mask → ``(B, N, 3)``."""
         return self.backbone(markers, mask)
 
-    def canonical_markers(self, markers: Tensor) -> Tensor:
-        """``(B, N, 3)`` → the same frames in the marker body frame (what the backbone sees)."""
-        return marker_body_frame(markers, self.backbone.marker_set).apply(markers)
+    def canonical_markers(self, markers: Tensor, mask: Tensor | None = None) -> Tensor:
+        """``(B, N, 3)`` → the same frames in the marker body frame (what the backbone sees), the
+        frame read from the markers ``mask (B, N)`` (True = hidden) leaves visible."""
+        visible = None if mask is None else ~mask
+        return marker_body_frame(markers, self.backbone.marker_set, visible=visible).apply(markers)
 
     def compute_losses(self, batch, generator):
         require_keys(batch, {"markers": "(B, N, 3)"}, type(self).__name__)
-        markers = self.canonical_markers(batch["markers"])
-        mask = random_mask(markers.shape[:2], self.mask_ratio, markers.device, generator)
+        raw = batch["markers"]
+        mask = random_mask(raw.shape[:2], self.mask_ratio, raw.device, generator)
+        # The frame comes from the visible markers only: a hidden marker must move no input.
+        mask = keep_waist_visible(mask, self.backbone.marker_set)
+        markers = self.canonical_markers(raw, mask)
         inputs = markers
         if self.input_noise_std > 0 and self.training:
             inputs = markers + self.input_noise_std * _randn_like(markers, generator)

@@ -28,8 +28,10 @@ class LiftUp(StageModule):
     (``joints (B, 22, 3)``, ``markers (B, 143, 3)``) or on clip batches
     (``joints (B, T, 22, 3)``, ``markers (B, T, 143, 3)``).
 
-    Loss: the paper's weighted L1 ``Σ_i w_i |m̂_i − m_i|₁ / (3·Σ w)`` (``loss="mse"``: the squared
-    error instead) with the right-hand markers weighted ``right_hand_weight`` (2 in fine-tuning,
+    Loss: the weighted L1 ``Σ_i w_i |m̂_i − m_i|₁ / (3·Σ w)`` the paper's text names ("an L1 loss
+    similar to the Generalized Spatial Transformer"), while its equation writes the weighted squared
+    error ``1/N Σ_i w_i ‖m_i − m̂_i‖²`` (``loss="mse"``: that error, normalised by ``3·Σ w``; docs/stages.md)
+    with the right-hand markers weighted ``right_hand_weight`` (2 in fine-tuning,
     docs/conventions.md#reference-settings). Validation and test also log the
     marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
 
@@ -41,7 +43,7 @@ class LiftUp(StageModule):
             :class:`~graspgen.nn.backbones.LiftUpTransformer` (64, 6 + 2 layers, 4 heads,
             markers relative to the pelvis).
         right_hand_weight: loss weight of the 37 right-hand markers.
-        loss: ``"l1"`` (the paper's) or ``"mse"``.
+        loss: ``"l1"`` (the default, the paper's text) or ``"mse"`` (its equation).
         lr, weight_decay: AdamW.
         lr_schedule: ``"constant"`` or ``"cosine"`` (linear warm-up over ``warmup_fraction`` of
             the run, then cosine decay to 0 over ``max_steps``; on the small synthetic data

@@ -3,6 +3,7 @@ import pytest
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from graspgen.body.markers import keep_waist_visible, load_marker_set, marker_body_frame
 from graspgen.geometry.frames import to_pelvis_tokens
 from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss, infilling_loss, pelvis_token_weights
@@ -86,12 +87,47 @@ def test_masked_marker_loss_is_l1_on_masked_markers():
     batch = frames_batch(3)
     terms = task.compute_losses(batch, torch.Generator().manual_seed(5))
     mask = random_mask((3, 143), 0.2, torch.device("cpu"), torch.Generator().manual_seed(5))
-    markers = task.canonical_markers(batch["markers"])  # the loss is in the marker body frame
+    mask = keep_waist_visible(mask)
+    markers = task.canonical_markers(batch["markers"], mask)  # the loss is in the marker body frame
     pred = task(markers, mask)
     expected = (pred - markers).abs()[mask].mean()
     torch.testing.assert_close(terms["masked_l1"], expected)
     torch.testing.assert_close(terms["loss"], expected)
     torch.testing.assert_close(terms["all_l1"], (pred - markers).abs().mean())
+
+
+def test_a_hidden_marker_moves_no_visible_input():
+    """The body frame of masked-marker pretraining is read from the visible markers only: moving a
+    hidden waist marker by 5 cm changes no input the backbone sees (it once moved them 5.7 cm)."""
+    task = tiny_marker_task(mask_ratio=0.2).eval()
+    ms = load_marker_set(task.backbone.marker_set)
+    waist = ms.index("LFWT")
+    seen = []
+    task.backbone.register_forward_hook(lambda m, args, out: seen.append((args[0].clone(), args[1].clone())))
+    batch = frames_batch(64)
+    task.compute_losses(batch, torch.Generator().manual_seed(2))
+    inputs, mask = seen[-1]
+    rows = torch.nonzero(mask[:, waist]).flatten()
+    assert len(rows) > 0  # the seed hides LFWT in some frames
+    moved = {k: v.clone() for k, v in batch.items()}
+    moved["markers"][rows, waist] += torch.tensor([0.05, 0.03, 0.0])
+    task.compute_losses(moved, torch.Generator().manual_seed(2))
+    inputs2, mask2 = seen[-1]
+    assert torch.equal(mask, mask2)
+    torch.testing.assert_close(inputs2[~mask], inputs[~mask], rtol=0, atol=1e-6)
+    # ... the frame still reads that marker where it is visible
+    shown = torch.nonzero(~mask[:, waist]).flatten()
+    moved["markers"][shown, waist] += torch.tensor([0.05, 0.03, 0.0])
+    task.compute_losses(moved, torch.Generator().manual_seed(2))
+    assert (seen[-1][0][shown][:, ms.index("RFWT")] - inputs[shown][:, ms.index("RFWT")]).norm(dim=-1).min() > 1e-3
+    # no waist pair is ever hidden whole, and the frame refuses a mask that hides one
+    for group in (("LFWT", "LBWT"), ("MFWT", "MBWT"), ("RFWT", "RBWT")):
+        assert not mask[:, [ms.index(n) for n in group]].all(dim=1).any()
+    hidden = torch.zeros(1, len(ms), dtype=torch.bool)
+    hidden[0, [ms.index("LFWT"), ms.index("LBWT")]] = True
+    with pytest.raises(ValueError, match="both left waist markers"):
+        marker_body_frame(batch["markers"][:1], ms, visible=~hidden)
+    assert not keep_waist_visible(hidden, ms)[0, ms.index("LFWT")]
 
 
 def test_motion_loss_matches_infilling_loss():
