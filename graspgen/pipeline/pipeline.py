@@ -20,7 +20,13 @@ from graspgen.metrics.plausibility import BodyReference, PlausibilityThresholds,
 from graspgen.pipeline.bundle import load_bundle, save_bundle
 from graspgen.pipeline.motion import GraspMotion
 from graspgen.pipeline.objects import GraspObject, as_tensor
-from graspgen.pipeline.placement import RankingWeights, blend_into, grasp_scores, turn_to_face
+from graspgen.pipeline.placement import (
+    RankingWeights,
+    blend_into,
+    grasp_scores,
+    object_height_warning,
+    turn_to_face,
+)
 from graspgen.refine import GraspRefinement, RefinedGrasps, compose_motion, refine_grasps, settle_pose
 
 __all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS"]
@@ -239,13 +245,9 @@ class GraspPipeline(nn.Module):
             raise ValueError(
                 f"the object lies below the floor (lowest surface point z = {lowest:.3f} m; the floor is z = 0, z-up)"
             )
-        height = float(obj.centroid[2])
-        low, high = reference.object_height_range
-        if not (low - 0.15 <= height <= high + 0.15):
-            notes.append(
-                f"object centroid height {height:.2f} m is outside what the training grasps reach "
-                f"({low:.2f}–{high:.2f} m): out of reach"
-            )
+        note = object_height_warning(float(obj.centroid[2]), reference.object_height_range)
+        if note:
+            notes.append(note)
         dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
         if float(dist.max()) > reference.max_start_distance + 0.25:
             notes.append(

@@ -447,12 +447,6 @@ def test_unusual_scenes_warn(pipeline):
         pipeline.generate(obj, floating + torch.tensor([0.0, 0.0, 0.5]), num_samples=1)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="GraspPipeline._check_scene (pipeline.py, not edited here) still inlines the height check with a "
-    "hidden ±0.15 m margin and quotes the range without it; it should use "
-    "graspgen.pipeline.placement.object_height_warning(height, reference.object_height_range)",
-)
 def test_the_height_warning_quotes_the_range_it_checks(pipeline):
     base = mug(position=(1.0, 0.5, 0.0))
     joints, _ = pipeline.standing_start(base, 1.0, 0.0)
