@@ -81,15 +81,43 @@ def test_query_shapes_dtype_and_no_nan_gradient_inside(grids):
     assert torch.isfinite(points.grad).all()
 
 
-def test_cache_round_trip_and_cached(tmp_path, grids):
+def test_cache_round_trip_and_cached(tmp_path, grids, monkeypatch):
     mesh, grid = grids["box"]
     path = grid.save(tmp_path / "box_sdf.npz")
     again = GridSDF.load(path)
     points = _near_surface(mesh, 100, 0.02)
     assert torch.equal(again(points), grid(points))
-    assert GridSDF.cached(mesh, path).values.shape == grid.values.shape  # loaded, not rebuilt
     with np.load(path, allow_pickle=False) as f:
         assert str(f["format"]) == "graspgen-grid-sdf/1"
+
+    # cached() loads the file that is there: a grid no rebuild of the mesh would give (every
+    # value 1 cm more) comes back bit for bit, the build is never called and the file is untouched
+    marked = GridSDF(grid.values + 0.01, grid.origin, grid.spacing).save(tmp_path / "marked_sdf.npz")
+    stamp, data = marked.stat().st_mtime_ns, marked.read_bytes()
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("GridSDF.cached rebuilt a grid that was on disk")
+
+    with monkeypatch.context() as m:
+        m.setattr(GridSDF, "from_mesh", no_build)
+        loaded = GridSDF.cached(mesh, marked)
+    assert torch.equal(loaded.values, grid.values + 0.01)
+    assert torch.equal(loaded.origin, grid.origin) and loaded.spacing == grid.spacing
+    assert marked.stat().st_mtime_ns == stamp and marked.read_bytes() == data
+
+    # and builds (once) and saves where there is no file yet
+    calls = []
+    build = GridSDF.from_mesh.__func__
+
+    def counted(cls, *args, **kwargs):
+        calls.append(args)
+        return build(cls, *args, **kwargs)
+
+    monkeypatch.setattr(GridSDF, "from_mesh", classmethod(counted))
+    fresh = tmp_path / "fresh_sdf.npz"
+    built = GridSDF.cached(mesh, fresh, resolution=20)
+    assert len(calls) == 1 and fresh.is_file()
+    assert torch.equal(GridSDF.cached(mesh, fresh, resolution=20).values, built.values) and len(calls) == 1
 
 
 def test_from_vertices_faces_pair_and_resolution():
