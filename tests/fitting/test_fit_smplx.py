@@ -21,9 +21,10 @@ def test_recovers_a_known_motion(smplx_model_dir):
     assert fit.body_pose.shape == (1, NUM_FRAMES, 63) and fit.right_hand_pose.shape == (1, NUM_FRAMES, 45)
     assert fit.betas.shape == (1, 10) and fit.marker_error.shape == (1, NUM_FRAMES)
     error = (fit.markers[0] - markers).norm(dim=-1)
-    assert float(error.mean()) <= 0.01
-    assert float(error.max()) <= 0.05
-    assert float((fit.joints[0] - joints).norm(dim=-1).mean()) <= 0.02
+    # the figures docs/bodies.md states for this test (measured: 0.11, 0.50, 0.14 cm)
+    assert float(error.mean()) <= 0.004
+    assert float(error.max()) <= 0.015
+    assert float((fit.joints[0] - joints).norm(dim=-1).mean()) <= 0.005
     assert torch.allclose(fit.marker_error[0], error.mean(-1), atol=1e-6)
     assert torch.allclose(fit.max_marker_error[0], error.amax(-1), atol=1e-6)
 
