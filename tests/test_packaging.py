@@ -15,7 +15,10 @@ import pytest
 import graspgen
 
 REPO = Path(__file__).resolve().parents[1]
-tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+try:
+    import tomllib  # Python >= 3.11
+except ModuleNotFoundError:  # Python 3.10, CI's test-min job: pytest requires tomli there (`python_version < "3.11"`)
+    import tomli as tomllib
 PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
 
 
