@@ -152,13 +152,8 @@ def test_load_from_checkpoint_with_weights_only_refuses_pickles(tmp_path, marker
         LiftUp.load_from_checkpoint(path, map_location="cpu", weights_only=True)
 
 
-@pytest.mark.xfail(
-    not TORCH_2_6,
-    strict=True,
-    reason="Lightning passes weights_only=None to torch.load, whose default is weights_only=False before "
-    "torch 2.6 (the floor is torch 2.1): a plain Stage.load_from_checkpoint(path) unpickles everything there",
-)
 def test_load_from_checkpoint_by_default_refuses_pickles(tmp_path, marker):
+    """Whatever torch's own default (weights_only=False before 2.6), a stage loads weights only."""
     path = tmp_path / "stage.ckpt"
     torch_zip(path, marker)
     with refused(marker, pickle.UnpicklingError):

@@ -453,6 +453,11 @@ class ProceduralBody(BodyModel):
         v = len(dirs)
         all_faces = np.concatenate([faces + i * v for i in range(len(caps))])
         self.register_buffer("faces", torch.tensor(all_faces, dtype=torch.long), persistent=False)
+        # Skin vertices of each hand (palm and finger capsules), e.g. for contact measured on a surface.
+        for side in ("right", "left"):
+            bones = {_J[f"{side}_wrist"], *(_J[f"{side}_{f}{k}"] for f in FINGER_NAMES for k in (1, 2, 3))}
+            ids = [c * v + i for c, cap in enumerate(caps) if cap[0] in bones for i in range(v)]
+            self.register_buffer(f"_{side}_hand_vertices", torch.tensor(ids, dtype=torch.long), persistent=False)
 
         # Kinematic levels for batched FK: joints grouped by depth in the tree.
         depth = [0] * NUM_ALL_JOINTS
@@ -470,6 +475,13 @@ class ProceduralBody(BodyModel):
             self.register_buffer(f"_level{d}", torch.tensor(level), persistent=False)
             parents = [self._levels[d - 1].index(ALL_JOINT_PARENTS[j]) for j in level]
             self.register_buffer(f"_level{d}_parents", torch.tensor(parents), persistent=False)
+
+    def hand_vertices(self, side: str = "right") -> Tensor:
+        """``(H,)`` indices into :meth:`skin_vertices` of one hand's skin: the palm and finger
+        capsules (the grasping hand's surface, where contact and penetration are measured)."""
+        if side not in ("right", "left"):
+            raise ValueError(f"side must be 'right' or 'left', got {side!r}")
+        return getattr(self, f"_{side}_hand_vertices")
 
     # -- names and limits
     @staticmethod

@@ -66,13 +66,17 @@ def _batches_by_object(
             yield oid, run[start : start + batch_size]
 
 
-def _refined(body, regressor: nn.Module, samples: Tensor, contact: Tensor, batch: dict, device: str) -> Tensor:
+def _refined(
+    body, regressor: nn.Module, samples: Tensor, contact: Tensor, batch: dict, device: str
+) -> tuple[Tensor, Tensor]:
     """``samples (B, K, 143, 3)`` (object frame, floor at z = 0) refined on the procedural body,
-    each with the shape of its own regressed joints: ``(B, K, 143, 3)``."""
+    each with the shape of its own regressed joints: markers ``(B, K, 143, 3)`` and the right
+    hand's skin vertices ``(B, K, H, 3)`` of those bodies."""
     from graspgen.fitting import fit_betas
     from graspgen.refine import refine_grasps
 
-    out = []
+    out, hands = [], []
+    hand = body.hand_vertices("right")
     for i in range(samples.shape[0]):
         markers = samples[i].to(device)
         joints = regressor.to(device)(markers)
@@ -81,7 +85,10 @@ def _refined(body, regressor: nn.Module, samples: Tensor, contact: Tensor, batch
             batch["object_normals"][i].to(device), fit_betas(joints, body),
         )  # fmt: skip
         out.append(refined.markers.float().cpu())
-    return torch.stack(out)
+        posed = refined.pose.forward(body)
+        skin = body.skin_vertices(posed.all_joints, posed.rotations, refined.pose.betas)
+        hands.append(skin[:, hand].float().cpu())
+    return torch.stack(out), torch.stack(hands)
 
 
 def _hand_distances(frames, points: Tensor, sdf: nn.Module, device: str) -> tuple[Tensor, Tensor]:
@@ -143,6 +150,8 @@ def evaluate_grasp_pose(
     body = ProceduralBody().to(device) if regressor is not None else None
     names = [objects.names[i] for i in sorted({int(object_ids[r]) for r in rows})]
     metrics = {(m, o): _grasp_metrics(settings.contact_threshold) for m in methods for o in (*names, "overall")}
+    # the refined grasps are bodies: their hand's skin is measured too (the paper's hand vertices)
+    surface = {o: _grasp_metrics(settings.contact_threshold) for o in (*names, "overall")}
     bar = _bar(len(rows), "grasp poses", settings.progress)
     for oid, batch_rows in _batches_by_object(rows, object_ids, settings.batch_size):
         batch, frames = dataset.fetch_with_frames(batch_rows)
@@ -158,11 +167,18 @@ def evaluate_grasp_pose(
         gt_p, gt_d = _hand_distances(frames, batch["markers"][:, hand], sdf, device)
         measured = [("GraspPoseVAE", sample_p, sample_d, samples)]
         if regressor is not None:
-            refined = _refined(body, regressor, samples, out.marker_contact.float().cpu(), batch, device)
+            refined, skin = _refined(body, regressor, samples, out.marker_contact.float().cpu(), batch, device)
             ref_p, ref_d = _hand_distances(frames, refined[:, :, hand].reshape(b, k * len(hand), 3), sdf, device)
             measured.append(
                 ("GraspPoseVAE + refinement", ref_p.reshape(b * k, len(hand), 3), ref_d.reshape(b * k, -1), refined)
             )
+            h = skin.shape[2]
+            skin_p, skin_d = _hand_distances(frames, skin.reshape(b, k * h, 3), sdf, device)
+            for obj in (objects.names[oid], "overall"):
+                m = surface[obj]
+                m["contact"].update(skin_p.reshape(b * k, h, 3), skin_d.reshape(b * k, h))
+                m["penetration"].update(skin_p.reshape(b * k, h, 3), skin_d.reshape(b * k, h))
+                m["samples"] += b * k
         measured.append(("ground truth", gt_p, gt_d, None))
         for obj in (objects.names[oid], "overall"):
             for method, p, d, _ in measured:
@@ -181,9 +197,22 @@ def evaluate_grasp_pose(
         for m in methods
         for o in (*names, "overall")
     ]
+    for row in table:
+        s = surface.get(row["object"]) if row["method"] == "GraspPoseVAE + refinement" else None
+        pen = s["penetration"].compute() if s and s["samples"] else None
+        row["surface_contact_pct"] = _float(s["contact"].compute() * 100) if pen else None
+        row["surface_penetration_cm"] = _float(pen["depth"] * 100) if pen else None
+        row["surface_max_depth_cm"] = _float(pen["max_depth"] * 100) if pen else None
     return {
         "num_samples": k,
         "hand_points": f"right-hand markers ({len(hand)})",
+        "hand_surface": (
+            f"the right hand's skin of the refined bodies ({len(body.hand_vertices('right'))} vertices of the "
+            "procedural body's palm and finger capsules)"
+            if body is not None
+            else None
+        ),
+        "contact_threshold_m": settings.contact_threshold,
         "objects": names,
         "frame": frame,
         "frame_source": (

@@ -13,6 +13,9 @@ GRASP_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("penetration_cm", "interpenetration (cm) ↓", "{:.2f}"),
     ("penetration_mean_cm", "mean depth (cm)", "{:.3f}"),
     ("penetration_max_cm", "max depth (cm)", "{:.2f}"),
+    ("surface_contact_pct", "hand skin contact (%) ↑", "{:.1f}"),
+    ("surface_penetration_cm", "hand skin interpenetration (cm) ↓", "{:.2f}"),
+    ("surface_max_depth_cm", "hand skin max depth (cm)", "{:.2f}"),
     ("conditions", "conditions", "{}"),
     ("samples", "samples", "{}"),
 )
@@ -62,6 +65,47 @@ def _protocol_note(motion: dict) -> str:
         )
         + "Only rows with the same protocol compare like with like."
     )
+
+
+def _grasp_protocol(grasp: dict) -> list[str]:
+    """The grasp table's protocol: where its condition comes from, what chose the checkpoint,
+    the post-processing of each row, and the surfaces and thresholds of its contact columns."""
+    mm = grasp.get("contact_threshold_m", 0.003) * 1000
+    surface = grasp.get("hand_surface")
+    return [
+        "Protocol:",
+        f"- frame: {grasp.get('frame', 'object')}; condition: the object alone, turned by "
+        f"{grasp.get('frame_source', 'its world orientation')} (a user's run turns it towards the start pose).",
+        "- splits: test = held-out objects; the VAE trained on `train` and its checkpoint was chosen on `val` "
+        "(neither holds a test object, nor a grasp by a test subject: those are `holdout`).",
+        "- post-processing: `GraspPoseVAE` = the decoder's markers as sampled; `+ refinement` = each sample posed on "
+        "the procedural body of its own regressed proportions and refined against the object "
+        "(`graspgen.refine.refine_grasps`, as `generate` does); the ground truth as recorded.",
+        f"- contact surfaces: {grasp['hand_points']} for every row; "
+        + (f"hand skin columns: {surface}, only where a row's grasps are bodies. " if surface else "")
+        + f"Contact: |signed distance| < {mm:g} mm (SAGA's logs count 1 mm); interpenetration: sum over the "
+        "points of their depth inside the object mesh, mean over samples (a sum: it grows with the number of points, "
+        "so marker and skin columns are not on one scale).",
+    ]
+
+
+def _motion_protocol(motion: dict) -> list[str]:
+    """The motion table's protocol (frame, splits, post-processing, thresholds)."""
+    pc = motion.get("pipeline_clips") or {}
+    splits = ", ".join(pc.get("vae_train_splits", ["train", "val"]))
+    return [
+        "Protocol:",
+        f"- frame: each clip in its canonical frame (frame-0 pelvis at the origin, facing +y); end poses: "
+        f"{motion['end_pose']}.",
+        "- splits: test clips by subject; TemporalInfilling and LiftUp trained on `train`, checkpoints chosen on "
+        f"`val`; the pipeline rows leave out every clip whose end grasp is in a grasp-pose split the VAE has seen "
+        f"({splits}).",
+        "- post-processing: the pipeline rows and their linear-interpolation baseline get the same blends into the "
+        "start pose and the grasp; on the body path both are carried by the procedural body the same way "
+        "(footsteps, leg IK).",
+        "- thresholds: skating within 5 cm of the floor and faster than 75 mm/s; heel on floor within 5 cm; foot "
+        "joints measured above their planted height in the clip.",
+    ]
 
 
 def _plausibility_note(motion: dict) -> str:
@@ -128,9 +172,11 @@ def render_markdown(results: dict) -> str:
         out += [
             f"Test split of the grasp_pose cache; K = {grasp['num_samples']} samples per condition; contact and "
             f"interpenetration on the {grasp['hand_points']} against the object mesh "
-            "(contact: |signed distance| < 3 mm; "
+            f"(contact: |signed distance| < {grasp.get('contact_threshold_m', 0.003) * 1000:g} mm; "
             "interpenetration: sum over hand points of the depth inside, mean over samples). "
             "`ground truth` = the recorded grasps (APD needs K samples of one condition: —).",
+            "",
+            *_grasp_protocol(grasp),
             "",
             markdown_table(grasp["rows"], GRASP_COLUMNS),
         ]
@@ -145,6 +191,8 @@ def render_markdown(results: dict) -> str:
             f"end poses: {motion['end_pose']}. Skating: fraction of (motion, step, foot) within 5 cm of the floor "
             "moving faster than 75 mm/s. PSKL-J on joint accelerations. — = not applicable "
             "(trivially 0 for the ground truth, or no LiftUp)." + (f" {note}." if note else ""),
+            "",
+            *_motion_protocol(motion),
             "",
             _protocol_note(motion),
             "",

@@ -91,7 +91,7 @@ def turn_to_face(markers: Tensor, pelvis: Tensor, centre: Tensor, target: Tensor
 @dataclass
 class RankingWeights:
     """The physical score of a grasp is ``Σ term / scale`` (lower is better); ``scale`` is the
-    size of a violation that costs 1.
+    size of a violation that costs 1 (> 0; ``float("inf")`` leaves a term out).
 
     Attributes:
         hand_gap: metres; the mean unsigned distance of the 3 right-hand markers closest to
@@ -112,6 +112,14 @@ class RankingWeights:
     foot_gap: float = 0.02
     below_floor: float = 1.0
     proportions: float = 0.10
+
+    def __post_init__(self) -> None:
+        # a zero scale would make a clean grasp 0/0 = nan and rank it last; inf drops a term
+        for name, value in vars(self).items():
+            if not float(value) > 0:
+                raise ValueError(
+                    f"RankingWeights.{name} must be a scale > 0 (float('inf') leaves the term out), got {value!r}"
+                )
 
 
 def grasp_scores(

@@ -64,6 +64,13 @@ class StageModule(L.LightningModule, abc.ABC):
     freeze_backbone: bool = False
     _PARTS: tuple[str, ...] = ("backbone",)  # constructor arguments that are modules
 
+    @classmethod
+    def load_from_checkpoint(cls, checkpoint_path, *args, weights_only: bool = True, **kwargs):
+        """Lightning's ``load_from_checkpoint`` with ``weights_only=True`` by default: a checkpoint
+        is never unpickled (with torch < 2.6, Lightning's own default would unpickle it). Pass
+        ``weights_only=False`` only for a file you trust."""
+        return super().load_from_checkpoint(checkpoint_path, *args, weights_only=weights_only, **kwargs)
+
     # ---- construction ---------------------------------------------------------------------
     def save_parts(self, **parts: nn.Module) -> None:
         """``save_hyperparameters`` of the calling ``__init__``, without the checkpoint path (a

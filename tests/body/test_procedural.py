@@ -233,6 +233,30 @@ def test_capsule_skin_is_closed_and_carries_the_hand_markers(body):
     torch.testing.assert_close(dist, torch.tensor([[0.2, -0.1]]))
 
 
+def test_hand_vertices_are_the_hand_skin(body):
+    """Each hand's skin vertices are exactly those near that hand's markers: within 4 cm of a
+    right-hand marker for the right hand (none farther than the palm), far from the left hand,
+    and every right-hand marker has hand skin near it."""
+    out = body.forward_angles(_random_angles(body, 1, seed=3), return_vertices=True)
+    v = out.vertices[0]
+    right, left = body.hand_vertices("right"), body.hand_vertices("left")
+    per = len(v) // len(body.capsule_radius)
+    assert len(right) == len(left) == 19 * per and not set(right.tolist()) & set(left.tolist())  # palm 4 + 15 phalanges
+    ms = body.marker_set
+    rm, lm = out.markers[0, ms.right_hand], out.markers[0, ms.left_hand]
+    near = torch.cdist(v[right], rm).min(dim=1).values
+    assert float(near.max()) < 0.04 and float(torch.cdist(v[right], lm).min()) > 0.05
+    assert float(torch.cdist(rm, v[right]).min(dim=1).values.max()) < 0.035  # 82 vertices a capsule: sparse
+    # the rest of the skin is not the hand: no other vertex is as close to the right fingertips
+    rest = torch.ones(len(v), dtype=torch.bool)
+    rest[right] = False
+    tips = out.markers[0, [ms.index(n) for n in ms.names if n.startswith("R") and n.endswith("TIP")]]
+    if len(tips):
+        assert float(torch.cdist(tips, v[rest]).min()) > float(torch.cdist(tips, v[right]).min(dim=1).values.max())
+    with pytest.raises(ValueError, match="side"):
+        body.hand_vertices("both")
+
+
 def test_other_marker_sets_share_placements():
     small = ProceduralBody("f0_p5")
     full = ProceduralBody("f15_p22")

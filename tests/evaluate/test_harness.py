@@ -31,6 +31,9 @@ GRASP_KEYS = {
     "penetration_cm",
     "penetration_mean_cm",
     "penetration_max_cm",
+    "surface_contact_pct",
+    "surface_penetration_cm",
+    "surface_max_depth_cm",
 }
 MOTION_KEYS = {
     "method",
@@ -106,6 +109,11 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert 0 <= model["contact_ratio_pct"] <= 100 and model["penetration_max_cm"] >= model["penetration_mean_cm"] >= 0
     refined = _row(grasp["rows"], "GraspPoseVAE + refinement", "overall")
     assert refined["samples"] == model["samples"] and refined["apd"] > 0
+    # the refined grasps are bodies: their hand skin is measured; marker-only rows have no surface
+    assert 0 <= refined["surface_contact_pct"] <= 100 and refined["surface_max_depth_cm"] >= 0
+    assert all(r["surface_contact_pct"] is None for r in grasp["rows"] if r["method"] != "GraspPoseVAE + refinement")
+    assert grasp["frame"] == "approach" and "random approach direction" in grasp["frame_source"]
+    assert grasp["contact_threshold_m"] == 0.003 and "vertices" in grasp["hand_surface"]
     assert _row(grasp["rows"], "ground truth", "overall")["apd"] is None  # one sample per condition
 
     assert motion["num_clips"] == LIMIT and motion["num_frames"] == 61 and motion["num_samples"] == K
@@ -127,7 +135,8 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     kept, leaked = _expected_pipeline_clips(Path(res["data"]), LIMIT)
     pc = motion["pipeline_clips"]
     assert pc == {"used": len(kept), "test_clips": LIMIT, "excluded": len(leaked), "excluded_clips": leaked,
-                  "vae_train_splits": ["train"], "grasp_pose": str(Path(res["data"]) / "grasp_pose")}  # fmt: skip
+                  "vae_train_splits": ["train", "val"],
+                  "grasp_pose": str(Path(res["data"]) / "grasp_pose")}  # fmt: skip
     pipeline_rows = [r for r in motion["rows"] if r["samples_per_clip"] == K]
     assert len(pipeline_rows) == 4 and all(r["clips"] == len(kept) >= 1 for r in pipeline_rows)
     for r in motion["rows"]:
@@ -170,6 +179,12 @@ def test_full_run_writes_both_tables_with_documented_keys(full_run, capsys):
     assert "## Grasp pose" in md and "## Motion" in md and "| GraspPoseVAE | overall |" in md
     assert "| linear interpolation + LiftUp |" in md and "skipped" not in md
     assert "### Plausibility of the pipeline's samples" in md
+    # each table states its protocol: frame source, splits seen, post-processing, surfaces and thresholds
+    for line in ("- frame: approach; condition: the object alone, turned by a random approach direction",
+                 "checkpoint was chosen on `val`", "- post-processing: `GraspPoseVAE` = the decoder's markers",
+                 "Contact: |signed distance| < 3 mm", "- frame: each clip in its canonical frame",
+                 "get the same blends", "foot joints measured above their planted height"):  # fmt: skip
+        assert line in md, line
     assert "### Marker path (the paper's protocol)" in md and "### Body path (what `generate` returns)" in md
     assert "| heel on floor (%) | median heel speed (m/s) ↓ | steps / clip |" in md
     assert (
@@ -211,10 +226,13 @@ def test_same_seed_gives_identical_results_and_another_seed_other_samples(
         _row(other["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"]
         != _row(first["grasp_pose"]["rows"], "GraspPoseVAE", "overall")["apd"]
     )
-    # the ground-truth rows do not depend on the seed
-    assert _row(other["grasp_pose"]["rows"], "ground truth", "overall") == _row(
-        first["grasp_pose"]["rows"], "ground truth", "overall"
-    )
+    # the ground-truth rows do not depend on the seed (which turns the random approach frames: the
+    # grasps are measured back in the mesh frame, equal up to round-off)
+    gt_other = _row(other["grasp_pose"]["rows"], "ground truth", "overall")
+    gt_first = _row(first["grasp_pose"]["rows"], "ground truth", "overall")
+    assert gt_other.keys() == gt_first.keys()
+    for key, value in gt_first.items():
+        assert gt_other[key] == (value if not isinstance(value, float) else pytest.approx(value, abs=1e-5)), key
 
 
 def test_leaving_out_stages_skips_their_tables(tiny_checkpoints, synthetic_cache_dir, tmp_path):
@@ -271,8 +289,9 @@ def test_baseline_rows_equal_a_direct_computation(full_run, tiny_checkpoints, sy
     linear = torch.from_numpy((1 - w) * j0 + w * j1)
     row = _row(res["motion"]["rows"], "linear interpolation + LiftUp")
     assert row["ade_joints_m"] == pytest.approx(float(F.ade(linear, joints)), abs=1e-6)
+    planted = F.planted_heights(joints[:, :, list(FOOT_JOINTS)].double())  # the recorded clip's floors
     assert row["skating_foot_joints"] == pytest.approx(
-        float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)])), abs=1e-12
+        float(F.foot_skating(linear[:, :, list(FOOT_JOINTS)], floor_offsets=planted)), abs=1e-12
     )
     # PSKL is not rotation invariant (x and y series mix): the harness takes it in each clip's
     # canonical frame (frame-0 pelvis at the origin, facing +y), documented in docs/metrics.md
@@ -293,7 +312,10 @@ def test_baseline_rows_equal_a_direct_computation(full_run, tiny_checkpoints, sy
     heels = load_marker_set("f15_p22").heels
     gt = _row(res["motion"]["rows"], "ground truth")
     assert gt["skating_heels"] == pytest.approx(float(F.foot_skating(markers[:, :, heels])), abs=1e-12)
-    assert gt["skating_foot_joints"] == pytest.approx(float(F.foot_skating(joints[:, :, list(FOOT_JOINTS)])), abs=1e-12)
+    feet = joints[:, :, list(FOOT_JOINTS)]
+    assert gt["skating_foot_joints"] == pytest.approx(
+        float(F.foot_skating(feet, floor_offsets=F.planted_heights(feet))), abs=1e-12
+    )
 
 
 def test_model_row_equals_a_direct_computation(full_run, tiny_checkpoints, synthetic_cache_dir):
@@ -316,8 +338,9 @@ def test_model_row_equals_a_direct_computation(full_run, tiny_checkpoints, synth
     row = _row(res["motion"]["rows"], "TemporalInfilling + LiftUp")
     assert row["ade_joints_m"] == pytest.approx(float(F.ade(pred.double(), canon)), abs=1e-5)
     assert row["ade_markers_m"] == pytest.approx(float(F.ade(lifted.double(), canon_markers)), abs=1e-5)
+    planted = F.planted_heights(canon[:, :, list(FOOT_JOINTS)])  # each joint's floor: the recorded clip's
     assert row["skating_foot_joints"] == pytest.approx(
-        float(F.foot_skating(pred[:, :, list(FOOT_JOINTS)].double())), abs=1e-6
+        float(F.foot_skating(pred[:, :, list(FOOT_JOINTS)].double(), floor_offsets=planted)), abs=1e-6
     )
     kl = F.pskl(pred.double(), canon)
     assert row["pskl_j_pred_to_gt"] == pytest.approx(float(kl[0]), rel=1e-3)
@@ -351,6 +374,93 @@ def test_ground_truth_grasp_row_equals_exact_trimesh_distances(full_run, synthet
         assert row["contact_ratio_pct"] == pytest.approx(float(F.contact_ratio(pts, d)) * 100, abs=1e-9)
         assert row["penetration_cm"] == pytest.approx(float(F.penetration_depth(pts, d)) * 100, abs=1e-3)
         assert row["penetration_max_cm"] == pytest.approx(float(F.max_penetration_depth(pts, d)) * 100, abs=1e-3)
+
+
+def test_vae_grasp_row_equals_a_direct_computation(full_run, tiny_checkpoints, synthetic_cache_dir):
+    """The "GraspPoseVAE" rows recomputed: the checkpoint sampled on the test grasps' objects in
+    random approach frames (seed 0, one object per batch, in object order, as the table says), its
+    right-hand markers measured against the mesh with trimesh's exact distances."""
+    import trimesh
+
+    from graspgen.data.datamodules import GraspPoseDataset
+    from graspgen.geometry.mesh import signed_distance
+    from graspgen.stages import GraspPoseVAE
+
+    _, res = full_run
+    root = Path(synthetic_cache_dir) / "grasp_pose"
+    pose = GraspPoseCache.open(root)
+    rows = [i for i, g in enumerate(pose.grasps) if g["split"] == "test"][:LIMIT]
+    rows = sorted(rows, key=lambda r: (int(pose.object_id[r]), r))
+    vae = GraspPoseVAE.load_from_checkpoint(tiny_checkpoints["pose"], map_location="cpu", weights_only=True).eval()
+    ds = GraspPoseDataset(root, np.asarray(rows), frame=vae.grasp_frame, approach_from="random", direction_seed=0)
+    hand = load_marker_set("f15_p22").right_hand
+    generator = torch.Generator().manual_seed(0)
+    per_object, all_pts, all_d = {}, [], []
+    for oid in sorted({int(pose.object_id[r]) for r in rows}):
+        batch_rows = np.asarray([r for r in rows if int(pose.object_id[r]) == oid])
+        batch, frames = ds.fetch_with_frames(batch_rows)
+        with torch.no_grad():
+            out = vae.sample(batch["object_points"], batch["object_normals"], batch["object_height"], num_samples=K,
+                             generator=generator)  # fmt: skip
+        pts = frames.to_mesh(out.markers[:, :, hand].reshape(len(batch_rows), -1, 3).float()).double()
+        mesh = trimesh.load(pose.path / pose.objects[oid]["mesh"], force="mesh", process=False)
+        d = torch.from_numpy(np.asarray(signed_distance(mesh, pts.reshape(-1, 3).numpy()))).reshape(-1, len(hand))
+        pts = pts.reshape(-1, len(hand), 3)
+        per_object[pose.objects[oid]["name"]] = (pts, d)
+        all_pts.append(pts), all_d.append(d)
+    per_object["overall"] = (torch.cat(all_pts), torch.cat(all_d))
+    for name, (pts, d) in per_object.items():
+        row = _row(res["grasp_pose"]["rows"], "GraspPoseVAE", name)
+        assert row["samples"] == len(d)
+        assert row["contact_ratio_pct"] == pytest.approx(float(F.contact_ratio(pts, d)) * 100, abs=1e-6)
+        assert row["penetration_cm"] == pytest.approx(float(F.penetration_depth(pts, d)) * 100, abs=2e-3)
+
+
+def test_pipeline_row_equals_a_direct_computation(full_run, tiny_checkpoints, synthetic_cache_dir):
+    """The marker-path pipeline row recomputed through the public API: a GraspPipeline of the same
+    checkpoints generates K motions from each kept test clip's start markers (seed 0, clips in
+    order), and min-ADE over K is taken against the recorded clip here."""
+    from graspgen.data.datamodules import GraspMotionDataModule
+    from graspgen.evaluate.harness import resolve_regressor
+    from graspgen.metrics.plausibility import BodyReference
+    from graspgen.pipeline.pipeline import GraspPipeline
+    from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
+
+    _, res = full_run
+    root = Path(synthetic_cache_dir)
+    kept, _ = _expected_pipeline_clips(root, LIMIT)
+    load = {"map_location": "cpu", "weights_only": True}
+    regressor, _ = resolve_regressor(root, None)
+    reference = BodyReference.from_motion_cache(
+        root / "grasp_motion", grasp_motion_dir=root / "grasp_motion", grasp_pose_dir=root / "grasp_pose"
+    )
+    chain = GraspPipeline(
+        GraspPoseVAE.load_from_checkpoint(tiny_checkpoints["pose"], **load),
+        TemporalInfilling.load_from_checkpoint(tiny_checkpoints["infill"], **load),
+        LiftUp.load_from_checkpoint(tiny_checkpoints["liftup"], **load),
+        regressor, reference=reference,
+    ).eval()  # fmt: skip
+    dm = GraspMotionDataModule(str(root), batch_size=8)
+    dm.setup("test")
+    test = dm.datasets["test"]
+    names = [q["name"] for q in test.clip_sequences(range(len(test)))]
+    idx = [names.index(n) for n in kept]
+    batch, poses = test.fetch_clips(idx)
+    rot = poses.object_rotation[:, -1]
+    normals = torch.from_numpy(dm.objects().normals)[batch["object_id"]] @ rot.transpose(1, 2)
+    normals = normals @ poses.canonical.rotation.transpose(1, 2)
+    generator = torch.Generator().manual_seed(0)
+    ade_joints, ade_markers = [], []
+    with torch.no_grad():
+        for i in range(len(idx)):
+            m = chain.generate((batch["object_points"][i], normals[i]), batch["markers"][i, 0], num_samples=K,
+                               generator=generator, warn=False, body="markers")  # fmt: skip
+            ade_joints.append(F.min_ade(m.joints[None].double(), batch["joints"][i : i + 1].double()))
+            ade_markers.append(F.min_ade(m.markers[None].double(), batch["markers"][i : i + 1].double()))
+    row = _row(res["motion"]["rows"], "pipeline, marker path")
+    assert row["clips"] == len(kept)
+    assert row["ade_joints_m"] == pytest.approx(float(torch.stack(ade_joints).mean()), abs=1e-5)
+    assert row["ade_markers_m"] == pytest.approx(float(torch.stack(ade_markers).mean()), abs=1e-5)
 
 
 def test_bad_inputs_give_clear_errors(tiny_checkpoints, synthetic_cache_dir, tmp_path, capsys):

@@ -278,3 +278,11 @@ def test_each_scale_divides_its_own_term_only(scene, defects, term):
     torch.testing.assert_close(doubled["score"] - terms["score"], share, atol=1e-9, rtol=0)
     dropped = scene.score(markers, joints, replace(base, **{term: math.inf}))["score"]
     torch.testing.assert_close(terms["score"] - dropped, share, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("scale", [0.0, -0.01, float("nan")])
+def test_a_scale_that_is_not_positive_is_refused(scale):
+    """A zero scale once scored a clean grasp nan (0/0) and ranked it last."""
+    with pytest.raises(ValueError, match=r"RankingWeights.hand_depth must be a scale > 0"):
+        RankingWeights(hand_depth=scale)
+    RankingWeights(hand_depth=float("inf"))  # leaves the term out
