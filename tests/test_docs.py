@@ -286,23 +286,25 @@ def test_quick_start_reads_only_files_it_has():
     )
 
 
-# numbers of the README's demo paragraph that are not the demo's (the paper's GRAB figure)
-NOT_FROM_THE_DEMO = {"0.124"}
+# numbers of a README paragraph that are not its report's (the paper's GRAB figure; the run's sizes)
+NOT_FROM_THE_REPORT = {"demo-numbers": {"0.124"}, "ablation-numbers": {"10", "100", "3"}}
+REPORTS = {"demo-numbers": "docs/demo/results.md", "ablation-numbers": "docs/ablation/results.md"}
 
 
-def test_the_readme_quotes_the_committed_demo_report():
-    """Every number in the README's demo paragraph is a number of docs/demo/results.md (to the
-    README's precision), so the figures cannot drift from the run they come from."""
+@pytest.mark.parametrize("region", sorted(REPORTS))
+def test_the_readme_quotes_the_committed_reports(region):
+    """Every number in the README's demo and ablation paragraphs is a number of the committed report
+    it cites (to the README's precision), so the figures cannot drift from the run they come from."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    start, end = readme.index("<!-- demo-numbers"), readme.index("<!-- /demo-numbers -->")
-    paragraph = re.sub(r"\(\S*\.md\S*\)|<!--.*?-->", "", readme[start:end])  # links and the marker itself
-    quoted = set(re.findall(r"(?<![\w.])\d+(?:\.\d+)?(?![\w.])", paragraph)) - NOT_FROM_THE_DEMO
-    report = (REPO / "docs" / "demo" / "results.md").read_text(encoding="utf-8")
+    start, end = readme.index(f"<!-- {region}"), readme.index(f"<!-- /{region} -->")
+    paragraph = re.sub(r"\(\S*\.(?:md|png)\S*\)|<!--.*?-->", "", readme[start:end])  # links, the markers
+    quoted = set(re.findall(r"(?<![\w.])\d+(?:\.\d+)?(?![\w.])", paragraph)) - NOT_FROM_THE_REPORT[region]
+    report = (REPO / REPORTS[region]).read_text(encoding="utf-8")
     values = [float(v) for v in re.findall(r"(?<![\w.])-?\d+(?:\.\d+)?", report)]
-    assert len(quoted) > 15
+    assert len(quoted) > 8
     missing = []
     for number in sorted(quoted):
         places = len(number.split(".")[1]) if "." in number else 0
         if not any(abs(round(v, places) - float(number)) < 1e-9 for v in values):
             missing.append(number)
-    assert not missing, f"README demo numbers not in docs/demo/results.md: {missing}"
+    assert not missing, f"README {region} not in {REPORTS[region]}: {missing}"

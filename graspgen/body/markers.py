@@ -22,7 +22,7 @@ __all__ = [
     "MarkerSet",
     "load_marker_set",
     "marker_body_frame",
-    "keep_waist_visible",
+    "waist_marker_indices",
     "MARKER_SETS",
     "BODY_PARTS",
     "WAIST_MARKERS",
@@ -146,8 +146,8 @@ def marker_body_frame(
             learns where its body frame is); by default the frame is a data normalisation.
         visible: ``(B, N)`` bool, the markers the frame may read (e.g. not the ones a
             masked-marker task hides, so that a hidden marker moves no visible input); each of
-            the three waist pairs (left, middle, right) needs a visible marker
-            (:func:`keep_waist_visible`). All markers by default.
+            the three waist pairs (left, middle, right) needs a visible marker. All markers by
+            default.
 
     Returns:
         The :class:`~graspgen.geometry.FloorTransform` world → body frame.
@@ -174,7 +174,7 @@ def marker_body_frame(
             raise ValueError(f"visible must be (B, N) = {tuple(markers.shape[:2])}, got {tuple(visible.shape)}")
         for name, index in groups.items():
             if not visible[:, list(index)].any(dim=1).all():
-                raise ValueError(f"visible hides both {name} waist markers of a frame; see keep_waist_visible")
+                raise ValueError(f"visible hides both {name} waist markers of a frame")
     with torch.set_grad_enabled(differentiable and torch.is_grad_enabled()):
         side = {}
         for k, index in groups.items():
@@ -188,16 +188,11 @@ def marker_body_frame(
         return body_frame(origin, side["left"], side["right"])
 
 
-def keep_waist_visible(mask: Tensor, marker_set: MarkerSet | str = "f15_p22") -> Tensor:
-    """``mask (B, N)`` bool (True = hidden) with, in every row, the first marker of each waist pair
-    shown again where both were hidden: then :func:`marker_body_frame` can be built from the
-    visible markers alone. Rows that hide no whole pair are unchanged."""
+def waist_marker_indices(marker_set: MarkerSet | str = "f15_p22") -> tuple[int, ...]:
+    """The indices of the six waist markers :func:`marker_body_frame` is read from (left, right,
+    middle pairs), e.g. the markers a masked-marker task never hides."""
     ms = load_marker_set(marker_set) if isinstance(marker_set, str) else marker_set
-    mask = mask.clone()
-    for index in _waist_indices(ms.name).values():
-        both = mask[:, list(index)].all(dim=1)
-        mask[both, index[0]] = False
-    return mask
+    return tuple(i for index in _waist_indices(ms.name).values() for i in index)
 
 
 def _indices(values) -> Tensor:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import abc
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 import torch
 from lightning.pytorch import LightningModule
@@ -16,15 +16,24 @@ __all__ = ["PretrainingModule", "random_mask"]
 
 
 def random_mask(
-    shape: tuple[int, ...], ratio: float, device: torch.device, generator: torch.Generator | None = None
+    shape: tuple[int, ...],
+    ratio: float,
+    device: torch.device,
+    generator: torch.Generator | None = None,
+    never: Sequence[int] = (),
 ) -> Tensor:
     """Bool mask of ``shape (..., L)`` with exactly ``round(ratio·L)`` True entries per row
-    (at least 1 when ``ratio > 0``), chosen uniformly at random."""
+    (at least 1 when ``ratio > 0``), chosen uniformly at random among the positions not in
+    ``never`` (positions that must stay visible)."""
     length = shape[-1]
     if not 0.0 <= ratio < 1.0:
         raise ValueError(f"mask ratio must be in [0, 1), got {ratio}")
     count = 0 if ratio == 0 else max(1, int(round(ratio * length)))
+    if count > length - len(set(never)):
+        raise ValueError(f"cannot hide {count} of {length} positions with {len(set(never))} never hidden")
     scores = torch.rand(shape, device=device, generator=generator)
+    if len(never):
+        scores[..., list(never)] = 2.0  # ranked after every random score in [0, 1)
     ranks = scores.argsort(dim=-1).argsort(dim=-1)
     return ranks < count
 

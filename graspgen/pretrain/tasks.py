@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from graspgen.body.joints import FOOT_JOINTS
-from graspgen.body.markers import keep_waist_visible, marker_body_frame
+from graspgen.body.markers import marker_body_frame, waist_marker_indices
 from graspgen.geometry.frames import from_pelvis_tokens
 from graspgen.nn.backbones import (
     LiftUpTransformer,
@@ -31,13 +31,13 @@ def _randn_like(x: Tensor, generator: torch.Generator | None) -> Tensor:
 class MaskedMarkerPretraining(PretrainingModule):
     """Generalized Spatial Transformer: recover hidden markers of one frame.
 
-    Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token (a waist
-    pair is never hidden whole: :func:`graspgen.body.markers.keep_waist_visible`); the loss is the
+    Per frame ``round(mask_ratio·N)`` markers are replaced by the learnable mask token (never the
+    six waist markers the body frame is read from); the loss is the
     L1 error on those markers (+ ``all_markers_weight`` × L1 on all markers; the paper's sum runs
     over all N, docs/stages.md). Every frame is first put in the marker body frame
     (:func:`graspgen.body.markers.marker_body_frame`: waist centre at x = y = 0, facing +y) read
-    from the visible markers only, so a hidden marker moves no visible input; it is the frame the
-    GraspPoseVAE's refiner uses the pretrained backbone in.
+    from visible markers only, so a hidden marker moves no visible input; it is exactly the frame
+    the GraspPoseVAE's refiner uses the pretrained backbone in.
 
     Batch (``FramesDataModule``): ``markers (B, 143, 3)``.
 
@@ -82,9 +82,10 @@ class MaskedMarkerPretraining(PretrainingModule):
     def compute_losses(self, batch, generator):
         require_keys(batch, {"markers": "(B, N, 3)"}, type(self).__name__)
         raw = batch["markers"]
-        mask = random_mask(raw.shape[:2], self.mask_ratio, raw.device, generator)
-        # The frame comes from the visible markers only: a hidden marker must move no input.
-        mask = keep_waist_visible(mask, self.backbone.marker_set)
+        # The six waist markers that set the body frame are never hidden: a hidden marker then
+        # moves no input, and the frame is exactly the one the VAE's refiner sees.
+        never = waist_marker_indices(self.backbone.marker_set)
+        mask = random_mask(raw.shape[:2], self.mask_ratio, raw.device, generator, never=never)
         markers = self.canonical_markers(raw, mask)
         inputs = markers
         if self.input_noise_std > 0 and self.training:

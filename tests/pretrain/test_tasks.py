@@ -3,7 +3,7 @@ import pytest
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from graspgen.body.markers import keep_waist_visible, load_marker_set, marker_body_frame
+from graspgen.body.markers import load_marker_set, marker_body_frame, waist_marker_indices
 from graspgen.geometry.frames import to_pelvis_tokens
 from graspgen.nn import LiftUpTransformer, MaskedMarkerTransformer, SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss, infilling_loss, pelvis_token_weights
@@ -86,8 +86,7 @@ def test_masked_marker_loss_is_l1_on_masked_markers():
     task = tiny_marker_task(mask_ratio=0.2).eval()
     batch = frames_batch(3)
     terms = task.compute_losses(batch, torch.Generator().manual_seed(5))
-    mask = random_mask((3, 143), 0.2, torch.device("cpu"), torch.Generator().manual_seed(5))
-    mask = keep_waist_visible(mask)
+    mask = random_mask((3, 143), 0.2, torch.device("cpu"), torch.Generator().manual_seed(5), waist_marker_indices())
     markers = task.canonical_markers(batch["markers"], mask)  # the loss is in the marker body frame
     pred = task(markers, mask)
     expected = (pred - markers).abs()[mask].mean()
@@ -97,37 +96,36 @@ def test_masked_marker_loss_is_l1_on_masked_markers():
 
 
 def test_a_hidden_marker_moves_no_visible_input():
-    """The body frame of masked-marker pretraining is read from the visible markers only: moving a
-    hidden waist marker by 5 cm changes no input the backbone sees (it once moved them 5.7 cm)."""
+    """Masked-marker pretraining never hides the six waist markers its body frame is read from:
+    moving any hidden marker by 5 cm changes no input the backbone sees (building the frame from
+    all markers, a hidden waist marker once moved the visible ones 5.7 cm), and the frame is the
+    full-marker frame the VAE's refiner sees."""
     task = tiny_marker_task(mask_ratio=0.2).eval()
     ms = load_marker_set(task.backbone.marker_set)
-    waist = ms.index("LFWT")
+    waist = list(waist_marker_indices(ms))
+    assert sorted(ms.names[i] for i in waist) == ["LBWT", "LFWT", "MBWT", "MFWT", "RBWT", "RFWT"]
     seen = []
     task.backbone.register_forward_hook(lambda m, args, out: seen.append((args[0].clone(), args[1].clone())))
     batch = frames_batch(64)
     task.compute_losses(batch, torch.Generator().manual_seed(2))
     inputs, mask = seen[-1]
-    rows = torch.nonzero(mask[:, waist]).flatten()
-    assert len(rows) > 0  # the seed hides LFWT in some frames
+    assert not mask[:, waist].any() and (mask.sum(1) == round(0.2 * len(ms))).all()
     moved = {k: v.clone() for k, v in batch.items()}
-    moved["markers"][rows, waist] += torch.tensor([0.05, 0.03, 0.0])
+    moved["markers"][mask] += torch.tensor([0.05, 0.03, 0.0])
     task.compute_losses(moved, torch.Generator().manual_seed(2))
     inputs2, mask2 = seen[-1]
     assert torch.equal(mask, mask2)
     torch.testing.assert_close(inputs2[~mask], inputs[~mask], rtol=0, atol=1e-6)
-    # ... the frame still reads that marker where it is visible
-    shown = torch.nonzero(~mask[:, waist]).flatten()
-    moved["markers"][shown, waist] += torch.tensor([0.05, 0.03, 0.0])
-    task.compute_losses(moved, torch.Generator().manual_seed(2))
-    assert (seen[-1][0][shown][:, ms.index("RFWT")] - inputs[shown][:, ms.index("RFWT")]).norm(dim=-1).min() > 1e-3
-    # no waist pair is ever hidden whole, and the frame refuses a mask that hides one
-    for group in (("LFWT", "LBWT"), ("MFWT", "MBWT"), ("RFWT", "RBWT")):
-        assert not mask[:, [ms.index(n) for n in group]].all(dim=1).any()
+    # the backbone's frame is the full-marker frame: waist centre at the origin, facing +y
+    frame = marker_body_frame(inputs)
+    assert float(frame.translation[:, :2].abs().max()) < 1e-5 and float(frame.yaw.abs().max()) < 1e-5
+    # the frame itself refuses a mask that hides a whole waist pair
     hidden = torch.zeros(1, len(ms), dtype=torch.bool)
     hidden[0, [ms.index("LFWT"), ms.index("LBWT")]] = True
     with pytest.raises(ValueError, match="both left waist markers"):
         marker_body_frame(batch["markers"][:1], ms, visible=~hidden)
-    assert not keep_waist_visible(hidden, ms)[0, ms.index("LFWT")]
+    with pytest.raises(ValueError, match="cannot hide"):
+        random_mask((1, 10), 0.5, torch.device("cpu"), never=range(6))
 
 
 def test_motion_loss_matches_infilling_loss():
