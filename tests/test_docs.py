@@ -305,6 +305,6 @@ def test_the_readme_quotes_the_committed_reports(region):
     missing = []
     for number in sorted(quoted):
         places = len(number.split(".")[1]) if "." in number else 0
-        if not any(abs(round(v, places) - float(number)) < 1e-9 for v in values):
+        if not any(abs(round(abs(v), places) - float(number)) < 1e-9 for v in values):  # "3.86 cm better" of −3.86
             missing.append(number)
     assert not missing, f"README {region} not in {REPORTS[region]}: {missing}"
