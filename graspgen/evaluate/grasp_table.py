@@ -1,13 +1,14 @@
 """The grasp-pose table of ``graspgen evaluate`` (docs/metrics.md, "Evaluation harness").
 
 For every test grasp of the ``grasp_pose`` cache (held-out objects), the object posed as in the
-cache is put in the object frame exactly as :class:`graspgen.data.GraspPoseDataset` does, K grasps
-are sampled, and their right-hand markers (the grasping hand, docs/conventions.md) are measured
-against the object's mesh (a :class:`graspgen.geometry.MeshSDF` in the mesh frame; hand points are
-moved into it). Rows: the model, the model's grasps refined on the procedural body (with a
-marker→joint regressor; :func:`graspgen.refine.refine_grasps`, each on the body of its own
-proportions, as ``generate`` refines them on the start pose's) and the recorded (ground-truth)
-grasps; per object and overall.
+cache is put in the VAE's grasp frame as :class:`graspgen.data.GraspPoseDataset` does with
+``approach_from="random"`` (a seeded random approach direction, never the recorded body's side),
+K grasps are sampled, and their right-hand markers (the grasping hand, docs/conventions.md) are
+measured against the object's mesh (a :class:`graspgen.geometry.MeshSDF` in the mesh frame; hand
+points are moved into it). Rows: the model, the model's grasps refined on the procedural body
+(with a marker→joint regressor; :func:`graspgen.refine.refine_grasps`, each on the body of its
+own proportions, as ``generate`` refines them on the start pose's; also measured on that body's
+hand skin) and the recorded (ground-truth) grasps; per object and overall.
 """
 
 from __future__ import annotations
@@ -112,10 +113,13 @@ def evaluate_grasp_pose(
     the row ``GraspPoseVAE + refinement``.
 
     Returns:
-        ``{"num_samples", "hand_points", "objects", "rows"}``; each row has ``method``, ``object``
-        (a name or ``"overall"``), ``conditions``, ``samples``, ``apd`` (m), ``contact_ratio_pct``,
-        ``penetration_cm`` (sum over hand points, mean over samples), ``penetration_mean_cm``,
-        ``penetration_max_cm``. Overall = over all samples (not the mean of the per-object rows).
+        ``{"num_samples", "hand_points", "hand_surface", "contact_threshold_m", "objects", "frame",
+        "frame_source", "rows"}``; each row has ``method``, ``object`` (a name or ``"overall"``),
+        ``conditions``, ``samples``, ``apd`` (m), ``contact_ratio_pct``, ``penetration_cm`` (sum over
+        hand points, mean over samples), ``penetration_mean_cm``, ``penetration_max_cm`` and, on the
+        hand skin of the refined rows (``None`` elsewhere), ``surface_contact_pct``,
+        ``surface_penetration_cm``, ``surface_max_depth_cm``. Overall = over all samples (not the
+        mean of the per-object rows).
     """
     from graspgen.data.cache import GraspPoseCache
     from graspgen.data.datamodules import GraspPoseDataset
