@@ -217,16 +217,14 @@ class GraspObject:
         label = name
         if isinstance(mesh, str | os.PathLike):
             path = Path(mesh)
-            mesh = load_mesh(path)
+            mesh = load_mesh(path)  # checked there
             label = label or path.stem
-            where = f"object mesh {path}"
         elif isinstance(mesh, trimesh.Trimesh):
-            where = f"object mesh {label}" if label else "object mesh (trimesh.Trimesh)"
+            check_mesh(mesh, f"object mesh {label}" if label else "object mesh (trimesh.Trimesh)")
         else:
             raise TypeError(
                 f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}"
             )
-        check_mesh(mesh, where)
         mesh = mesh.copy()
         if pose is not None:
             mesh.apply_transform(_pose_matrix(pose).numpy())
