@@ -95,8 +95,7 @@ def _motion_protocol(motion: dict) -> list[str]:
     splits = ", ".join(pc.get("vae_train_splits", ["train", "val"]))
     return [
         "Protocol:",
-        f"- frame: each clip in its canonical frame (frame-0 pelvis at the origin, facing +y); end poses: "
-        f"{motion['end_pose']}.",
+        "- frame: each clip in its canonical frame (frame-0 pelvis at the origin, facing +y); end poses as above.",
         "- splits: test clips by subject; TemporalInfilling and LiftUp trained on `train`, checkpoints chosen on "
         f"`val`; the pipeline rows leave out every clip whose end grasp is in a grasp-pose split the VAE has seen "
         f"({splits}).",
