@@ -19,6 +19,10 @@ TOOLS: dict[str, tuple[str, str]] = {
     ),
     "render": ("graspgen.cli.render", "a picture (.png) or video (.gif/.mp4) of one sample of a motion file"),
     "evaluate": ("graspgen.cli.evaluate", "the paper's grasp-pose and motion tables, with baselines, on a test split"),
+    "train-default": (
+        "graspgen.cli.train_default",
+        "train the default pipeline on the built-in synthetic data (seeded, resumable; the shipped model)",
+    ),
     "synth": ("graspgen.cli.synth", "build the built-in synthetic caches (tiny|small|medium)"),
     "preprocess": ("graspgen.cli.preprocess", "build caches from your AMASS or GRAB download"),
     "config": ("graspgen.cli.config", "list the bundled LightningCLI configs, print one or write it to a file (--out)"),

@@ -16,6 +16,7 @@ bundles existed) also loads.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -27,7 +28,16 @@ import torch
 
 from graspgen._files import atomic_path, atomic_write_text
 
-__all__ = ["BUNDLE_FORMAT", "STAGE_FILES", "BundleError", "save_bundle", "load_bundle"]
+__all__ = [
+    "BUNDLE_FORMAT",
+    "STAGE_FILES",
+    "BundleError",
+    "BundleHashError",
+    "save_bundle",
+    "load_bundle",
+    "sha256_files",
+    "verify_hashes",
+]
 
 BUNDLE_FORMAT = "graspgen-pipeline/1"
 STAGE_FILES = {"pose": "grasp_pose.ckpt", "infill": "infilling.ckpt", "liftup": "liftup.ckpt"}
@@ -38,19 +48,64 @@ class BundleError(ValueError):
     """A folder that is not a readable pipeline bundle."""
 
 
+class BundleHashError(BundleError):
+    """A file of a bundle whose sha256 is not the one its manifest records (changed or damaged)."""
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_files(directory: str | os.PathLike, exclude: tuple[str, ...] = ()) -> dict[str, str]:
+    """``{file name: sha256 hex}`` of the plain files directly in ``directory`` (sorted by name)."""
+    d = Path(directory)
+    return {p.name: _sha256(p) for p in sorted(d.iterdir()) if p.is_file() and p.name not in exclude}
+
+
+def verify_hashes(directory: str | os.PathLike, expected: dict[str, str]) -> None:
+    """Check every file named in ``expected`` (a manifest's ``sha256``) against its hash.
+
+    Raises:
+        BundleHashError: a file is missing or its sha256 differs (the message names it).
+    """
+    d = Path(directory)
+    for name, digest in expected.items():
+        path = d / name
+        if not path.is_file():
+            raise BundleHashError(f"{path}: missing (the manifest {d / 'manifest.json'} records its sha256)")
+        actual = _sha256(path)
+        if actual != digest:
+            raise BundleHashError(
+                f"{path}: sha256 {actual[:16]}… but {d / 'manifest.json'} key 'sha256' records {digest[:16]}… "
+                "(the file was changed or damaged; reinstall graspgen or re-save the bundle)"
+            )
+
+
 def _atomic_npy(path: Path, array: np.ndarray) -> None:
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         np.save(f, array)
 
 
 def save_bundle(
-    pipeline, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None
+    pipeline,
+    directory: str | os.PathLike,
+    training_data: dict | None = None,
+    settings: dict | None = None,
+    extra: dict | None = None,
+    hashes: bool = False,
 ) -> Path:
     """Write ``pipeline`` into ``directory`` (created; files replaced atomically, manifest last).
 
     Args:
         training_data: what the stages were trained on (free-form, e.g. cache paths).
         settings: anything else worth keeping (training steps, seeds).
+        extra: more top-level manifest keys (e.g. the default model's ``default_model`` record).
+        hashes: record a sha256 of every file of the folder under the manifest's ``sha256``
+            (:func:`load_bundle` then checks them).
 
     Raises:
         TypeError: a stage is not a graspgen stage (nothing to rebuild it from).
@@ -93,7 +148,10 @@ def save_bundle(
         "settings": {"blend_frames": pipeline.blend_frames, "fps": pipeline.fps, **(settings or {})},
         "reference": pipeline.reference.to_dict() if pipeline.reference is not None else None,
         "standing_body": standing,
+        **(extra or {}),
     }
+    if hashes:
+        manifest["sha256"] = sha256_files(d, exclude=("manifest.json",))
     atomic_write_text(d / "manifest.json", json.dumps(manifest, indent=1))
     return d
 
@@ -124,6 +182,8 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
             raise BundleError(
                 f"{d / 'manifest.json'}: key 'format' is {manifest.get('format')!r}, expected {BUNDLE_FORMAT!r}"
             )
+    if manifest.get("sha256"):
+        verify_hashes(d, manifest["sha256"])
     missing = [n for n in (*STAGE_FILES.values(), REGRESSOR) if not (d / n).is_file()]
     if missing:
         raise FileNotFoundError(

@@ -156,10 +156,15 @@ class GraspPipeline(nn.Module):
         return pipe
 
     def save(
-        self, directory: str | os.PathLike, training_data: dict | None = None, settings: dict | None = None
+        self,
+        directory: str | os.PathLike,
+        training_data: dict | None = None,
+        settings: dict | None = None,
+        extra: dict | None = None,
+        hashes: bool = False,
     ) -> Path:
         """Write the pipeline as one bundle folder (see :mod:`graspgen.pipeline.bundle`)."""
-        return save_bundle(self, directory, training_data=training_data, settings=settings)
+        return save_bundle(self, directory, training_data=training_data, settings=settings, extra=extra, hashes=hashes)
 
     @classmethod
     def load(cls, directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> GraspPipeline:
