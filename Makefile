@@ -9,7 +9,8 @@ PYTEST_ARGS ?=
 # Tests and demos keep their caches out of $HOME and never reach the network.
 export WANDB_MODE ?= disabled
 
-.PHONY: install demo ablation test test-slow test-all bench lint clean
+
+.PHONY: install demo demo-train default-model ablation test test-slow test-all bench lint clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -22,8 +23,18 @@ $(STAMP): $(PY) pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# the shipped default model: generate, render and check motions for objects it never saw (~1 min)
 demo: $(STAMP)
 	$(VENV)/bin/graspgen demo --out demo_out
+
+# train the three stages briefly from scratch, then generate, render and evaluate (~10 min)
+demo-train: $(STAMP)
+	$(VENV)/bin/graspgen demo-train --out demo_train_out
+
+# retrain the shipped model (<= 2 h on 2 CPU cores; resumes) and install it into the package
+default-model: $(STAMP)
+	$(VENV)/bin/graspgen train-default --out default_model_run
+	rm -rf graspgen/models/default && cp -r default_model_run/bundle graspgen/models/default
 
 ablation: $(STAMP)
 	$(VENV)/bin/graspgen ablate --out ablation
@@ -45,4 +56,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check graspgen tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) demo_out ablation .pytest_cache build
+	rm -rf $(VENV) demo_out demo_train_out ablation .pytest_cache build

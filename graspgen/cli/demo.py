@@ -1,416 +1,191 @@
-"""``graspgen demo``: the end-to-end demo on the built-in synthetic data (also ``make demo``).
+"""``graspgen demo`` (``make demo``): the shipped default model end to end, without training.
 
-1. builds the ``small`` synthetic caches (a stand-in for GRAB/AMASS, docs/synthetic.md);
-2. fits the marker → joint regressor on the synthetic motions;
-3. trains the three stages briefly on the CPU (or GPU) — GraspPoseVAE (grasp poses),
-   TemporalInfilling and LiftUp (the frames of the grasping motions, whose reaching poses the
-   walking-and-turning motion cache lacks);
-4. chains them in a :class:`GraspPipeline`, saved as one bundle (``out/checkpoints/``, what
-   ``graspgen generate --checkpoints`` reads), and generates K grasping motions towards held-out
-   test objects from the start poses of test clips, and towards a can from four sides;
-5. renders pictures and a video of them, and runs the evaluation harness (``graspgen evaluate``)
-   on the test split: the paper's grasp-pose and motion tables with their baseline rows.
+1. **objects the model never saw** — one of each synthetic kind, drawn from a random stream the
+   training data never uses (:data:`DEMO_OBJECT_SEED`), written to ``out/objects/*.ply``, and a
+   can (r = 3.5 cm, h = 14 cm) on a 0.8 m table;
+2. **generate** K motions towards each object from a standing start 1 m away (the can from four
+   sides) with :meth:`graspgen.GraspPipeline.default`;
+3. **render** a strip and a grasp sheet per scene (``out/<scene>_motion.png``,
+   ``out/<scene>_grasps.png``; an MP4 of the first) and keep each motion (``out/<scene>.npz``);
+4. **evaluate** every motion with the plausibility checks — hand on the object, not in it, feet
+   on the floor, heels that do not skate, bones that keep their length — in
+   ``out/results.md`` (and ``out/summary.json``), beside the shipped model's own evaluation on
+   the synthetic test split (its manifest; docs/default-model.md).
 
-Every step keeps its result under ``out/`` and is skipped when it is already there, so an
-interrupted demo resumes where it stopped.
+``graspgen demo-train`` is the demo that trains the stages first.
 """
 
 from __future__ import annotations
 
 import argparse
-import logging
-import os
+import json
 import time
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import torch
+from graspgen.cli.demo_train import _standing_body  # noqa: F401  (TEMPORARY: a running train-default imports it here)
 
-__all__ = ["DemoSettings", "add_arguments", "run", "run_demo"]
+__all__ = ["DEMO_OBJECT_SEED", "DEMO_KINDS", "add_arguments", "run", "run_demo"]
 
-_log = logging.getLogger(__name__)
-
-
-@dataclass
-class DemoSettings:
-    """How much the demo trains and generates.
-
-    Attributes:
-        size: synthetic data size (``tiny`` for a smoke run, ``small`` for the demo).
-        pose_steps, infill_steps, liftup_steps: optimiser steps per stage.
-        batch_size: training batch size.
-        num_samples: K motions generated (and rendered) per test clip.
-        eval_num_samples: K of the evaluation's learned rows (the paper's best-of-10 protocol).
-        num_clips: test clips (objects) to generate and render motions for.
-        eval_limit: test items per table in the evaluation (``None``: the whole test split).
-        video: also write an MP4 of the first motion.
-    """
-
-    size: str = "small"
-    pose_steps: int = 600
-    infill_steps: int = 150
-    liftup_steps: int = 2400
-    batch_size: int = 16
-    num_samples: int = 4
-    eval_num_samples: int = 10
-    num_clips: int = 2
-    eval_limit: int | None = 6
-    video: bool = True
+# The synthetic builder seeds object i of kind k with default_rng([seed, 2, k, i]); a stream of
+# another length never coincides with one of those.
+DEMO_OBJECT_SEED = (20261222, 7)
+DEMO_KINDS = ("mug", "bottle", "bowl", "box", "wineglass", "camera")
+SIDES = (0.0, 90.0, 180.0, 270.0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = DemoSettings()
-    parser.add_argument("--out", default="demo_out", help="output folder (reused: finished steps are skipped)")
+    parser.add_argument("--out", default="demo_out", help="output folder (default demo_out)")
+    parser.add_argument("--num-samples", "-k", type=int, default=4, metavar="K", help="motions per scene (default 4)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--size", default=d.size, choices=("tiny", "small", "medium"), help="synthetic data size")
-    parser.add_argument("--pose-steps", type=int, default=d.pose_steps)
-    parser.add_argument("--infill-steps", type=int, default=d.infill_steps)
-    parser.add_argument("--liftup-steps", type=int, default=d.liftup_steps)
-    parser.add_argument("--batch-size", type=int, default=d.batch_size)
-    parser.add_argument("--num-samples", type=int, default=d.num_samples, help="motions per test clip (K)")
-    parser.add_argument(
-        "--eval-num-samples",
-        type=int,
-        default=d.eval_num_samples,
-        help="K of the evaluation's learned rows (best of K)",
-    )
-    parser.add_argument("--num-clips", type=int, default=d.num_clips, help="test clips to generate and render for")
-    parser.add_argument("--eval-limit", type=int, default=d.eval_limit, help="test items per evaluation table (0: all)")
-    parser.add_argument("--no-video", action="store_true", help="skip the MP4")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--checkpoints", default=None, metavar="DIR", help="a bundle instead of the shipped model")
+    parser.add_argument("--kinds", default=",".join(DEMO_KINDS), help="synthetic object kinds, comma-separated")
+    parser.add_argument("--no-video", action="store_true", help="skip the MP4 of the first scene")
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = DemoSettings(
-        size=args.size,
-        pose_steps=args.pose_steps,
-        infill_steps=args.infill_steps,
-        liftup_steps=args.liftup_steps,
-        batch_size=args.batch_size,
-        num_samples=args.num_samples,
-        eval_num_samples=args.eval_num_samples,
-        num_clips=args.num_clips,
-        eval_limit=args.eval_limit or None,
-        video=not args.no_video,
-    )
-    run_demo(out=args.out, seed=args.seed, settings=settings, progress=not args.no_progress)
+    kinds = tuple(k for k in args.kinds.split(",") if k)
+    run_demo(args.out, num_samples=args.num_samples, seed=args.seed, checkpoints=args.checkpoints, kinds=kinds,
+             video=not args.no_video)  # fmt: skip
     return 0
 
 
-def _accelerator() -> str:
-    return "gpu" if torch.cuda.is_available() else "cpu"
-
-
-def _device() -> str:
-    return "cuda" if torch.cuda.is_available() else "cpu"
-
-
-def _train_or_load(
-    name: str,
-    module_cls,
-    make_module,
-    datamodule,
-    steps: int,
-    ckpt_dir: Path,
-    log_dir: Path,
-    progress: bool,
-    seed: int = 0,
-):
-    """Train ``make_module()`` for ``steps`` steps, or load the checkpoint a previous run left.
-
-    Seeded here, so a stage trains the same whether the others were trained or reused in this run."""
-    import lightning as L
-    from lightning.pytorch.loggers import CSVLogger
+def demo_objects(out: Path, kinds: tuple[str, ...] = DEMO_KINDS) -> list[Path]:
+    """Write one unseen synthetic object per kind to ``out/objects/<kind>_demo.ply`` (floor at z = 0)."""
+    import numpy as np
 
     from graspgen._files import atomic_path
+    from graspgen.synthetic.objects import OBJECT_KINDS, make_object
 
-    ckpt = ckpt_dir / f"{name}.ckpt"
-    if ckpt.is_file():
-        from graspgen.stages import load_stage_checkpoint
+    unknown = [k for k in kinds if k not in OBJECT_KINDS]
+    if unknown:
+        raise ValueError(f"--kinds: unknown object kinds {unknown}; known: {list(OBJECT_KINDS)}")
+    paths = []
+    for kind in kinds:
+        path = out / "objects" / f"{kind}_demo.ply"
+        if not path.is_file():
+            rng = np.random.default_rng([*DEMO_OBJECT_SEED, OBJECT_KINDS.index(kind)])
+            mesh = make_object(kind, f"{kind}_demo", rng).mesh()
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(path) as tmp:
+                mesh.export(tmp, file_type="ply")
+        paths.append(path)
+    return paths
 
-        print(f"  {name}: reusing {ckpt}")
-        return load_stage_checkpoint(module_cls, ckpt)
-    L.seed_everything(seed, verbose=False)
-    module = make_module()
-    start = time.perf_counter()
-    common = dict(accelerator=_accelerator(), devices=1, enable_progress_bar=progress, enable_model_summary=False)
-    # No validation during the short fit (it would dominate its time); one pass at the end.
-    trainer = L.Trainer(
-        max_steps=steps, logger=CSVLogger(str(log_dir), name=name), enable_checkpointing=False,
-        limit_val_batches=0, num_sanity_val_steps=0, log_every_n_steps=5, gradient_clip_val=1.0, **common,
-    )  # fmt: skip
-    trainer.fit(module, datamodule=datamodule)
-    val = L.Trainer(logger=False, limit_val_batches=4, **common).validate(module, datamodule=datamodule, verbose=False)
-    with atomic_path(ckpt) as tmp:
-        trainer.save_checkpoint(tmp)
-    loss = val[0].get("val/loss", float("nan")) if val else float("nan")
-    print(f"  {name}: trained {steps} steps in {time.perf_counter() - start:.0f} s, val/loss {loss:.4f} -> {ckpt}")
-    return module.cpu().eval()
+
+def _scene_row(scene: str, motion) -> dict:
+    reports = motion.metadata["plausibility"]
+    steps = motion.metadata.get("steps") or []
+    k = len(reports)
+    return {
+        "scene": scene,
+        "samples": k,
+        "failing": sum(bool(r["failed"]) for r in reports),
+        "failed_checks": sorted({c for r in reports for c in r["failed"]}),
+        "final_hand_distance_cm": 100 * sum(r["final_hand_distance"] for r in reports) / k,
+        "hand_depth_cm_max": 100 * max(r["hand_depth"] for r in reports),
+        "heel_skating": sum(r["heel_skating"] for r in reports) / k,
+        "lowest_foot_cm": 100 * min(min(r["foot_height_start"], r["foot_height_end"]) for r in reports),
+        "bone_length_error_pct_max": 100 * max(r["bone_length_error"] for r in reports),
+        "steps_per_motion": sum(len(s["swings"]) for s in steps) / k if steps else None,
+    }
+
+
+def _table(rows: list[dict]) -> str:
+    head = ("| scene | K | failing | final hand–object (cm) | deepest hand marker (cm) | heel skating | "
+            "lowest foot marker (cm) | worst bone error (%) | steps / motion |")  # fmt: skip
+    lines = [head, "|" + "---|" * 9]
+    for r in rows:
+        steps = f"{r['steps_per_motion']:.2f}" if r["steps_per_motion"] is not None else "—"
+        failing = f"{r['failing']}" + (f" ({', '.join(r['failed_checks'])})" if r["failed_checks"] else "")
+        lines.append(
+            f"| {r['scene']} | {r['samples']} | {failing} | {r['final_hand_distance_cm']:.2f} | "
+            f"{r['hand_depth_cm_max']:.2f} | {r['heel_skating']:.3f} | {r['lowest_foot_cm']:.1f} | "
+            f"{r['bone_length_error_pct_max']:.1f} | {steps} |"
+        )
+    return "\n".join(lines)
 
 
 def run_demo(
-    out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoSettings | None = None, progress: bool = True
+    out: str = "demo_out",
+    num_samples: int = 4,
+    seed: int = 0,
+    checkpoints: str | None = None,
+    kinds: tuple[str, ...] = DEMO_KINDS,
+    video: bool = True,
 ) -> dict:
-    """Run the demo into ``out`` and return its summary (also written to ``out/summary.json``)."""
-    import lightning as L
+    """Run the demo into ``out``; returns its summary (also ``out/summary.json``)."""
+    import torch
+    import trimesh
 
-    from graspgen.body.regressor import MarkerToJoints
-    from graspgen.data import FramesDataModule, GraspMotionDataModule, GraspPoseDataModule
-    from graspgen.data.cache import GraspPoseCache, MotionCache, atomic_write_json
-    from graspgen.data.regressor import JointRegressor, fit_and_save_regressor
-    from graspgen.evaluate import EvaluationInputs, EvaluationSettings, run_evaluation
-    from graspgen.metrics.plausibility import BodyReference
-    from graspgen.nn import (
-        GraspPoseLoss,
-        LiftUpTransformer,
-        PointCloudEncoder,
-        SpatioTemporalTransformer,
-    )
-    from graspgen.pipeline.pipeline import GraspPipeline
-    from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling
-    from graspgen.synthetic import build_synthetic
+    from graspgen._files import atomic_write_json, atomic_write_text
+    from graspgen.cli.demo_train import _render_motion
+    from graspgen.pipeline import GraspObject, GraspPipeline, PlausibilityWarning
 
-    s = settings or DemoSettings()
-    out = Path(out)
-    data, ckpts, logs = out / "data", out / "checkpoints", out / "logs"
-    out.mkdir(parents=True, exist_ok=True)
-    logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
-    for message in (".*LeafSpec.*", ".*smaller than the logging interval.*", ".*does not have many workers.*"):
-        warnings.filterwarnings("ignore", message=message)
-    L.seed_everything(seed, verbose=False)
     t0 = time.perf_counter()
-
-    print(f"[1/5] synthetic data ({s.size}) -> {data}")
-    stats = build_synthetic(data, size=s.size, seed=seed, progress=progress)
-    grasp_stats = stats.get("grasps", {})
-    if "acceptance_rate" in grasp_stats:
-        print(f"  grasp acceptance rate {grasp_stats['acceptance_rate']:.0%}")
-
-    print("[2/5] marker -> joint regressor")
-    try:
-        regressor = JointRegressor.load(data / "motion")
-    except Exception:
-        regressor = fit_and_save_regressor(data / "motion")
-    print("  " + ", ".join(f"{k} {v * 100:.2f} cm" for k, v in regressor.errors.items() if k.endswith("mpjpe")))
-
-    print(f"[3/5] training the three stages ({_accelerator()})")
-    pose = _train_or_load(
-        "grasp_pose", GraspPoseVAE,
-        # Small and quick; a low KL weight and a heavy marker term keep the samples body-shaped in a
-        # short run (the small grasp split is 8 steps an epoch: the schedule is in epochs). The
-        # refiner is given as a spec, so the VAE builds it between its decoder and contact heads
-        # and the demo's seeded initialisation (and results) stay those of earlier versions.
-        lambda: GraspPoseVAE(
-            dim=32, encoder_depth=1, decoder_depth=1, attention_points=128,
-            object_encoder=PointCloudEncoder(num_centers=(64, 16), neighbors=16, dim=32, point_dim=32, global_dim=32),
-            backbone={"class_path": "graspgen.nn.MaskedMarkerTransformer", "init_args": {"dim": 32, "depth": 2}},
-            loss=GraspPoseLoss(marker_weight=10.0, kl_max=0.005, kl_anneal_epochs=40),
-            lr=2e-3, lr_milestones=(45, 60), lr_gamma=0.3,
-        ),
-        GraspPoseDataModule(str(data), batch_size=s.batch_size), s.pose_steps, ckpts, logs, progress, seed,
-    )  # fmt: skip
-    infill = _train_or_load(
-        "infilling", TemporalInfilling,
-        lambda: TemporalInfilling(backbone=SpatioTemporalTransformer(dim=32, depth=2, num_heads=4), lr=1e-3),
-        GraspMotionDataModule(str(data), batch_size=s.batch_size), s.infill_steps, ckpts, logs, progress, seed,
-    )  # fmt: skip
-    liftup = _train_or_load(
-        "liftup", LiftUp,
-        lambda: LiftUp(backbone=LiftUpTransformer(dim=64, depth=3, decoder_depth=1), lr=2e-3, lr_schedule="cosine"),
-        FramesDataModule(str(data / "grasp_motion"), batch_size=s.batch_size),
-        s.liftup_steps, ckpts, logs, progress, seed,
-    )  # fmt: skip
-    reference = BodyReference.from_motion_cache(
-        data / "motion", grasp_motion_dir=data / "grasp_motion", grasp_pose_dir=data / "grasp_pose"
-    )
-    pipeline = GraspPipeline(
-        pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights),
-        reference=reference, standing_body=_standing_body(MotionCache.open(data / "grasp_motion")),
-    ).eval()  # fmt: skip
-    pipeline.save(
-        ckpts,
-        training_data={"synthetic": str(data), "size": s.size, "seed": seed},
-        settings={"steps": {"grasp_pose": s.pose_steps, "infilling": s.infill_steps, "liftup": s.liftup_steps}},
-    )
-
-    print(
-        f"[4/5] generating {s.num_samples} motions for each of {s.num_clips} test clips and a can from 4 sides -> {out}"
-    )
-    rendered = _generate_and_render(
-        pipeline, MotionCache.open(data / "grasp_motion"), GraspPoseCache.open(data / "grasp_pose"), s, seed, out
-    )
-    sides = _four_sides(pipeline, s, seed, out)
-    rendered += sides.pop("rendered")
-
-    print(f"[5/5] evaluation on the test split (first {s.eval_limit or 'all'} items per table) -> {out / 'eval'}")
-    results = run_evaluation(
-        EvaluationInputs(
-            data=str(data), out=str(out / "eval"),
-            pose_ckpt=str(ckpts / "grasp_pose.ckpt"), infill_ckpt=str(ckpts / "infilling.ckpt"),
-            liftup_ckpt=str(ckpts / "liftup.ckpt"),
-            settings=EvaluationSettings(num_samples=s.eval_num_samples, seed=seed, limit=s.eval_limit, device=_device(),
-                                        progress=progress),
-        )
-    )  # fmt: skip
-    print((out / "eval" / "results.md").read_text())
-    summary = {
-        "out": str(out),
-        "seconds": round(time.perf_counter() - t0, 1),
-        "settings": s.__dict__,
-        "regressor_errors_m": regressor.errors,
-        "synthetic": stats,
-        "rendered": rendered,
-        "four_sides": sides,
-        "evaluation": {"grasp_pose": results["grasp_pose"], "motion": results["motion"]},
-    }
-    atomic_write_json(out / "summary.json", summary)
-    print(f"done in {summary['seconds']:.0f} s: {out / 'summary.json'}, {out / 'eval' / 'results.md'}, pictures: "
-          + ", ".join(rendered))  # fmt: skip
-    return summary
-
-
-def _standing_body(clips) -> tuple[torch.Tensor, torch.Tensor]:
-    """The first frame of the first training clip, canonical (pelvis at x = y = 0, facing +y):
-    the built-in start pose of ``graspgen generate`` for this bundle."""
-    from graspgen.geometry.frames import canonicalize_motion
-
-    clip = next(q for q in clips.sequences if q["split"] == "train")
-    joints = torch.from_numpy(np.array(clips.joints[clip["start"]]))[None, None]
-    markers = torch.from_numpy(np.array(clips.markers[clip["start"]]))[None, None]
-    canon, transform = canonicalize_motion(joints)
-    return canon[0, 0], transform.apply(markers)[0, 0]
-
-
-def _steps_line(motion) -> str:
-    """Which foot of sample 0 swings in which frames (1-based, as the pictures label them)."""
-    steps = motion.metadata.get("steps")
-    if not steps:
-        return "no steps"
-    return ", ".join(f"{s['foot']} {s['frames'][0] + 1}–{s['frames'][1] + 1}" for s in steps[0]["swings"])
-
-
-def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> list[str]:
-    """``<stem>_grasps.png`` (contact sheet), ``<stem>_motion.png`` (strip of sample 0) and,
-    with ``video``, ``<stem>_motion.mp4``; returns the file names. Prints sample 0's steps."""
-    print(f"  {stem}_motion.png, sample 0 steps (frames): {_steps_line(motion)}")
-    from graspgen.viz import render_grasps, render_motion_strip, render_motion_video
-
-    obj = dict(
-        object_vertices=motion.object_vertices,
-        object_faces=motion.object_faces,
-        object_points=motion.object_points if motion.object_vertices is None else None,
-    )
-    files = [f"{stem}_grasps.png", f"{stem}_motion.png"]
-    render_grasps(out / files[0], motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **obj,
-                  titles=[f"sample {k}: score {sc['score']:.2f}"
-                          for k, sc in enumerate(motion.metadata["scores"])])  # fmt: skip
-    render_motion_strip(
-        out / files[1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], title=title
-    )
-    if video:
-        files.append(f"{stem}_motion.mp4")
-        render_motion_video(
-            out / files[-1],
-            motion.joints[0],
-            motion.markers[0],
-            **obj,
-            marker_contact=motion.marker_contact[0],
-            progress=False,
-        )
-    return files
-
-
-def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out: Path) -> list[str]:
-    """Generate ``s.num_samples`` motions from the start pose of each of the first test clips
-    towards its object (posed as at the clip's grasp) and render them; returns the file names."""
-    import trimesh
-
-    from graspgen.pipeline import GraspObject
-    from graspgen.viz import render_motion_strip
-
-    names = [o["name"] for o in poses.objects]
-    test = [q for q in clips.sequences if q["split"] == "test" and q.get("object") in names]
-    if not test:
-        raise RuntimeError(f"{clips.path}: no test clips with a known object")
-    pipeline = pipeline.to(_device())
-    generator = torch.Generator().manual_seed(seed)
-    written: list[str] = []
-    for i, clip in enumerate(test[: s.num_clips]):
-        rows = slice(clip["start"], clip["start"] + clip["length"])
-        gt_joints = torch.from_numpy(np.array(clips.joints[rows]))
-        gt_markers = torch.from_numpy(np.array(clips.markers[rows]))
-        r = torch.from_numpy(np.array(clips.object_rotation[rows][-1]))
-        t = torch.from_numpy(np.array(clips.object_transl[rows][-1]))
-        oid = names.index(clip["object"])
-        mesh = trimesh.load(poses.path / poses.objects[oid]["mesh"], process=False)
-        obj = GraspObject(
-            torch.from_numpy(np.array(poses.object_points[oid])) @ r.T + t,
-            torch.from_numpy(np.array(poses.object_normals[oid])) @ r.T,
-            torch.from_numpy(np.asarray(mesh.vertices, dtype=np.float32)) @ r.T + t,
-            torch.from_numpy(np.asarray(mesh.faces, dtype=np.int64)),
-            name=clip["object"],
-        )
-        motion = pipeline.generate(obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False).to(
-            "cpu"
-        )
-        stem = f"clip{i}_{clip['object']}"
-        written += _render_motion(
-            motion, stem, out, f"generated approach and grasp (sample 0): {clip['object']}", video=s.video and i == 0
-        )
-        written.append(f"{stem}_ground_truth.png")
-        render_motion_strip(
-            out / written[-1],
-            gt_joints,
-            gt_markers,
-            obj.vertices,
-            obj.faces,
-            title=f"ground-truth clip: {clip['object']}",
-        )
-    return written
-
-
-def _four_sides(pipeline, s: DemoSettings, seed: int, out: Path) -> dict:
-    """A can (r = 3.5 cm, h = 14 cm) on a 0.8 m table, a standing start 1 m away on each of four
-    sides, facing it; K motions each. Returns per side the angle between object → grasp pelvis
-    and object → start (placement), the final right hand–object distance, the lowest foot marker
-    over the motion, and the files rendered for the first side."""
-    import trimesh
-
-    from graspgen.metrics.plausibility import foot_height, hand_object_distance
-    from graspgen.pipeline import GraspObject
-
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pipe = GraspPipeline.load(checkpoints) if checkpoints else GraspPipeline.default()
+    source = checkpoints or "the shipped default model (GraspPipeline.default())"
+    print(f"[1/4] model: {source} (loaded in {time.perf_counter() - t0:.1f} s)")
+    scenes = [(p.stem, GraspObject.from_mesh(p, name=p.stem), 0.0) for p in demo_objects(out, kinds)]
     can = GraspObject.from_mesh(
         trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, 0.8), name="can"
     )
-    pipeline = pipeline.to(_device())
+    scenes += [(f"can_{int(a):03d}deg", can, a) for a in SIDES]
+    print(f"[2/4] generating {num_samples} motions for each of {len(scenes)} scenes (objects never seen in training)")
     generator = torch.Generator().manual_seed(seed)
-    report = {"object": "can r=3.5 cm h=14 cm on a 0.8 m table, starts 1 m away facing it", "sides": [], "rendered": []}
-    for angle in (0.0, 90.0, 180.0, 270.0):
-        start, _ = pipeline.standing_start(can, 1.0, angle)
-        motion = pipeline.generate(can, start, num_samples=s.num_samples, generator=generator, warn=False).to("cpu")
-        centre = can.centroid[:2]
-        to_grasp, to_start = motion.grasp_joints[:, 0, :2] - centre, start[0, :2] - centre
-        cos = torch.nn.functional.cosine_similarity(to_grasp, to_start.expand_as(to_grasp), dim=-1).clamp(-1, 1)
-        hand = hand_object_distance(motion.markers[:, -1], can.points, can.normals)
-        feet = foot_height(motion.markers).amin(dim=1)  # (K,) lowest over each motion
-        report["sides"].append({
-            "angle_deg": angle,
-            "placement_error_deg": [round(float(torch.rad2deg(torch.arccos(c))), 2) for c in cos],
-            "final_hand_distance_cm": [round(float(h) * 100, 2) for h in hand],
-            "lowest_foot_marker_cm": [round(float(f) * 100, 2) for f in feet],
-            "failed_checks": [p["failed"] for p in motion.metadata["plausibility"]],
-        })  # fmt: skip
-        if angle == 0.0:
-            report["rendered"] += _render_motion(
-                motion, "can", out, "generated approach and grasp: can, start 1 m at +x", video=False
-            )
-    hands = [h for side in report["sides"] for h in side["final_hand_distance_cm"]]
-    report["median_final_hand_distance_cm"] = float(np.median(hands))
-    median, worst = (
-        report["median_final_hand_distance_cm"],
-        max(max(side["placement_error_deg"]) for side in report["sides"]),
-    )
-    print(f"  can from 4 sides: median final right hand–can distance {median:.1f} cm, placement error ≤ {worst:.1f}°")
-    return report
+    rows, rendered, times = [], [], []
+    for i, (scene, obj, angle) in enumerate(scenes):
+        start_joints, start_markers = pipe.standing_start(obj, distance=1.0, angle_deg=angle)
+        t = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PlausibilityWarning)  # the table reports them
+            motion = pipe.generate(obj, start_markers, num_samples, generator=generator, warn=False).to("cpu")
+        times.append(time.perf_counter() - t)
+        motion.save(out / f"{scene}.npz")
+        rows.append(_scene_row(scene, motion))
+        rendered += _render_motion(motion, scene, out, f"{scene}: generated approach and grasp (sample 0)",
+                                   video=video and i == 0)  # fmt: skip
+    print(f"[3/4] rendered {len(rendered)} files; generation took {sum(times):.1f} s "
+          f"({sum(times) / len(times):.1f} s a scene of K = {num_samples})")  # fmt: skip
+    info = getattr(pipe, "info", {})
+    manifest = {}
+    bundle = info.get("bundle")
+    if bundle and (Path(bundle) / "manifest.json").is_file():
+        manifest = json.loads((Path(bundle) / "manifest.json").read_text()).get("default_model", {})
+    total = {
+        "motions": sum(r["samples"] for r in rows),
+        "failing": sum(r["failing"] for r in rows),
+        "final_hand_distance_cm": sum(r["final_hand_distance_cm"] * r["samples"] for r in rows)
+        / sum(r["samples"] for r in rows),
+    }
+    text = [
+        "# graspgen demo: the shipped model on objects it never saw",
+        "",
+        f"- command: `graspgen demo --out {out} --num-samples {num_samples} --seed {seed}`",
+        f"- model: {source}",
+        f"- objects: one synthetic object of each of {', '.join(kinds)} drawn from a random stream the training data "
+        "never uses, on the floor; a can r = 3.5 cm, h = 14 cm on a 0.8 m table from four sides; every start a "
+        "standing pose 1 m away, facing the object",
+        f"- {total['motions']} motions, {total['failing']} fail a plausibility check; mean final hand–object distance "
+        f"{total['final_hand_distance_cm']:.2f} cm",
+        "",
+        _table(rows),
+        "",
+        "Checks (`graspgen.metrics.plausibility.check_motion`, docs/metrics.md): the right hand's markers at the "
+        "grasp (distance to the object, deepest inside it), the lowest foot marker at start and grasp, heel "
+        "skating over the motion, the largest bone-length deviation from the training bodies in any frame.",
+    ]
+    if manifest.get("evaluation"):
+        text += ["", "The shipped model's own evaluation on the synthetic test split is in its bundle "
+                 "(`graspgen/models/default/evaluation.md`) and in docs/default-model.md."]  # fmt: skip
+    atomic_write_text(out / "results.md", "\n".join(text) + "\n")
+    print("[4/4] plausibility of every motion -> " + str(out / "results.md"))
+    print(_table(rows))
+    summary = {"out": str(out), "seconds": round(time.perf_counter() - t0, 1), "model": source,
+               "generation_seconds": [round(t, 2) for t in times], "scenes": rows, "total": total,
+               "rendered": rendered}  # fmt: skip
+    atomic_write_json(out / "summary.json", summary)
+    print(f"done in {summary['seconds']:.0f} s: {out / 'results.md'}, pictures: {', '.join(rendered[:4])}, ...")
+    return summary

@@ -75,13 +75,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="... at DEG degrees counter-clockwise from +x (default 0)",
     )
 
-    g = parser.add_argument_group("models (a bundle folder, or the three checkpoints and a regressor)")
+    g = parser.add_argument_group(
+        "models (default: the shipped model, GraspPipeline.default(); or a bundle folder, or the three "
+        "checkpoints and a regressor)"
+    )
     g.add_argument(
         "--checkpoints",
         metavar="DIR",
         default=None,
-        help="a pipeline bundle (GraspPipeline.save) or a folder holding grasp_pose.ckpt, infilling.ckpt, "
-        "liftup.ckpt (e.g. demo_out/checkpoints)",
+        help="a pipeline bundle (GraspPipeline.save; e.g. DIR/bundle of `graspgen train-default --out DIR`) or a "
+        "folder holding grasp_pose.ckpt, infilling.ckpt, liftup.ckpt (e.g. demo_train_out/checkpoints)",
     )
     g.add_argument("--pose-ckpt", default=None, help="GraspPoseVAE checkpoint")
     g.add_argument("--infill-ckpt", default=None, help="TemporalInfilling checkpoint")
@@ -198,12 +201,7 @@ def _check_args(args: argparse.Namespace) -> None:
     given = [k for k, v in separate.items() if v is not None]
     if args.checkpoints is not None and given:
         raise GenerateError(f"give either --checkpoints DIR or {', '.join(separate)}, not both")
-    if args.checkpoints is None:
-        if not given:
-            raise GenerateError(
-                "no models: give --checkpoints DIR (a bundle, e.g. demo_out/checkpoints) "
-                "or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
-            )
+    if args.checkpoints is None and given:
         missing = [k for k, v in separate.items() if v is None]
         if missing:
             raise GenerateError(
@@ -216,6 +214,8 @@ def _check_args(args: argparse.Namespace) -> None:
             )
         for option, path in separate.items():
             _check_readable_file(path, option, "checkpoint file")
+    elif args.checkpoints is None:
+        _check_default_model()
     elif not Path(args.checkpoints).is_dir():
         raise GenerateError(
             f"--checkpoints {args.checkpoints}: no such folder (a pipeline bundle, e.g. demo_out/checkpoints "
@@ -223,6 +223,23 @@ def _check_args(args: argparse.Namespace) -> None:
         )
     if args.regressor is not None and not Path(args.regressor).exists():
         raise GenerateError(f"--regressor {args.regressor}: no such file or folder (joint_regressor.npy or its cache)")
+
+
+def _default_bundle() -> Path:
+    # graspgen.models.DEFAULT_BUNDLE, found without importing graspgen.models (which imports torch)
+    import importlib.util
+
+    spec = importlib.util.find_spec("graspgen")
+    return Path(spec.origin).parent / "models" / "default"
+
+
+def _check_default_model() -> None:
+    if not (_default_bundle() / "manifest.json").is_file():
+        raise GenerateError(
+            f"no models: this installation has no default model ({_default_bundle()} is missing); give "
+            "--checkpoints DIR (a bundle, e.g. from `graspgen train-default --out DIR`: DIR/bundle) "
+            "or --pose-ckpt, --infill-ckpt, --liftup-ckpt and --regressor"
+        )
 
 
 def load_start_pose(path: str | Path, num_samples: int = 1):
@@ -272,6 +289,12 @@ def load_pipeline(args: argparse.Namespace):
     from graspgen.pipeline.bundle import REGRESSOR, STAGE_FILES
 
     device = args.device
+    if args.checkpoints is None and args.pose_ckpt is None:
+        pipe = GraspPipeline.default(map_location=device)
+        if args.regressor is not None:  # replaces the bundle's
+            pipe.marker_to_joints = load_regressor(args.regressor).to(device)
+            pipe.info["regressor"] = str(args.regressor)
+        return pipe
     if args.checkpoints is None:
         return GraspPipeline.from_checkpoints(
             args.pose_ckpt, args.infill_ckpt, args.liftup_ckpt, args.regressor, map_location=device

@@ -8,7 +8,11 @@ it is imported only when its subcommand runs, so ``graspgen --help`` stays fast.
 from __future__ import annotations
 
 TOOLS: dict[str, tuple[str, str]] = {
-    "demo": ("graspgen.cli.demo", "run the end-to-end demo on the built-in synthetic data"),
+    "demo": ("graspgen.cli.demo", "the shipped model end to end: generate, render and check motions, unseen objects"),
+    "demo-train": (
+        "graspgen.cli.demo_train",
+        "train the three stages briefly on the built-in synthetic data, then generate, render and evaluate",
+    ),
     "ablate": (
         "graspgen.cli.ablate",
         "the generalized-pretraining ablation on the synthetic data: scratch vs pretrained per stage (results.md)",

@@ -301,19 +301,27 @@ def train_default(
     Raises:
         ValueError: ``out`` was started with another recipe.
     """
-    from graspgen.ablation.runner import _quiet, build_datamodule, build_pretraining, build_stage
-    from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling, load_stage_checkpoint, save_stage_checkpoint
-
     if isinstance(recipe, str):
         if recipe not in RECIPES:
             raise ValueError(f"unknown recipe {recipe!r}; expected one of {sorted(RECIPES)}")
         recipe = RECIPES[recipe]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    log = _Log(out / "train.log")
-    state = _State(out / "state.json", recipe)
+    threads = torch.get_num_threads()
     if recipe.threads:
         torch.set_num_threads(recipe.threads)
+    try:
+        return _train(out, recipe, data, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(out: Path, recipe: DefaultRecipe, data, progress: bool) -> Path:
+    from graspgen.ablation.runner import _quiet, build_datamodule, build_pretraining, build_stage
+    from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling, load_stage_checkpoint, save_stage_checkpoint
+
+    log = _Log(out / "train.log")
+    state = _State(out / "state.json", recipe)
     _quiet()
     t_start = time.perf_counter()
     log(f"train-default: recipe {recipe.name!r}, seed {recipe.seed}, {torch.get_num_threads()} torch thread(s), "
@@ -382,7 +390,7 @@ def train_default(
 def _write_bundle(out: Path, recipe: DefaultRecipe, data_dir: Path, stages: dict, regressor, state, log) -> Path:
     """The pipeline bundle, its evaluation on the test split and the manifest's ``default_model``."""
     from graspgen.body.regressor import MarkerToJoints
-    from graspgen.cli.demo import _standing_body
+    from graspgen.cli.demo_train import _standing_body
     from graspgen.data.cache import MotionCache
     from graspgen.metrics.plausibility import BodyReference
     from graspgen.models import sha256_files

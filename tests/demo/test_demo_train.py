@@ -5,10 +5,10 @@ import numpy as np
 import torch
 
 from graspgen.body.markers import load_marker_set
-from graspgen.cli.demo import DemoSettings, run_demo
+from graspgen.cli.demo_train import DemoSettings, run_demo
 from graspgen.pipeline import GraspObject, GraspPipeline
 
-CAN_RADIUS = 0.035  # graspgen.cli.demo._four_sides: a can r = 3.5 cm, h = 14 cm on a 0.8 m table
+CAN_RADIUS = 0.035  # graspgen.cli.demo_train._four_sides: a can r = 3.5 cm, h = 14 cm on a 0.8 m table
 
 
 def _can_distance(points: torch.Tensor, can: GraspObject) -> torch.Tensor:
