@@ -62,7 +62,9 @@ class DefaultRecipe:
         pretrain: the stages whose backbone is pretrained on the motion cache first.
         seed: seeds the data, the initialisation and the batches.
         threads: torch CPU threads (results repeat bit for bit for the same threads, torch and
-            machine; ``0`` leaves torch's default).
+            machine; ``0`` leaves torch's default). One by default: these small models gain little
+            from a second thread, and two threads on a core another process also uses run ~10x
+            slower (seen: 0.13 → 1.3 s a LiftUp pretraining step while a test suite ran).
         save_every: steps between resume checkpoints.
         eval_clips: test clips (and test grasps) in the bundle's evaluation (``0``: all).
         eval_num_samples: K of the evaluation's best-of-K rows.
@@ -74,7 +76,7 @@ class DefaultRecipe:
     sizes: AblationSizes
     pretrain: tuple[str, ...] = ("grasp_pose", "liftup")
     seed: int = 0
-    threads: int = 2
+    threads: int = 1
     save_every: int = 200
     eval_clips: int = 24
     eval_num_samples: int = 10
@@ -100,7 +102,7 @@ _CPU = AblationSizes(
     pretrain_batch_size=32,
     val_batches=8,
     # GraspPoseVAE: the ablation's architecture, pretrained longer and fine-tuned 7.5x as long
-    pose_pretrain_steps=3000,
+    pose_pretrain_steps=2000,
     pose_steps=1500,
     pose_lr=2e-3,
     # TemporalInfilling: one block deeper, a higher peak learning rate (cosine) and 15x the steps
@@ -206,6 +208,7 @@ class _State:
             )
         self.data["recipe"] = recipe.as_dict()
         self.data.setdefault("seconds", {})
+        self.data.setdefault("git_commit_at_start", _git_commit())  # the code that trains, not the one that resumes
         self.save()
 
     def add_seconds(self, key: str, seconds: float) -> None:
@@ -418,7 +421,8 @@ def _write_bundle(out: Path, recipe: DefaultRecipe, data_dir: Path, stages: dict
     default_model = {
         "recipe": recipe.as_dict(),
         "command": f"graspgen train-default --out DIR --recipe {recipe.name} --seed {recipe.seed}",
-        "code": {"graspgen": graspgen.__version__, "git_commit": _git_commit()},
+        "code": {"graspgen": graspgen.__version__, "git_commit": state.data.get("git_commit_at_start") or _git_commit(),
+                 "bundle_written_at_commit": _git_commit()},
         "data": {"synthetic_size": recipe.sizes.data_size, "seed": recipe.seed, **_data_counts(data_dir)},
         "steps": {f"{p}/{s}": recipe.steps(p, s) for p, s in PHASES if recipe.steps(p, s)},
         "parameters": {name: sum(p.numel() for p in m.parameters()) for name, m in stages.items()},
