@@ -1,10 +1,9 @@
 """Quickstart: a person walks up to a mug on a table and grasps it.
 
-    graspgen demo                                  # trains the stages, writes demo_out/checkpoints
     python examples/quickstart.py [BUNDLE_DIR] [OUT_DIR]
 
-BUNDLE_DIR is a pipeline bundle (``GraspPipeline.save``; default ``demo_out/checkpoints``, what
-``graspgen demo`` writes). Writes
+BUNDLE_DIR is a pipeline bundle (``GraspPipeline.save``, e.g. ``demo_train_out/checkpoints`` of
+``graspgen demo-train``); ``default`` (the default) is the model that ships with graspgen. Writes
 ``OUT_DIR/motion.npz`` (all K motions; ``graspgen render OUT_DIR/motion.npz --out x.mp4``
 makes a video of one) and ``OUT_DIR/motion.png`` (a strip of the best one), and prints a
 summary. World coordinates: metres, z-up, the floor at z = 0.
@@ -39,14 +38,19 @@ def make_mug() -> trimesh.Trimesh:
     return trimesh.util.concatenate([body, handle])
 
 
-def main(bundle: str = "demo_out/checkpoints", out: str = "quickstart_out") -> int:
-    if not Path(bundle).is_dir():
-        print(f"{bundle}: no pipeline bundle there; run `graspgen demo` first, or pass BUNDLE_DIR", file=sys.stderr)
+def main(bundle: str = "default", out: str = "quickstart_out") -> int:
+    if bundle != "default" and not Path(bundle).is_dir():
+        print(
+            f"{bundle}: no pipeline bundle there; pass `default` for the shipped model, or train one with "
+            "`graspgen demo-train` (demo_train_out/checkpoints) or `graspgen train-default` (DIR/bundle)",
+            file=sys.stderr,
+        )
         return 2
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    pipe = GraspPipeline.load(bundle)  # the three stages and the marker→joint regressor
+    # the three stages and the marker→joint regressor: the shipped model, or a bundle you trained
+    pipe = GraspPipeline.default() if bundle == "default" else GraspPipeline.load(bundle)
 
     # The mug stands on a 0.8 m table at x = y = 0: `position` puts the bottom centre of its
     # bounding box there. (The table itself is not part of the object the model grasps.)

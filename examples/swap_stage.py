@@ -2,6 +2,8 @@
 
     python examples/swap_stage.py [BUNDLE_DIR] [OUT_DIR]
 
+BUNDLE_DIR is a pipeline bundle, or ``default`` (the default): the model that ships with graspgen.
+
 Any object with an ``infill(start_joints (B, 22, 3), end_joints (B, 22, 3)) -> (B, T, 22, 3)``
 method fills the infiller's role (:class:`graspgen.pipeline.MotionInfiller`). Here it is a
 minimum-jerk interpolation of every joint; the grasps (sampled before the infiller runs) are the
@@ -77,14 +79,18 @@ def jerk(joints: Tensor, fps: float) -> float:
     return float(d3.norm(dim=-1).mean())
 
 
-def main(bundle: str = "demo_out/checkpoints", out: str = "swap_stage_out") -> int:
-    if not Path(bundle).is_dir():
-        print(f"{bundle}: no pipeline bundle there; run `graspgen demo` first, or pass BUNDLE_DIR", file=sys.stderr)
+def main(bundle: str = "default", out: str = "swap_stage_out") -> int:
+    if bundle != "default" and not Path(bundle).is_dir():
+        print(
+            f"{bundle}: no pipeline bundle there; pass `default` for the shipped model, or train one with "
+            "`graspgen demo-train` (demo_train_out/checkpoints) or `graspgen train-default` (DIR/bundle)",
+            file=sys.stderr,
+        )
         return 2
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    pipe = GraspPipeline.load(bundle)
+    pipe = GraspPipeline.default() if bundle == "default" else GraspPipeline.load(bundle)
     mug = GraspObject.from_mesh(make_mug(), position=(0.0, 0.0, 0.8), name="mug")
     _, start_markers = pipe.standing_start(mug, distance=1.2, angle_deg=-90.0)
 

@@ -23,7 +23,7 @@ DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 # (regular expression on the command line as written, reason it is not run here)
 SKIPPED: list[tuple[str, str]] = [
-    (r"^make demo$", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
+    (r"^make demo$", "the whole demo (~2 min); tests/demo runs `graspgen demo` on two scenes"),
     (r"^make test$", "runs this test suite"),
     (r"^make ablation$", "the whole pretraining ablation (≤ 60 min); tests/ablation runs it at --size tiny"),
     (
@@ -31,7 +31,12 @@ SKIPPED: list[tuple[str, str]] = [
         "the pretraining ablation (minutes to an hour); tests/ablation runs `graspgen ablate --size tiny` end to end",
     ),
     (r"^pip install ", "installs packages (network)"),
-    (r"^graspgen demo ", "the whole demo (~6 min); tests/demo runs it on a tiny budget"),
+    (r"^graspgen demo ", "the whole demo (~2 min); tests/demo runs it on two scenes"),
+    (r"^graspgen demo-train ", "the whole training demo (~10 min); tests/demo runs it on a tiny budget"),
+    (
+        r"^graspgen train-default( |$)",
+        "trains the shipped model (≤ 2 h); tests/models runs `train_default` with the tiny recipe",
+    ),
     (
         r"^graspgen preprocess (amass|grab) ",
         "needs the licensed AMASS / GRAB and SMPL-X files; "
@@ -133,7 +138,7 @@ def workdir(synthetic_cache_dir, bundle, tmp_path, monkeypatch) -> Path:
 
     work = tmp_path / "work"
     shutil.copytree(synthetic_cache_dir, work / "cache" / "synthetic")
-    (work / "examples").symlink_to(REPO / "examples")
+    (work / "examples").symlink_to(REPO / "examples")  # the configs and the example meshes
     mug = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16)
     mug.apply_translation([0.0, 0.0, 0.85])  # a mesh in world coordinates: standing on a 0.8 m table
     mug.export(work / "mug.ply")
@@ -146,11 +151,11 @@ def workdir(synthetic_cache_dir, bundle, tmp_path, monkeypatch) -> Path:
 
 def _rewrite(command: str, bundle: Path, n: int) -> list[str]:
     """The documented command with tiny sizes, temp outputs and the test's stand-ins."""
-    stand_in = {"demo_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"),
+    stand_in = {"demo_train_out/checkpoints": str(bundle), "P": str(bundle / "grasp_pose.ckpt"),
                 "I": str(bundle / "infilling.ckpt"), "L": str(bundle / "liftup.ckpt"),
                 "L.ckpt": str(bundle / "liftup.ckpt"), "/path/to/cache_root": "cache/synthetic"}  # fmt: skip
     # what the demo writes: its bundle (the tiny one) and its synthetic data (the tiny build)
-    prefixes = {"demo_out/checkpoints/": f"{bundle}/", "demo_out/data/": "cache/synthetic/"}
+    prefixes = {"demo_train_out/checkpoints/": f"{bundle}/", "demo_train_out/data/": "cache/synthetic/"}
 
     def swap(word: str) -> str:
         for prefix, there in prefixes.items():
@@ -169,7 +174,7 @@ def _rewrite(command: str, bundle: Path, n: int) -> list[str]:
     if words[0] == "evaluate":
         return [*words, "--limit", "1", "--num-samples", "2", "--no-progress"]
     if words[0] == "generate":
-        return [*words, "--num-samples", "2", "--oversample", "1", "--no-video"]
+        return [*words, "--num-samples", "2", "--oversample", "1"]
     if words[0] == "fit-body":
         return [*words, "--quiet"]
     return words
@@ -191,7 +196,7 @@ def _run_file(name: str, bundle: Path, workdir: Path) -> list[str]:
 
 def test_pipeline_doc_commands_run(bundle, workdir):
     ran = _run_file("docs/pipeline.md", bundle, workdir)
-    assert len(ran) == 3
+    assert len(ran) == 4
     # the second generate uses the regressor `graspgen synth` saved in cache/synthetic/motion
     assert any("--regressor cache/synthetic/motion" in c for c in ran)
     assert (workdir / "gen" / "motion.npz").is_file() and (workdir / "gen" / "sample1.mp4").is_file()
@@ -227,8 +232,9 @@ INPUT_OPTIONS = ("--object", "--start-pose", "--checkpoints", "--pose-ckpt", "--
                  "--regressor", "--data", "--config", "--ckpt_path", "--src", "--smplx-dir")  # fmt: skip
 # what a user brings: the licensed downloads (README "Licensed assets")
 USER_SUPPLIED = {"AMASS/", "GRAB/", "models/"}
-# what `graspgen demo --out demo_out` writes (tests/demo/test_demo.py checks the checkpoints;
-# demo_out/data is a `graspgen synth` build, whose objects test_quick_start_reads_only_files_it_has checks)
+# what `graspgen demo-train --out demo_train_out` writes (tests/demo/test_demo_train.py checks the
+# checkpoints; demo_train_out/data is a `graspgen synth` build, whose objects
+# test_quick_start_reads_only_files_it_has checks)
 DEMO_WRITES = {"checkpoints", "checkpoints/grasp_pose.ckpt", "checkpoints/infilling.ckpt", "checkpoints/liftup.ckpt"}
 
 
@@ -274,8 +280,8 @@ def test_quick_start_reads_only_files_it_has():
         inputs, outputs = _inputs_and_outputs(command)
         for path in inputs:
             parent = next((w for w in written if path == w or path.startswith(w + "/")), None)
-            if parent == "demo_out":  # only what the demo writes (not what a local demo_out/ holds)
-                known = path[len("demo_out/") :] in DEMO_WRITES | demo_objects
+            if parent == "demo_train_out":  # only what the demo writes (not what a local folder holds)
+                known = path[len("demo_train_out/") :] in DEMO_WRITES | demo_objects
             else:
                 known = parent is not None or path in USER_SUPPLIED or (REPO / path).exists()
             if not known:
@@ -286,9 +292,26 @@ def test_quick_start_reads_only_files_it_has():
     )
 
 
+def test_the_readme_starts_with_the_shipped_model_and_its_commands_run(workdir):
+    """The README's first block installs and generates with the shipped model, without
+    --checkpoints; its generate command runs here (the default model, K = 2)."""
+    from graspgen.cli.main import main
+
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    first = bash_commands_of(readme[readme.index("```bash") :].split("\n```\n", 1)[0] + "\n```\n")
+    assert first[:2] == ["pip install torch", "pip install ."] and len(first) == 3
+    generate = first[2]
+    assert generate.startswith("graspgen generate --object ") and "--checkpoints" not in generate
+    args = shlex.split(generate)[1:] + ["--num-samples", "2"]
+    assert main(args) == 0
+    out = workdir / args[args.index("--out") + 1]
+    for name in ("motion.npz", "motion.png", "grasps.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+
+
 # numbers of a README paragraph that are not its report's (the paper's GRAB figure; the run's sizes)
 NOT_FROM_THE_REPORT = {"demo-numbers": {"0.124"}, "ablation-numbers": {"10", "100", "3"}}
-REPORTS = {"demo-numbers": "docs/demo/results.md", "ablation-numbers": "docs/ablation/results.md"}
+REPORTS = {"demo-numbers": "docs/demo-train/results.md", "ablation-numbers": "docs/ablation/results.md"}
 
 
 @pytest.mark.parametrize("region", sorted(REPORTS))

@@ -103,3 +103,51 @@ def test_build_backend_supports_pep639_licence():
     (setuptools,) = [r for r in requires if r.startswith("setuptools")]
     major = int(re.search(r">=(\d+)", setuptools).group(1))
     assert major >= 77  # `license = "MIT"` and `license-files` (PEP 639) need setuptools 77
+
+
+def test_wheel_carries_the_default_model_as_its_manifest_hashed_it(wheel):
+    import hashlib
+    import json
+
+    prefix = "graspgen/models/default/"
+    names = {n[len(prefix) :] for n in wheel.namelist() if n.startswith(prefix) and not n.endswith("/")}
+    manifest = json.loads(wheel.read(prefix + "manifest.json"))
+    assert names == {*manifest["sha256"], "manifest.json"}
+    for name, digest in manifest["sha256"].items():
+        assert hashlib.sha256(wheel.read(prefix + name)).hexdigest() == digest, name
+
+
+@pytest.mark.slow  # ~1 min: a fresh venv, the wheel installed into it, one generate
+def test_the_installed_wheel_generates_with_its_own_model(tmp_path):
+    """pip install of the built wheel into a fresh virtual environment, then `graspgen generate
+    --object M --out gen/` from another folder, with no other argument. The environment gets
+    graspgen's dependencies from this one's site-packages (a .pth line: no network), not graspgen."""
+    import os
+    import sysconfig
+    import venv
+
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(wheels), str(REPO)], check=True, capture_output=True, timeout=300)  # fmt: skip
+    (wheel_path,) = wheels.glob("graspgen-*.whl")
+    env_dir = tmp_path / "fresh"
+    venv.EnvBuilder(with_pip=True).create(env_dir)
+    python = env_dir / "bin" / "python"
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    Path(site, "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-index", str(wheel_path)],
+                   check=True, capture_output=True, timeout=300)  # fmt: skip
+    work = tmp_path / "user"
+    work.mkdir()
+    mesh = work / "bowl.ply"
+    mesh.write_bytes((REPO / "examples" / "objects" / "mug.ply").read_bytes())
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    where = subprocess.run([str(python), "-c", "import graspgen; print(graspgen.__file__)"], cwd=work, env=env,
+                           capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    assert where.startswith(str(env_dir)), where  # the installed copy, not the source tree
+    result = subprocess.run([str(env_dir / "bin" / "graspgen"), "generate", "--object", "bowl.ply", "--out", "gen/"],
+                            cwd=work, env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    for name in ("motion.npz", "motion.png", "grasps.png"):
+        assert (work / "gen" / name).stat().st_size > 0, name

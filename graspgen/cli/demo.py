@@ -23,8 +23,6 @@ import time
 import warnings
 from pathlib import Path
 
-from graspgen.cli.demo_train import _standing_body  # noqa: F401  (TEMPORARY: a running train-default imports it here)
-
 __all__ = ["DEMO_OBJECT_SEED", "DEMO_KINDS", "add_arguments", "run", "run_demo"]
 
 # The synthetic builder seeds object i of kind k with default_rng([seed, 2, k, i]); a stream of

@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from graspgen.pipeline.placement import standing_body_of
+
 __all__ = ["DemoSettings", "add_arguments", "run", "run_demo"]
 
 _log = logging.getLogger(__name__)
@@ -63,7 +65,7 @@ class DemoSettings:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = DemoSettings()
-    parser.add_argument("--out", default="demo_out", help="output folder (reused: finished steps are skipped)")
+    parser.add_argument("--out", default="demo_train_out", help="output folder (reused: finished steps are skipped)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--size", default=d.size, choices=("tiny", "small", "medium"), help="synthetic data size")
     parser.add_argument("--pose-steps", type=int, default=d.pose_steps)
@@ -152,7 +154,10 @@ def _train_or_load(
 
 
 def run_demo(
-    out: str | os.PathLike = "demo_out", seed: int = 0, settings: DemoSettings | None = None, progress: bool = True
+    out: str | os.PathLike = "demo_train_out",
+    seed: int = 0,
+    settings: DemoSettings | None = None,
+    progress: bool = True,
 ) -> dict:
     """Run the demo into ``out`` and return its summary (also written to ``out/summary.json``)."""
     import lightning as L
@@ -228,7 +233,7 @@ def run_demo(
     )
     pipeline = GraspPipeline(
         pose.eval(), infill.eval(), liftup.eval(), MarkerToJoints(regressor.weights),
-        reference=reference, standing_body=_standing_body(MotionCache.open(data / "grasp_motion")),
+        reference=reference, standing_body=standing_body_of(MotionCache.open(data / "grasp_motion")),
     ).eval()  # fmt: skip
     pipeline.save(
         ckpts,
@@ -272,16 +277,9 @@ def run_demo(
     return summary
 
 
-def _standing_body(clips) -> tuple[torch.Tensor, torch.Tensor]:
-    """The first frame of the first training clip, canonical (pelvis at x = y = 0, facing +y):
-    the built-in start pose of ``graspgen generate`` for this bundle."""
-    from graspgen.geometry.frames import canonicalize_motion
-
-    clip = next(q for q in clips.sequences if q["split"] == "train")
-    joints = torch.from_numpy(np.array(clips.joints[clip["start"]]))[None, None]
-    markers = torch.from_numpy(np.array(clips.markers[clip["start"]]))[None, None]
-    canon, transform = canonicalize_motion(joints)
-    return canon[0, 0], transform.apply(markers)[0, 0]
+# an earlier name of graspgen.pipeline.placement.standing_body_of (a train-default run of commit
+# 9c54f85 imports it from here when it writes its bundle)
+_standing_body = standing_body_of
 
 
 def _steps_line(motion) -> str:

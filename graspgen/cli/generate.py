@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Generate K whole-body grasping motions towards an object mesh from a start pose. Writes "
         "OUT/motion.npz (all K motions, graspgen-motion/1), OUT/motion.png (strip of sample 0), "
-        "OUT/grasps.png (the K grasps) and OUT/motion.mp4 (sample 0; --no-video skips it), and "
+        "OUT/grasps.png (the K grasps) and, with --video, OUT/motion.mp4 (sample 0), and "
         "prints a summary per sample."
     )
     g = parser.add_argument_group("object")
@@ -129,7 +129,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     g = parser.add_argument_group("output")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
-    g.add_argument("--no-video", action="store_true", help="skip motion.mp4")
+    g.add_argument("--video", action="store_true", help="also write motion.mp4 (sample 0; a few seconds more)")
+    g.add_argument("--no-video", action="store_true", help=argparse.SUPPRESS)  # the default now; kept for old scripts
     g.add_argument("--no-pictures", action="store_true", help="skip motion.png and grasps.png too (only motion.npz)")
 
 
@@ -218,8 +219,8 @@ def _check_args(args: argparse.Namespace) -> None:
         _check_default_model()
     elif not Path(args.checkpoints).is_dir():
         raise GenerateError(
-            f"--checkpoints {args.checkpoints}: no such folder (a pipeline bundle, e.g. demo_out/checkpoints "
-            "after `graspgen demo --out demo_out`)"
+            f"--checkpoints {args.checkpoints}: no such folder (a pipeline bundle, e.g. demo_train_out/checkpoints "
+            "after `graspgen demo-train --out demo_train_out`)"
         )
     if args.regressor is not None and not Path(args.regressor).exists():
         raise GenerateError(f"--regressor {args.regressor}: no such file or folder (joint_regressor.npy or its cache)")
@@ -306,7 +307,7 @@ def load_pipeline(args: argparse.Namespace):
         if not (d / REGRESSOR).is_file() and all((d / n).is_file() for n in STAGE_FILES.values()):
             raise GenerateError(
                 f"--checkpoints {d} has the three checkpoints but no {REGRESSOR}: pass --regressor "
-                f"(the training cache's, e.g. demo_out/data/motion, or the .npy)"
+                f"(the training cache's, e.g. demo_train_out/data/motion, or the .npy)"
             )
         pipe = GraspPipeline.load(d, map_location=device)
         if args.regressor is not None:  # replaces the bundle's
@@ -388,7 +389,7 @@ def _run(args: argparse.Namespace) -> int:
 
         written.append(render_strip(out / "motion.png", motion, 0))
         written.append(render_grasp_sheet(out / "grasps.png", motion))
-        if not args.no_video:
+        if args.video and not args.no_video:
             written.append(render_video(out / "motion.mp4", motion, 0))
     print(summary(motion))
     print("wrote " + ", ".join(str(p) for p in written))

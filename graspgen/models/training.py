@@ -393,11 +393,11 @@ def _train(out: Path, recipe: DefaultRecipe, data, progress: bool) -> Path:
 def _write_bundle(out: Path, recipe: DefaultRecipe, data_dir: Path, stages: dict, regressor, state, log) -> Path:
     """The pipeline bundle, its evaluation on the test split and the manifest's ``default_model``."""
     from graspgen.body.regressor import MarkerToJoints
-    from graspgen.cli.demo_train import _standing_body
     from graspgen.data.cache import MotionCache
     from graspgen.metrics.plausibility import BodyReference
-    from graspgen.models import sha256_files
+    from graspgen.pipeline.bundle import sha256_files
     from graspgen.pipeline.pipeline import GraspPipeline
+    from graspgen.pipeline.placement import standing_body_of
 
     bundle = out / "bundle"
     reference = BodyReference.from_motion_cache(
@@ -405,7 +405,7 @@ def _write_bundle(out: Path, recipe: DefaultRecipe, data_dir: Path, stages: dict
     )
     pipeline = GraspPipeline(
         stages["grasp_pose"], stages["infilling"], stages["liftup"], MarkerToJoints(regressor.weights),
-        reference=reference, standing_body=_standing_body(MotionCache.open(data_dir / "grasp_motion")),
+        reference=reference, standing_body=standing_body_of(MotionCache.open(data_dir / "grasp_motion")),
     ).eval()  # fmt: skip
     evaluation_file = out / "eval" / "results.json"
     if not evaluation_file.is_file():

@@ -27,6 +27,7 @@ __all__ = [
     "blend_into",
     "object_height_warning",
     "soft_standing_body",
+    "standing_body_of",
     "standing_pose",
 ]
 
@@ -216,6 +217,21 @@ def soft_standing_body() -> tuple[Tensor, Tensor]:
     drop = (rest.joints[0, 7, 2] - out.joints[0, 7, 2]).item()  # keep the ankles where they were
     shift = out.joints[0, 0] * torch.tensor([1.0, 1.0, 0.0]) - torch.tensor([0.0, 0.0, drop])
     return out.joints[0] - shift, out.markers[0] - shift
+
+
+def standing_body_of(clips) -> tuple[Tensor, Tensor]:
+    """The first frame of the first training clip of a motion cache (a
+    :class:`graspgen.data.cache.MotionCache`), canonical (pelvis at x = y = 0, facing +y): a
+    bundle's standing body, the start pose :meth:`GraspPipeline.standing_start` places."""
+    import numpy as np
+
+    from graspgen.geometry.frames import canonicalize_motion
+
+    clip = next(q for q in clips.sequences if q["split"] == "train")
+    joints = torch.from_numpy(np.array(clips.joints[clip["start"]]))[None, None]
+    markers = torch.from_numpy(np.array(clips.markers[clip["start"]]))[None, None]
+    canon, transform = canonicalize_motion(joints)
+    return canon[0, 0], transform.apply(markers)[0, 0]
 
 
 def standing_pose(

@@ -117,24 +117,35 @@ def test_a_missing_mesh_is_reported_without_importing_torch(tmp_path):
     assert result.stdout.split() == ["False", "False"]  # reported in well under a second
 
 
-def test_the_no_models_message_names_the_demos_bundle(files, capsys):
+def test_without_a_shipped_model_the_message_names_how_to_train_one(files, capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr(generate, "_default_bundle", lambda: tmp_path / "no_default_model")
     assert main(["generate", "--object", str(files["box.obj"]), "--out", str(files["bundle"].parent / "out")]) == 2
-    assert "demo_out/checkpoints" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no_default_model is missing" in err and "graspgen train-default" in err
+
+
+def test_the_cli_finds_the_shipped_model_where_graspgen_models_has_it():
+    from graspgen.models import DEFAULT_BUNDLE
+
+    assert generate._default_bundle() == DEFAULT_BUNDLE
 
 
 def test_every_demo_folder_the_cli_and_examples_name_is_one_the_demo_writes():
     """The CLI's messages and the examples once named demo_out/pipeline, which nothing writes."""
     from graspgen.synthetic.builder import build_objects
 
-    # what `graspgen demo --out demo_out` writes (tests/demo/test_demo.py checks these files)
-    writes = {"demo_out", "demo_out/checkpoints", "demo_out/data", "demo_out/data/motion", "demo_out/eval",
-              "demo_out/eval/results.md", "demo_out/summary.json"}  # fmt: skip
-    writes |= {f"demo_out/data/objects/{o.name}.ply" for o in build_objects(0, 1)}
+    # what `graspgen demo-train --out demo_train_out` writes (tests/demo/test_demo_train.py checks
+    # these files) and what `graspgen demo --out demo_out` writes (tests/demo/test_demo.py)
+    root = "demo_train_out"
+    writes = {root, f"{root}/checkpoints", f"{root}/data", f"{root}/data/motion", f"{root}/eval",
+              f"{root}/eval/results.md", f"{root}/summary.json", "demo_out", "demo_out/results.md",
+              "demo_out/summary.json"}  # fmt: skip
+    writes |= {f"{root}/data/objects/{o.name}.ply" for o in build_objects(0, 1)}
     named = {}
     for path in [*(REPO / "graspgen" / "cli").glob("*.py"), *(REPO / "examples").glob("*.py")]:
-        for found in re.findall(r"demo_out(?:/[\w.]+)*", path.read_text(encoding="utf-8")):
+        for found in re.findall(r"demo(?:_train)?_out(?:/[\w.]+)*", path.read_text(encoding="utf-8")):
             named.setdefault(found.rstrip("."), path.name)
-    assert "demo_out/checkpoints" in named
+    assert f"{root}/checkpoints" in named
     unknown = {p: where for p, where in named.items() if p not in writes}
     assert not unknown, f"demo folders that the demo does not write: {unknown}"
 

@@ -31,7 +31,7 @@ def generated(tiny_bundle, mug, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("generated")
     code = main(["generate", "--object", str(mug), "--object-position", "0.3", "0.2", "0.8",
                  "--checkpoints", str(tiny_bundle), "--start-distance", "1.2", "--start-angle", "90",
-                 "--num-samples", "2", "--seed", "3", "--out", str(out)])  # fmt: skip
+                 "--num-samples", "2", "--seed", "3", "--video", "--out", str(out)])  # fmt: skip
     assert code == 0
     return out
 
@@ -176,8 +176,6 @@ def test_bad_inputs_exit_2_naming_the_problem(case, tiny_bundle, mug, tmp_path, 
 
 
 def test_missing_models_exit_2(mug, tmp_path, capsys):
-    assert main(["generate", "--object", str(mug), "--out", str(tmp_path)]) == 2
-    assert "--checkpoints" in capsys.readouterr().err
     assert (
         main(["generate", "--object", str(mug), "--checkpoints", str(tmp_path / "none"), "--out", str(tmp_path)]) == 2
     )

@@ -1,0 +1,48 @@
+"""``graspgen demo``: the shipped model on objects it never saw — the files it writes and a
+plausibility table whose numbers are the motions'."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from graspgen.cli.main import main
+from graspgen.pipeline import GraspMotion
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(out), "--kinds", "mug", "-k", "2", "--no-video"]) == 0
+    return out
+
+
+def test_the_demo_writes_every_scene(demo):
+    summary = json.loads((demo / "summary.json").read_text())
+    scenes = [r["scene"] for r in summary["scenes"]]
+    assert scenes == ["mug_demo", "can_000deg", "can_090deg", "can_180deg", "can_270deg"]
+    for scene in scenes:
+        assert (demo / f"{scene}.npz").is_file()
+        assert (demo / f"{scene}_motion.png").stat().st_size > 0 and (demo / f"{scene}_grasps.png").is_file()
+    assert (demo / "objects" / "mug_demo.ply").is_file()
+    assert "the shipped default model" in summary["model"]
+
+
+def test_the_table_is_the_motions_plausibility(demo):
+    summary = json.loads((demo / "summary.json").read_text())
+    row = summary["scenes"][2]  # the can from +y
+    motion = GraspMotion.load(demo / f"{row['scene']}.npz")
+    reports = motion.metadata["plausibility"]
+    assert row["samples"] == motion.num_samples == 2
+    assert row["failing"] == sum(bool(r["failed"]) for r in reports)
+    hand = 100 * sum(r["final_hand_distance"] for r in reports) / 2
+    assert row["final_hand_distance_cm"] == pytest.approx(hand)
+    table = (demo / "results.md").read_text()
+    assert f"| {row['scene']} | 2 | {row['failing']}" in table
+    assert f"{row['final_hand_distance_cm']:.2f}" in table
+
+
+def test_an_unknown_kind_is_named(tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"unknown object kinds \['teapot'\]"):
+        main(["demo", "--out", str(tmp_path), "--kinds", "teapot"])
