@@ -40,6 +40,10 @@ GraspPoseVAE's terms), kl_annealing_weight.
 The hand-off of pretrained backbones (:mod:`graspgen.nn.pretrained`): module specs
 (``class_path`` / ``init_args``), building parts from them, strict loading of ``backbone.*``
 weights, and rebuilding a pretraining run's backbone from its checkpoint alone.
+
+The stage networks (:mod:`graspgen.nn.stages`, not imported here): GraspPoseNet, InfillingNet,
+LiftUpNet (what the LightningModules of :mod:`graspgen.stages` subclass and train) and
+load_stage_net, which reads a stage checkpoint into its net without importing Lightning.
 """
 
 from __future__ import annotations

@@ -110,10 +110,8 @@ def save_bundle(
     Raises:
         TypeError: a stage is not a graspgen stage (nothing to rebuild it from).
     """
-    import lightning
-
     import graspgen
-    from graspgen.stages import save_stage_checkpoint
+    from graspgen.nn.stages.checkpoints import lightning_version, save_stage_checkpoint, stage_class_path
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
@@ -122,7 +120,7 @@ def save_bundle(
     for role, name in STAGE_FILES.items():
         module = getattr(pipeline, role)
         save_stage_checkpoint(module, d / name)
-        stages[role] = {"class": f"{type(module).__module__}.{type(module).__qualname__}", "file": name}
+        stages[role] = {"class": stage_class_path(module), "file": name}  # a net names its stage
     weights = getattr(pipeline.marker_to_joints, "weights", None)
     if weights is None:
         raise TypeError(
@@ -139,7 +137,7 @@ def save_bundle(
         "versions": {
             "graspgen": graspgen.__version__,
             "torch": torch.__version__,
-            "lightning": lightning.__version__,
+            "lightning": lightning_version(),  # read without importing Lightning
             "python": platform.python_version(),
         },
         "stages": stages,
@@ -165,7 +163,7 @@ def load_bundle(directory: str | os.PathLike, map_location: str | torch.device =
     Raises:
         FileNotFoundError: no such folder, or a file of the bundle is missing.
         BundleError: a manifest of another format.
-        graspgen.stages.StageCheckpointError: a checkpoint of the wrong stage.
+        graspgen.nn.stages.StageCheckpointError: a checkpoint of the wrong stage.
     """
     from graspgen.metrics.plausibility import BodyReference
 

@@ -64,9 +64,12 @@ class GraspPipeline(nn.Module):
     ``(B, 143, 3) → (B, 22, 3)`` for the regressor).
 
     Args:
-        pose: a :class:`graspgen.stages.GraspPoseVAE` (or a ``GraspSampler``).
-        infill: a :class:`graspgen.stages.TemporalInfilling` (or a ``MotionInfiller``).
-        liftup: a :class:`graspgen.stages.LiftUp` (or a ``MarkerLifter``).
+        pose: a :class:`graspgen.stages.GraspPoseVAE` or its net
+            :class:`graspgen.nn.stages.GraspPoseNet` (or a ``GraspSampler``).
+        infill: a :class:`graspgen.stages.TemporalInfilling` or
+            :class:`graspgen.nn.stages.InfillingNet` (or a ``MotionInfiller``).
+        liftup: a :class:`graspgen.stages.LiftUp` or :class:`graspgen.nn.stages.LiftUpNet`
+            (or a ``MarkerLifter``).
         marker_to_joints: the marker→joint regressor (``MarkerRegressor``).
         reference: the training data's body proportions and ranges for the checks and the
             ranking (:meth:`BodyReference.from_motion_cache`); ``None``: the start pose's own.
@@ -132,6 +135,10 @@ class GraspPipeline(nn.Module):
     ) -> GraspPipeline:
         """Load the three stages from their checkpoints (``weights_only=True``) and the regressor.
 
+        The stages are loaded as their nets (:func:`graspgen.nn.stages.load_stage_net`:
+        ``GraspPoseNet``, ``InfillingNet``, ``LiftUpNet``; the same weights and methods as the
+        LightningModules), so loading does not import Lightning.
+
         Args:
             pose_ckpt, infill_ckpt, liftup_ckpt: checkpoints of :class:`GraspPoseVAE`,
                 :class:`TemporalInfilling` and :class:`LiftUp` (``graspgen fit`` or the demo).
@@ -140,13 +147,14 @@ class GraspPipeline(nn.Module):
 
         Raises:
             FileNotFoundError: a missing file.
-            graspgen.stages.StageCheckpointError: a checkpoint of the wrong stage.
+            graspgen.nn.stages.StageCheckpointError: a checkpoint of the wrong stage (the class
+                ``graspgen.stages.StageCheckpointError`` names too).
         """
-        from graspgen.stages import GraspPoseVAE, LiftUp, TemporalInfilling, load_stage_checkpoint
+        from graspgen.nn.stages import GraspPoseNet, InfillingNet, LiftUpNet, load_stage_net
 
-        stages = [
-            load_stage_checkpoint(stage_cls, path, map_location)
-            for stage_cls, path in ((GraspPoseVAE, pose_ckpt), (TemporalInfilling, infill_ckpt), (LiftUp, liftup_ckpt))
+        stages = [  # the nets: loading does not import Lightning
+            load_stage_net(path, map_location, expected=net)
+            for net, path in ((GraspPoseNet, pose_ckpt), (InfillingNet, infill_ckpt), (LiftUpNet, liftup_ckpt))
         ]
         pipe = cls(*stages, load_regressor(regressor), **kwargs).to(map_location).eval()
         pipe.info = {

@@ -8,6 +8,10 @@ that trains alone.
 Each is built from injected parts (``backbone``, ``loss``, ...; :mod:`graspgen.stages.base`) and
 can start from a pretraining checkpoint (``backbone_ckpt``, loaded by
 :mod:`graspgen.nn.pretrained`). See ``docs/stages.md``.
+
+Each stage is its network from :mod:`graspgen.nn.stages` (``GraspPoseNet``, ``InfillingNet``,
+``LiftUpNet``: the constructor and the model methods, no Lightning) plus training; generation
+loads the nets alone (:func:`graspgen.nn.stages.load_stage_net`).
 """
 
 from graspgen.nn.pretrained import BackboneCheckpointError, load_backbone, read_backbone_state

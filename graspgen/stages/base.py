@@ -1,68 +1,40 @@
-"""The base class of the three stages: the injected backbone, the train/val/test steps, optimisers.
+"""The base class of the three Lightning stages: the train/val/test steps, logging, optimisers.
 
-A stage is built from parts (``backbone``, ``loss``, ...), each given as a module, as a spec
-``{"class_path": ..., "init_args": {...}}`` (what LightningCLI configs and saved checkpoints
-hold), or left ``None`` for the reference default. Building and loading backbones lives in
-:mod:`graspgen.nn.pretrained`; this module only decides *which* backbone a stage gets:
-
-- ``backbone`` given: that module, and with ``backbone_ckpt`` its weights are loaded strictly;
-- only ``backbone_ckpt``: the pretraining run's backbone, rebuilt from the checkpoint's own spec;
-- neither: the stage's default.
+:class:`StageModule` is a LightningModule on :class:`graspgen.nn.stages.StageNet`, which holds
+what building a stage needs (the injected parts, ``set_backbone``, ``check_part``; see
+:mod:`graspgen.nn.stages.base` for which backbone a stage gets) without Lightning. Each stage
+subclasses its net first and this class second, e.g. ``GraspPoseVAE(GraspPoseNet, StageModule)``:
+the net's constructor builds the modules, and this class's :meth:`StageModule.save_parts` records
+them with Lightning's ``save_hyperparameters``.
 """
 
 from __future__ import annotations
 
 import abc
 import inspect
-import math
-from collections.abc import Callable, Iterator, Mapping
-from typing import Any
+from collections.abc import Iterator, Mapping
 
 import lightning as L
 import torch
 from torch import Tensor, nn
 
-from graspgen.nn.pretrained import backbone_from_checkpoint, build_module, load_backbone, record_part_specs
+from graspgen.nn.pretrained import record_part_specs
+from graspgen.nn.stages.base import LR_SCHEDULES, StageNet, cosine_warmup_factor, freeze_module
 
 __all__ = ["freeze_module", "StageModule", "LR_SCHEDULES", "cosine_warmup_factor"]
 
-LR_SCHEDULES = ("constant", "cosine")
 
+class StageModule(L.LightningModule, StageNet, abc.ABC):
+    """Base of the three Lightning stages: a :class:`~graspgen.nn.stages.StageNet` (the injected
+    ``backbone``, optionally pretrained and frozen) with ``training_step``/``validation_step``/
+    ``test_step`` around one :meth:`shared_step`, and optimisers over the trainable parameters only.
 
-def cosine_warmup_factor(step: int, total_steps: int, warmup_fraction: float = 0.05) -> float:
-    """The learning-rate factor at optimiser ``step``: a linear warm-up over the first
-    ``warmup_fraction`` of ``total_steps``, then a cosine decay to 0 at ``total_steps``.
-
-    >>> [round(cosine_warmup_factor(s, total_steps=10, warmup_fraction=0.2), 3) for s in (0, 1, 2, 6, 10)]
-    [0.5, 1.0, 1.0, 0.5, 0.0]
+    A stage subclasses its net and this class (``class LiftUp(LiftUpNet, StageModule)``); the
+    net's ``__init__`` calls :meth:`save_parts` first (here: Lightning's hyper-parameters, with
+    each injected part saved as its spec), then ``set_backbone``; the stage implements
+    :meth:`shared_step`. Lightning's ``hparams`` is the stage's (it comes before the net's in the
+    method resolution order).
     """
-    warmup = max(1, int(round(warmup_fraction * total_steps)))
-    if step < warmup:
-        return (step + 1) / warmup
-    progress = min(1.0, (step - warmup) / max(1, total_steps - warmup))
-    return 0.5 * (1.0 + math.cos(math.pi * progress))
-
-
-def freeze_module(module: nn.Module) -> None:
-    """Stop gradients into ``module`` and put it in eval mode (no dropout)."""
-    for p in module.parameters():
-        p.requires_grad_(False)
-    module.eval()
-
-
-class StageModule(L.LightningModule, abc.ABC):
-    """Base of the three stages: an injected ``backbone`` (optionally pretrained and frozen),
-    ``training_step``/``validation_step``/``test_step`` around one :meth:`shared_step`, and
-    optimisers over the trainable parameters only.
-
-    A subclass calls :meth:`save_parts` first in its ``__init__`` (hyper-parameters, with each
-    injected part saved as its spec), then :meth:`set_backbone`, and implements
-    :meth:`shared_step`.
-    """
-
-    backbone: nn.Module
-    freeze_backbone: bool = False
-    _PARTS: tuple[str, ...] = ("backbone",)  # constructor arguments that are modules
 
     @classmethod
     def load_from_checkpoint(cls, checkpoint_path, *args, weights_only: bool = True, **kwargs):
@@ -80,57 +52,6 @@ class StageModule(L.LightningModule, abc.ABC):
         ignore = ["backbone_ckpt", *self._PARTS]
         self.save_hyperparameters(ignore=ignore, frame=inspect.currentframe().f_back)
         record_part_specs(self, **parts)
-
-    def set_backbone(
-        self,
-        backbone: nn.Module | Mapping | None,
-        default: Callable[[], nn.Module],
-        backbone_ckpt: str | None,
-        freeze_backbone: bool,
-        expected: type | None = None,
-        **overrides: Any,
-    ) -> nn.Module:
-        """Set ``self.backbone`` (see the module docstring for which one) and freeze it if asked;
-        its spec is saved as the ``backbone`` hyper-parameter. A backbone rebuilt from
-        ``backbone_ckpt`` alone must be an ``expected`` (the default's class) and gets the
-        ``overrides`` (settings no weight depends on, e.g. ``dropout``).
-
-        Raises:
-            graspgen.nn.pretrained.BackboneCheckpointError: the checkpoint does not fit.
-        """
-        if backbone is None and backbone_ckpt is not None:
-            self.backbone = backbone_from_checkpoint(backbone_ckpt, expected=expected, **overrides)
-        else:
-            self.backbone = build_module(backbone, default)
-            if backbone_ckpt is not None:
-                load_backbone(self.backbone, backbone_ckpt)
-        record_part_specs(self, backbone=self.backbone)
-        self.freeze_backbone = bool(freeze_backbone)
-        if self.freeze_backbone:
-            freeze_module(self.backbone)
-        return self.backbone
-
-    def check_part(self, name: str, part: nn.Module, **expected: Any) -> None:
-        """Raise a clear error if ``part``'s ``config`` (when it has one) disagrees with what this
-        stage needs, e.g. ``check_part("backbone", b, num_tokens=23)``."""
-        config = getattr(part, "config", None)
-        if not isinstance(config, Mapping):
-            return
-        # a key the config lacks is not checked: a user's own module may name its settings otherwise
-        wrong = [f"{k}={config[k]!r} (needs {v!r})" for k, v in expected.items() if k in config and config[k] != v]
-        if wrong:
-            raise ValueError(f"{type(self).__name__}: the {name} {type(part).__name__} has " + ", ".join(wrong))
-
-    @staticmethod
-    def check_schedule(lr_schedule: str) -> None:
-        if lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"lr_schedule must be one of {LR_SCHEDULES}, got {lr_schedule!r}")
-
-    def train(self, mode: bool = True) -> StageModule:  # keep a frozen backbone in eval mode
-        super().train(mode)
-        if self.freeze_backbone:
-            self.backbone.eval()
-        return self
 
     # ---- steps ----------------------------------------------------------------------------
     @abc.abstractmethod
