@@ -25,6 +25,7 @@ LAYERS = [
     "pipeline",
     "evaluate",
     "ablation",
+    "models",  # the shipped model and train-default (the pipeline finds the bundle by path)
     "export",
     "viz",
     "cli",

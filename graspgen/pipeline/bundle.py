@@ -33,6 +33,8 @@ __all__ = [
     "STAGE_FILES",
     "BundleError",
     "BundleHashError",
+    "DEFAULT_BUNDLE",
+    "default_bundle_dir",
     "save_bundle",
     "load_bundle",
     "sha256_files",
@@ -40,6 +42,8 @@ __all__ = [
 ]
 
 BUNDLE_FORMAT = "graspgen-pipeline/1"
+# the shipped default model (graspgen.models; docs/default-model.md)
+DEFAULT_BUNDLE = Path(__file__).resolve().parents[1] / "models" / "default"
 STAGE_FILES = {"pose": "grasp_pose.ckpt", "infill": "infilling.ckpt", "liftup": "liftup.ckpt"}
 REGRESSOR = "joint_regressor.npy"
 
@@ -58,6 +62,21 @@ def _sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def default_bundle_dir() -> Path:
+    """The shipped default bundle's folder (:data:`DEFAULT_BUNDLE`).
+
+    Raises:
+        FileNotFoundError: this installation has no default model (a source checkout where
+            ``graspgen/models/default/`` was removed, or a wheel built without it).
+    """
+    if not (DEFAULT_BUNDLE / "manifest.json").is_file():
+        raise FileNotFoundError(
+            f"{DEFAULT_BUNDLE}: no default model in this installation (manifest.json missing); "
+            "train one with `graspgen train-default --out DIR` and load DIR/bundle"
+        )
+    return DEFAULT_BUNDLE
 
 
 def sha256_files(directory: str | os.PathLike, exclude: tuple[str, ...] = ()) -> dict[str, str]:

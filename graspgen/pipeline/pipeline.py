@@ -180,6 +180,20 @@ class GraspPipeline(nn.Module):
         ``infilling.ckpt``, ``liftup.ckpt`` and ``joint_regressor.npy``)."""
         return load_bundle(directory, map_location=map_location, pipeline_cls=cls)
 
+    @classmethod
+    def default(cls, map_location: str | torch.device = "cpu") -> GraspPipeline:
+        """The pipeline that ships with graspgen (``graspgen/models/default/``; docs/default-model.md):
+        trained by ``graspgen train-default`` on the built-in synthetic data only, its files
+        checked against the sha256 hashes of its manifest.
+
+        Raises:
+            FileNotFoundError: this installation has no default model.
+            graspgen.pipeline.bundle.BundleHashError: a file of it was changed or damaged.
+        """
+        from graspgen.pipeline.bundle import default_bundle_dir
+
+        return cls.load(default_bundle_dir(), map_location=map_location)
+
     @property
     def device(self) -> torch.device:
         for module in (self.pose, self.infill, self.liftup, self.marker_to_joints):
