@@ -16,8 +16,8 @@ LAYERS = [
     "body",
     "data",
     "synthetic",
+    "nn",
     "metrics",
-    "nn",  # its stage nets (graspgen.nn.stages) hold the stages' torchmetrics
     "fitting",
     "refine",
     "pretrain",

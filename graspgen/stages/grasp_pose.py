@@ -12,8 +12,9 @@ constructor is the net's.
 from __future__ import annotations
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
+from graspgen.metrics import APD
 from graspgen.nn.stages.grasp_pose import GraspPoseDecoding, GraspPoseNet, GraspPoseOutput, ObjectContext
 from graspgen.stages.base import StageModule
 
@@ -35,6 +36,9 @@ class GraspPoseVAE(GraspPoseNet, StageModule):
     ``object_points``/``object_normals (B, P, 3)``, ``object_contact (B, P)``, ``object_height (B,)``,
     all in the object frame.
     """
+
+    def _build_metrics(self) -> None:  # last in the constructor
+        self.metrics = nn.ModuleDict({"val_apd": APD(), "test_apd": APD()})  # sum-reduced (DDP-exact)
 
     def on_fit_start(self) -> None:
         frame = getattr(getattr(self.trainer, "datamodule", None), "frame", None)

@@ -9,10 +9,11 @@ interpolation), ``predict_step`` and the optimiser. Its constructor is the net's
 
 from __future__ import annotations
 
-from torch import Tensor
+from torch import Tensor, nn
 
 from graspgen.body.joints import FOOT_JOINTS, NUM_JOINTS
 from graspgen.geometry.frames import from_pelvis_tokens, to_pelvis_tokens
+from graspgen.metrics import ADE, PSKL, FootSkating
 from graspgen.metrics import functional as MF
 from graspgen.nn.stages.infilling import InfillingNet
 from graspgen.stages.base import StageModule
@@ -34,6 +35,18 @@ class TemporalInfilling(InfillingNet, StageModule):
     in the weighted terms. Validation and test also log the joint ADE of the model (``ade``) and
     of the linear interpolation it starts from (``ade_linear``), in metres.
     """
+
+    def _build_metrics(self) -> None:  # last in the constructor
+        # Evaluation metrics (graspgen.metrics, sum-reduced: exact over batches and DDP processes);
+        # every metric of the model is computed for the linear interpolation in the same run.
+        metrics = {}
+        for stage in ("val", "test"):
+            for source in ("", "_linear"):
+                metrics[f"{stage}_ade{source}"] = ADE()
+        for source in ("", "_linear"):
+            metrics[f"test_foot_skating{source}"] = FootSkating()
+            metrics[f"test_pskl{source}"] = PSKL(num_frames=self.num_frames, num_joints=NUM_JOINTS)
+        self.metrics = nn.ModuleDict(metrics)
 
     # ---- training -------------------------------------------------------------------------
     def _endpoints(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:

@@ -8,8 +8,9 @@ ADE metrics, ``predict_step`` and the optimiser. Its constructor is the net's.
 
 from __future__ import annotations
 
-from torch import Tensor
+from torch import Tensor, nn
 
+from graspgen.metrics import ADE
 from graspgen.nn.stages.liftup import LiftUpNet
 from graspgen.stages.base import StageModule
 
@@ -30,6 +31,12 @@ class LiftUp(LiftUpNet, StageModule):
     docs/conventions.md#reference-settings). Validation and test also log the
     marker ADE (``ade``, metres) and the right-hand marker ADE (``ade_right_hand``).
     """
+
+    def _build_metrics(self) -> None:  # last in the constructor
+        # marker ADE over all markers and over the right hand (sum-reduced: exact over batches/DDP)
+        self.metrics = nn.ModuleDict(
+            {f"{stage}_{name}": ADE() for stage in ("val", "test") for name in ("ade", "ade_right_hand")}
+        )
 
     # ---- training -------------------------------------------------------------------------
     def compute_losses(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:

@@ -54,7 +54,8 @@ def _joints(batch: int = 2):
 
 
 def test_loading_a_bundle_and_generating_imports_neither_lightning_nor_the_stages(tiny_bundle):
-    """`GraspPipeline.load` rebuilds the nets; before, it imported Lightning (seconds of start-up)."""
+    """`GraspPipeline.load` rebuilds the nets; before, it imported Lightning (seconds of start-up).
+    The nets build no torchmetrics either (the Lightning stages do)."""
     code = (
         "import sys, warnings, torch, trimesh\n"
         "from graspgen.pipeline import GraspObject, GraspPipeline\n"
@@ -67,7 +68,8 @@ def test_loading_a_bundle_and_generating_imports_neither_lightning_nor_the_stage
         "    motion = pipe.generate(obj, start, 1, oversample=1, generator=torch.Generator().manual_seed(0))\n"
         "print(tuple(motion.joints.shape), type(pipe.pose).__name__, type(pipe.infill).__name__,"
         " type(pipe.liftup).__name__)\n"
-        "print(sorted(m for m in sys.modules if m == 'lightning' or m.startswith(('lightning.', 'graspgen.stages'))))\n"
+        "heavy = ('lightning', 'torchmetrics', 'graspgen.stages')\n"
+        "print(sorted(m for m in sys.modules if m.partition('.')[0] in heavy or m.startswith('graspgen.stages')))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
@@ -169,7 +171,11 @@ def test_the_same_arguments_and_seed_give_the_same_hparams_and_weights(stage_cls
     assert dict(stage.hparams) == dict(net.hparams) == kw
     assert list(stage.state_dict()) == list(net.state_dict())
     assert all(torch.equal(v, net.state_dict()[k]) for k, v in stage.state_dict().items())
-    assert [n for n, _ in stage.named_modules()] == [n for n, _ in net.named_modules()]
+    # the same modules in the same order, but the stage's evaluation metrics (built last, no weights)
+    assert [n for n, _ in stage.named_modules() if n.partition(".")[0] != "metrics"] == [
+        n for n, _ in net.named_modules()
+    ]
+    assert "metrics" in dict(stage.named_children()) and not hasattr(net, "metrics")
 
 
 def test_the_default_stages_record_every_argument_but_the_checkpoint_path():

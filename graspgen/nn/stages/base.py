@@ -190,6 +190,12 @@ class StageNet(nn.Module):
         if wrong:
             raise ValueError(f"{type(self).__name__}: the {name} {type(part).__name__} has " + ", ".join(wrong))
 
+    def _build_metrics(self) -> None:
+        """Called last in the constructor: the Lightning stage builds its evaluation metrics
+        (torchmetrics, as ``self.metrics``) here. A net only generates, so it has none and never
+        imports torchmetrics; metrics hold no weights, so a net and its stage have the same
+        ``state_dict``."""
+
     @staticmethod
     def check_schedule(lr_schedule: str) -> None:
         if lr_schedule not in LR_SCHEDULES:

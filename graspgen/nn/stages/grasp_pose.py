@@ -36,8 +36,8 @@ A Transformer-VAE in the object frame (object centroid at x = y = 0, z kept):
   feature, the latent/condition, the features of and distance to its nearest predicted marker).
 
 The training loss, :class:`graspgen.nn.losses.GraspPoseLoss`, is injected as ``loss`` and built
-here (``loss_fn``) so that the net and the LightningModule hold the same modules; the
-LightningModule applies it.
+here (``loss_fn``) so that the net and the LightningModule hold the same modules and weights
+(the LightningModule applies it, and adds the torchmetrics it evaluates with).
 """
 
 from __future__ import annotations
@@ -50,7 +50,6 @@ import torch
 from torch import Tensor, nn
 
 from graspgen.body.markers import load_marker_set, marker_body_frame
-from graspgen.metrics import APD
 from graspgen.nn.backbones import MaskedMarkerTransformer
 from graspgen.nn.embeddings import BodyPartEmbedding, MarkerEmbedding
 from graspgen.nn.losses import GraspPoseLoss
@@ -240,7 +239,7 @@ class GraspPoseNet(StageNet):
         nn.init.zeros_(self.to_refiner.weight)  # a pretrained refiner starts unchanged
         nn.init.zeros_(self.to_refiner.bias)
         self._build_contact_heads(dim, refiner_dim, mlp_ratio, dropout, distance_weight, block)
-        self.metrics = nn.ModuleDict({"val_apd": APD(), "test_apd": APD()})  # sum-reduced (DDP-exact)
+        self._build_metrics()  # the Lightning stage's (val/test apd), none here
 
     def _build_encoder(self, markers, dim: int, latent_dim: int, depth: int, block) -> None:
         """q(z | markers, contacts, object): marker tokens attend to the object's surface."""

@@ -18,7 +18,6 @@ from torch import Tensor, nn
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion, from_pelvis_tokens, to_pelvis_tokens
 from graspgen.geometry.interpolation import linear_interpolation
-from graspgen.metrics import ADE, PSKL, FootSkating
 from graspgen.nn.backbones import SpatioTemporalTransformer
 from graspgen.nn.losses import InfillingLoss
 from graspgen.nn.pretrained import build_module
@@ -96,16 +95,7 @@ class InfillingNet(StageNet):
         inner = torch.ones(num_frames)
         inner[0] = inner[-1] = 0.0  # the ends are given, never changed
         self.register_buffer("inner_frames", inner.view(1, num_frames, 1, 1), persistent=False)
-        # Evaluation metrics (graspgen.metrics, sum-reduced: exact over batches and DDP processes);
-        # every metric of the model is computed for the linear interpolation in the same run.
-        metrics = {}
-        for stage in ("val", "test"):
-            for source in ("", "_linear"):
-                metrics[f"{stage}_ade{source}"] = ADE()
-        for source in ("", "_linear"):
-            metrics[f"test_foot_skating{source}"] = FootSkating()
-            metrics[f"test_pskl{source}"] = PSKL(num_frames=num_frames, num_joints=NUM_JOINTS)
-        self.metrics = torch.nn.ModuleDict(metrics)
+        self._build_metrics()  # the Lightning stage's, none here
 
     # ---- model ----------------------------------------------------------------------------
     def interpolate_tokens(self, start_joints: Tensor, end_joints: Tensor) -> Tensor:

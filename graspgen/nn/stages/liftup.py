@@ -17,7 +17,6 @@ from torch import Tensor, nn
 
 from graspgen.body.joints import NUM_JOINTS
 from graspgen.geometry.frames import canonicalize_motion
-from graspgen.metrics import ADE
 from graspgen.nn.backbones import LiftUpTransformer
 from graspgen.nn.losses import POINT_LOSSES, right_hand_marker_weights
 from graspgen.nn.stages.base import StageNet
@@ -83,10 +82,7 @@ class LiftUpNet(StageNet):
             )
         self.register_buffer("marker_weights", weights, persistent=False)
         self.register_buffer("right_hand", torch.nonzero(self.marker_weights != 1.0).flatten(), persistent=False)
-        # marker ADE over all markers and over the right hand (sum-reduced: exact over batches/DDP)
-        self.metrics = torch.nn.ModuleDict(
-            {f"{stage}_{name}": ADE() for stage in ("val", "test") for name in ("ade", "ade_right_hand")}
-        )
+        self._build_metrics()  # the Lightning stage's, none here
 
     def forward(self, joints: Tensor) -> Tensor:
         """Canonical-frame joints ``(B, 22, 3)`` or ``(B, T, 22, 3)`` → markers
