@@ -17,6 +17,7 @@ one person (the start pose of a motion) can be carried through a whole motion.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -24,6 +25,7 @@ from torch import Tensor
 
 from graspgen.body.joints import JOINT_NAMES, JOINT_PARENTS, NUM_JOINTS
 from graspgen.body.procedural import NUM_ALL_JOINTS, NUM_SHAPE_PARAMS, ProceduralBody, ProceduralOutput
+from graspgen.fitting.optim import gauss_newton
 from graspgen.geometry.rotations import axis_angle_to_matrix, euler_to_matrix, matrix_to_euler
 
 __all__ = ["ProceduralPose", "euler_within_limits", "fit_betas", "solve_pose", "weighted_kabsch"]
@@ -122,7 +124,8 @@ def fit_betas(joints: Tensor, body: ProceduralBody | None = None, iterations: in
     """Shape parameters whose bone lengths match ``joints``.
 
     Minimises ``Σ_bones (|offset_c(betas)| − |joint_c − joint_parent(c)|)² + prior·|betas|²`` over
-    the 21 bones of the 22-joint skeleton (L-BFGS; four parameters per body).
+    the 21 bones of the 22-joint skeleton (damped Gauss–Newton, :func:`graspgen.fitting.optim.gauss_newton`;
+    four parameters per body, every body of the batch on its own).
 
     Args:
         joints: ``(B, 22, 3)`` (or ``(22, 3)``) bodies in any pose.
@@ -138,20 +141,13 @@ def fit_betas(joints: Tensor, body: ProceduralBody | None = None, iterations: in
     children = torch.arange(1, NUM_JOINTS, device=j.device)
     parents = torch.tensor(JOINT_PARENTS[1:], device=j.device)
     target = (j[:, children] - j[:, parents]).norm(dim=-1).detach().float()  # (B, 21)
-    betas = torch.zeros(len(j), NUM_SHAPE_PARAMS, device=j.device, requires_grad=True)
-    opt = torch.optim.LBFGS([betas], lr=1.0, max_iter=iterations, line_search_fn="strong_wolfe")
 
-    def closure() -> Tensor:
-        opt.zero_grad()
-        off, _, _ = body.scaled_offsets(betas, len(j))
-        lengths = off[:, 1:NUM_JOINTS].norm(dim=-1)
-        loss = (lengths - target).square().sum() + prior * betas.square().sum()
-        loss.backward()
-        return loss
+    def residuals(betas: Tensor) -> Tensor:  # (B, 4) → (B, 21 + 4)
+        off, _, _ = body.scaled_offsets(betas, len(betas))
+        return torch.cat([off[:, 1:NUM_JOINTS].norm(dim=-1) - target, math.sqrt(prior) * betas], -1)
 
-    with torch.enable_grad():
-        opt.step(closure)
-    out = betas.detach().to(joints.dtype)
+    betas = torch.zeros(len(j), NUM_SHAPE_PARAMS, device=j.device)
+    out = gauss_newton(residuals, betas, iterations=iterations).to(joints.dtype)
     return out[0] if single else out
 
 

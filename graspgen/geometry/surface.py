@@ -14,6 +14,7 @@ __all__ = [
     "marker_to_object_distance",
     "object_to_marker_distance",
     "smooth_signed_distance",
+    "NearestNeighbours",
     "nearest_points",
     "point_spacing",
 ]
@@ -95,6 +96,63 @@ def nearest_points(query: Tensor, points: Tensor, k: int) -> Tensor:
     ``query (B, N, 3)`` (no gradient)."""
     with torch.no_grad():
         return torch.cdist(query, points).topk(min(k, points.shape[1]), dim=-1, largest=False).indices
+
+
+class NearestNeighbours:
+    """:func:`nearest_points` for query points that move a little between calls (an optimiser's
+    steps): each query keeps its ``candidates`` nearest surface points from its last full search,
+    and its ``k`` nearest are picked among those — the same ``k`` points as a full search as long
+    as the query has not moved more than half the gap between its ``k``-th and its last
+    candidate's distance; a query that has is searched again in full (the others are not).
+
+    Args:
+        points: ``(B, P, 3)`` the surface points (fixed).
+        k: neighbours returned; candidates: neighbours kept per query (``> k``).
+
+    Attributes:
+        searched: queries searched in full so far (over all calls).
+    """
+
+    def __init__(self, points: Tensor, k: int = 8, candidates: int = 48) -> None:
+        self.points = points
+        self.k = min(k, points.shape[1])
+        self.candidates = min(max(candidates, self.k + 1), points.shape[1])
+        self.searched = 0
+        self._query: Tensor | None = None
+
+    def _search(self, query: Tensor, rows: Tensor | None = None) -> None:
+        """Full search of every query, or of the ``(b, n)`` pairs ``rows (V, 2)``."""
+        if rows is None:
+            dist, idx = torch.cdist(query, self.points).topk(self.candidates, dim=-1, largest=False)
+            self._query, self._candidates = query.clone(), idx
+            self._slack = self._gap(dist)
+            self.searched += query.shape[0] * query.shape[1]
+            return
+        for b in rows[:, 0].unique().tolist():
+            n = rows[rows[:, 0] == b, 1]
+            dist, idx = torch.cdist(query[b, n], self.points[b]).topk(self.candidates, dim=-1, largest=False)
+            self._query[b, n], self._candidates[b, n], self._slack[b, n] = query[b, n], idx, self._gap(dist)
+            self.searched += len(n)
+
+    def _gap(self, dist: Tensor) -> Tensor:
+        if self.candidates >= self.points.shape[1]:  # every point is a candidate: never stale
+            return torch.full_like(dist[..., 0], torch.inf)
+        return 0.5 * (dist[..., -1] - dist[..., self.k - 1])
+
+    def __call__(self, query: Tensor) -> Tensor:
+        """``query (B, N, 3)`` → ``(B, N, k)`` indices into ``points``, nearest first."""
+        with torch.no_grad():
+            query = query.detach()
+            if self._query is None or self._query.shape != query.shape:
+                self._search(query)
+            else:
+                stale = (query - self._query).norm(dim=-1) >= self._slack
+                if bool(stale.any()):
+                    self._search(query, stale.nonzero())
+            b, n, c = self._candidates.shape
+            near = _gather(self.points, self._candidates.reshape(b, n * c)).reshape(b, n, c, 3)
+            order = (near - query[:, :, None]).norm(dim=-1).topk(self.k, dim=-1, largest=False).indices
+            return torch.gather(self._candidates, 2, order)
 
 
 def point_spacing(points: Tensor, samples: int = 256) -> float:

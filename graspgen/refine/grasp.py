@@ -38,9 +38,10 @@ from graspgen.body.kinematics import (
     reachable_pelvis_height,
 )
 from graspgen.body.procedural import ProceduralBody
+from graspgen.fitting.optim import Adam
 from graspgen.fitting.procedural_ik import FIRST_FINGER, ProceduralPose, euler_within_limits, solve_pose
 from graspgen.geometry.rotations import euler_to_matrix
-from graspgen.geometry.surface import point_spacing, smooth_signed_distance
+from graspgen.geometry.surface import NearestNeighbours, point_spacing, smooth_signed_distance
 from graspgen.refine.motion import LEG_REACH, legs_of
 
 __all__ = ["GraspRefinement", "RefinedGrasps", "refine_grasps", "stand_on_floor"]
@@ -181,11 +182,12 @@ def refine_grasps(
     normals = object_normals.to(markers)[None].expand(m, -1, -1)
 
     sigma = 1.5 * point_spacing(points)
+    neighbours = NearestNeighbours(points)  # the markers move little a step: no full search each step
 
     def sdf(x: Tensor) -> Tensor:
         if signed_distance is not None:
             return signed_distance(x)
-        return smooth_signed_distance(x, points, normals, sigma=sigma)
+        return smooth_signed_distance(x, points, normals, sigma=sigma, neighbours=neighbours(x))
 
     hand, others, forearm, right_fingers = _hand_sets(body)
     hand, others, forearm = hand.to(markers.device), others.to(markers.device), forearm.to(markers.device)
@@ -227,7 +229,7 @@ def refine_grasps(
         return body.forward_rotations(rotations, transl, betas)
 
     if s.steps > 0:
-        opt = torch.optim.Adam([u], lr=s.lr)
+        opt = Adam([u], lr=s.lr)  # graspgen's: torch.optim would import torch._dynamo (~2 s)
         with torch.enable_grad():
             last = float("inf")
             for step in range(s.steps):

@@ -30,3 +30,16 @@ def test_signed_distances_on_a_sphere():
     markers = markers.clone().requires_grad_(True)
     marker_to_object_distance(markers, points, normals).sum().backward()
     assert torch.isfinite(markers.grad).all() and markers.grad.abs().sum() > 0
+
+
+def test_cached_neighbours_are_the_full_searchs_as_queries_move():
+    from graspgen.geometry.surface import NearestNeighbours, nearest_points
+
+    torch.manual_seed(0)
+    points = torch.randn(2, 1024, 3) * 0.05
+    cache = NearestNeighbours(points, k=8)
+    query = torch.randn(2, 40, 3) * 0.1
+    for _ in range(100):
+        query = query + torch.randn_like(query) * 0.001
+        assert torch.equal(cache(query).sort(-1).values, nearest_points(query, points, 8).sort(-1).values)
+    assert 2 * 40 <= cache.searched < 100 * 2 * 40  # searched again only where a query moved too far

@@ -55,7 +55,8 @@ def _joints(batch: int = 2):
 
 def test_loading_a_bundle_and_generating_imports_neither_lightning_nor_the_stages(tiny_bundle):
     """`GraspPipeline.load` rebuilds the nets; before, it imported Lightning (seconds of start-up).
-    The nets build no torchmetrics either (the Lightning stages do)."""
+    The nets build no torchmetrics either (the Lightning stages do), and generating uses no
+    torch.optim optimiser (each imports torch._dynamo, ~2 s, on its first call)."""
     code = (
         "import sys, warnings, torch, trimesh\n"
         "from graspgen.pipeline import GraspObject, GraspPipeline\n"
@@ -68,8 +69,9 @@ def test_loading_a_bundle_and_generating_imports_neither_lightning_nor_the_stage
         "    motion = pipe.generate(obj, start, 1, oversample=1, generator=torch.Generator().manual_seed(0))\n"
         "print(tuple(motion.joints.shape), type(pipe.pose).__name__, type(pipe.infill).__name__,"
         " type(pipe.liftup).__name__)\n"
-        "heavy = ('lightning', 'torchmetrics', 'graspgen.stages')\n"
-        "print(sorted(m for m in sys.modules if m.partition('.')[0] in heavy or m.startswith('graspgen.stages')))\n"
+        "heavy = ('lightning', 'torchmetrics', 'graspgen.stages', 'torch._dynamo')\n"
+        "print(sorted(m for m in sys.modules if m in heavy or m.partition('.')[0] in heavy\n"
+        "             or m.startswith(('graspgen.stages', 'torch._dynamo'))))\n"
     )
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
