@@ -52,9 +52,9 @@ class DemoSettings:
     """
 
     size: str = "small"
-    pose_steps: int = 600
+    pose_steps: int = 450
     infill_steps: int = 150
-    liftup_steps: int = 2400
+    liftup_steps: int = 1500
     batch_size: int = 16
     num_samples: int = 4
     eval_num_samples: int = 10
