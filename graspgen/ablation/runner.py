@@ -121,8 +121,7 @@ def build_stage(
                 dim=d, point_dim=d, global_dim=d
             ),
             backbone=backbone,
-            loss=GraspPoseLoss(marker_weight=s.pose_marker_weight, kl_max=s.pose_kl_max,
-                               kl_anneal_epochs=int(s.extra.get("pose_kl_anneal_epochs", 1))),
+            loss=GraspPoseLoss(marker_weight=s.pose_marker_weight, kl_max=s.pose_kl_max, kl_anneal_epochs=1),
             lr=s.pose_lr, lr_milestones=milestones, lr_gamma=0.3, eval_num_samples=0, backbone_ckpt=backbone_ckpt,
         )  # fmt: skip
     if stage == "infilling":

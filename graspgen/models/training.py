@@ -91,7 +91,6 @@ class DefaultRecipe:
         d = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("sizes", "seconds_per_step")}
         d["pretrain"] = list(self.pretrain)
         d["sizes"] = {k: v for k, v in self.sizes.as_dict().items() if k not in ("jobs", "seeds", "fractions")}
-        d["sizes"].update(self.sizes.extra)  # settings the ablation does not vary (e.g. the KL warm-up)
         return json.loads(json.dumps(d))  # as it reads back from state.json (lists, not tuples)
 
 
@@ -116,9 +115,6 @@ _CPU = AblationSizes(
     liftup_pretrain_steps=3000,
     liftup_steps=3000,
     jobs=1,
-    # the KL weight rises from 0 over the first 20 epochs (~half the run): with the full weight
-    # from the first step, a 1500-step run collapsed its posterior (KL 0.04 nats, APD 0.15 m)
-    extra={"pose_kl_anneal_epochs": 20},
 )
 
 RECIPES: dict[str, DefaultRecipe] = {
