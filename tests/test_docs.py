@@ -310,13 +310,16 @@ def test_the_readme_starts_with_the_shipped_model_and_its_commands_run(workdir):
 
 
 # numbers of a README paragraph that are not its report's (the paper's GRAB figure; the run's sizes)
-NOT_FROM_THE_REPORT = {"demo-numbers": {"0.124"}, "ablation-numbers": {"10", "100", "3"}}
-REPORTS = {"demo-numbers": "docs/demo-train/results.md", "ablation-numbers": "docs/ablation/results.md"}
+NOT_FROM_THE_REPORT = {"default-model-numbers": {"0.124"}, "ablation-numbers": {"10", "100", "3"}}
+REPORTS = {
+    "default-model-numbers": "graspgen/models/default/evaluation.md",
+    "ablation-numbers": "docs/ablation/results.md",
+}
 
 
 @pytest.mark.parametrize("region", sorted(REPORTS))
 def test_the_readme_quotes_the_committed_reports(region):
-    """Every number in the README's demo and ablation paragraphs is a number of the committed report
+    """Every number in the README's default-model and ablation paragraphs is a number of the committed report
     it cites (to the README's precision), so the figures cannot drift from the run they come from."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     start, end = readme.index(f"<!-- {region}"), readme.index(f"<!-- /{region} -->")
