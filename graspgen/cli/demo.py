@@ -2,7 +2,7 @@
 
 1. **objects the model never saw** — one of each synthetic kind, drawn from a random stream the
    training data never uses (:data:`DEMO_OBJECT_SEED`), written to ``out/objects/*.ply``, and a
-   can (r = 3.5 cm, h = 14 cm) on a 0.8 m table;
+   can (r = 3.5 cm, h = 14 cm), each on a 0.8 m table;
 2. **generate** K motions towards each object from a standing start 1 m away (the can from four
    sides) with :meth:`graspgen.GraspPipeline.default`;
 3. **render** a strip and a grasp sheet per scene (``out/<scene>_motion.png``,
@@ -30,6 +30,7 @@ __all__ = ["DEMO_OBJECT_SEED", "DEMO_KINDS", "add_arguments", "run", "run_demo"]
 DEMO_OBJECT_SEED = (20261222, 7)
 DEMO_KINDS = ("mug", "bottle", "bowl", "box", "wineglass", "camera")
 SIDES = (0.0, 90.0, 180.0, 270.0)
+TABLE = 0.8  # m: the height every object stands at
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -126,9 +127,11 @@ def run_demo(
     pipe = GraspPipeline.load(checkpoints) if checkpoints else GraspPipeline.default()
     source = checkpoints or "the shipped default model (GraspPipeline.default())"
     print(f"[1/4] model: {source} (loaded in {time.perf_counter() - t0:.1f} s)")
-    scenes = [(p.stem, GraspObject.from_mesh(p, name=p.stem), 0.0) for p in demo_objects(out, kinds)]
+    # every object on a 0.8 m table, like the can: the training grasps' objects stand 0.6-1.2 m high
+    scenes = [(p.stem, GraspObject.from_mesh(p, position=(0.0, 0.0, TABLE), name=p.stem), 0.0)
+              for p in demo_objects(out, kinds)]  # fmt: skip
     can = GraspObject.from_mesh(
-        trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, 0.8), name="can"
+        trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, TABLE), name="can"
     )
     scenes += [(f"can_{int(a):03d}deg", can, a) for a in SIDES]
     print(f"[2/4] generating {num_samples} motions for each of {len(scenes)} scenes (objects never seen in training)")
@@ -164,7 +167,7 @@ def run_demo(
         f"- command: `graspgen demo --out {out} --num-samples {num_samples} --seed {seed}`",
         f"- model: {source}",
         f"- objects: one synthetic object of each of {', '.join(kinds)} drawn from a random stream the training data "
-        "never uses, on the floor; a can r = 3.5 cm, h = 14 cm on a 0.8 m table from four sides; every start a "
+        f"never uses, and a can r = 3.5 cm, h = 14 cm from four sides, each on a {TABLE} m table; every start a "
         "standing pose 1 m away, facing the object",
         f"- {total['motions']} motions, {total['failing']} fail a plausibility check; mean final hand–object distance "
         f"{total['final_hand_distance_cm']:.2f} cm",

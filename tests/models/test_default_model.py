@@ -80,7 +80,7 @@ def test_it_generates_plausible_motions_for_an_object_it_never_saw(default_pipel
     from graspgen.cli.demo import demo_objects
 
     (path,) = demo_objects(tmp_path, kinds=("bottle",))
-    obj = GraspObject.from_mesh(path, name="bottle_demo")
+    obj = GraspObject.from_mesh(path, position=(0.0, 0.0, 0.8), name="bottle_demo")  # on a table
     _, start = default_pipeline.standing_start(obj, distance=1.0, angle_deg=30.0)
     motion = default_pipeline.generate(obj, start, 2, generator=torch.Generator().manual_seed(0), warn=False)
     assert motion.markers.shape == (2, 61, 143, 3) and torch.isfinite(motion.markers).all()
