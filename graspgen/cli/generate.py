@@ -2,7 +2,8 @@
 
 Every input is checked before a model is loaded: first the command line and the files it names
 (no heavy import: a typo is reported at once), then the mesh and the SMPL-X folder, then the
-models (10-40 s).
+models. Without --checkpoints the models are the shipped default (GraspPipeline.default()); nothing
+on this path imports Lightning, torchmetrics or torch._dynamo (docs/benchmarks.md: start-up).
 """
 
 from __future__ import annotations
@@ -347,7 +348,7 @@ def _run(args: argparse.Namespace) -> int:
         from graspgen.body.smplx_body import find_smplx_file
 
         find_smplx_file(args.smplx_dir)  # SMPLXModelNotFoundError (an OSError) names where it looked
-    # 3. the models, only now (10-40 s)
+    # 3. the models, only now (the shipped bundle loads in about 0.3 s)
     pipe = load_pipeline(args)
     if start is None:
         distance = 1.0 if args.start_distance is None else args.start_distance
