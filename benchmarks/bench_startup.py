@@ -5,8 +5,9 @@ script runs), timed by wall clock from start to exit, ``--repeats`` times; the t
 best and the median. Side by side, the floor every command pays: a process that only imports
 torch. Commands:
 
-- ``generate K=1``: ``generate --object examples/objects/mug.ply --num-samples 1`` (motion.npz,
-  motion.png, grasps.png);
+- ``generate (defaults: K=4)``: ``generate --object examples/objects/mug.ply --out DIR``, no other
+  argument (motion.npz, motion.png, grasps.png);
+- ``generate K=1``: the same with ``--num-samples 1``;
 - ``generate K=16``: the same with ``--num-samples 16``;
 - ``bad argument``: ``generate --object nope.obj`` (a mesh that does not exist: reported, exit 2);
 - ``import torch``: ``python -c "import torch"`` (the baseline).
@@ -48,6 +49,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         gen = [py, "-m", "graspgen.cli.main", "generate", "--object", str(MESH), "--out", f"{tmp}/gen"]
         commands = {
+            "generate (defaults: K=4)": (gen, 0),
             "generate K=1": (gen + ["--num-samples", "1"], 0),
             "generate K=16": (gen + ["--num-samples", "16"], 0),
             "bad argument": (
