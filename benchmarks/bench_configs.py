@@ -6,7 +6,7 @@ For every *synthetic* config in ``graspgen/configs`` (the reference-sized ones a
 a Lightning ``Trainer`` with the config's precision and gradient clipping (forward + backward +
 optimiser step, timed from ``on_train_batch_start`` to ``on_train_batch_end``; one warm-up step,
 then the median of ``--steps``), and reads the steps per epoch from the DataModule's train
-dataloader on the ``small`` synthetic build (``demo_out/data`` when it is there, else a fresh
+dataloader on the ``small`` synthetic build (``demo_train_out/data`` when it is there, else a fresh
 ``small`` build in a temporary folder). The ``medium`` build is not built: its steps per epoch
 are estimated from ``docs/synthetic.md``'s sizes (10× the small build's motions, 6× its grasp
 attempts). Validation is not timed.
@@ -144,7 +144,7 @@ def main() -> None:
     # 1 thread: on a shared, loaded 2-core machine 2 threads contend and run up to 30x slower
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument(
-        "--data", default=str(REPO / "demo_out" / "data"), help="a small synthetic build (built if missing)"
+        "--data", default=str(REPO / "demo_train_out" / "data"), help="a small synthetic build (built if missing)"
     )
     parser.add_argument("--only", nargs="*", default=[], help="config name patterns, e.g. '*_cpu'")
     args = parser.parse_args()

@@ -3,7 +3,7 @@
 Every command is either run here — in-process through :func:`graspgen.cli.main.main`, on the tiny
 synthetic build (the ``synthetic_cache_dir`` fixture, copied to ``cache/synthetic`` in the working
 directory, where the example configs look), with tiny steps and a tiny pipeline bundle in place of
-``demo_out/checkpoints`` — or listed in ``SKIPPED`` with the reason it cannot run here. A command
+``demo_train_out/checkpoints`` — or listed in ``SKIPPED`` with the reason it cannot run here. A command
 that is neither fails :func:`test_every_documented_command_is_run_or_skipped`, so a new command in
 the docs cannot go unchecked.
 """
