@@ -263,9 +263,9 @@ def _fit(recipe, phase, stage, module, datamodule, steps, out: Path, log: _Log, 
                                              every=max(1, min(50, steps // 20)))],
     )  # fmt: skip
     t0 = time.perf_counter()
-    trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False) if resume else trainer.fit(
-        module, datamodule=datamodule
-    )
+    # Lightning's own resume file (this run's, with the optimiser state) is trusted: it is ours
+    resume_args = {"ckpt_path": resume, "weights_only": False} if resume else {}
+    trainer.fit(module, datamodule=datamodule, **resume_args)
     state.add_seconds(f"{phase}/{stage}", time.perf_counter() - t0)
     val = L.Trainer(
         accelerator="gpu" if torch.cuda.is_available() else "cpu", devices=1, logger=False, enable_progress_bar=False,
