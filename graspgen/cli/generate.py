@@ -1,8 +1,9 @@
 """``graspgen generate``: K grasping motions towards a mesh, from a start pose, with pictures.
 
 Every input is checked before a model is loaded: first the command line and the files it names
-(no heavy import: a typo is reported at once), then the mesh and the SMPL-X folder, then the
-models. Without --checkpoints the models are the shipped default (GraspPipeline.default()); nothing
+(no heavy import: a typo is reported at once), then the mesh and the scene (the object's size,
+up axis, floor and height, a start pose inside it: graspgen.pipeline.scene) and the SMPL-X folder,
+then the models. Without --checkpoints the models are the shipped default (GraspPipeline.default()); nothing
 on this path imports Lightning, torchmetrics or torch._dynamo (docs/benchmarks.md: start-up).
 """
 
@@ -37,7 +38,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--object",
         required=True,
         metavar="MESH",
-        help="object mesh (anything trimesh reads), world coordinates: metres, z-up, floor z = 0",
+        help="object mesh (anything trimesh reads), world coordinates: metres, z-up, floor z = 0 (or see --units, "
+        "--up)",
+    )
+    g.add_argument(
+        "--units",
+        choices=("m", "cm", "mm"),
+        default="m",
+        help="the length unit the mesh file is written in (default m); it is scaled to metres first",
+    )
+    g.add_argument(
+        "--up",
+        choices=("z", "y"),
+        default="z",
+        help="the mesh file's up axis (default z); y: turned z-up (x stays, y -> z, z -> -y) before --object-position",
     )
     g.add_argument(
         "--object-position",
@@ -52,6 +66,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=2048,
         help=f"object surface samples (default 2048, what the models are trained with; at least {MIN_OBJECT_POINTS})",
+    )
+    g.add_argument(
+        "--table",
+        default="auto",
+        metavar="auto|none|HEIGHT|MESH",
+        help="what the object stands on: auto (found from the scene, default), none, a table top HEIGHT in metres, "
+        "or a support MESH file (world coordinates)",
     )
 
     g = parser.add_argument_group("start pose (a file, or a built-in standing pose)")
@@ -111,6 +132,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=4,
         metavar="N",
         help="grasps drawn per kept grasp; the best K are kept (default 4)",
+    )
+    g.add_argument(
+        "--hand",
+        choices=("right", "left", "auto"),
+        default="right",
+        help="the grasping hand (default right); auto: the one that suits the scene",
+    )
+    length = g.add_mutually_exclusive_group()
+    length.add_argument(
+        "--num-frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="frames per motion (default: from the distance to walk)",
+    )
+    length.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="length of each motion in seconds (default: from the distance to walk)",
     )
     g.add_argument("--device", default="cpu", help="cpu, cuda, cuda:1, ...")
     g.add_argument(
@@ -187,6 +229,11 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.object_position is not None and not all(math.isfinite(v) for v in args.object_position):
         raise GenerateError(f"--object-position must be 3 finite numbers X Y Z (metres), got {args.object_position}")
     _check_readable_file(args.object, "--object", "mesh file")
+    table_support(args.table)
+    if args.num_frames is not None and args.num_frames < 2:
+        raise GenerateError(f"--num-frames must be >= 2 (a start and a grasp frame), got {args.num_frames}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise GenerateError(f"--duration must be a finite number of seconds > 0, got {args.duration}")
     _check_out(args.out)
     if args.start_pose is not None and (args.start_distance is not None or args.start_angle is not None):
         raise GenerateError(
@@ -225,6 +272,137 @@ def _check_args(args: argparse.Namespace) -> None:
         )
     if args.regressor is not None and not Path(args.regressor).exists():
         raise GenerateError(f"--regressor {args.regressor}: no such file or folder (joint_regressor.npy or its cache)")
+
+
+def table_support(value: str):
+    """``--table`` → the ``support`` keyword of ``GraspPipeline.generate``: ``"auto"``, ``None``
+    (``none``), a table top height in metres (a float >= 0), or a support mesh path (a str).
+
+    Raises:
+        GenerateError: a negative or non-finite height, or a mesh file that is missing.
+    """
+    if value == "auto":
+        return "auto"
+    if value == "none":
+        return None
+    try:
+        height = float(value)
+    except ValueError:
+        _check_readable_file(value, "--table", "support mesh file (or auto, none, a height in metres)")
+        return str(value)
+    if not (math.isfinite(height) and height >= 0):
+        raise GenerateError(f"--table {value}: a table height must be a finite number of metres >= 0")
+    return height
+
+
+# the keywords of GraspPipeline.generate that --table, --hand, --num-frames, --duration give, and
+# the value of each that means "as before" (the option not given)
+_PASSED = {"support": ("--table", "auto"), "hand": ("--hand", "right"), "num_frames": ("--num-frames", None),
+           "duration": ("--duration", None)}  # fmt: skip
+
+
+def generation_options(args: argparse.Namespace, generate=None) -> dict:
+    """``--table``, ``--hand``, ``--num-frames``, ``--duration`` → keyword arguments of
+    ``generate`` (default ``GraspPipeline.generate``), only those it accepts.
+
+    The guard goes once ``GraspPipeline.generate`` takes ``support``, ``hand``, ``num_frames``
+    and ``duration``: until then an option left at its default is not passed, and one given
+    is refused (not silently dropped).
+
+    Raises:
+        GenerateError: an option given that ``generate`` does not take yet.
+    """
+    import inspect
+
+    if generate is None:
+        from graspgen.pipeline import GraspPipeline
+
+        generate = GraspPipeline.generate
+    accepted = inspect.signature(generate).parameters
+    values = {"support": table_support(args.table), "hand": args.hand, "num_frames": args.num_frames,
+              "duration": args.duration}  # fmt: skip
+    options = {}
+    for key, value in values.items():
+        flag, default = _PASSED[key]
+        if key in accepted:
+            options[key] = value
+        elif value != default:
+            raise GenerateError(
+                f"{flag} {getattr(args, flag[2:].replace('-', '_'))}: this version of GraspPipeline.generate "
+                f"does not take {key}= yet; leave {flag} out"
+            )
+    return options
+
+
+def _bundle_height_range(args: argparse.Namespace) -> tuple[float, float]:
+    """The training grasps' object centroid heights ``(low, high)`` of the models that
+    :func:`load_pipeline` will load, read from the bundle's manifest without loading it; the
+    pipeline's default (``BodyReference``) when the models carry none."""
+    import dataclasses
+    import json
+
+    from graspgen.metrics.plausibility import BodyReference
+    from graspgen.pipeline.bundle import REGRESSOR
+
+    default = next(f.default for f in dataclasses.fields(BodyReference) if f.name == "object_height_range")
+    if args.checkpoints is None and args.pose_ckpt is None:
+        folder = _default_bundle()
+    elif args.checkpoints is not None and (
+        (Path(args.checkpoints) / REGRESSOR).is_file() or args.regressor is None
+    ):  # GraspPipeline.load reads this folder (load_pipeline)
+        folder = Path(args.checkpoints)
+    else:  # from_checkpoints: no reference
+        return default
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        reference = manifest.get("reference") or {}
+        low, high = reference.get("object_height_range", default)
+        return float(low), float(high)
+    except (OSError, ValueError, TypeError, AttributeError):
+        return default  # no or a broken manifest: loading the models reports it
+
+
+def read_object(args: argparse.Namespace):
+    """The ``--object`` mesh as a :class:`~graspgen.pipeline.GraspObject` (``--units``, ``--up``,
+    ``--object-position``, ``--num-points``) and the scene checks that need no model: its size,
+    its up axis, the floor and its height (:mod:`graspgen.pipeline.scene`).
+
+    Returns:
+        ``(object, notes)``: the notes are warnings to show (a size moderately outside the
+        training objects', a mesh that looks y-up but was placed with --object-position).
+
+    Raises:
+        ValueError: the mesh (:func:`~graspgen.pipeline.objects.load_mesh`), or a
+            :class:`~graspgen.pipeline.scene.SceneError`: a size far outside the training
+            objects', an object below the floor or outside the supported heights.
+    """
+    import numpy as np
+
+    from graspgen.pipeline import GraspObject
+    from graspgen.pipeline.objects import UNITS, load_mesh
+    from graspgen.pipeline.scene import check_below_floor, check_object_height, check_object_size, check_up_axis
+
+    name = Path(args.object).stem
+    mesh = load_mesh(args.object)
+    obj = GraspObject.from_mesh(
+        mesh, num_points=args.num_points, position=args.object_position, units=args.units, up=args.up, name=name
+    )  # surface samples: seed 0
+    notes = [n for n in [check_object_size(obj, name)] if n]
+    # the hint looks at the file as written (in metres): --object-position may have lifted it
+    hint = check_up_axis(np.asarray(mesh.vertices) * UNITS[args.units]) if args.up == "z" else None
+    check_below_floor(obj, hint)
+    if hint and args.object_position is not None:
+        notes.append(f"object {name}: {hint} (else it lies on its side)")
+    check_object_height(float(obj.centroid[2]), _bundle_height_range(args))
+    return obj, notes
+
+
+def _check_start(obj, joints, markers, how: str) -> None:
+    from graspgen.pipeline.scene import start_inside_object
+
+    inside = start_inside_object(obj, joints, markers)
+    if inside:
+        raise GenerateError(f"{inside} ({how})")
 
 
 def _default_bundle() -> Path:
@@ -334,16 +512,20 @@ def _run(args: argparse.Namespace) -> int:
     # 1. the command line and its files: numpy at most
     _check_args(args)
     start = load_start_pose(args.start_pose, args.num_samples) if args.start_pose is not None else None
-    # 2. the device, the mesh and the SMPL-X files: torch and the pipeline's code (a few seconds)
+    # 2. the device, the mesh, the scene and the SMPL-X files: torch and the pipeline's code (a few seconds)
     _resolve_device(args.device)
 
     import torch
 
-    from graspgen.pipeline import GraspObject, PlausibilityWarning
+    from graspgen.pipeline import PlausibilityWarning
 
-    obj = GraspObject.from_mesh(
-        args.object, num_points=args.num_points, position=args.object_position
-    )  # surface samples: seed 0
+    options = generation_options(args)
+    obj, notes = read_object(args)  # the object's size, up axis, floor and height: refused here
+    for note in notes:
+        print(f"graspgen generate: warning: {note}", file=sys.stderr)
+    if start is not None:
+        joints = start if start.shape[-2] == NUM_JOINTS else None
+        _check_start(obj, joints, None if joints is not None else start, f"--start-pose {args.start_pose}")
     if args.body == "smplx":
         from graspgen.body.smplx_body import find_smplx_file
 
@@ -354,6 +536,7 @@ def _run(args: argparse.Namespace) -> int:
         distance = 1.0 if args.start_distance is None else args.start_distance
         angle = 0.0 if args.start_angle is None else args.start_angle
         start_joints, start_markers = pipe.standing_start(obj, distance=distance, angle_deg=angle)
+        _check_start(obj, start_joints, start_markers, f"the standing start {distance:g} m from its centroid")
         start_pose = start_markers  # the markers give the pipeline an exact first frame
         start_info = {"standing_start": {"distance": distance, "angle_deg": angle}}
     else:
@@ -373,12 +556,17 @@ def _run(args: argparse.Namespace) -> int:
             warn=False,
             body=args.body,
             model_dir=args.smplx_dir,
+            **options,
         ).to("cpu")
     motion.metadata["command"] = {
         "tool": "graspgen generate",
         "object": str(args.object),
         "object_position": args.object_position,
+        "units": args.units,
+        "up": args.up,
         **start_info,
+        **options,
+        "notes": notes,
         "seed": args.seed,
     }
 

@@ -10,7 +10,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
-__all__ = ["MIN_OBJECT_POINTS", "GraspObject", "as_tensor", "check_mesh", "load_mesh"]
+__all__ = ["MIN_OBJECT_POINTS", "UNITS", "UP_AXES", "GraspObject", "as_tensor", "check_mesh", "file_frame", "load_mesh"]
+
+UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+"""Length units a mesh file may be written in → metres per unit."""
+
+UP_AXES: tuple[str, ...] = ("z", "y")
+"""The up axis a mesh file may be written with: ``"z"`` (the world's) or ``"y"`` (glTF, OBJ exports
+of many tools), turned z-up by :func:`file_frame`."""
 
 MIN_OBJECT_POINTS = 512
 """The fewest surface points an object may have. The default object encoder
@@ -57,6 +64,30 @@ def _pose_matrix(pose) -> Tensor:
     m = as_tensor(pose, "object_pose", torch.float64)
     if m.shape != (4, 4):
         raise ValueError(f"object_pose must be a (4, 4) matrix or (R (3, 3), t (3,)), got shape {tuple(m.shape)}")
+    return m
+
+
+def file_frame(units: str = "m", up: str = "z") -> np.ndarray:
+    """The ``(4, 4)`` float64 transform from a mesh file's frame to the world's (metres, z-up):
+    scale by :data:`UNITS` ``[units]``, then, for ``up="y"``, turn y-up into z-up by +90° about x
+    (right-handed): x stays, y → z, z → −y, i.e. ``(x, y, z) → (x, −z, y)``.
+
+    >>> file_frame("cm", "y") @ [10.0, 20.0, 30.0, 1.0]
+    array([ 0.1, -0.3,  0.2,  1. ])
+
+    Raises:
+        ValueError: ``units`` not one of ``m``, ``cm``, ``mm``, or ``up`` not ``z`` or ``y``.
+    """
+    if units not in UNITS:
+        raise ValueError(
+            f"units must be one of {', '.join(map(repr, UNITS))} (the mesh file's length unit), got {units!r}"
+        )
+    if up not in UP_AXES:
+        raise ValueError(f"up must be 'z' or 'y' (the mesh file's up axis; the world is z-up), got {up!r}")
+    m = np.eye(4)
+    if up == "y":
+        m[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]  # Rx(+90°)
+    m[:3, :3] *= UNITS[units]
     return m
 
 
@@ -160,19 +191,26 @@ class GraspObject:
         return self.points.mean(0)
 
     @classmethod
-    def from_points(cls, points, normals, pose=None, name: str = "object") -> GraspObject:
-        """From ``points (P, 3)`` and ``normals (P, 3)`` (numpy or torch, optionally ``(1, P, 3)``),
-        moved by ``pose`` (``(4, 4)`` or ``(R, t)``: ``x_world = R x + t``) when given.
+    def from_points(
+        cls, points, normals, pose=None, name: str = "object", units: str = "m", up: str = "z"
+    ) -> GraspObject:
+        """From ``points (P, 3)`` and ``normals (P, 3)`` (numpy or torch, optionally ``(1, P, 3)``)
+        in ``units`` with ``up`` as the up axis (:func:`file_frame`), then moved by ``pose``
+        (``(4, 4)`` or ``(R, t)``: ``x_world = R x + t``) when given.
 
         Raises:
             ValueError: fewer than :data:`MIN_OBJECT_POINTS` (512) points, shapes that differ,
-                NaN or inf (the count and the first indices).
+                NaN or inf (the count and the first indices), unknown ``units`` or ``up``.
         """
+        frame = file_frame(units, up)
         p, n = as_tensor(points, "object points"), as_tensor(normals, "object normals")
         if p.dim() == 3 and p.shape[0] == 1:
             p = p[0]
         if n.dim() == 3 and n.shape[0] == 1:
             n = n[0]
+        if units != "m" or up != "z":
+            m = torch.from_numpy(frame).to(p.dtype)
+            p, n = p @ m[:3, :3].T, n @ m[:3, :3].T  # a scale does not change a normal's direction
         if pose is not None:
             m = _pose_matrix(pose).to(p.dtype)
             p, n = p @ m[:3, :3].T + m[:3, 3], n @ m[:3, :3].T
@@ -187,23 +225,31 @@ class GraspObject:
         pose=None,
         position=None,
         name: str | None = None,
+        units: str = "m",
+        up: str = "z",
     ) -> GraspObject:
         """From a mesh file (anything trimesh reads) or a :class:`trimesh.Trimesh`.
 
+        The mesh is first brought from its file's frame into the world's (``units``, ``up``:
+        :func:`file_frame`), then moved by ``pose``, then by ``position``.
+
         Args:
-            mesh: path or mesh, in world coordinates (metres, z-up) unless ``pose``/``position``
-                move it.
+            mesh: path or mesh, in world coordinates (metres, z-up) unless ``units``, ``up``,
+                ``pose``/``position`` say otherwise.
             num_points: surface samples P (area-weighted, seeded: the same mesh and seed give
                 the same points); at least :data:`MIN_OBJECT_POINTS` (512).
             pose: ``(4, 4)`` or ``(R, t)`` applied to the mesh first.
             position: ``(3,)`` where the bottom centre of the (posed) mesh's bounding box goes,
                 e.g. ``(0, 0, 0.8)`` stands it on a 0.8 m table at x = y = 0.
+            units: the file's length unit, ``"m"`` (default), ``"cm"`` or ``"mm"``.
+            up: the file's up axis, ``"z"`` (default) or ``"y"`` (turned z-up: x stays, y → z,
+                z → −y).
 
         Raises:
             FileNotFoundError: no such file.
             ValueError: a file trimesh cannot read, a point cloud or a mesh without faces or
                 area, NaN or inf vertices (their count and first indices), ``num_points`` below
-                :data:`MIN_OBJECT_POINTS`.
+                :data:`MIN_OBJECT_POINTS`, unknown ``units`` or ``up``.
         """
         import trimesh
 
@@ -214,6 +260,7 @@ class GraspObject:
                 f"num_points must be >= {MIN_OBJECT_POINTS} (the object encoder samples {MIN_OBJECT_POINTS} centres "
                 f"from the surface points; the models are trained with 2048), got {num_points}"
             )
+        frame = file_frame(units, up)  # bad values are reported before the file is read
         label = name
         if isinstance(mesh, str | os.PathLike):
             path = Path(mesh)
@@ -226,6 +273,8 @@ class GraspObject:
                 f"object must be a mesh path, a trimesh.Trimesh or (points, normals), got {type(mesh).__name__}"
             )
         mesh = mesh.copy()
+        if units != "m" or up != "z":
+            mesh.apply_transform(frame)
         if pose is not None:
             mesh.apply_transform(_pose_matrix(pose).numpy())
         if position is not None:
@@ -244,21 +293,29 @@ class GraspObject:
         )
 
     @classmethod
-    def coerce(cls, obj, normals=None, pose=None, num_points: int = 2048) -> GraspObject:
+    def coerce(
+        cls, obj, normals=None, pose=None, num_points: int = 2048, units: str = "m", up: str = "z"
+    ) -> GraspObject:
         """Whatever :meth:`graspgen.GraspPipeline.generate` accepts as ``object`` → :class:`GraspObject`:
         a :class:`GraspObject`, a mesh path, a :class:`trimesh.Trimesh`, a ``(points, normals)``
-        pair, or points with ``normals`` given separately."""
+        pair, or points with ``normals`` given separately; ``units`` and ``up`` as in
+        :meth:`from_mesh` (not for a :class:`GraspObject`, which is already in the world)."""
         if isinstance(obj, GraspObject):
             if pose is not None:
                 raise ValueError("object_pose cannot be combined with a GraspObject (it is already posed)")
+            if units != "m" or up != "z":
+                raise ValueError(
+                    f"units={units!r} / up={up!r} cannot be combined with a GraspObject (it is already in the "
+                    "world, metres, z-up); pass them to GraspObject.from_mesh instead"
+                )
             return obj
         if isinstance(obj, tuple | list) and len(obj) == 2 and normals is None:
-            return cls.from_points(obj[0], obj[1], pose=pose)
+            return cls.from_points(obj[0], obj[1], pose=pose, units=units, up=up)
         if isinstance(obj, Tensor | np.ndarray):
             if normals is None:
                 raise ValueError("object given as points: pass object_normals too (or a mesh)")
-            return cls.from_points(obj, normals, pose=pose)
-        return cls.from_mesh(obj, num_points=num_points, pose=pose)
+            return cls.from_points(obj, normals, pose=pose, units=units, up=up)
+        return cls.from_mesh(obj, num_points=num_points, pose=pose, units=units, up=up)
 
     def grid_sdf(self, spacing: float = 0.002, cache: str | os.PathLike | None = None):
         """The object's :class:`~graspgen.geometry.grid_sdf.GridSDF` (fast, differentiable signed
