@@ -74,18 +74,33 @@ def pelvis_speed(joints: Tensor, fps: float = 30.0) -> Tensor:
     return (joints[..., 1:, 0, :] - joints[..., :-1, 0, :]).norm(dim=-1) * fps
 
 
-def hand_object_distance(markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22") -> Tensor:
+HANDS = ("right", "left")
+
+
+def hand_markers(hand: str = "right", marker_set: str = "f15_p22") -> Tensor:
+    """``(37,)`` the marker indices of the ``"right"`` or ``"left"`` hand (fingers and palm)."""
+    if hand not in HANDS:
+        raise ValueError(f"hand must be one of {HANDS}, got {hand!r}")
+    ms = load_marker_set(marker_set)
+    return ms.right_hand if hand == "right" else ms.left_hand
+
+
+def hand_object_distance(
+    markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22", hand: str = "right"
+) -> Tensor:
     """``markers (B, 143, 3)`` and the object ``points, normals (P, 3)`` → ``(B,)``: the
-    smallest unsigned distance from a right-hand marker to the object surface (metres)."""
-    hand = markers[:, load_marker_set(marker_set).right_hand]
+    smallest unsigned distance from a marker of the grasping ``hand`` to the object surface (metres)."""
+    hand = markers[:, hand_markers(hand, marker_set)]
     d = marker_to_object_distance(hand, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
     return d.abs().amin(dim=-1)
 
 
-def hand_depth(markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22") -> Tensor:
+def hand_depth(
+    markers: Tensor, points: Tensor, normals: Tensor, marker_set: str = "f15_p22", hand: str = "right"
+) -> Tensor:
     """``markers (B, 143, 3)`` and the object ``points, normals (P, 3)`` → ``(B,)``: how deep the
-    deepest right-hand marker is inside the object (metres, 0 when none is inside)."""
-    hand = markers[:, load_marker_set(marker_set).right_hand]
+    deepest marker of the grasping ``hand`` is inside the object (metres, 0 when none is inside)."""
+    hand = markers[:, hand_markers(hand, marker_set)]
     d = marker_to_object_distance(hand, points.expand(len(markers), -1, -1), normals.expand(len(markers), -1, -1))
     return (-d).clamp_min(0).amax(dim=-1)
 
@@ -127,6 +142,25 @@ def body_markers_inside(
     return (d < -margin).sum(dim=-1)
 
 
+SUPPORT_MARGIN = 0.001
+"""Metres a marker must be inside the support (table, shelf) to count as in it: a hand resting
+on the top reads a fraction of a millimetre either side."""
+
+
+def markers_in_support(markers: Tensor, support_distance, margin: float = SUPPORT_MARGIN) -> Tensor:
+    """``(..., N, 3)`` markers and the support's signed distance (a callable ``(..., 3) → (...)``,
+    negative inside, e.g. :meth:`graspgen.geometry.support.Support.signed_distance`) → ``(...)``
+    int: how many markers are more than ``margin`` inside it."""
+    return (support_distance(markers) < -margin).sum(dim=-1)
+
+
+WALKING_CLIP_PATH = 0.5
+"""Metres a training clip's pelvis must travel for its speed to count towards ``walk_speed``."""
+
+WALK_SPEED = 0.82
+"""``BodyReference.walk_speed`` of the built-in synthetic ``medium`` build (seed 0), m/s."""
+
+
 @dataclass
 class BodyReference:
     """What a plausible body looks like: proportions and ranges of the training data.
@@ -139,6 +173,10 @@ class BodyReference:
         max_start_distance: the farthest horizontal start-pelvis → object distance of the
             training clips (metres).
         object_height_range: ``(low, high)`` object centroid heights of the training grasps.
+        walk_speed: how fast the training clips walk (m/s): the median, over the clips whose
+            pelvis travels more than 0.5 m, of the 90th-percentile pelvis speed (default: the
+            built-in synthetic ``medium`` build, seed 0, that the shipped model is trained on);
+            walks from far starts go at it (:mod:`graspgen.pipeline.walk`).
         gait: how the training clips step (:class:`graspgen.body.gait.GaitStatistics`; the
             motion refinement plans its footsteps with it).
         source: where the numbers come from.
@@ -150,6 +188,7 @@ class BodyReference:
     max_pelvis_speed: float = 2.0
     max_start_distance: float = 2.5
     object_height_range: tuple[float, float] = (0.3, 1.6)
+    walk_speed: float = WALK_SPEED
     gait: GaitStatistics = field(default_factory=GaitStatistics)
     source: str = "defaults"
 
@@ -191,13 +230,16 @@ class BodyReference:
         )
         if grasp_motion_dir is not None:
             clips = MotionCache.open(grasp_motion_dir, kinds=("grasp_motion",))
-            speeds, distances, paths, contacts, ankles = [], [], [], [], []
+            speeds, distances, paths, contacts, ankles, walking = [], [], [], [], [], []
             for q in clips.sequences:
                 if q["split"] != "train":
                     continue
                 rows = slice(q["start"], q["start"] + q["length"])
                 j = torch.from_numpy(np.array(clips.joints[rows])).double()
-                speeds.append(float(pelvis_speed(j, clips.fps).max()))
+                speed = pelvis_speed(j, clips.fps)
+                speeds.append(float(speed.max()))
+                if float(speed.sum()) / clips.fps > WALKING_CLIP_PATH:
+                    walking.append(float(torch.quantile(speed, 0.9)))
                 end = q["start"] + int(q.get("grasp_frame", q["length"] - 1))
                 obj = np.asarray(clips.object_transl[end])[:2]
                 distances.append(float(np.linalg.norm(obj - np.asarray(j[0, 0, :2]))))
@@ -206,6 +248,8 @@ class BodyReference:
                 ankles.append(j[:, [7, 8], 2].numpy())
             if speeds:
                 ref.max_pelvis_speed, ref.max_start_distance = max(speeds), max(distances)
+            if walking:
+                ref.walk_speed = float(np.median(walking))
             if len(paths) >= 2:
                 ref.gait = GaitStatistics.from_clips(
                     paths, contacts, ankles, source=f"train clips of {grasp_motion_dir}"
@@ -243,6 +287,7 @@ class PlausibilityThresholds:
         hand_depth: the deepest right-hand marker at the grasp further inside the object.
         skating: heel skating of the motion (:func:`heel_skating`) above this.
         body_inside: more non-hand markers inside the object than this.
+        support_inside: more markers inside the support (the table) than this, in any frame.
     """
 
     bone_tolerance: float = 0.10
@@ -253,6 +298,7 @@ class PlausibilityThresholds:
     hand_depth: float = 0.005
     skating: float = 0.2
     body_inside: int = 0
+    support_inside: int = 0
 
 
 def check_motion(
@@ -263,6 +309,8 @@ def check_motion(
     reference: BodyReference,
     thresholds: PlausibilityThresholds | None = None,
     fps: float = 30.0,
+    hand: str = "right",
+    support_distance=None,
 ) -> list[dict]:
     """Per-sample plausibility of ``K`` motions.
 
@@ -270,6 +318,9 @@ def check_motion(
         joints: ``(K, T, 22, 3)`` world; markers: ``(K, T, 143, 3)`` world (frame T−1 is the grasp).
         object_points, object_normals: ``(P, 3)`` world.
         reference: the body and ranges to compare with.
+        hand: the grasping hand (``"right"`` or ``"left"``; a motion's ``metadata["hand"]``).
+        support_distance: the signed distance of the support the object stands on (a callable
+            ``(..., 3) → (...)``), or ``None``.
 
     Returns:
         ``K`` dicts: ``bone_length_error`` (largest :func:`bone_length_deviation` of any bone
@@ -277,8 +328,9 @@ def check_motion(
         ``shoulder_width_error`` (at the grasp), ``foot_height_start``, ``foot_height_end`` (m),
         ``peak_pelvis_speed`` (m/s), ``final_hand_distance`` (m), ``hand_depth`` (m, the
         deepest right-hand marker inside the object at the grasp), ``heel_skating`` (fraction),
-        ``body_markers_inside`` (grasp frame), and ``failed``: the names of the checks the sample
-        fails.
+        ``body_markers_inside`` (grasp frame), with a support ``support_markers_inside`` (the
+        most markers inside it in any frame, :func:`markers_in_support`), and ``failed``: the
+        names of the checks the sample fails.
     """
     t = thresholds or PlausibilityThresholds()
     if joints.dim() != 4 or joints.shape[-2:] != (NUM_JOINTS, 3):
@@ -288,10 +340,14 @@ def check_motion(
     feet_start, feet_end = foot_height(markers[:, 0]), foot_height(markers[:, -1])
     speed = pelvis_speed(joints, fps).amax(dim=-1) if joints.shape[1] > 1 else torch.zeros(len(joints))
     points, normals = object_points.to(markers), object_normals.to(markers)
-    hand = hand_object_distance(markers[:, -1], points, normals)
-    depth = hand_depth(markers[:, -1], points, normals)
+    grasping = hand
+    hand = hand_object_distance(markers[:, -1], points, normals, hand=grasping)
+    depth = hand_depth(markers[:, -1], points, normals, hand=grasping)
     skating = heel_skating(markers, fps) if markers.shape[1] > 1 else torch.zeros(len(markers))
     inside = body_markers_inside(markers[:, -1], points, normals)
+    in_support = None
+    if support_distance is not None:
+        in_support = markers_in_support(markers, support_distance).amax(dim=-1)  # (K,) worst frame
     reports = []
     for k in range(len(joints)):
         failed = []
@@ -314,6 +370,8 @@ def check_motion(
             failed.append("foot_skating")
         if inside[k] > t.body_inside:
             failed.append("body_inside_object")
+        if in_support is not None and in_support[k] > t.support_inside:
+            failed.append("body_inside_support")
         reports.append(
             {
                 "bone_length_error": float(bones[k]),
@@ -325,6 +383,7 @@ def check_motion(
                 "hand_depth": float(depth[k]),
                 "heel_skating": float(skating[k]),
                 "body_markers_inside": int(inside[k]),
+                **({} if in_support is None else {"support_markers_inside": int(in_support[k])}),
                 "failed": failed,
             }
         )

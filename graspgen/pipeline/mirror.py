@@ -37,6 +37,7 @@ __all__ = [
     "mirror_markers",
     "mirror_procedural_params",
     "mirror_motion",
+    "mirror_support",
     "rewind_faces",
 ]
 
@@ -372,3 +373,23 @@ def mirror_motion(motion: GraspMotion, m: SagittalMirror, marker_set: str = "f15
         else:
             changes[f.name] = _generic(f.name, value, m, marker_set)
     return dataclasses.replace(motion, **changes)
+
+
+def mirror_support(support, m: SagittalMirror):
+    """A support (:class:`graspgen.geometry.support.Support`) reflected through the plane:
+    a :class:`~graspgen.geometry.support.BoxSupport` stays a box (a box is its own mirror image,
+    so only its centre and the direction of its sides move), any other support becomes a
+    :class:`~graspgen.geometry.support.MeshSupport` of its reflected, re-wound mesh. ``None``
+    stays ``None``."""
+    from graspgen.geometry.support import BoxSupport, MeshSupport
+
+    if support is None:
+        return None
+    if isinstance(support, BoxSupport):
+        centre = m.points(torch.tensor([*support.centre_xy, 0.0], dtype=torch.float64))
+        axis = m.vectors(torch.tensor([math.cos(support.yaw), math.sin(support.yaw), 0.0], dtype=torch.float64))
+        return BoxSupport(
+            centre[:2].tolist(), support.size, support.height, math.atan2(float(axis[1]), float(axis[0])),
+            support.thickness, support.name,
+        )  # fmt: skip
+    return MeshSupport(m.points(support.vertices), rewind_faces(support.faces), name=support.name)

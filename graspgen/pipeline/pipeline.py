@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from graspgen.body.joints import NUM_JOINTS
+from graspgen.body.joints import NUM_JOINTS, body_forward
 from graspgen.body.markers import load_marker_set
 from graspgen.body.procedural import ProceduralBody
 from graspgen.fitting.procedural_ik import ProceduralPose, fit_betas, solve_pose
@@ -23,18 +23,33 @@ from graspgen.pipeline.objects import GraspObject, as_tensor
 from graspgen.pipeline.placement import (
     RankingWeights,
     blend_into,
+    clear_of_support,
     grasp_scores,
+    hand_over_support,
     object_height_warning,
+    step_back_from_support,
     turn_to_face,
 )
+from graspgen.pipeline.walk import WalkSettings
 from graspgen.refine import GraspRefinement, RefinedGrasps, compose_motion, refine_grasps, settle_pose
 
-__all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS"]
+__all__ = ["GraspMotion", "GraspPipeline", "PlausibilityWarning", "PLACEMENTS", "HANDS", "choose_hand"]
 
 NUM_MARKERS = 143
 PLACEMENTS = ("facing", "sampled")
 BODIES = ("procedural", "smplx", "markers")
 ROLES = ("pose", "infill", "liftup", "marker_to_joints")
+HANDS = ("right", "left", "auto")
+
+
+def choose_hand(object_centre: Tensor, start_joints: Tensor) -> str:
+    """``"left"`` when the object lies to the left of the start body's heading, else
+    ``"right"`` (straight ahead too): ``object_centre (3,)``, ``start_joints (22, 3)``."""
+    forward = body_forward(start_joints)[:2]
+    to_object = object_centre[:2].to(start_joints) - start_joints[0, :2]
+    # z of forward × to_object: positive when the object is counter-clockwise of the heading (left)
+    side = float(forward[0] * to_object[1] - forward[1] * to_object[0])
+    return "left" if side > 1e-6 else "right"
 
 
 class PlausibilityWarning(UserWarning):
@@ -79,6 +94,7 @@ class GraspPipeline(nn.Module):
         ranking: the weights of the grasp ranking.
         thresholds: the plausibility thresholds.
         grasp_refinement: the settings of the grasp refinement (:class:`graspgen.refine.GraspRefinement`).
+        walk: how walks from far starts are made (:class:`graspgen.pipeline.walk.WalkSettings`).
         fps: frame rate of the motions.
     """
 
@@ -94,6 +110,7 @@ class GraspPipeline(nn.Module):
         ranking: RankingWeights | None = None,
         thresholds: PlausibilityThresholds | None = None,
         grasp_refinement: GraspRefinement | None = None,
+        walk: WalkSettings | None = None,
         fps: float = 30.0,
     ) -> None:
         super().__init__()
@@ -107,6 +124,7 @@ class GraspPipeline(nn.Module):
         self.ranking = ranking or RankingWeights()
         self.thresholds = thresholds or PlausibilityThresholds()
         self.grasp_refinement = grasp_refinement or GraspRefinement()
+        self.walk = walk or WalkSettings()
         self.fps = fps
         self.procedural = ProceduralBody()  # the body of the default motions (constants only, no weights)
         self.info: dict = {}  # what the pipeline was loaded from (checkpoints, manifest)
@@ -264,7 +282,9 @@ class GraspPipeline(nn.Module):
                 markers = self.liftup.lift(start_joints[:1].to(self.device)).to(start_joints)[0]
         return BodyReference.from_pose(start_joints[0], markers)
 
-    def _check_scene(self, obj: GraspObject, start_joints: Tensor, reference: BodyReference) -> list[str]:
+    def _check_scene(
+        self, obj: GraspObject, start_joints: Tensor, reference: BodyReference, start_markers: Tensor | None = None
+    ) -> list[str]:
         """Errors for impossible scenes, warnings (returned and issued) for unusual ones."""
         notes = []
         lowest = float(obj.points[:, 2].min())
@@ -276,11 +296,6 @@ class GraspPipeline(nn.Module):
         if note:
             notes.append(note)
         dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
-        if float(dist.max()) > reference.max_start_distance + 0.25:
-            notes.append(
-                f"start pose {float(dist.max()):.2f} m from the object: farther than the training clips cover in "
-                f"2 s ({reference.max_start_distance:.2f} m); the motion will have to hurry"
-            )
         if float(dist.min()) < 0.15:
             notes.append(f"start pelvis only {float(dist.min()):.2f} m from the object centroid (standing in it?)")
         feet = start_joints[:, [7, 8, 10, 11], 2].amin(dim=-1)
@@ -308,6 +323,10 @@ class GraspPipeline(nn.Module):
         body_model: nn.Module | None = None,
         body: str | None = "procedural",
         model_dir: str | os.PathLike | None = None,
+        support="auto",
+        hand: str = "right",
+        num_frames: int | None = None,
+        duration: float | None = None,
         warn: bool = True,
     ) -> GraspMotion:
         """Generate ``num_samples`` grasping motions towards an object.
@@ -317,11 +336,13 @@ class GraspPipeline(nn.Module):
                 ``(points (P, 3), normals (P, 3))`` pair, points with ``object_normals``, or a
                 :class:`GraspObject`; numpy or torch.
             start_pose: joints ``(22, 3)``, markers ``(143, 3)`` or SMPL-X parameters (with
-                ``body_model``); a leading batch of 1 or ``K`` (one start per motion).
+                ``body_model``); a leading batch of 1 or ``K`` (one start per motion), anywhere
+                on the floor and facing any way.
             num_samples: K.
             object_pose: ``(4, 4)`` or ``(R, t)`` applied to the object first.
             placement: ``"facing"`` (each grasp turned about the object's vertical axis so that
-                its body stands on the side facing the start pose) or ``"sampled"`` (as sampled).
+                its body stands on the side facing the start pose, then further round where it
+                would stand in the support) or ``"sampled"`` (as sampled).
             oversample: grasps drawn per kept grasp; the best ``K`` by physical score are kept.
             generator: for reproducible samples.
             body_model: the body model that turns SMPL-X parameters of ``start_pose`` into joints.
@@ -336,19 +357,40 @@ class GraspPipeline(nn.Module):
                   SMPL-X's;
                 * ``"markers"`` (or ``None``): the paper's marker-only path — LiftUp's markers,
                   blended into the sampled grasp over the last frames; no body, no refinement.
+            support: what the object stands on (:func:`graspgen.geometry.support.support_from_spec`):
+                ``"auto"`` (default: a 1.2 × 0.6 m box table under an object above the floor, its
+                long side towards the start), ``"none"``/``None``, a table height in metres, a
+                mesh (path or :class:`trimesh.Trimesh`, e.g. a shelf) or a
+                :class:`~graspgen.geometry.support.Support`. No body marker may enter it: the
+                grasps are placed, refined and ranked with it, the walk goes round it, and the
+                checks count markers in it.
+            hand: ``"right"`` (default), ``"left"`` (the scene mirrored through the start body's
+                sagittal plane, generated with the right-hand models and mirrored back,
+                :mod:`graspgen.pipeline.mirror`) or ``"auto"`` (the side of the start heading
+                the object is on).
+            num_frames: the motions' length ``T``; ``None`` (default): the infilling model's own
+                length for a start it can reach in it, else a walk at the training data's walking
+                speed followed by the final approach (:mod:`graspgen.pipeline.walk`).
+            duration: seconds instead of ``num_frames`` (``T = round(duration · fps) + 1``).
             warn: issue :class:`PlausibilityWarning` for unusual scenes and failing samples.
 
         Returns:
-            :class:`GraspMotion`; ``metadata`` holds the settings, per-sample ``scores`` and
-            ``plausibility``, the scene ``warnings`` and, for a body, the ``steps`` of each motion.
+            :class:`GraspMotion`; ``metadata`` holds the settings, the ``hand``, the ``support``,
+            the ``walk`` (when there is one), per-sample ``scores`` and ``plausibility``, the
+            scene ``warnings`` and, for a body, the ``steps`` of each motion.
         """
+        from graspgen.geometry.support import support_from_spec
+
         body = "markers" if body is None else body
         if placement not in PLACEMENTS:
             raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
         if body not in BODIES:
             raise ValueError(f"body must be one of {BODIES} (or None for 'markers'), got {body!r}")
+        if hand not in HANDS:
+            raise ValueError(f"hand must be one of {HANDS}, got {hand!r}")
         if num_samples < 1 or oversample < 1:
             raise ValueError(f"num_samples and oversample must be >= 1, got {num_samples} and {oversample}")
+        num_frames = self._num_frames(num_frames, duration)
         obj = GraspObject.coerce(object, normals=object_normals, pose=object_pose)
         start_joints, start_markers = self.start_from(start_pose, body_model)
         k, s = num_samples, len(start_joints)
@@ -356,12 +398,104 @@ class GraspPipeline(nn.Module):
             raise ValueError(
                 f"start_pose has a batch of {s}: give one start pose or one per motion (num_samples = {k})"
             )
+        surface = support_from_spec(support, obj.points, start_joints[0, 0, :2])
         reference = self._reference(start_joints, start_markers)
         with warnings.catch_warnings():
             if not warn:
                 warnings.simplefilter("ignore", PlausibilityWarning)
-            notes = self._check_scene(obj, start_joints, reference)
+            notes = self._check_scene(obj, start_joints, reference, start_markers)
+        if hand == "auto":
+            hand = choose_hand(obj.centroid, start_joints[0])
+        settings = dict(
+            num_samples=k, placement=placement, oversample=oversample, generator=generator,
+            body="procedural" if body == "smplx" else body, reference=reference, num_frames=num_frames,
+        )  # fmt: skip
+        if hand == "left":
+            from graspgen.pipeline.mirror import (
+                SagittalMirror,
+                mirror_motion,
+                mirror_object,
+                mirror_start,
+                mirror_support,
+            )
 
+            mirror = SagittalMirror.from_start(start_joints[0])
+            mirrored_start = mirror_start(start_joints, start_markers, mirror)
+            motion = self._generate_right(
+                mirror_object(obj, mirror), *mirrored_start, mirror_support(surface, mirror), **settings
+            )
+            motion = mirror_motion(motion, mirror)
+        else:
+            motion = self._generate_right(obj, start_joints, start_markers, surface, **settings)
+
+        if body == "smplx":
+            fitted = self._fit_smplx(model_dir, motion.markers, motion.marker_contact, obj.to(self.device))
+            motion.markers, motion.joints = fitted.pop("markers"), fitted.pop("joints")
+            for name, value in fitted.items():
+                setattr(motion, name, value)
+        dev_obj = obj.to(self.device)
+        plausibility = check_motion(
+            motion.joints, motion.markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps,
+            hand=hand, support_distance=None if surface is None else surface.signed_distance,
+        )  # fmt: skip
+        failing = [(i, r["failed"]) for i, r in enumerate(plausibility) if r["failed"]]
+        if warn and failing:
+            text = "; ".join(f"sample {i}: {', '.join(f)}" for i, f in failing)
+            warnings.warn(
+                f"{len(failing)} of {k} generated motions fail plausibility checks ({text})",
+                PlausibilityWarning,
+                stacklevel=3,
+            )
+        motion.metadata = {
+            **self.info,
+            "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "body": body,
+                         "blend_frames": self.blend_frames, "grasp_frame": getattr(self.pose, "grasp_frame", "object"),
+                         "seed": generator.initial_seed() if generator is not None else None, "hand": hand,
+                         "num_frames": motion.num_frames},
+            "hand": hand,
+            "support": None if surface is None else surface.to_dict(),
+            "object": obj.name,
+            "reference": reference.to_dict(),
+            **{key: motion.metadata[key] for key in ("scores", "steps", "walk", "mirror") if key in motion.metadata},
+            "plausibility": plausibility,
+            "warnings": notes,
+        }  # fmt: skip
+        if body != "markers":
+            motion.metadata["grasp_refinement"] = self.grasp_refinement.to_dict()
+        if surface is not None:
+            motion.support_vertices = surface.vertices.to(self.device)
+            motion.support_faces = surface.faces.to(self.device)
+        return motion
+
+    def _num_frames(self, num_frames: int | None, duration: float | None) -> int | None:
+        if num_frames is not None and duration is not None:
+            raise ValueError(f"give num_frames or duration, not both (got {num_frames} and {duration})")
+        if duration is not None:
+            if not float(duration) > 0:
+                raise ValueError(f"duration must be > 0 seconds, got {duration}")
+            num_frames = int(round(float(duration) * self.fps)) + 1
+        if num_frames is not None and (int(num_frames) != num_frames or num_frames < 3):
+            raise ValueError(f"num_frames must be an integer >= 3, got {num_frames}")
+        return None if num_frames is None else int(num_frames)
+
+    def _generate_right(
+        self,
+        obj: GraspObject,
+        start_joints: Tensor,
+        start_markers: Tensor | None,
+        surface,
+        *,
+        num_samples: int,
+        placement: str,
+        oversample: int,
+        generator,
+        body: str,
+        reference: BodyReference,
+        num_frames: int | None,
+    ) -> GraspMotion:
+        """The right-hand motions of :meth:`generate` (``body`` ``"procedural"`` or ``"markers"``);
+        ``metadata`` holds ``scores``, ``steps`` and ``walk`` only."""
+        k, s = num_samples, len(start_joints)
         device = self.device
         dev_obj = obj.to(device)
         start_j = start_joints.to(device)
@@ -371,14 +505,14 @@ class GraspPipeline(nn.Module):
         per_start = k // s  # kept grasps per start pose
         drawn = per_start * oversample
         grasp, contact_m, contact_o, scores, refined = self._sample_grasps(
-            dev_obj, start_j, drawn, per_start, placement, reference, generator, person
+            dev_obj, start_j, drawn, per_start, placement, reference, generator, person, surface
         )
         starts = body_start.expand(k, -1, -1) if s == 1 else body_start
         grasp_joints = refined.joints if refined is not None else self.marker_to_joints(grasp)
-        joints = self.infill.infill(starts, grasp_joints)
-        # the ends are the given poses whatever the infiller's round-off
-        joints = torch.cat([starts[:, None], joints[:, 1:-1], grasp_joints[:, None]], dim=1)
+        joints, walk = self._motion_joints(starts, grasp_joints, dev_obj, surface, reference, num_frames)
         lifted = self.liftup.lift(joints)
+        if surface is not None:
+            joints, lifted = hand_over_support(joints, lifted, surface)
         fitted, steps = {}, None
         if body == "markers":
             markers = blend_into(lifted, grasp, self.blend_frames, at="end")
@@ -387,10 +521,19 @@ class GraspPipeline(nn.Module):
                 markers = blend_into(markers, start_m, self.blend_frames, at="start")
         else:
             first = torch.randint(0, 2, (k,), generator=generator, device=generator.device if generator else None)
-            motion = compose_motion(
-                self.procedural, joints, _select(person, s, k), refined.pose, markers=lifted,
-                gait=reference.gait, blend_frames=self.blend_frames, first_foot=first.tolist(),
-            )  # fmt: skip
+            for attempt in range(3 if surface is not None else 1):
+                motion = compose_motion(
+                    self.procedural, joints, _select(person, s, k), refined.pose, markers=lifted,
+                    gait=reference.gait, blend_frames=self.blend_frames, first_foot=first.tolist(),
+                )  # fmt: skip
+                if surface is None:
+                    break
+                # the body's own hand may still dip into the support where LiftUp's did not
+                raised, lifted_again = hand_over_support(joints, motion.markers, surface)
+                lift = lifted_again - motion.markers
+                if float(lift.abs().amax()) < 1e-4:
+                    break
+                joints, lifted = raised, lifted + lift
             markers, joints = motion.markers, motion.joints
             steps = [
                 {"first_foot": ["left", "right"][p.first_foot] if p.first_foot is not None else None,
@@ -401,35 +544,11 @@ class GraspPipeline(nn.Module):
                 "body_model": "procedural",
                 "body_params": {"angles": motion.angles, "transl": motion.transl, "betas": motion.betas},
             }
-            if body == "smplx":
-                fitted = self._fit_smplx(model_dir, markers, contact_m, obj)
-                markers, joints = fitted.pop("markers"), fitted.pop("joints")
-
-        plausibility = check_motion(
-            joints, markers, dev_obj.points, dev_obj.normals, reference, self.thresholds, self.fps
-        )
-        failing = [(i, r["failed"]) for i, r in enumerate(plausibility) if r["failed"]]
-        if warn and failing:
-            text = "; ".join(f"sample {i}: {', '.join(f)}" for i, f in failing)
-            warnings.warn(
-                f"{len(failing)} of {k} generated motions fail plausibility checks ({text})",
-                PlausibilityWarning,
-                stacklevel=3,
-            )
-        metadata = {
-            **self.info,
-            "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "body": body,
-                         "blend_frames": self.blend_frames, "grasp_frame": getattr(self.pose, "grasp_frame", "object"),
-                         "seed": generator.initial_seed() if generator is not None else None},
-            "object": obj.name,
-            "reference": reference.to_dict(),
-            "scores": scores,
-            "plausibility": plausibility,
-            "warnings": notes,
-        }  # fmt: skip
+        metadata = {"scores": scores}
         if steps is not None:
             metadata["steps"] = steps
-            metadata["grasp_refinement"] = self.grasp_refinement.to_dict()
+        if walk is not None:
+            metadata["walk"] = walk
         return GraspMotion(
             **fitted,
             markers=markers,
@@ -445,6 +564,60 @@ class GraspPipeline(nn.Module):
             fps=self.fps,
             metadata=metadata,
         )
+
+    def _motion_joints(
+        self,
+        starts: Tensor,
+        grasp_joints: Tensor,
+        obj: GraspObject,
+        surface,
+        reference: BodyReference,
+        num_frames: int | None,
+    ) -> tuple[Tensor, dict | None]:
+        """The joint motions ``(K, T, 22, 3)`` from the starts to the grasps ``(K, 22, 3)``: the
+        infiller's own when every start is within its reach and has a free way to its grasp,
+        else a walk into its final approach (:mod:`graspgen.pipeline.walk`); and the walk's
+        description (``None`` without one)."""
+        from graspgen.geometry.paths import inflate_polygon, shortest_path
+        from graspgen.pipeline.walk import (
+            approach_start,
+            needs_walk,
+            obstacle_footprints,
+            resample_frames,
+            walk_into_approach,
+        )
+
+        def infill(a: Tensor, b: Tensor) -> Tensor:  # the ends are the given poses whatever the round-off
+            out = self.infill.infill(a, b)
+            return torch.cat([a[:, None], out[:, 1:-1], b[:, None]], dim=1)
+
+        own = getattr(self.infill, "num_frames", None)
+        footprints = obstacle_footprints(obj.points, surface)
+        s_xy = starts[:, 0, :2].detach().cpu().double().numpy()
+        g_xy = grasp_joints[:, 0, :2].detach().cpu().double().numpy()
+        walk = any(
+            needs_walk(a, b, footprints, reference.max_start_distance, self.walk.clearance)
+            for a, b in zip(s_xy, g_xy, strict=True)
+        )
+        if own is not None and num_frames is not None and num_frames < own:
+            walk = False  # a short motion was asked for: the approach, faster
+        if not walk:
+            joints = infill(starts, grasp_joints)
+            if num_frames is not None and num_frames != joints.shape[1]:
+                joints = resample_frames(joints, num_frames)
+            return joints, None
+        approach_from = approach_start(starts, grasp_joints, self.walk.approach_distance)
+        approaches = infill(approach_from, grasp_joints)
+        grown = [inflate_polygon(f, self.walk.body_radius) for f in footprints]
+        w_xy = approach_from[:, 0, :2].detach().cpu().double().numpy()
+        paths = [shortest_path(a, b, grown) for a, b in zip(s_xy, w_xy, strict=True)]
+        joints, info = walk_into_approach(
+            starts, approaches, paths, self.fps, reference.walk_speed, self.walk, num_frames,
+            max_speed=reference.max_pelvis_speed,
+        )  # fmt: skip
+        info["settings"] = self.walk.to_dict()
+        info["walk_speed"] = reference.walk_speed
+        return joints, info
 
     def _person(self, start_joints: Tensor, start_markers: Tensor | None) -> tuple[ProceduralPose, Tensor]:
         """The procedural body of the start pose(s) ``(S, 22, 3)``: its shape from the bone
@@ -483,9 +656,10 @@ class GraspPipeline(nn.Module):
         reference: BodyReference,
         generator,
         person: ProceduralPose | None = None,
+        surface=None,
     ):
-        """``drawn`` grasps per start pose, placed, refined on ``person`` (when given) and ranked;
-        the best ``keep`` of each.
+        """``drawn`` grasps per start pose, placed (clear of the ``surface`` they stand at, when
+        given), refined on ``person`` (when given) and ranked; the best ``keep`` of each.
 
         Returns ``(markers (S·keep, 143, 3), marker contact (S·keep, 143), object contact
         (S·keep, P), scores: a list of dicts, refined: RefinedGrasps of the kept ones or None)``,
@@ -507,15 +681,23 @@ class GraspPipeline(nn.Module):
         yaw = torch.zeros(len(markers), device=markers.device)
         if placement == "facing":
             markers, yaw = turn_to_face(markers, self.marker_to_joints(markers)[:, 0], obj.centroid, targets)
+            if surface is not None:
+                markers, yaw = clear_of_support(markers, obj.centroid, yaw, surface.signed_distance)
+                pelvis = self.marker_to_joints(markers)[:, 0]
+                markers = step_back_from_support(markers, pelvis, obj.centroid, surface.signed_distance)
+        support_distance = None if surface is None else surface.signed_distance
         refined = None
         if person is not None:
             refined = refine_grasps(
                 self.procedural, markers, self.marker_to_joints(markers), marker_contact, obj.points, obj.normals,
                 person.betas.repeat_interleave(drawn, dim=0), self.grasp_refinement,
+                support_distance=support_distance,
             )  # fmt: skip
             markers = refined.markers
         joints = refined.joints if refined is not None else self.marker_to_joints(markers)
-        terms = grasp_scores(markers, joints, obj.points, obj.normals, reference, self.ranking)
+        terms = grasp_scores(
+            markers, joints, obj.points, obj.normals, reference, self.ranking, support_distance=support_distance
+        )
         score = terms["score"].view(s, drawn)
         best = score.argsort(dim=1, stable=True)[:, :keep]  # (S, keep)
         rows = (best + torch.arange(s, device=best.device)[:, None] * drawn).reshape(-1)

@@ -9,12 +9,13 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from graspgen.body.markers import load_marker_set
 from graspgen.geometry.rotations import rotation_about_z
 from graspgen.geometry.surface import marker_to_object_distance
 from graspgen.metrics.plausibility import (
     BodyReference,
     foot_height,
+    hand_markers,
+    markers_in_support,
     non_hand_markers,
     proportion_error,
 )
@@ -23,6 +24,9 @@ __all__ = [
     "HEIGHT_MARGIN",
     "RankingWeights",
     "turn_to_face",
+    "clear_of_support",
+    "hand_over_support",
+    "step_back_from_support",
     "grasp_scores",
     "blend_into",
     "object_height_warning",
@@ -30,6 +34,10 @@ __all__ = [
     "standing_body_of",
     "standing_pose",
 ]
+
+SUPPORT_NEAR = 0.04
+"""Metres from the support within which a body marker of a grasp counts in the ranking's
+``support_near`` (a knee swings about this far forward of where it stands)."""
 
 HEIGHT_MARGIN = 0.15
 """Metres an object's centroid may lie beyond the training grasps' object heights before the
@@ -89,6 +97,108 @@ def turn_to_face(markers: Tensor, pelvis: Tensor, centre: Tensor, target: Tensor
     return turned, torch.remainder(yaw + math.pi, 2 * math.pi) - math.pi
 
 
+def clear_of_support(
+    markers: Tensor, centre: Tensor, yaw: Tensor, support_distance, step_deg: float = 15.0
+) -> tuple[Tensor, Tensor]:
+    """Turn grasps further about the vertical axis through ``centre`` until their body is out of
+    the support the object stands on: of the turns ``0, ±step, ±2·step, … 180°`` the smallest
+    that leaves the fewest markers inside it (:func:`markers_in_support`; ties: the smaller
+    turn), so that a body that would stand in the table goes round to a side it can stand at.
+
+    Args:
+        markers: ``(M, N, 3)`` placed grasps (world); yaw: ``(M,)`` the turns they already have.
+        centre: ``(3,)`` the object centroid; support_distance: ``(..., 3) → (...)``.
+
+    Returns:
+        ``(turned markers (M, N, 3), yaw (M,) radians, wrapped to (−π, π])``.
+    """
+    n = int(round(180.0 / step_deg))
+    turns = torch.tensor([0.0] + [sign * k * step_deg for k in range(1, n + 1) for sign in (1, -1)][: 2 * n - 1])
+    turns = torch.deg2rad(turns).to(markers)  # (C,) in the order tried
+    rot = rotation_about_z(turns)  # (C, 3, 3)
+    pivot = centre.to(markers) * torch.tensor([1.0, 1.0, 0.0], dtype=markers.dtype, device=markers.device)
+    candidates = torch.einsum("cij,mnj->cmni", rot, markers - pivot) + pivot  # (C, M, N, 3)
+    inside = markers_in_support(candidates, support_distance)  # (C, M)
+    best = inside.argmin(dim=0)  # argmin takes the first of equals: the smallest turn
+    turned = candidates[best, torch.arange(len(markers), device=markers.device)]
+    total = yaw.to(markers) + turns[best]
+    return turned, torch.remainder(total + math.pi, 2 * math.pi) - math.pi
+
+
+def step_back_from_support(
+    markers: Tensor, pelvis: Tensor, centre: Tensor, support_distance, gap: float = None, max_step: float = 0.08
+) -> Tensor:
+    """Grasps moved straight back, away from the object, until no body marker off the hands is
+    closer than ``gap`` (default :data:`SUPPORT_NEAR`) to the support — at most ``max_step``
+    metres: a person stops a hand's breadth from a table's edge, so a knee that swings forward
+    in the last step stays out of it. The hand leaves the object by as much; the grasp
+    refinement brings it back with the arm.
+
+    Args:
+        markers: ``(M, N, 3)`` world; pelvis: ``(M, 3)`` their pelvis; centre: ``(3,)`` the
+            object centroid; support_distance: ``(..., 3) → (...)``.
+
+    Returns:
+        ``(M, N, 3)``.
+    """
+    gap = SUPPORT_NEAR if gap is None else gap
+    away = (pelvis - centre.to(pelvis))[:, :2]
+    away = torch.cat([away / away.norm(dim=-1, keepdim=True).clamp_min(1e-9), torch.zeros_like(away[:, :1])], -1)
+    body = non_hand_markers().to(markers.device)
+    moved = markers
+    for _ in range(4):  # the distance grows about as fast as the step: a few passes settle it
+        short = (gap - support_distance(moved[:, body]).amin(-1)).clamp(0, max_step)  # (M,)
+        total = ((moved - markers)[:, 0] * away).sum(-1)
+        step = torch.minimum(short, max_step - total).clamp_min(0)
+        if float(step.amax()) < 1e-4:
+            break
+        moved = moved + step[:, None, None] * away[:, None]
+    return moved
+
+
+def hand_over_support(
+    joints: Tensor,
+    markers: Tensor,
+    support,
+    hand: str = "right",
+    margin: float = 0.015,
+    smooth: int = 6,
+    marker_set: str = "f15_p22",
+) -> tuple[Tensor, Tensor]:
+    """Generated motions whose grasping hand reaches over the support, not into it: in every
+    frame but the last (the grasp, refined clear of it), where a hand marker above the
+    support's footprint is less than ``margin`` above its top, the hand's markers and the wrist
+    are raised by the most any of them lacks, the elbow half as much, the lift spread over
+    ``smooth`` frames either side so that it comes and goes smoothly.
+
+    Args:
+        joints: ``(K, T, 22, 3)`` world; markers: ``(K, T, 143, 3)`` their markers (LiftUp's);
+        support: a :class:`graspgen.geometry.support.Support`.
+
+    Returns:
+        ``(joints, markers)``, the same shapes.
+    """
+    side = "right" if hand == "right" else "left"
+    elbow, wrist = (19, 21) if side == "right" else (18, 20)
+    idx = hand_markers(side, marker_set).to(markers.device)
+    h = markers[:, :, idx]
+    top = support.top_height(h[..., :2].double().cpu()).to(markers)  # (K, T, 37), -inf off the support
+    need = (top + margin - h[..., 2]).clamp_min(0).nan_to_num(0.0, posinf=0.0, neginf=0.0).amax(-1)  # (K, T)
+    need[:, -1] = 0
+    if smooth > 0 and need.shape[1] > 2:
+        width = 2 * smooth + 1
+        grown = torch.nn.functional.max_pool1d(need[:, None], width, stride=1, padding=smooth)
+        kernel = torch.ones(1, 1, width, dtype=need.dtype, device=need.device) / width
+        soft = torch.nn.functional.conv1d(torch.nn.functional.pad(grown, (smooth, smooth), mode="replicate"), kernel)
+        need = torch.maximum(need, soft[:, 0])
+        need[:, -1] = 0
+    joints, markers = joints.clone(), markers.clone()
+    joints[:, :, wrist, 2] += need
+    joints[:, :, elbow, 2] += 0.5 * need
+    markers[:, :, idx, 2] += need[..., None]
+    return joints, markers
+
+
 @dataclass
 class RankingWeights:
     """The physical score of a grasp is ``Σ term / scale`` (lower is better); ``scale`` is the
@@ -102,6 +212,9 @@ class RankingWeights:
         body_inside: per non-hand marker more than 5 mm inside the object.
         foot_gap: metres; |lowest foot marker − the reference's standing foot height|.
         below_floor: per marker below z = −1 cm.
+        support_inside: per marker inside the support (the table the object stands on; more
+            than 1 mm, :func:`graspgen.metrics.plausibility.markers_in_support`).
+        support_near: per non-hand marker closer to the support than :data:`SUPPORT_NEAR`.
         proportions: the largest bone-length deviation (relative; to 20 cm for short bones) or
             relative shoulder-width deviation from the reference body.
     """
@@ -112,6 +225,8 @@ class RankingWeights:
     body_inside: float = 1.0
     foot_gap: float = 0.02
     below_floor: float = 1.0
+    support_inside: float = 1.0
+    support_near: float = 10.0
     proportions: float = 0.10
 
     def __post_init__(self) -> None:
@@ -131,6 +246,8 @@ def grasp_scores(
     reference: BodyReference,
     weights: RankingWeights | None = None,
     marker_set: str = "f15_p22",
+    hand: str = "right",
+    support_distance=None,
 ) -> dict[str, Tensor]:
     """Physical terms and the total ranking score of ``M`` grasps (see :class:`RankingWeights`).
 
@@ -138,21 +255,24 @@ def grasp_scores(
         markers: ``(M, 143, 3)`` world; joints: ``(M, 22, 3)`` their regressed joints.
         object_points, object_normals: ``(P, 3)`` world.
         reference: proportions and foot height to compare with.
+        hand: the grasping hand, ``"right"`` or ``"left"``.
+        support_distance: the support's signed distance ``(..., 3) → (...)``, or ``None``.
 
     Returns:
         ``{"score", "hand_gap", "penetration", "hand_depth", "body_inside", "foot_gap",
-        "below_floor", "proportions"}``, each ``(M,)``.
+        "below_floor", "proportions"}`` and, with a support, ``"support_inside"`` and
+        ``"support_near"``, each ``(M,)``.
     """
     w = weights or RankingWeights()
-    ms = load_marker_set(marker_set)
+    grasping = hand_markers(hand, marker_set)
     m = len(markers)
     d = marker_to_object_distance(
         markers, object_points.to(markers).expand(m, -1, -1), object_normals.to(markers).expand(m, -1, -1)
     )
-    hand = d[:, ms.right_hand].abs()
+    hand = d[:, grasping].abs()
     hand_gap = hand.topk(min(3, hand.shape[1]), dim=1, largest=False).values.mean(dim=1)
     penetration = (-d).clamp_min(0).sum(dim=1)
-    depth = (-d[:, ms.right_hand]).clamp_min(0).amax(dim=1)
+    depth = (-d[:, grasping]).clamp_min(0).amax(dim=1)
     body_inside = (d[:, non_hand_markers(marker_set).to(d.device)] < -0.005).sum(dim=1).to(markers.dtype)
     foot_gap = (foot_height(markers, marker_set) - reference.foot_height).abs()
     below_floor = (markers[..., 2] < -0.01).sum(dim=1).to(markers.dtype)
@@ -166,6 +286,11 @@ def grasp_scores(
         "below_floor": below_floor,
         "proportions": proportions,
     }
+    if support_distance is not None:
+        terms["support_inside"] = markers_in_support(markers, support_distance).to(markers.dtype)
+        # legs swing forward as the body steps in: a body that stands back from the edge keeps them out
+        body = markers[:, non_hand_markers(marker_set).to(markers.device)]
+        terms["support_near"] = markers_in_support(body, support_distance, margin=-SUPPORT_NEAR).to(markers.dtype)
     terms["score"] = sum(v / getattr(w, k) for k, v in terms.items())
     return terms
 

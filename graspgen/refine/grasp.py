@@ -13,6 +13,8 @@ arms, fingers; the body keeps where it stands — (Adam, all grasps at once) for
   closest to it (of all hand markers when none is predicted) at ``contact_offset`` outside it;
 * **no penetration** — every right-hand and right-forearm marker and finger joint outside the
   object, the rest of the body ``body_clearance`` away from it;
+* **the support** — with a table (or shelf) under the object, every marker ``support_clearance``
+  above or away from it;
 * **the sample** — markers near the sampled ones and angles near the closed-form pose.
 
 The object's signed distance comes from its surface points and normals
@@ -72,7 +74,9 @@ class GraspRefinement:
             spine, head and left arm 10× as much as the right arm's (100× the fingers'), so the
             grasping arm and hand do the moving.
         body_weight: see ``marker_weight``.
-        contact_weight, penetration_weight, clearance_weight: weights of those terms.
+        support_clearance: how far from the support (the table under the object) every marker
+            must stay.
+        contact_weight, penetration_weight, clearance_weight, support_weight: weights of those terms.
     """
 
     steps: int = 150
@@ -91,6 +95,8 @@ class GraspRefinement:
     contact_weight: float = 3e4
     penetration_weight: float = 3e6
     clearance_weight: float = 3e3
+    support_clearance: float = 0.005
+    support_weight: float = 3e5
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -153,6 +159,7 @@ def refine_grasps(
     betas: Tensor,
     settings: GraspRefinement | None = None,
     signed_distance: SignedDistance | None = None,
+    support_distance: SignedDistance | None = None,
 ) -> RefinedGrasps:
     """Refine ``M`` sampled grasps of one object on the procedural body of shape ``betas``.
 
@@ -163,6 +170,8 @@ def refine_grasps(
         betas: ``(4,)`` or ``(M, 4)`` the person.
         signed_distance: ``(..., 3) → (...)`` the object's signed distance (negative inside);
             default: from the points and normals.
+        support_distance: ``(..., 3) → (...)`` the signed distance of the support the object
+            stands on (world), or ``None``.
 
     Returns:
         :class:`RefinedGrasps`.
@@ -178,6 +187,9 @@ def refine_grasps(
     if signed_distance is not None:
         world_sdf = signed_distance
         signed_distance = lambda x: world_sdf(x + origin)  # noqa: E731
+    support_sdf = None
+    if support_distance is not None:
+        support_sdf = lambda x: support_distance(x + origin)  # noqa: E731
     points = (object_points.to(markers) - origin)[None].expand(m, -1, -1)
     normals = object_normals.to(markers)[None].expand(m, -1, -1)
 
@@ -248,6 +260,9 @@ def refine_grasps(
                 loss = loss + s.penetration_weight * inside.clamp_min(0).square().sum(-1)
                 clear = (s.body_clearance - d_markers[:, others]).clamp_min(0)
                 loss = loss + s.clearance_weight * clear.square().sum(-1)
+                if support_sdf is not None:
+                    off = (s.support_clearance - support_sdf(out.markers)).clamp_min(0)
+                    loss = loss + s.support_weight * off.square().sum(-1)
                 opt.zero_grad()
                 loss.sum().backward()
                 opt.step()
