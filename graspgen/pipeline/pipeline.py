@@ -521,7 +521,7 @@ class GraspPipeline(nn.Module):
                 markers = blend_into(markers, start_m, self.blend_frames, at="start")
         else:
             first = torch.randint(0, 2, (k,), generator=generator, device=generator.device if generator else None)
-            for attempt in range(3 if surface is not None else 1):
+            for _ in range(3 if surface is not None else 1):
                 motion = compose_motion(
                     self.procedural, joints, _select(person, s, k), refined.pose, markers=lifted,
                     gait=reference.gait, blend_frames=self.blend_frames, first_foot=first.tolist(),
