@@ -300,6 +300,9 @@ def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> lis
         object_vertices=motion.object_vertices,
         object_faces=motion.object_faces,
         object_points=motion.object_points if motion.object_vertices is None else None,
+        # The table or shelf under the object, when the motion has one (both arrays or neither).
+        support_vertices=getattr(motion, "support_vertices", None),
+        support_faces=getattr(motion, "support_faces", None),
     )
     files = [f"{stem}_grasps.png", f"{stem}_motion.png"]
     render_grasps(out / files[0], motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **obj,

@@ -2,7 +2,7 @@
 
 The helpers here (:func:`render_strip`, :func:`render_video`, :func:`render_grasp_sheet`) are
 shared with ``graspgen generate``; a motion file with a fitted body (``generate --body``) is drawn
-with that surface.
+with that surface, and one with a support (the table or shelf under the object) shows it.
 """
 
 from __future__ import annotations
@@ -70,10 +70,21 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _object_kwargs(motion) -> dict:
-    """The object as the renderers take it: the mesh when the motion has one, else its points."""
+    """The object as the renderers take it: the mesh when the motion has one, else its points;
+    and the support it stands on (a table, a shelf) when the motion has one."""
     if motion.object_vertices is not None and motion.object_faces is not None:
-        return {"object_vertices": motion.object_vertices, "object_faces": motion.object_faces}
-    return {"object_points": motion.object_points}
+        out = {"object_vertices": motion.object_vertices, "object_faces": motion.object_faces}
+    else:
+        out = {"object_points": motion.object_points}
+    return out | _support_kwargs(motion)
+
+
+def _support_kwargs(motion) -> dict:
+    """``support_vertices``/``support_faces`` of the motion, or ``{}`` without a support."""
+    vertices, faces = getattr(motion, "support_vertices", None), getattr(motion, "support_faces", None)
+    if vertices is None or faces is None:
+        return {}
+    return {"support_vertices": vertices, "support_faces": faces}
 
 
 def _body_kwargs(sample: dict) -> dict:

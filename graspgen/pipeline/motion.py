@@ -54,6 +54,9 @@ class GraspMotion:
             ``global_orient``, ``body_pose``, ``left_hand_pose``, ``right_hand_pose``,
             ``jaw_pose``, ``transl`` ``(K, T, ·)``; procedural: ``angles (K, T, 52, 3)``,
             ``transl (K, T, 3)``, ``betas (K, 4)``).
+        support_vertices, support_faces: ``(V, 3)``, ``(F, 3)`` the closed mesh of the support
+            the object stands on (a table, a shelf: :mod:`graspgen.geometry.support`), when there
+            is one; ``metadata["support"]`` describes it.
     """
 
     markers: Tensor
@@ -72,6 +75,8 @@ class GraspMotion:
     body_vertices: Tensor | None = None
     body_faces: Tensor | None = None
     body_params: dict = field(default_factory=dict)
+    support_vertices: Tensor | None = None
+    support_faces: Tensor | None = None
 
     @property
     def num_samples(self) -> int:
@@ -143,7 +148,8 @@ class GraspMotion:
         Keys: the tensors of this class as float32 arrays (``object_faces`` int64; the mesh
         keys only when there is a mesh), ``fps``, ``format`` = ``"graspgen-motion/1"`` and
         ``metadata`` (a JSON string); with a fitted body also ``body_model`` (str),
-        ``body_vertices``, ``body_faces`` and ``body_param_<name>`` per parameter.
+        ``body_vertices``, ``body_faces`` and ``body_param_<name>`` per parameter; with a
+        support ``support_vertices`` (float32) and ``support_faces`` (int64).
         """
         arrays = {k: getattr(self, k).detach().cpu().float().numpy() for k in self._ARRAYS}
         if self.object_vertices is not None and self.object_faces is not None:
@@ -156,6 +162,14 @@ class GraspMotion:
                 arrays["body_faces"] = self.body_faces.detach().cpu().long().numpy()
             for name, value in self.body_params.items():
                 arrays[f"body_param_{name}"] = value.detach().cpu().float().numpy()
+        if (self.support_vertices is None) != (self.support_faces is None):
+            raise ValueError(
+                "GraspMotion.save: support_vertices and support_faces go together; got only "
+                + ("support_vertices" if self.support_faces is None else "support_faces")
+            )
+        if self.support_vertices is not None:
+            arrays["support_vertices"] = self.support_vertices.detach().cpu().float().numpy()
+            arrays["support_faces"] = self.support_faces.detach().cpu().long().numpy()
         arrays["fps"] = np.asarray(float(self.fps))
         arrays["format"] = np.asarray(MOTION_FORMAT)
         arrays["metadata"] = np.asarray(json.dumps(self.metadata, default=_json_default))
@@ -227,7 +241,33 @@ class GraspMotion:
                         f"{path}: key 'body_vertices' has shape {tuple(bv.shape)}, expected ({k_}, {frames}, V, 3)"
                     )
                 mesh["body_vertices"], mesh["body_faces"] = bv, torch.from_numpy(data["body_faces"]).long()
+        mesh.update(_load_support(path, data))
         return cls(**t, **mesh, fps=float(data["fps"]), metadata=metadata)
+
+
+def _load_support(path: Path, data: dict) -> dict:
+    """``support_vertices (V, 3)`` and ``support_faces (F, 3)`` of a motion file, checked; ``{}``
+    for a file without a support (older files too)."""
+    keys = [k for k in ("support_vertices", "support_faces") if k in data]
+    if not keys:
+        return {}
+    if len(keys) == 1:
+        other = "support_faces" if keys[0] == "support_vertices" else "support_vertices"
+        raise MotionFileError(f"{path}: key {keys[0]!r} without {other!r} (a support needs both)")
+    v, f = np.asarray(data["support_vertices"]), np.asarray(data["support_faces"])
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or v.dtype.kind != "f":
+        raise MotionFileError(
+            f"{path}: key 'support_vertices' has shape {v.shape} ({v.dtype}), expected (V, 3) floats with V > 0"
+        )
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or f.dtype.kind not in "iu":
+        raise MotionFileError(
+            f"{path}: key 'support_faces' has shape {f.shape} ({f.dtype}), expected (F, 3) integers with F > 0"
+        )
+    if f.min() < 0 or f.max() >= len(v):
+        raise MotionFileError(
+            f"{path}: key 'support_faces' indexes vertices [{f.min()}, {f.max()}], but 'support_vertices' has {len(v)}"
+        )
+    return {"support_vertices": torch.from_numpy(v), "support_faces": torch.from_numpy(f).long()}
 
 
 def _json_default(x):

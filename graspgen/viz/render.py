@@ -1,10 +1,11 @@
 """Pictures and videos of bodies, objects and motions, drawn by a small numpy rasteriser.
 
 The body is a capsule surface on the 22 joints with hands built from the markers (finger
-chains and palm), the object a shaded mesh (or splats for a point cloud), contact markers are
-coloured grey → red by probability, and a floor grid at z = 0 gives scale. Every function takes
-plain arrays (numpy or tensors) in world coordinates, metres, z-up, and writes files atomically
-(a temp file in the same folder renamed into place).
+chains and palm), the object a shaded mesh (or splats for a point cloud), the support it stands
+on (a table, a shelf: ``support_vertices``/``support_faces``) a solid greyish-wood mesh, contact
+markers are coloured grey → red by probability, and a floor grid at z = 0 gives scale. Every
+function takes plain arrays (numpy or tensors) in world coordinates, metres, z-up, and writes
+files atomically (a temp file in the same folder renamed into place).
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ __all__ = [
 _SUPERSAMPLE = 2
 _AZIMUTH, _ELEVATION = 35.0, 18.0  # default view: the body's right side, a little from the front and above
 _FOV = 35.0
+# The support is framed only where it is near the body and the object (metres beyond their
+# horizontal extent, and above their top): a 1.2 m table shows whole, a large room mesh does not
+# pull the camera away from the person.
+_SUPPORT_REACH, _SUPPORT_ABOVE = 0.5, 0.3
 
 
 def _np(x) -> np.ndarray | None:
@@ -50,6 +55,32 @@ def _faces(x) -> np.ndarray | None:
     if hasattr(x, "detach"):
         x = x.detach().cpu().numpy()
     return np.asarray(x, dtype=np.int64)
+
+
+def _support(name: str, vertices, faces) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(vertices (V, 3), faces (F, 3))`` of a support mesh, or ``None`` without one."""
+    if vertices is None and faces is None:
+        return None
+    if vertices is None or faces is None:
+        raise ValueError(f"{name}: support_vertices and support_faces go together, got only one of them")
+    v, f = _np(vertices), _faces(faces)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise ValueError(f"{name}: support_vertices must have shape (V, 3) with V > 0, got {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or f.min() < 0 or f.max() >= len(v):
+        raise ValueError(f"{name}: support_faces must be (F, 3) indices into the {len(v)} support vertices")
+    return v, f
+
+
+def _near_support(support: tuple[np.ndarray, np.ndarray] | None, content: np.ndarray) -> np.ndarray | None:
+    """Points of the support's surface ``(N, 3)`` within :data:`_SUPPORT_REACH` (horizontally)
+    of the ``content (M, 3)`` box and at most :data:`_SUPPORT_ABOVE` above it: the part to frame."""
+    if support is None:
+        return None
+    pts = _surface_points(*support, n=3000)
+    lo, hi = content.min(0), content.max(0)
+    keep = np.all((pts[:, :2] >= lo[:2] - _SUPPORT_REACH) & (pts[:, :2] <= hi[:2] + _SUPPORT_REACH), 1)
+    keep &= pts[:, 2] <= hi[2] + _SUPPORT_ABOVE
+    return pts[keep] if keep.any() else None
 
 
 def _check_any(name: str, *arrays) -> None:
@@ -125,14 +156,15 @@ def _content(joints, markers, verts, points) -> np.ndarray:
 
 def scene_camera(joints=None, markers=None, object_vertices=None, object_points=None, size=(480, 480),
                  azimuth: float | None = None, elevation: float | None = None, world_azimuth: float | None = None,
-                 fov: float = _FOV) -> Camera:  # fmt: skip
+                 fov: float = _FOV, support_vertices=None, support_faces=None) -> Camera:  # fmt: skip
     """A camera framing body and object, looking at the scene centre.
 
     By default it stands on the body's right (the grasping hand), ``azimuth`` = 35° towards the
     front of the approach (body → object), ``elevation`` = 18° above the horizon;
     ``world_azimuth`` (degrees from +x, as matplotlib's ``azim``) fixes the direction in the world
     instead. Arrays may be one frame (``(N, 3)``) or a motion (``(T, N, 3)``): a motion is framed
-    as a whole.
+    as a whole. A support (``support_vertices (V, 3)``, ``support_faces (F, 3)``) is framed where
+    it lies within 0.5 m (horizontally) of body and object, so the view stays on them.
     """
     j, m = _np(joints), _np(markers)
     verts, pts = _np(object_vertices), _np(object_points)
@@ -147,7 +179,11 @@ def scene_camera(joints=None, markers=None, object_vertices=None, object_points=
     else:
         direction = _view_direction(_facing(j, m, target), _AZIMUTH if azimuth is None else azimuth, elevation)
     w, h = size
-    return fit_camera(_content(j, m, verts, pts), direction, fov=fov, aspect=w / h, margin=1.08)
+    content = _content(j, m, verts, pts)
+    near = _near_support(_support("scene_camera", support_vertices, support_faces), content)
+    if near is not None:
+        content = np.concatenate([content, near])
+    return fit_camera(content, direction, fov=fov, aspect=w / h, margin=1.08)
 
 
 def _occluders(joints: np.ndarray | None, markers: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -191,11 +227,13 @@ def _surface_points(vertices: np.ndarray, faces: np.ndarray, n: int = 4000) -> n
 
 
 def hand_camera(markers, joints=None, object_vertices=None, object_points=None, size=(480, 480), side: str = "R",
-                marker_contact=None, object_faces=None, fov: float = _FOV, reach: float = 0.16) -> Camera:  # fmt: skip
+                marker_contact=None, object_faces=None, fov: float = _FOV, reach: float = 0.16,
+                support_vertices=None, support_faces=None) -> Camera:  # fmt: skip
     """A close-up of one hand (``"R"`` or ``"L"``) and the part of the object within ``reach``
     metres of it, from the direction (of 36 around the hand, 20°–65° above the horizon) that
-    leaves most of the hand's markers unhidden by the object and the body (contact markers
-    count three times), favouring views from above."""
+    leaves most of the hand's markers unhidden by the object, the body and the support
+    (``support_vertices (V, 3)``, ``support_faces (F, 3)``, its part within 0.4 m of the hand;
+    contact markers count three times), favouring views from above."""
     m, j = _np(markers), _np(joints)
     if m is None or m.shape != (143, 3):
         raise ValueError("hand_camera needs markers of shape (143, 3)")
@@ -231,6 +269,16 @@ def hand_camera(markers, joints=None, object_vertices=None, object_points=None, 
         occ_c = np.concatenate([occ_c, sub])
         occ_r = np.concatenate([occ_r, np.full(len(sub), r_obj)])
         occ_t = np.concatenate([occ_t, np.full(len(sub), r_obj)])
+    support = _support("hand_camera", support_vertices, support_faces)
+    if support is not None:
+        sp = _surface_points(*support, n=6000)
+        tri = support[0][support[1]]
+        area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+        r_sup = float(np.clip(0.6 * np.sqrt(area / len(sp)), 0.004, 0.03))
+        sp = sp[np.linalg.norm(sp - centre, axis=1) < 0.4]
+        occ_c = np.concatenate([occ_c, sp])
+        occ_r = np.concatenate([occ_r, np.full(len(sp), r_sup)])
+        occ_t = np.concatenate([occ_t, np.full(len(sp), r_sup)])
     rel = occ_c[None] - hand[:, None]  # (H, O, 3)
     best, best_score = None, -np.inf
     for d in _view_candidates():
@@ -255,10 +303,14 @@ def _pixel_size(camera: Camera, height: int, at: np.ndarray) -> float:
 
 
 class _Stage:
-    """What stays put over the frames of a motion (camera, object, floor), rendered once."""
+    """What stays put over the frames of a motion (camera, object, support, floor), rendered once.
+
+    ``support`` is ``(vertices (V, 3), faces (F, 3))`` or ``None``; it is drawn solid and casts a
+    drop shadow on the floor, as the object does.
+    """
 
     def __init__(self, camera: Camera, size, verts, faces, points, bounds: np.ndarray, floor: bool = True,
-                 supersample: int = _SUPERSAMPLE):  # fmt: skip
+                 supersample: int = _SUPERSAMPLE, support: tuple[np.ndarray, np.ndarray] | None = None):  # fmt: skip
         self.camera, self.size, self.ss = camera, (int(size[0]), int(size[1])), supersample
         w, h = self.size[0] * supersample, self.size[1] * supersample
         self.buffer = FrameBuffer(camera, w, h)
@@ -274,13 +326,19 @@ class _Stage:
             tris, colours = shapes.light(part, camera)
             self.buffer.add(tris, colours, part.group, cull=False)
             self.object_triangles = tris
+        static = self.object_triangles
+        if support is not None:
+            sv, sf = support
+            tris, colours = shapes.light(shapes.support_part(sv, sf, _pixel_size(camera, h, sv.mean(0))), camera)
+            self.buffer.add(tris, colours, shapes.SUPPORT, cull=False)
+            static = np.concatenate([static, tris])
         lo, hi = bounds[0, :2], bounds[1, :2]
         centre = 0.5 * (lo + hi)
         radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.7
         self.backdrop = Backdrop(camera, w, h, centre, radius, np.stack([lo - 0.3, hi + 0.3]), floor=floor,
                                  line_scale=supersample)  # fmt: skip
-        if len(self.object_triangles):
-            self.backdrop.add_static_shadow(self.object_triangles)
+        if len(static):
+            self.backdrop.add_static_shadow(static)
 
     def render(self, body: list[shapes.Part], label: str | None = None) -> np.ndarray:
         buf = self.buffer.copy()
@@ -310,9 +368,17 @@ def _bounds(*arrays) -> np.ndarray:
     return np.stack([pts.min(0), pts.max(0)])
 
 
+def _stage_bounds(support, *arrays) -> np.ndarray:
+    """:func:`_bounds` of the content and the part of the support near it (floor and shadows)."""
+    box = _bounds(*arrays)
+    near = _near_support(support, box)
+    return box if near is None else _bounds(box, near)
+
+
 def render_frame(joints=None, markers=None, object_vertices=None, object_faces=None, object_points=None,
                  marker_contact=None, camera: Camera | None = None, size=(480, 480), frame_label: str | None = None,
-                 floor: bool = True, body_vertices=None, body_faces=None) -> np.ndarray:  # fmt: skip
+                 floor: bool = True, body_vertices=None, body_faces=None, support_vertices=None,
+                 support_faces=None) -> np.ndarray:  # fmt: skip
     """Render one scene; returns an ``(H, W, 3)`` uint8 image.
 
     Args:
@@ -326,20 +392,24 @@ def render_frame(joints=None, markers=None, object_vertices=None, object_faces=N
         frame_label: text drawn in the top-left corner (e.g. ``"frame 12/61"``).
         body_vertices, body_faces: ``(V, 3)``, ``(F, 3)`` a fitted body surface (SMPL-X or the
             procedural skin, :mod:`graspgen.fitting`) drawn instead of the capsule body.
+        support_vertices, support_faces: ``(V, 3)``, ``(F, 3)`` the support the object stands
+            on (a table, a shelf), drawn solid in a greyish wood colour.
 
     Raises:
-        ValueError: when there is nothing to draw.
+        ValueError: when there is nothing to draw (a support alone is not enough), or a support
+            with only one of its two arrays.
     """
     j, m = _np(joints), _np(markers)
     verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
     contact = _np(marker_contact)
     mesh = None if body_vertices is None or body_faces is None else (_np(body_vertices), _faces(body_faces))
     _check_any("render_frame", j, m, verts, pts, None if mesh is None else mesh[0])
+    support = _support("render_frame", support_vertices, support_faces)
     if camera is None:
-        camera = scene_camera(j, m if m is not None or mesh is None else mesh[0], verts, pts, size=size)
-    stage = _Stage(
-        camera, size, verts, faces, pts, _bounds(j, m, verts, pts, None if mesh is None else mesh[0]), floor=floor
-    )
+        camera = scene_camera(j, m if m is not None or mesh is None else mesh[0], verts, pts, size=size,
+                              support_vertices=support_vertices, support_faces=support_faces)  # fmt: skip
+    bounds = _stage_bounds(support, j, m, verts, pts, None if mesh is None else mesh[0])
+    stage = _Stage(camera, size, verts, faces, pts, bounds, floor=floor, support=support)
     return stage.render(_body(j, m, contact, mesh), frame_label)
 
 
@@ -435,8 +505,8 @@ def _pixels(size: float) -> int:
 
 def render_pose(path, joints=None, markers=None, object_vertices=None, object_faces=None, object_points=None,
                 title: str | None = None, elev: float | None = None, azim: float | None = None,
-                marker_contact=None, size=(600, 600)) -> Path:  # fmt: skip
-    """Write a PNG of one pose (arrays as in :func:`render_frame`).
+                marker_contact=None, size=(600, 600), support_vertices=None, support_faces=None) -> Path:  # fmt: skip
+    """Write a PNG of one pose (arrays as in :func:`render_frame`, the support included).
 
     ``elev``/``azim`` (degrees; ``azim`` from +x as in matplotlib) fix the view; by default the
     camera stands on the body's right, towards the front of the approach (:func:`scene_camera`).
@@ -444,8 +514,9 @@ def render_pose(path, joints=None, markers=None, object_vertices=None, object_fa
     j, m = _np(joints), _np(markers)
     verts, pts = _np(object_vertices), _np(object_points)
     _check_any("render_pose", j, m, verts, pts)
-    camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim)
-    image = render_frame(j, m, verts, object_faces, pts, marker_contact, camera=camera, size=size)
+    sup = {"support_vertices": support_vertices, "support_faces": support_faces}
+    camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim, **sup)
+    image = render_frame(j, m, verts, object_faces, pts, marker_contact, camera=camera, size=size, **sup)
     return _save_png(path, _titled(image, title))
 
 
@@ -453,7 +524,7 @@ def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | No
                 size=(360, 360)) -> Path:  # fmt: skip
     """Write a PNG with one panel per scene; each scene is a dict of :func:`render_frame` keyword
     arguments (``joints``, ``markers``, ``object_vertices``, ``object_faces``, ``object_points``,
-    ``marker_contact``) plus an optional ``title``."""
+    ``marker_contact``, ``support_vertices``, ``support_faces``) plus an optional ``title``."""
     if not scenes:
         raise ValueError("render_grid needs at least one scene")
     panels = []
@@ -463,9 +534,10 @@ def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | No
         j, m = _np(scene.get("joints")), _np(scene.get("markers"))
         verts, pts = _np(scene.get("object_vertices")), _np(scene.get("object_points"))
         _check_any("render_grid", j, m, verts, pts)
-        camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim)
+        sup = {"support_vertices": scene.get("support_vertices"), "support_faces": scene.get("support_faces")}
+        camera = scene_camera(j, m, verts, pts, size=size, elevation=elev, world_azimuth=azim, **sup)
         image = render_frame(
-            j, m, verts, scene.get("object_faces"), pts, scene.get("marker_contact"), camera=camera, size=size
+            j, m, verts, scene.get("object_faces"), pts, scene.get("marker_contact"), camera=camera, size=size, **sup
         )
         panels.append(_titled(image, title or " "))
     return _save_png(path, _sheet(panels, columns))
@@ -473,7 +545,8 @@ def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | No
 
 def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, object_vertices=None,
                   object_faces=None, object_points=None, titles: list[str] | None = None, columns: int = 4,
-                  size=(320, 360), title: str | None = None) -> Path:  # fmt: skip
+                  size=(320, 360), title: str | None = None, support_vertices=None,
+                  support_faces=None) -> Path:  # fmt: skip
     """Write a contact sheet of grasp samples: per sample a full-body view and a close-up of the
     right hand on the object, side by side.
 
@@ -484,19 +557,22 @@ def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, o
         object_vertices, object_faces / object_points: the object (world), shared by all samples.
         titles: ``K`` panel titles (default ``"sample k"``).
         columns: samples per row; size: ``(W, H)`` of each of the two views.
+        support_vertices, support_faces: ``(V, 3)``, ``(F, 3)`` the support under the object.
     """
     markers = _np(grasp_markers)
     if markers is None or markers.ndim != 3 or len(markers) == 0:
         raise ValueError("render_grasps needs grasp_markers of shape (K, 143, 3) with K ≥ 1")
     joints, contact = _np(grasp_joints), _np(marker_contact)
     verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
+    support = _support("render_grasps", support_vertices, support_faces)
+    sup = {} if support is None else {"support_vertices": support[0], "support_faces": support[1]}
     panels = []
     for k in range(len(markers)):
         j = None if joints is None else joints[k]
         c = None if contact is None else contact[k]
-        full = render_frame(j, markers[k], verts, faces, pts, c, size=size)
-        close_cam = hand_camera(markers[k], j, verts, pts, size=size, marker_contact=c, object_faces=faces)
-        close = render_frame(j, markers[k], verts, faces, pts, c, camera=close_cam, size=size, floor=False)
+        full = render_frame(j, markers[k], verts, faces, pts, c, size=size, **sup)
+        close_cam = hand_camera(markers[k], j, verts, pts, size=size, marker_contact=c, object_faces=faces, **sup)
+        close = render_frame(j, markers[k], verts, faces, pts, c, camera=close_cam, size=size, floor=False, **sup)
         close = _label(close, "right hand")
         pair = np.concatenate([full, np.full((size[1], 3, 3), 255, np.uint8), close], axis=1)
         name = titles[k] if titles is not None and k < len(titles) else f"sample {k}"
@@ -529,7 +605,8 @@ def _motion(joints, markers, object_vertices, object_faces, object_points, marke
 
 def render_motion_strip(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
                         num_panels: int = 6, title: str | None = None, marker_contact=None, size=(360, 400),
-                        contact_frames: int = 10, body_vertices=None, body_faces=None) -> Path:  # fmt: skip
+                        contact_frames: int = 10, body_vertices=None, body_faces=None, support_vertices=None,
+                        support_faces=None) -> Path:  # fmt: skip
     """Write a PNG strip of ``num_panels`` frames evenly spaced over a motion, all seen by one
     camera (the whole motion and the object framed).
 
@@ -540,14 +617,17 @@ def render_motion_strip(path, joints, markers=None, object_vertices=None, object
             frames, or ``(T, 143)`` per frame.
         body_vertices, body_faces: ``(T, V, 3)``, ``(F, 3)`` a fitted body surface per frame,
             drawn instead of the capsule body.
+        support_vertices, support_faces: ``(V, 3)``, ``(F, 3)`` the support (a table, a shelf)
+            under the object.
     """
     j, m, verts, faces, pts, contact, t = _motion(
         joints, markers, object_vertices, object_faces, object_points, marker_contact
     )
     bv, bf = _np(body_vertices), _faces(body_faces)
+    support = _support("render_motion_strip", support_vertices, support_faces)
     frames = np.linspace(0, t - 1, num_panels).round().astype(int)
-    camera = scene_camera(j, m, verts, pts, size=size)
-    stage = _Stage(camera, size, verts, faces, pts, _bounds(j, m, verts, pts))
+    camera = scene_camera(j, m, verts, pts, size=size, support_vertices=support_vertices, support_faces=support_faces)
+    stage = _Stage(camera, size, verts, faces, pts, _stage_bounds(support, j, m, verts, pts), support=support)
     panels = []
     for f in frames:
         mesh = None if bv is None or bf is None else (bv[f], bf)
@@ -560,14 +640,16 @@ def render_motion_strip(path, joints, markers=None, object_vertices=None, object
 
 def render_motion_video(path, joints, markers=None, object_vertices=None, object_faces=None, object_points=None,
                         fps: float = 30.0, size: float = 4, progress: bool = True, marker_contact=None,
-                        contact_frames: int = 10, body_vertices=None, body_faces=None) -> Path:  # fmt: skip
+                        contact_frames: int = 10, body_vertices=None, body_faces=None, support_vertices=None,
+                        support_faces=None) -> Path:  # fmt: skip
     """Write an MP4 (libx264) or GIF (by suffix) of a motion, one rendered frame per motion frame,
     with a fixed camera and a frame counter.
 
     Args:
         joints: ``(T, 22, 3)``; markers ``(T, 143, 3)`` or ``None``.
         size: the frame's side: inches at 120 dpi (4 → 480 px) or, above 32, pixels.
-        marker_contact, body_vertices, body_faces: as in :func:`render_motion_strip`.
+        marker_contact, body_vertices, body_faces, support_vertices, support_faces: as in
+            :func:`render_motion_strip`.
     """
     import imageio.v2 as imageio
     from tqdm.auto import tqdm
@@ -576,9 +658,11 @@ def render_motion_video(path, joints, markers=None, object_vertices=None, object
         joints, markers, object_vertices, object_faces, object_points, marker_contact
     )
     bv, bf = _np(body_vertices), _faces(body_faces)
+    support = _support("render_motion_video", support_vertices, support_faces)
     px = _pixels(size)
-    camera = scene_camera(j, m, verts, pts, size=(px, px))
-    stage = _Stage(camera, (px, px), verts, faces, pts, _bounds(j, m, verts, pts))
+    sup = {"support_vertices": support_vertices, "support_faces": support_faces}
+    camera = scene_camera(j, m, verts, pts, size=(px, px), **sup)
+    stage = _Stage(camera, (px, px), verts, faces, pts, _stage_bounds(support, j, m, verts, pts), support=support)
     path = Path(path)
     kwargs: dict = {"fps": fps}
     if path.suffix.lower() == ".mp4":

@@ -23,6 +23,8 @@ __all__ = [
     "body_parts",
     "marker_parts",
     "object_part",
+    "support_part",
+    "SUPPORT_COLOUR",
     "points_part",
     "hand_points",
     "body_forward",
@@ -38,13 +40,15 @@ _LEFT_HAND = np.array([0.42, 0.54, 0.82])
 _LEFT_JOINTS = {1, 4, 7, 10, 13, 16, 18, 20}
 _RIGHT_JOINTS = {2, 5, 8, 11, 14, 17, 19, 21}
 OBJECT_COLOUR = np.array([0.97, 0.60, 0.16])
+# A muted, greyish wood: far from the orange object and the blue body, darker than the floor.
+SUPPORT_COLOUR = np.array([0.64, 0.57, 0.50])
 _HEAD_COLOUR = np.array([0.48, 0.60, 0.88])
 _NOSE_COLOUR = np.array([0.30, 0.40, 0.70])
 _NO_CONTACT = np.array([0.70, 0.70, 0.72])
 _CONTACT = np.array([0.90, 0.06, 0.08])
 
-# Groups (outlines treat every group from 2 to 4 as one body).
-OBJECT, BODY, HAND, CONTACT, OBJECT_POINTS = 1, 2, 3, 4, 5
+# Groups (outlines treat every group from 2 to 4 as one body; the support, 0, is its own).
+SUPPORT, OBJECT, BODY, HAND, CONTACT, OBJECT_POINTS = 0, 1, 2, 3, 4, 5
 
 _PART_COLOURS = {
     "body": BODY_COLOUR,
@@ -506,9 +510,16 @@ def body_mesh_parts(
     return [p for p in parts if p is not None]
 
 
-def object_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | None = None) -> Part:
-    """The object mesh, two-sided; simplified when its triangles are much smaller than
-    ``pixel_size`` (metres per pixel at the object)."""
+def support_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | None = None) -> Part:
+    """The support's mesh (``(V, 3)``, ``(F, 3)``: a table, a shelf) as :func:`object_part` draws
+    an object, in :data:`SUPPORT_COLOUR` and its own outline group."""
+    return object_part(vertices, faces, pixel_size, colour=SUPPORT_COLOUR, group=SUPPORT)
+
+
+def object_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | None = None,
+                colour: np.ndarray = OBJECT_COLOUR, group: int = OBJECT) -> Part:  # fmt: skip
+    """The object mesh (``(V, 3)``, ``(F, 3)``), two-sided, in ``colour``; simplified when its
+    triangles are much smaller than ``pixel_size`` (metres per pixel at the object)."""
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
     if pixel_size is not None and len(f) > 4000:
@@ -526,7 +537,8 @@ def object_part(vertices: np.ndarray, faces: np.ndarray, pixel_size: float | Non
     corner = np.where(smooth[..., None], corner, fn[:, None])
     soup = tri.reshape(-1, 3)
     faces = np.arange(len(soup)).reshape(-1, 3)
-    return Part(soup, corner.reshape(-1, 3), np.broadcast_to(OBJECT_COLOUR, soup.shape).copy(), faces, OBJECT, False)
+    albedo = np.broadcast_to(np.asarray(colour, float), soup.shape).copy()
+    return Part(soup, corner.reshape(-1, 3), albedo, faces, group, False)
 
 
 def points_part(points: np.ndarray, camera, radius: float | None = None) -> Part:
