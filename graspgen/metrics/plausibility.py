@@ -157,7 +157,7 @@ def markers_in_support(markers: Tensor, support_distance, margin: float = SUPPOR
 WALKING_CLIP_PATH = 0.5
 """Metres a training clip's pelvis must travel for its speed to count towards ``walk_speed``."""
 
-WALK_SPEED = 0.82
+WALK_SPEED = 0.795
 """``BodyReference.walk_speed`` of the built-in synthetic ``medium`` build (seed 0), m/s."""
 
 

@@ -26,7 +26,6 @@ from graspgen.pipeline.placement import (
     clear_of_support,
     grasp_scores,
     hand_over_support,
-    object_height_warning,
     step_back_from_support,
     turn_to_face,
 )
@@ -285,16 +284,27 @@ class GraspPipeline(nn.Module):
     def _check_scene(
         self, obj: GraspObject, start_joints: Tensor, reference: BodyReference, start_markers: Tensor | None = None
     ) -> list[str]:
-        """Errors for impossible scenes, warnings (returned and issued) for unusual ones."""
+        """Errors for impossible scenes (:mod:`graspgen.pipeline.scene`: an object of a size the
+        models never saw, below the floor, at a height they do not reach, a start inside it),
+        warnings (returned and issued) for unusual ones."""
+        from graspgen.pipeline.scene import (
+            SceneError,
+            check_below_floor,
+            check_object_height,
+            check_object_size,
+            check_up_axis,
+            start_inside_object,
+        )
+
         notes = []
-        lowest = float(obj.points[:, 2].min())
-        if lowest < -0.02:
-            raise ValueError(
-                f"the object lies below the floor (lowest surface point z = {lowest:.3f} m; the floor is z = 0, z-up)"
-            )
-        note = object_height_warning(float(obj.centroid[2]), reference.object_height_range)
+        note = check_object_size(obj, obj.name)
         if note:
             notes.append(note)
+        check_below_floor(obj, check_up_axis(obj.vertices if obj.vertices is not None else obj.points))
+        check_object_height(float(obj.centroid[2]), reference.object_height_range)
+        inside = start_inside_object(obj, start_joints, start_markers)
+        if inside:
+            raise SceneError(inside)
         dist = (start_joints[:, 0, :2] - obj.centroid[:2]).norm(dim=-1)
         if float(dist.min()) < 0.15:
             notes.append(f"start pelvis only {float(dist.min()):.2f} m from the object centroid (standing in it?)")

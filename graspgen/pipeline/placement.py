@@ -35,7 +35,7 @@ __all__ = [
     "standing_pose",
 ]
 
-SUPPORT_NEAR = 0.04
+SUPPORT_NEAR = 0.10
 """Metres from the support within which a body marker of a grasp counts in the ranking's
 ``support_near`` (a knee swings about this far forward of where it stands)."""
 
@@ -126,7 +126,7 @@ def clear_of_support(
 
 
 def step_back_from_support(
-    markers: Tensor, pelvis: Tensor, centre: Tensor, support_distance, gap: float = None, max_step: float = 0.08
+    markers: Tensor, pelvis: Tensor, centre: Tensor, support_distance, gap: float = None, max_step: float = 0.15
 ) -> Tensor:
     """Grasps moved straight back, away from the object, until no body marker off the hands is
     closer than ``gap`` (default :data:`SUPPORT_NEAR`) to the support — at most ``max_step``

@@ -433,33 +433,36 @@ def test_bad_inputs_raise_clear_errors(pipeline, tmp_path):
         pipeline.generate(tmp_path / "broken.obj", start)
 
 
-def test_unusual_scenes_warn(pipeline):
+def test_unusual_scenes_warn_and_unreachable_ones_are_refused(pipeline):
+    from graspgen.pipeline.scene import ObjectHeightError
+
     obj = mug()
-    far, _ = pipeline.standing_start(obj, 6.0, 0.0)
-    with pytest.warns(PlausibilityWarning, match="farther than the training clips"):
-        pipeline.generate(obj, far, num_samples=1)
     high = mug(position=(1.0, 0.5, 2.6))
     near, _ = pipeline.standing_start(high, 1.0, 0.0)
-    with pytest.warns(PlausibilityWarning, match="out of reach"):
+    with pytest.raises(ObjectHeightError, match="outside the supported"):
         pipeline.generate(high, near, num_samples=1)
     floating, _ = pipeline.standing_start(obj, 1.0, 0.0)
     with pytest.warns(PlausibilityWarning, match="not standing on the floor"):
         pipeline.generate(obj, floating + torch.tensor([0.0, 0.0, 0.5]), num_samples=1)
 
 
-def test_the_height_warning_quotes_the_range_it_checks(pipeline):
+def test_the_height_refusal_quotes_the_range_it_checks(pipeline):
+    from graspgen.pipeline.scene import ObjectHeightError
+
     base = mug(position=(1.0, 0.5, 0.0))
     joints, _ = pipeline.standing_start(base, 1.0, 0.0)
     reference = pipeline._reference(joints[None], None)
     low, high = reference.object_height_range  # a start pose's reference: the default 0.30–1.60 m
-    for centroid, warns in ((high + 0.14, False), (high + 0.16, True), (low - 0.14, False), (low - 0.16, True)):
+    for centroid, refused in ((high + 0.14, False), (high + 0.16, True), (low - 0.14, False), (low - 0.16, True)):
         obj = mug(position=(1.0, 0.5, centroid - float(base.centroid[2])))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PlausibilityWarning)
-            notes = [n for n in pipeline._check_scene(obj, joints[None], reference) if "height" in n]
-        assert bool(notes) == warns, (centroid, notes)
-        if warns:
-            assert f"outside {low - 0.15:.3f}–{high + 0.15:.3f} m" in notes[0], notes[0]
+            if refused:
+                with pytest.raises(ObjectHeightError) as err:
+                    pipeline._check_scene(obj, joints[None], reference)
+                assert f"{low - 0.15:.3f}–{high + 0.15:.3f} m" in str(err.value), str(err.value)
+            else:
+                pipeline._check_scene(obj, joints[None], reference)
 
 
 # ---- files ----------------------------------------------------------------------------------
@@ -549,11 +552,12 @@ def test_swapping_a_stage_changes_only_that_stage(pipeline):
     obj = mug()
     start, _ = pipeline.standing_start(obj)
     g = lambda: torch.Generator().manual_seed(4)  # noqa: E731
-    learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers")
+    # no table: its arm lift (hand_over_support) would change the infilled joints
+    learned = pipeline.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers", support=None)
     swapped = GraspPipeline(pipeline.pose, pipeline.infill, pipeline.liftup, pipeline.marker_to_joints).eval()
     swapped.infill = MinimumJerk()
     assert "infill" not in dict(swapped.named_children()) and isinstance(swapped.infill, MotionInfiller)
-    other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers")
+    other = swapped.generate(obj, start, num_samples=2, generator=g(), warn=False, body="markers", support=None)
     torch.testing.assert_close(other.grasp_markers, learned.grasp_markers, rtol=0, atol=0)  # same grasps
     torch.testing.assert_close(other.joints[:, [0, -1]], learned.joints[:, [0, -1]], rtol=0, atol=0)  # same ends
     assert not torch.allclose(other.joints[:, 1:-1], learned.joints[:, 1:-1])
