@@ -61,8 +61,12 @@ def test_shortest_path_goes_round_the_short_side_and_is_shortest():
 
 
 def test_walled_in_goal_is_refused():
-    wall = [np.array([[-3, -3], [3, -3], [3, -2.5], [-3, -2.5]]), np.array([[-3, 2.5], [3, 2.5], [3, 3], [-3, 3]]),
-            np.array([[-3, -3], [-2.5, -3], [-2.5, 3], [-3, 3]]), np.array([[2.5, -3], [3, -3], [3, 3], [2.5, 3]])]  # fmt: skip
+    wall = [
+        np.array([[-3, -3], [3, -3], [3, -2.5], [-3, -2.5]]),
+        np.array([[-3, 2.5], [3, 2.5], [3, 3], [-3, 3]]),
+        np.array([[-3, -3], [-2.5, -3], [-2.5, 3], [-3, 3]]),
+        np.array([[2.5, -3], [3, -3], [3, 3], [2.5, 3]]),
+    ]
     with pytest.raises(ValueError, match="no walking path"):
         shortest_path(np.array([5.0, 5.0]), np.array([0.0, 0.0]), wall)  # the goal is inside the walls
 
