@@ -10,7 +10,7 @@ import torch
 from graspgen import GraspPipeline
 from graspgen.body.markers import load_marker_set
 from graspgen.geometry.support import BoxSupport
-from graspgen.metrics.plausibility import hand_object_distance
+from graspgen.metrics.plausibility import bone_lengths, hand_object_distance
 from graspgen.pipeline.mirror import SagittalMirror, mirror_motion, mirror_object, mirror_start, mirror_support
 from graspgen.pipeline.objects import GraspObject
 from graspgen.pipeline.pipeline import PlausibilityWarning, choose_hand
@@ -112,7 +112,9 @@ def test_the_can_on_its_table(pipe, can, distance, angle):
     inside = (TABLE.signed_distance(motion.markers.double()) < -1e-3).sum(-1)  # recomputed here
     assert int(inside.max()) == 0 and report["support_markers_inside"] == 0
     assert report["final_hand_distance"] <= 0.01
-    assert report["heel_skating"] <= 0.15 and report["bone_length_error"] <= 0.01
+    assert report["heel_skating"] <= 0.15
+    bones = bone_lengths(motion.joints[0])  # one body from start to grasp: no bone changes length
+    assert float(((bones - bones[0]).abs() / bones[0]).max()) < 1e-3
     assert motion.support_vertices is not None and motion.metadata["support"]["type"] == "box"
     if distance > 1.5:
         assert "walk" in motion.metadata
