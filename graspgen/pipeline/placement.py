@@ -167,9 +167,10 @@ def hand_over_support(
 ) -> tuple[Tensor, Tensor]:
     """Generated motions whose grasping hand reaches over the support, not into it: in every
     frame but the last (the grasp, refined clear of it), where a hand marker above the
-    support's footprint is less than ``margin`` above its top, the hand's markers and the wrist
-    are raised by the most any of them lacks, the elbow half as much, the lift spread over
-    ``smooth`` frames either side so that it comes and goes smoothly.
+    support's footprint is less than ``margin`` above its top (but below the grasp's highest
+    hand marker), the hand's markers and the wrist are raised by the most any of them lacks,
+    the elbow half as much, the lift spread over ``smooth`` frames either side so that it comes
+    and goes smoothly.
 
     Args:
         joints: ``(K, T, 22, 3)`` world; markers: ``(K, T, 143, 3)`` their markers (LiftUp's);
@@ -183,7 +184,10 @@ def hand_over_support(
     idx = hand_markers(side, marker_set).to(markers.device)
     h = markers[:, :, idx]
     top = support.top_height(h[..., :2].double().cpu()).to(markers)  # (K, T, 37), -inf off the support
-    need = (top + margin - h[..., 2]).clamp_min(0).nan_to_num(0.0, posinf=0.0, neginf=0.0).amax(-1)  # (K, T)
+    # never above the grasp's own hand: a shelf's higher boards are not what the hand reaches over
+    cap = h[:, -1, :, 2].amax(-1)[:, None, None]
+    need = (torch.minimum(top + margin, cap) - h[..., 2]).clamp_min(0)
+    need = need.nan_to_num(0.0, posinf=0.0, neginf=0.0).amax(-1)  # (K, T)
     need[:, -1] = 0
     if smooth > 0 and need.shape[1] > 2:
         width = 2 * smooth + 1
