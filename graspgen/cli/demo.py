@@ -2,9 +2,9 @@
 
 1. **objects the model never saw** — one of each synthetic kind, drawn from a random stream the
    training data never uses (:data:`DEMO_OBJECT_SEED`), written to ``out/objects/*.ply``, and a
-   can (r = 3.5 cm, h = 14 cm), each on a 0.8 m table;
+   can (r = 3.5 cm, h = 14 cm), each on a 0.8 m table (the can's a fixed 1.2 × 0.6 m box);
 2. **generate** K motions towards each object from a standing start 1 m away (the can from four
-   sides) with :meth:`graspgen.GraspPipeline.default`;
+   sides, from 2.5 m and 5 m, and with the left hand) with :meth:`graspgen.GraspPipeline.default`;
 3. **render** a strip and a grasp sheet per scene (``out/<scene>_motion.png``,
    ``out/<scene>_grasps.png``; an MP4 of the first) and keep each motion (``out/<scene>.npz``);
 4. **evaluate** every motion with the plausibility checks — hand on the object, not in it, feet
@@ -30,6 +30,7 @@ __all__ = ["DEMO_OBJECT_SEED", "DEMO_KINDS", "add_arguments", "run", "run_demo"]
 DEMO_OBJECT_SEED = (20261222, 7)
 DEMO_KINDS = ("mug", "bottle", "bowl", "box", "wineglass", "camera")
 SIDES = (0.0, 90.0, 180.0, 270.0)
+FAR_STARTS = ((2.5, 45.0), (5.0, 200.0))  # (distance m, angle deg) of the can's far starts
 TABLE = 0.8  # m: the height every object stands at
 
 
@@ -87,19 +88,24 @@ def _scene_row(scene: str, motion) -> dict:
         "lowest_foot_cm": 100 * min(min(r["foot_height_start"], r["foot_height_end"]) for r in reports),
         "bone_length_error_pct_max": 100 * max(r["bone_length_error"] for r in reports),
         "steps_per_motion": sum(len(s["swings"]) for s in steps) / k if steps else None,
+        "hand": motion.metadata.get("hand", "right"),
+        "frames": motion.num_frames,
+        "support_markers_inside_max": max((r.get("support_markers_inside", 0) for r in reports), default=0),
     }
 
 
 def _table(rows: list[dict]) -> str:
-    head = ("| scene | K | failing | final hand–object (cm) | deepest hand marker (cm) | heel skating | "
-            "lowest foot marker (cm) | worst bone error (%) | steps / motion |")  # fmt: skip
-    lines = [head, "|" + "---|" * 9]
+    head = ("| scene | hand | frames | K | failing | final hand–object (cm) | deepest hand marker (cm) | "
+            "markers in the table | heel skating | lowest foot marker (cm) | worst bone error (%) | "
+            "steps / motion |")  # fmt: skip
+    lines = [head, "|" + "---|" * 12]
     for r in rows:
         steps = f"{r['steps_per_motion']:.2f}" if r["steps_per_motion"] is not None else "—"
         failing = f"{r['failing']}" + (f" ({', '.join(r['failed_checks'])})" if r["failed_checks"] else "")
         lines.append(
-            f"| {r['scene']} | {r['samples']} | {failing} | {r['final_hand_distance_cm']:.2f} | "
-            f"{r['hand_depth_cm_max']:.2f} | {r['heel_skating']:.3f} | {r['lowest_foot_cm']:.1f} | "
+            f"| {r['scene']} | {r['hand']} | {r['frames']} | {r['samples']} | {failing} | "
+            f"{r['final_hand_distance_cm']:.2f} | {r['hand_depth_cm_max']:.2f} | {r['support_markers_inside_max']} | "
+            f"{r['heel_skating']:.3f} | {r['lowest_foot_cm']:.1f} | "
             f"{r['bone_length_error_pct_max']:.1f} | {steps} |"
         )
     return "\n".join(lines)
@@ -128,21 +134,29 @@ def run_demo(
     source = checkpoints or "the shipped default model (GraspPipeline.default())"
     print(f"[1/4] model: {source} (loaded in {time.perf_counter() - t0:.1f} s)")
     # every object on a 0.8 m table, like the can: the training grasps' objects stand 0.6-1.2 m high
-    scenes = [(p.stem, GraspObject.from_mesh(p, position=(0.0, 0.0, TABLE), name=p.stem), 0.0)
+    from graspgen.geometry.support import BoxSupport
+
+    # (scene, object, start angle, start distance, support, hand); every object on a 0.8 m table
+    scenes = [(p.stem, GraspObject.from_mesh(p, position=(0.0, 0.0, TABLE), name=p.stem), 0.0, 1.0, "auto", "right")
               for p in demo_objects(out, kinds)]  # fmt: skip
     can = GraspObject.from_mesh(
         trimesh.creation.cylinder(radius=0.035, height=0.14, sections=32), position=(0.0, 0.0, TABLE), name="can"
     )
-    scenes += [(f"can_{int(a):03d}deg", can, a) for a in SIDES]
+    table = BoxSupport((0.0, 0.0), size=(1.2, 0.6), height=TABLE, name="can's table")  # the can at its centre
+    scenes += [(f"can_{int(a):03d}deg", can, a, 1.0, table, "right") for a in SIDES]
+    scenes += [(f"can_{int(a):03d}deg_{d:g}m", can, a, d, table, "right") for d, a in FAR_STARTS]
+    scenes += [("can_000deg_left_hand", can, 0.0, 1.0, table, "left")]
     print(f"[2/4] generating {num_samples} motions for each of {len(scenes)} scenes (objects never seen in training)")
     generator = torch.Generator().manual_seed(seed)
     rows, rendered, times = [], [], []
-    for i, (scene, obj, angle) in enumerate(scenes):
-        start_joints, start_markers = pipe.standing_start(obj, distance=1.0, angle_deg=angle)
+    for i, (scene, obj, angle, distance, support, hand) in enumerate(scenes):
+        start_joints, start_markers = pipe.standing_start(obj, distance=distance, angle_deg=angle)
         t = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PlausibilityWarning)  # the table reports them
-            motion = pipe.generate(obj, start_markers, num_samples, generator=generator, warn=False).to("cpu")
+            motion = pipe.generate(
+                obj, start_markers, num_samples, generator=generator, warn=False, support=support, hand=hand
+            ).to("cpu")
         times.append(time.perf_counter() - t)
         motion.save(out / f"{scene}.npz")
         rows.append(_scene_row(scene, motion))
@@ -167,16 +181,19 @@ def run_demo(
         f"- command: `graspgen demo --out {out} --num-samples {num_samples} --seed {seed}`",
         f"- model: {source}",
         f"- objects: one synthetic object of each of {', '.join(kinds)} drawn from a random stream the training data "
-        f"never uses, and a can r = 3.5 cm, h = 14 cm from four sides, each on a {TABLE} m table; every start a "
-        "standing pose 1 m away, facing the object",
+        f"never uses, each on an automatic {TABLE} m table (1.2 × 0.6 m, its long side towards the start), and a can "
+        f"r = 3.5 cm, h = 14 cm at the centre of a fixed 1.2 × 0.6 m, {TABLE} m table, from four sides 1 m away, "
+        "from 2.5 m and 5 m, and with the left hand; every start a standing pose facing the object",
         f"- {total['motions']} motions, {total['failing']} fail a plausibility check; mean final hand–object distance "
         f"{total['final_hand_distance_cm']:.2f} cm",
         "",
         _table(rows),
         "",
-        "Checks (`graspgen.metrics.plausibility.check_motion`, docs/metrics.md): the right hand's markers at the "
-        "grasp (distance to the object, deepest inside it), the lowest foot marker at start and grasp, heel "
-        "skating over the motion, the largest bone-length deviation from the training bodies in any frame.",
+        "Checks (`graspgen.metrics.plausibility.check_motion`, docs/metrics.md): the grasping hand's markers at the "
+        "grasp (distance to the object, deepest inside it), the most body markers inside the table in any frame "
+        "(more than 1 mm deep), the lowest foot marker at start and grasp, heel skating over the motion, the "
+        "largest bone-length deviation from the training bodies in any frame (a property of the start body: one "
+        "body from start to grasp).",
     ]
     if manifest.get("evaluation"):
         text += ["", "The shipped model's own evaluation on the synthetic test split is in its bundle "

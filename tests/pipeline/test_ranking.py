@@ -28,7 +28,7 @@ RADIUS = 0.03
 STEP = 0.002  # the pole's sampling along its axis; vertical moves are multiples of it
 ANGLES = 72
 BAND = 0.25  # the pole spans the fingertip's height ± 25 cm
-TERMS = tuple(f.name for f in fields(RankingWeights))
+TERMS = tuple(f.name for f in fields(RankingWeights) if not f.name.startswith("support"))  # no support here
 MS = load_marker_set()
 FORWARD = torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64)
 UP = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
@@ -286,3 +286,19 @@ def test_a_scale_that_is_not_positive_is_refused(scale):
     with pytest.raises(ValueError, match=r"RankingWeights.hand_depth must be a scale > 0"):
         RankingWeights(hand_depth=scale)
     RankingWeights(hand_depth=float("inf"))  # leaves the term out
+
+
+def test_support_terms_count_markers_in_and_near_the_table(scene):
+    from graspgen.geometry.support import BoxSupport
+
+    body = scene.markers.float()
+    lowest = float(body[:, 2].min())
+    # a table whose top is 5 cm above the lowest marker, under the body: markers under the top are inside
+    under = BoxSupport(body[:, :2].mean(0).tolist(), size=(2.0, 2.0), height=lowest + 0.05)
+    far = BoxSupport((float(body[:, 0].mean()) + 5.0, 0.0), height=0.8)
+    inside = int((body[:, 2] < lowest + 0.05 - 1e-3).sum())
+    for support, count in ((under, inside), (far, 0)):
+        terms = grasp_scores(body[None], scene.joints[None].float(), scene.points.float(), scene.normals.float(),
+                             scene.reference, support_distance=support.signed_distance)  # fmt: skip
+        assert int(terms["support_inside"][0]) == count
+    assert inside > 0
