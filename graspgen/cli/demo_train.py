@@ -354,9 +354,9 @@ def _generate_and_render(pipeline, clips, poses, s: DemoSettings, seed: int, out
             torch.from_numpy(np.asarray(mesh.faces, dtype=np.int64)),
             name=clip["object"],
         )
-        motion = pipeline.generate(obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False).to(
-            "cpu"
-        )
+        motion = pipeline.generate(  # the recorded clip has no table
+            obj, gt_joints[0], num_samples=s.num_samples, generator=generator, warn=False, support=None
+        ).to("cpu")
         stem = f"clip{i}_{clip['object']}"
         written += _render_motion(
             motion, stem, out, f"generated approach and grasp (sample 0): {clip['object']}", video=s.video and i == 0

@@ -230,8 +230,8 @@ def _check_args(args: argparse.Namespace) -> None:
         raise GenerateError(f"--object-position must be 3 finite numbers X Y Z (metres), got {args.object_position}")
     _check_readable_file(args.object, "--object", "mesh file")
     table_support(args.table)
-    if args.num_frames is not None and args.num_frames < 2:
-        raise GenerateError(f"--num-frames must be >= 2 (a start and a grasp frame), got {args.num_frames}")
+    if args.num_frames is not None and args.num_frames < 3:
+        raise GenerateError(f"--num-frames must be >= 3 (a start, a grasp and a frame between), got {args.num_frames}")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise GenerateError(f"--duration must be a finite number of seconds > 0, got {args.duration}")
     _check_out(args.out)
@@ -295,43 +295,11 @@ def table_support(value: str):
     return height
 
 
-# the keywords of GraspPipeline.generate that --table, --hand, --num-frames, --duration give, and
-# the value of each that means "as before" (the option not given)
-_PASSED = {"support": ("--table", "auto"), "hand": ("--hand", "right"), "num_frames": ("--num-frames", None),
-           "duration": ("--duration", None)}  # fmt: skip
-
-
-def generation_options(args: argparse.Namespace, generate=None) -> dict:
+def generation_options(args: argparse.Namespace) -> dict:
     """``--table``, ``--hand``, ``--num-frames``, ``--duration`` → keyword arguments of
-    ``generate`` (default ``GraspPipeline.generate``), only those it accepts.
-
-    The guard goes once ``GraspPipeline.generate`` takes ``support``, ``hand``, ``num_frames``
-    and ``duration``: until then an option left at its default is not passed, and one given
-    is refused (not silently dropped).
-
-    Raises:
-        GenerateError: an option given that ``generate`` does not take yet.
-    """
-    import inspect
-
-    if generate is None:
-        from graspgen.pipeline import GraspPipeline
-
-        generate = GraspPipeline.generate
-    accepted = inspect.signature(generate).parameters
-    values = {"support": table_support(args.table), "hand": args.hand, "num_frames": args.num_frames,
-              "duration": args.duration}  # fmt: skip
-    options = {}
-    for key, value in values.items():
-        flag, default = _PASSED[key]
-        if key in accepted:
-            options[key] = value
-        elif value != default:
-            raise GenerateError(
-                f"{flag} {getattr(args, flag[2:].replace('-', '_'))}: this version of GraspPipeline.generate "
-                f"does not take {key}= yet; leave {flag} out"
-            )
-    return options
+    :meth:`GraspPipeline.generate`."""
+    return {"support": table_support(args.table), "hand": args.hand, "num_frames": args.num_frames,
+            "duration": args.duration}  # fmt: skip
 
 
 def _bundle_height_range(args: argparse.Namespace) -> tuple[float, float]:

@@ -429,6 +429,7 @@ class _PipelineRows:
                         generator=generators[path],
                         warn=False,
                         body=path,
+                        support=None,  # the recorded clips have no table: the paper's setting
                     )
                     for i in range(len(idx))
                 ]

@@ -173,30 +173,16 @@ def test_the_passed_options_are_parsed_and_checked():
     with pytest.raises(SystemExit):
         _args("--hand", "both")
 
-    def takes_all(obj, start, k, *, support="auto", hand="right", num_frames=None, duration=None):
-        pass
-
-    def takes_none(obj, start, k, *, placement="facing"):
-        pass
-
     args = _args("--table", "0.7", "--hand", "left", "--duration", "2.5")
-    assert generate.generation_options(args, takes_all) == {
-        "support": 0.7,
-        "hand": "left",
-        "num_frames": None,
-        "duration": 2.5,
-    }
-    assert generate.generation_options(_args(), takes_none) == {}  # the defaults are not passed
-    with pytest.raises(generate.GenerateError, match=r"--hand left: this version of GraspPipeline.generate"):
-        generate.generation_options(_args("--hand", "left"), takes_none)
-    with pytest.raises(generate.GenerateError, match=r"--num-frames 30: .* does not take num_frames= yet"):
-        generate.generation_options(_args("--num-frames", "30"), takes_none)
+    assert generate.generation_options(args) == {"support": 0.7, "hand": "left", "num_frames": None, "duration": 2.5}
+    assert generate.generation_options(_args()) == {"support": "auto", "hand": "right", "num_frames": None,
+                                                    "duration": None}  # fmt: skip
 
 
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--num-frames", "1"], r"--num-frames must be >= 2 .*got 1"),
+        (["--num-frames", "1"], r"--num-frames must be >= 3 .*got 1"),
         (["--duration", "0"], r"--duration must be a finite number of seconds > 0, got 0"),
         (["--duration", "nan"], r"--duration must be a finite number of seconds > 0, got nan"),
         (["--table", "{tmp}/nope.stl"], r"--table \S*nope\.stl: no such support mesh file"),
