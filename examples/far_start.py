@@ -33,8 +33,9 @@ def main(out: Path) -> None:
     render_strip(out / "motion.png", motion, 0, num_panels=8, title="from 5 m away, round the table")
     walk, report = motion.metadata["walk"], motion.metadata["plausibility"][0]
     steps = len(motion.metadata["steps"][0]["swings"])
-    print(f"{motion.num_frames} frames ({(motion.num_frames - 1) / motion.fps:.1f} s): a {walk['path_length'][0]:.2f} m "
-          f"walk at {walk['cruise_speed'][0]:.2f} m/s, {steps} steps; hand {report['final_hand_distance'] * 100:.1f} cm "
+    seconds = (motion.num_frames - 1) / motion.fps
+    print(f"{motion.num_frames} frames ({seconds:.1f} s): a {walk['path_length'][0]:.2f} m walk at "
+          f"{walk['cruise_speed'][0]:.2f} m/s, {steps} steps; hand {report['final_hand_distance'] * 100:.1f} cm "
           f"from the can, {report['support_markers_inside']} markers in the table")  # fmt: skip
 
 

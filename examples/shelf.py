@@ -32,14 +32,16 @@ def main(out: Path) -> None:
     pipe = GraspPipeline.default()
     mug = GraspObject.from_mesh(Path(__file__).parent / "objects" / "mug.ply", position=(0.1, -0.02, 1.0))
     joints, _ = pipe.standing_start(mug, 2.0, 250.0)  # 2 m in front of the shelf, a little to the side
-    motion = pipe.generate(mug, joints, num_samples=2, support=wall_shelf(), generator=torch.Generator().manual_seed(0))
+    seed = torch.Generator().manual_seed(0)
+    motion = pipe.generate(mug, joints, num_samples=2, support=wall_shelf(), generator=seed)
     motion.save(out / "motion.npz")
     from graspgen.cli.render import render_strip
 
     render_strip(out / "motion.png", motion, 0, title="a mug on a wall shelf")
     for k, report in enumerate(motion.metadata["plausibility"]):
+        inside, failed = report["support_markers_inside"], report["failed"] or "none"
         print(f"sample {k}: hand {report['final_hand_distance'] * 100:.1f} cm from the mug, "
-              f"{report['support_markers_inside']} markers in the shelf, failed: {report['failed'] or 'none'}")  # fmt: skip
+              f"{inside} markers in the shelf, failed: {failed}")  # fmt: skip
 
 
 if __name__ == "__main__":

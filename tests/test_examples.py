@@ -71,3 +71,21 @@ def test_quickstart_explains_a_missing_bundle(tmp_path):
         timeout=120,
     )
     assert result.returncode == 2 and "graspgen demo" in result.stderr
+
+
+def test_beyond_the_paper_examples(tmp_path):
+    """The shelf, left-hand and far-start scripts with the shipped model: each motion ends with
+    the hand on the object and no marker in the support."""
+    shelf = run_example("shelf.py", str(tmp_path / "shelf"))
+    assert "0 markers in the shelf" in shelf.stdout
+    left = GraspMotion.load(tmp_path / "shelf" / "motion.npz")
+    assert left.support_vertices is not None
+    hand = run_example("left_hand.py", str(tmp_path / "left"))
+    assert "left hand" in hand.stdout
+    assert GraspMotion.load(tmp_path / "left" / "motion.npz").metadata["hand"] == "left"
+    far = run_example("far_start.py", str(tmp_path / "far"))
+    assert "0 markers in the table" in far.stdout
+    motion = GraspMotion.load(tmp_path / "far" / "motion.npz")
+    assert (motion.num_frames - 1) / motion.fps >= 4.0
+    for name in ("shelf", "left", "far"):
+        assert (tmp_path / name / "motion.png").stat().st_size > 0

@@ -66,6 +66,7 @@ def plan_footsteps(
     steps: list[tuple[int, int, int, np.ndarray, float]],
     lift: float = 0.07,
     swing_pitch: float = 0.4,
+    lead: float = 0.0,
 ) -> FootPlan:
     """Foot trajectories from a list of steps; between steps a foot stays exactly where it landed.
 
@@ -75,6 +76,10 @@ def plan_footsteps(
             steps must not overlap in time.
         lift: swing height (m).
         swing_pitch: toe-down pitch at mid-swing (rad), so the ankle stays within its limits.
+        lead: the fraction of each swing at its start and at its end in which the foot only
+            rises (lands) and does not yet (no longer) move forward: a heel that leaves and meets
+            the floor vertically instead of sliding near it, the toe-down pitch eased in and out
+            (``sin²``) with it (0: forward from the first frame, pitch ``sin``).
     """
     ankle = np.repeat(start_ankle[None].astype(np.float64), num_frames, 0)
     yaw = np.repeat(np.asarray(start_yaw, dtype=np.float64)[None], num_frames, 0)
@@ -88,13 +93,15 @@ def plan_footsteps(
             continue
         target_yaw = _unwrap_to(float(target_yaw), current_yaw[foot])
         frames = np.arange(s, num_frames)
-        u = smoothstep((frames - s) / (e - s))
+        a = lead * (e - s)
+        u = smoothstep((frames - s - a) / max(e - s - 2 * a, 1e-9))
         ankle[s:, foot] = current[foot] + u[:, None] * (np.asarray(target) - current[foot])
         yaw[s:, foot] = current_yaw[foot] + u * (target_yaw - current_yaw[foot])
         span = np.arange(s, e + 1)
         bump = np.sin(np.pi * (span - s) / (e - s))
         ankle[span, foot, 2] += lift * bump
-        pitch[span, foot] = -swing_pitch * bump
+        # with a lead the pitch eases in and out too, so the heel does not swing back near the floor
+        pitch[span, foot] = -swing_pitch * (bump if lead == 0 else bump**2)
         planted[s + 1 : e, foot] = False
         current[foot] = np.asarray(target, dtype=np.float64)
         current_yaw[foot] = target_yaw

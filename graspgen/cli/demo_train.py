@@ -294,20 +294,14 @@ def _render_motion(motion, stem: str, out: Path, title: str, video: bool) -> lis
     """``<stem>_grasps.png`` (contact sheet), ``<stem>_motion.png`` (strip of sample 0) and,
     with ``video``, ``<stem>_motion.mp4``; returns the file names. Prints sample 0's steps."""
     print(f"  {stem}_motion.png, sample 0 steps (frames): {_steps_line(motion)}")
+    from graspgen.cli.render import _object_kwargs
     from graspgen.viz import render_grasps, render_motion_strip, render_motion_video
 
-    obj = dict(
-        object_vertices=motion.object_vertices,
-        object_faces=motion.object_faces,
-        object_points=motion.object_points if motion.object_vertices is None else None,
-        # The table or shelf under the object, when the motion has one (both arrays or neither).
-        support_vertices=getattr(motion, "support_vertices", None),
-        support_faces=getattr(motion, "support_faces", None),
-    )
+    obj = _object_kwargs(motion)  # the object, and the table or shelf under it when there is one
     files = [f"{stem}_grasps.png", f"{stem}_motion.png"]
     render_grasps(out / files[0], motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **obj,
-                  titles=[f"sample {k}: score {sc['score']:.2f}"
-                          for k, sc in enumerate(motion.metadata["scores"])])  # fmt: skip
+                  titles=[f"sample {k}: score {sc['score']:.2f}" for k, sc in enumerate(motion.metadata["scores"])],
+                  hand=motion.metadata.get("hand", "right"))  # fmt: skip
     render_motion_strip(
         out / files[1], motion.joints[0], motion.markers[0], **obj, marker_contact=motion.marker_contact[0], title=title
     )

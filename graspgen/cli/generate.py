@@ -276,7 +276,7 @@ def _check_args(args: argparse.Namespace) -> None:
 
 def table_support(value: str):
     """``--table`` → the ``support`` keyword of ``GraspPipeline.generate``: ``"auto"``, ``None``
-    (``none``), a table top height in metres (a float >= 0), or a support mesh path (a str).
+    (``none``), a table top height in metres (a float > 0), or a support mesh path (a str).
 
     Raises:
         GenerateError: a negative or non-finite height, or a mesh file that is missing.
@@ -290,9 +290,29 @@ def table_support(value: str):
     except ValueError:
         _check_readable_file(value, "--table", "support mesh file (or auto, none, a height in metres)")
         return str(value)
-    if not (math.isfinite(height) and height >= 0):
-        raise GenerateError(f"--table {value}: a table height must be a finite number of metres >= 0")
+    if not (math.isfinite(height) and height > 0):
+        raise GenerateError(f"--table {value}: a table height must be a finite number of metres > 0")
     return height
+
+
+def _read_support(args: argparse.Namespace, spec, obj, start):
+    """The ``--table`` support, built before the models load (a mesh is read, a height checked
+    against the object); the side it faces is the start's: the start pose file's pelvis, or where
+    the standing start will stand."""
+    import torch
+
+    from graspgen.geometry.support import support_from_spec
+
+    if start is not None:
+        toward = torch.as_tensor(start, dtype=torch.float32).reshape(-1, start.shape[-2], 3)[0].mean(0)[:2]
+    else:
+        distance = 1.0 if args.start_distance is None else args.start_distance
+        angle = math.radians(0.0 if args.start_angle is None else args.start_angle)
+        toward = obj.centroid[:2] + distance * torch.tensor([math.cos(angle), math.sin(angle)])
+    try:
+        return support_from_spec(spec, obj.points, toward)
+    except ValueError as e:
+        raise GenerateError(f"--table {args.table}: {e}") from e
 
 
 def generation_options(args: argparse.Namespace) -> dict:
@@ -494,6 +514,7 @@ def _run(args: argparse.Namespace) -> int:
     if start is not None:
         joints = start if start.shape[-2] == NUM_JOINTS else None
         _check_start(obj, joints, None if joints is not None else start, f"--start-pose {args.start_pose}")
+    support = _read_support(args, options["support"], obj, start)  # a bad --table is refused here
     if args.body == "smplx":
         from graspgen.body.smplx_body import find_smplx_file
 
@@ -524,7 +545,7 @@ def _run(args: argparse.Namespace) -> int:
             warn=False,
             body=args.body,
             model_dir=args.smplx_dir,
-            **options,
+            **{**options, "support": support},
         ).to("cpu")
     motion.metadata["command"] = {
         "tool": "graspgen generate",

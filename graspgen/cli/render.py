@@ -81,10 +81,9 @@ def _object_kwargs(motion) -> dict:
 
 def _support_kwargs(motion) -> dict:
     """``support_vertices``/``support_faces`` of the motion, or ``{}`` without a support."""
-    vertices, faces = getattr(motion, "support_vertices", None), getattr(motion, "support_faces", None)
-    if vertices is None or faces is None:
+    if motion.support_vertices is None:
         return {}
-    return {"support_vertices": vertices, "support_faces": faces}
+    return {"support_vertices": motion.support_vertices, "support_faces": motion.support_faces}
 
 
 def _body_kwargs(sample: dict) -> dict:
@@ -134,5 +133,5 @@ def render_grasp_sheet(path, motion, columns: int = 4) -> Path:
     titles = [_sample_title(motion, k) for k in range(motion.num_samples)]
     return render_grasps(
         path, motion.grasp_markers, motion.grasp_joints, motion.marker_contact, **_object_kwargs(motion),
-        titles=titles, columns=max(1, min(columns, motion.num_samples)),
+        titles=titles, columns=max(1, min(columns, motion.num_samples)), hand=motion.metadata.get("hand", "right"),
     )  # fmt: skip

@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "convex_hull",
+    "convex_hull_indices",
     "inflate_polygon",
     "inside_polygon",
     "segment_enters_polygon",
@@ -26,25 +27,36 @@ __all__ = [
 ]
 
 
+def convex_hull_indices(points: np.ndarray) -> np.ndarray:
+    """Indices of the convex hull of 2-D points ``(N, 2)``, counter-clockwise from the lowest-x
+    (then lowest-y) point; collinear points on the hull are left out (monotone chain)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    order = np.lexsort((p[:, 1], p[:, 0]))
+
+    def cross(o, a, b):
+        return (p[a, 0] - p[o, 0]) * (p[b, 1] - p[o, 1]) - (p[a, 1] - p[o, 1]) * (p[b, 0] - p[o, 0])
+
+    def chain(indices) -> list[int]:
+        out: list[int] = []
+        for i in indices:
+            while len(out) >= 2 and cross(out[-2], out[-1], i) <= 0:
+                out.pop()
+            out.append(int(i))
+        return out
+
+    if len(p) < 3:
+        return order
+    lower, upper = chain(order), chain(order[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
+
+
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """``(N, 2)`` points → their convex hull ``(H, 2)``, counter-clockwise (monotone chain)."""
+    """``(N, 2)`` points → the corners ``(H, 2)`` of their convex hull, counter-clockwise from the
+    lowest-x (then lowest-y) point; fewer than 3 when the points are collinear or too few."""
     p = np.unique(np.asarray(points, dtype=np.float64).reshape(-1, 2), axis=0)
     if len(p) < 3:
         return p
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for q in p:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
-            lower.pop()
-        lower.append(q)
-    for q in p[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
-            upper.pop()
-        upper.append(q)
-    return np.array(lower[:-1] + upper[:-1])
+    return p[convex_hull_indices(p)]
 
 
 def inflate_polygon(polygon: np.ndarray, radius: float, segments: int = 16) -> np.ndarray:

@@ -32,6 +32,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from graspgen.geometry.paths import convex_hull
+
 __all__ = [
     "Support",
     "BoxSupport",
@@ -84,29 +86,6 @@ def _safe_norm(v: Tensor) -> Tensor:
     sq = (v * v).sum(-1)
     positive = sq > 0
     return torch.where(positive, torch.where(positive, sq, torch.ones_like(sq)).sqrt(), torch.zeros_like(sq))
-
-
-def convex_hull_2d(points) -> np.ndarray:
-    """The convex hull of 2-D points ``(N, 2)`` as its corners ``(H, 2)`` float64, counter-clockwise,
-    starting at the lowest-x (then lowest-y) point; collinear points on the hull are dropped
-    (monotone chain). Fewer than 3 corners when the points are collinear."""
-    p = np.unique(_as_float_array(points, "convex_hull_2d", "(N, 2)").reshape(-1, 2), axis=0)  # sorted by x, y
-    if len(p) < 3:
-        return p
-
-    def half(order) -> list[int]:
-        chain: list[int] = []
-        for i in order:
-            while len(chain) >= 2:
-                o, a = p[chain[-2]], p[chain[-1]]
-                if (a[0] - o[0]) * (p[i][1] - o[1]) - (a[1] - o[1]) * (p[i][0] - o[0]) > 0:
-                    break
-                chain.pop()
-            chain.append(int(i))
-        return chain
-
-    lower, upper = half(range(len(p))), half(range(len(p) - 1, -1, -1))
-    return p[lower[:-1] + upper[:-1]]
 
 
 class Support(ABC):
@@ -376,7 +355,7 @@ class MeshSupport(Support):
 
     def footprint(self) -> Tensor:
         """Convex hull ``(N, 2)`` of the vertices' xy, counter-clockwise."""
-        return torch.from_numpy(convex_hull_2d(self._v[:, :2]))
+        return torch.from_numpy(convex_hull(self._v[:, :2]))
 
     def top_height(self, xy: Tensor) -> Tensor:
         """The highest point of the mesh surface straight above or below each ``xy``: a vertical

@@ -26,6 +26,7 @@ from graspgen.body.symmetry import (
     marker_mirror_permutation,
     mirror_procedural_angles,
 )
+from graspgen.geometry.support import BoxSupport, Support
 from graspgen.pipeline.motion import GraspMotion
 from graspgen.pipeline.objects import GraspObject
 
@@ -38,6 +39,7 @@ __all__ = [
     "mirror_procedural_params",
     "mirror_motion",
     "mirror_support",
+    "ReflectedSupport",
     "rewind_faces",
 ]
 
@@ -280,7 +282,8 @@ def _swap_side(x):
 
 
 def _mirror_metadata(metadata: dict, m: SagittalMirror) -> dict:
-    """A deep copy with the feet of the gait plans swapped and the plane recorded under
+    """A deep copy with the feet of the gait plans swapped, the walks' paths reflected and the
+    plane recorded under
     ``"mirror"``; mirroring again through the same plane removes the record."""
     out = copy.deepcopy(metadata)
     for plan in out.get("steps") or []:
@@ -291,6 +294,12 @@ def _mirror_metadata(metadata: dict, m: SagittalMirror) -> dict:
         for swing in plan.get("swings") or []:
             if isinstance(swing, dict) and "foot" in swing:
                 swing["foot"] = _swap_side(swing["foot"])
+    walk = out.get("walk")
+    if isinstance(walk, dict) and walk.get("path"):  # the walks' corners (x, y) on the floor
+        walk["path"] = [
+            m.points(torch.tensor([[*xy, 0.0] for xy in path], dtype=torch.float64))[:, :2].tolist()
+            for path in walk["path"]
+        ]
     before = out.get("mirror")
     if before is None:
         out["mirror"] = m.to_dict()
@@ -378,13 +387,13 @@ def mirror_motion(motion: GraspMotion, m: SagittalMirror, marker_set: str = "f15
 def mirror_support(support, m: SagittalMirror):
     """A support (:class:`graspgen.geometry.support.Support`) reflected through the plane:
     a :class:`~graspgen.geometry.support.BoxSupport` stays a box (a box is its own mirror image,
-    so only its centre and the direction of its sides move), any other support becomes a
-    :class:`~graspgen.geometry.support.MeshSupport` of its reflected, re-wound mesh. ``None``
-    stays ``None``."""
-    from graspgen.geometry.support import BoxSupport, MeshSupport
-
+    so only its centre and the direction of its sides move), any other support is read through
+    the reflection (:class:`ReflectedSupport`: its own distance field, no second one built).
+    ``None`` stays ``None``."""
     if support is None:
         return None
+    if isinstance(support, ReflectedSupport) and m.same_plane(support.mirror):
+        return support.original
     if isinstance(support, BoxSupport):
         centre = m.points(torch.tensor([*support.centre_xy, 0.0], dtype=torch.float64))
         axis = m.vectors(torch.tensor([math.cos(support.yaw), math.sin(support.yaw), 0.0], dtype=torch.float64))
@@ -392,4 +401,37 @@ def mirror_support(support, m: SagittalMirror):
             centre[:2].tolist(), support.size, support.height, math.atan2(float(axis[1]), float(axis[0])),
             support.thickness, support.name,
         )  # fmt: skip
-    return MeshSupport(m.points(support.vertices), rewind_faces(support.faces), name=support.name)
+    return ReflectedSupport(support, m)
+
+
+class ReflectedSupport(Support):
+    """A support seen through a :class:`SagittalMirror`: distances are those of the original
+    at the reflected points (a reflection keeps distances), the mesh and footprint are
+    reflected (faces re-wound, the footprint's order reversed to stay counter-clockwise)."""
+
+    def __init__(self, original, mirror: SagittalMirror) -> None:
+        self.original, self.mirror = original, mirror
+        self.name = getattr(original, "name", "support")
+
+    def signed_distance(self, points: Tensor) -> Tensor:
+        return self.original.signed_distance(self.mirror.points(points))
+
+    @property
+    def vertices(self) -> Tensor:
+        return self.mirror.points(self.original.vertices)
+
+    @property
+    def faces(self) -> Tensor:
+        return rewind_faces(self.original.faces)
+
+    def footprint(self) -> Tensor:
+        corners = torch.as_tensor(self.original.footprint(), dtype=torch.float64)
+        flat = torch.cat([corners, torch.zeros_like(corners[:, :1])], -1)
+        return self.mirror.points(flat)[:, :2].flip(0)
+
+    def top_height(self, xy: Tensor) -> Tensor:
+        flat = torch.cat([xy, torch.zeros_like(xy[..., :1])], -1)
+        return self.original.top_height(self.mirror.points(flat)[..., :2])
+
+    def to_dict(self) -> dict:
+        return {"type": "reflected", "original": self.original.to_dict(), "mirror": self.mirror.to_dict()}

@@ -460,7 +460,7 @@ class GraspPipeline(nn.Module):
             **self.info,
             "settings": {"num_samples": k, "placement": placement, "oversample": oversample, "body": body,
                          "blend_frames": self.blend_frames, "grasp_frame": getattr(self.pose, "grasp_frame", "object"),
-                         "seed": generator.initial_seed() if generator is not None else None, "hand": hand,
+                         "seed": generator.initial_seed() if generator is not None else None,
                          "num_frames": motion.num_frames},
             "hand": hand,
             "support": None if surface is None else surface.to_dict(),
@@ -605,12 +605,14 @@ class GraspPipeline(nn.Module):
         footprints = obstacle_footprints(obj.points, surface)
         s_xy = starts[:, 0, :2].detach().cpu().double().numpy()
         g_xy = grasp_joints[:, 0, :2].detach().cpu().double().numpy()
-        walk = any(
-            needs_walk(a, b, footprints, reference.max_start_distance, self.walk.clearance)
+        clear = [inflate_polygon(f, self.walk.clearance) for f in footprints]
+        reasons = {
+            needs_walk(a, b, footprints, reference.max_start_distance, self.walk.clearance, grown=clear)
             for a, b in zip(s_xy, g_xy, strict=True)
-        )
-        if own is not None and num_frames is not None and num_frames < own:
-            walk = False  # a short motion was asked for: the approach, faster
+        }
+        walk = bool(reasons - {None})
+        if own is not None and num_frames is not None and num_frames < own and "blocked" not in reasons:
+            walk = False  # a short motion was asked for and the way is free: the approach, faster
         if not walk:
             joints = infill(starts, grasp_joints)
             if num_frames is not None and num_frames != joints.shape[1]:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from graspgen.body.markers import load_marker_set
 from graspgen.geometry.rotations import rotation_about_z
 from graspgen.geometry.surface import marker_to_object_distance
 from graspgen.metrics.plausibility import (
@@ -156,6 +157,17 @@ def step_back_from_support(
     return moved
 
 
+def _hand_and_wrist(side: str, marker_set: str = "f15_p22") -> Tensor:
+    """The markers of one hand: its fingers and palm, the back of the hand and the wrist
+    (``[RL]IHAND``, ``[RL]OHAND``, ``[RL]THM1``, ``[RL]IWR``, ``[RL]OWR``)."""
+    grasping = hand_markers(side, marker_set)  # refuses a side that is not right or left
+    ms = load_marker_set(marker_set)
+    letter = side[0].upper()
+    back = ("IHAND", "OHAND", "THM1", "IWR", "OWR")
+    extra = [i for i, n in enumerate(ms.names) if n[0] == letter and n[1:] in back]
+    return torch.cat([grasping, torch.tensor(extra, dtype=torch.long)]).unique()
+
+
 def hand_over_support(
     joints: Tensor,
     markers: Tensor,
@@ -179,11 +191,10 @@ def hand_over_support(
     Returns:
         ``(joints, markers)``, the same shapes.
     """
-    side = "right" if hand == "right" else "left"
-    elbow, wrist = (19, 21) if side == "right" else (18, 20)
-    idx = hand_markers(side, marker_set).to(markers.device)
+    idx = _hand_and_wrist(hand, marker_set).to(markers.device)  # refuses a hand that is not right or left
+    elbow, wrist = (19, 21) if hand == "right" else (18, 20)
     h = markers[:, :, idx]
-    top = support.top_height(h[..., :2].double().cpu()).to(markers)  # (K, T, 37), -inf off the support
+    top = support.top_height(h[..., :2].double()).to(markers)  # (K, T, M), -inf off the support
     # never above the grasp's own hand: a shelf's higher boards are not what the hand reaches over
     cap = h[:, -1, :, 2].amax(-1)[:, None, None]
     need = (torch.minimum(top + margin, cap) - h[..., 2]).clamp_min(0)

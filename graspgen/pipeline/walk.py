@@ -22,13 +22,13 @@ Arrays are ``float64`` numpy per motion; the joints go back as torch tensors.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from graspgen.body.gait import smoothstep
 from graspgen.body.joints import NUM_JOINTS, body_forward
 from graspgen.geometry.paths import (
     convex_hull,
@@ -40,6 +40,7 @@ from graspgen.geometry.paths import (
     segment_enters_polygon,
     tangent_at,
 )
+from graspgen.geometry.rotations import rotation_about_z
 
 __all__ = [
     "WalkSettings",
@@ -94,20 +95,8 @@ def heading_of(joints: Tensor) -> Tensor:
     return torch.atan2(-f[..., 0], f[..., 1])
 
 
-def _rot(yaw: np.ndarray) -> np.ndarray:
-    """``(...)`` yaw → ``(..., 3, 3)`` rotations about z."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    z, o = np.zeros_like(yaw), np.ones_like(yaw)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
 def _wrap(x):
     return (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi
-
-
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x)
 
 
 def _smoothstep_integral(u):
@@ -120,14 +109,12 @@ def approach_start(start_joints: Tensor, grasp_joints: Tensor, distance: float) 
     """The start body standing ``distance`` metres in front of each grasp, facing the way the
     grasp faces: ``(K, 22, 3)`` from starts and grasps ``(K, 22, 3)`` (world). Its pelvis keeps
     the start's height; its pose is the start's, turned."""
-    start_yaw, grasp_yaw = heading_of(start_joints), heading_of(grasp_joints)
+    turn = rotation_about_z(heading_of(grasp_joints) - heading_of(start_joints))  # (K, 3, 3)
     fwd = body_forward(grasp_joints)[..., :2]
     fwd = fwd / fwd.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-    rel = (start_joints - start_joints[:, :1]).double().numpy()
-    turn = _rot((grasp_yaw - start_yaw).double().numpy())  # (K, 3, 3)
-    placed = np.einsum("kij,knj->kni", turn, rel)
+    placed = torch.einsum("kij,knj->kni", turn, start_joints - start_joints[:, :1])
     pelvis = torch.cat([grasp_joints[:, 0, :2] - distance * fwd, start_joints[:, 0, 2:]], dim=-1)
-    return torch.from_numpy(placed).to(start_joints) + pelvis[:, None]
+    return placed + pelvis[:, None]
 
 
 def obstacle_footprints(object_points: Tensor, support=None) -> list[np.ndarray]:
@@ -140,24 +127,31 @@ def obstacle_footprints(object_points: Tensor, support=None) -> list[np.ndarray]
 
 
 def needs_walk(
-    start_xy: np.ndarray, grasp_xy: np.ndarray, footprints: list[np.ndarray], max_distance: float, clearance: float
-) -> bool:
-    """Whether a start needs a walk before the final approach: it is farther from the grasp than
-    ``max_distance`` (what the training clips cover), or the straight way to the grasp enters a
-    footprint grown by ``clearance`` (one that holds the grasp pelvis itself is not checked: the
-    grasp stands at it)."""
+    start_xy: np.ndarray,
+    grasp_xy: np.ndarray,
+    footprints: list[np.ndarray],
+    max_distance: float,
+    clearance: float,
+    grown: list[np.ndarray] | None = None,
+) -> str | None:
+    """Why a start needs a walk before the final approach, or ``None``: ``"far"`` when it is
+    farther from the grasp than ``max_distance`` (what the training clips cover), ``"blocked"``
+    when the straight way to the grasp enters a footprint grown by ``clearance`` (``grown``: those
+    grown footprints, when the caller has them already; a grown one that holds the grasp pelvis is
+    checked ungrown: the grasp stands at it)."""
     start_xy, grasp_xy = np.asarray(start_xy, np.float64), np.asarray(grasp_xy, np.float64)
-    if float(np.linalg.norm(grasp_xy - start_xy)) > max_distance:
-        return True
-    for poly in footprints:
-        grown = inflate_polygon(poly, clearance)
-        if inside_polygon(grasp_xy, grown):
-            grown = poly  # the grasp stands close to it: only the footprint itself
-            if inside_polygon(grasp_xy, grown):
+    if grown is None:
+        grown = [inflate_polygon(poly, clearance) for poly in footprints]
+    for poly, wide in zip(footprints, grown, strict=True):
+        if inside_polygon(grasp_xy, wide):
+            wide = poly  # the grasp stands close to it: only the footprint itself
+            if inside_polygon(grasp_xy, wide):
                 continue
-        if segment_enters_polygon(start_xy, grasp_xy, grown):
-            return True
-    return False
+        if segment_enters_polygon(start_xy, grasp_xy, wide):
+            return "blocked"
+    if float(np.linalg.norm(grasp_xy - start_xy)) > max_distance:
+        return "far"
+    return None
 
 
 def _splice_frame(approach: np.ndarray, fps: float) -> tuple[int, np.ndarray]:
@@ -216,28 +210,23 @@ def _walk(
     xy = point_at(path, arc)
     tangent = tangent_at(path, arc)
     path_yaw = np.arctan2(-tangent[:, 0], tangent[:, 1])
-    f0 = _forward(start)
-    start_yaw = math.atan2(-f0[0], f0[1])
-    fj = _forward(approach[j])
-    end_yaw = math.atan2(-fj[0], fj[1])
-    turn = _smoothstep(times / max(s.turn, 1e-9))
+    start_t, end_t = torch.from_numpy(start), torch.from_numpy(approach[j])
+    start_yaw, end_yaw = float(heading_of(start_t)), float(heading_of(end_t))
+    turn = smoothstep(times / max(s.turn, 1e-9))
     yaw = start_yaw + turn * _wrap(path_yaw - start_yaw)
-    blend = _smoothstep((np.arange(frames) - (frames - 1 - s.blend)) / max(s.blend, 1))
+    blend = smoothstep((np.arange(frames) - (frames - 1 - s.blend)) / max(s.blend, 1))
     yaw = np.unwrap(yaw)
     yaw = yaw + blend * _wrap(end_yaw - yaw)
-    rel_start = (start - start[:1]) @ _rot(np.array(start_yaw))  # un-turned: R(−ψ) x = x R(ψ)… row form
-    rel_end = (approach[j] - approach[j, :1]) @ _rot(np.array(end_yaw))
+    # each pose relative to its pelvis, un-turned (row vectors: x Rz(ψ) = Rz(−ψ) x)
+    rel_start = ((start_t - start_t[:1]) @ rotation_about_z(torch.tensor(start_yaw, dtype=torch.float64))).numpy()
+    rel_end = ((end_t - end_t[:1]) @ rotation_about_z(torch.tensor(end_yaw, dtype=torch.float64))).numpy()
     rel = rel_start[None] + blend[:, None, None] * (rel_end - rel_start)[None]
     z = start[0, 2] + blend * (approach[j, 0, 2] - start[0, 2])
-    joints = np.einsum("tij,tnj->tni", _rot(yaw), rel)
+    joints = np.einsum("tij,tnj->tni", rotation_about_z(torch.from_numpy(yaw)).numpy(), rel)
     joints[..., :2] += xy[:, None]
     joints[..., 2] += z[:, None]
     joints[0], joints[-1] = start, approach[j]
     return joints, cruise
-
-
-def _forward(joints: np.ndarray) -> np.ndarray:
-    return body_forward(torch.from_numpy(np.asarray(joints, np.float64)))[:2].numpy()
 
 
 def plan_lengths(

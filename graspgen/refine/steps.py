@@ -20,7 +20,13 @@ import numpy as np
 
 from graspgen.body.gait import FootPlan, GaitStatistics, plan_footsteps, swing_runs
 
-__all__ = ["StepPlan", "plan_steps", "count_steps"]
+__all__ = ["SWING_LEAD", "StepPlan", "plan_steps", "count_steps"]
+
+SWING_LEAD = 0.15
+"""Fraction of each planned swing, at its start and at its end, in which the foot only rises or
+lands (:func:`graspgen.body.gait.plan_footsteps`'s ``lead``): the heel leaves and meets the floor
+near-vertically, as in a walk, instead of sliding forward within the 5 cm in which heel skating is
+counted — which matters most in long walks, whose steps are longer and faster."""
 
 
 @dataclass
@@ -136,7 +142,9 @@ def plan_steps(
                 xy = pelvis_xy[mid] + (2 * f - 1) * hip_half_width * right
             target = np.r_[xy, ankle_z[f]]
         steps.append((f, s, e, target, target_yaw))
-    plan = plan_footsteps(t, start_ankles, np.asarray(start_yaw, np.float64), steps, gait.lift, gait.swing_pitch)
+    plan = plan_footsteps(
+        t, start_ankles, np.asarray(start_yaw, np.float64), steps, gait.lift, gait.swing_pitch, lead=SWING_LEAD
+    )
     for f in range(2):
         if not moves[f]:  # the foot that stays slides the last millimetres over the whole motion
             slide = _slide(start_ankles, start_yaw, end_ankles, end_yaw, t)

@@ -546,9 +546,9 @@ def render_grid(path, scenes: Sequence[dict], columns: int = 3, elev: float | No
 def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, object_vertices=None,
                   object_faces=None, object_points=None, titles: list[str] | None = None, columns: int = 4,
                   size=(320, 360), title: str | None = None, support_vertices=None,
-                  support_faces=None) -> Path:  # fmt: skip
+                  support_faces=None, hand: str = "right") -> Path:  # fmt: skip
     """Write a contact sheet of grasp samples: per sample a full-body view and a close-up of the
-    right hand on the object, side by side.
+    grasping hand on the object, side by side.
 
     Args:
         grasp_markers: ``(K, 143, 3)``.
@@ -558,10 +558,13 @@ def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, o
         titles: ``K`` panel titles (default ``"sample k"``).
         columns: samples per row; size: ``(W, H)`` of each of the two views.
         support_vertices, support_faces: ``(V, 3)``, ``(F, 3)`` the support under the object.
+        hand: the grasping hand, ``"right"`` or ``"left"`` (a motion's ``metadata["hand"]``).
     """
     markers = _np(grasp_markers)
     if markers is None or markers.ndim != 3 or len(markers) == 0:
         raise ValueError("render_grasps needs grasp_markers of shape (K, 143, 3) with K ≥ 1")
+    if hand not in ("right", "left"):
+        raise ValueError(f"render_grasps: hand must be 'right' or 'left', got {hand!r}")
     joints, contact = _np(grasp_joints), _np(marker_contact)
     verts, faces, pts = _np(object_vertices), _faces(object_faces), _np(object_points)
     support = _support("render_grasps", support_vertices, support_faces)
@@ -571,9 +574,10 @@ def render_grasps(path, grasp_markers, grasp_joints=None, marker_contact=None, o
         j = None if joints is None else joints[k]
         c = None if contact is None else contact[k]
         full = render_frame(j, markers[k], verts, faces, pts, c, size=size, **sup)
-        close_cam = hand_camera(markers[k], j, verts, pts, size=size, marker_contact=c, object_faces=faces, **sup)
+        close_cam = hand_camera(markers[k], j, verts, pts, size=size, side=hand[0].upper(), marker_contact=c,
+                                object_faces=faces, **sup)  # fmt: skip
         close = render_frame(j, markers[k], verts, faces, pts, c, camera=close_cam, size=size, floor=False, **sup)
-        close = _label(close, "right hand")
+        close = _label(close, f"{hand} hand")
         pair = np.concatenate([full, np.full((size[1], 3, 3), 255, np.uint8), close], axis=1)
         name = titles[k] if titles is not None and k < len(titles) else f"sample {k}"
         panels.append(_titled(pair, name))

@@ -12,6 +12,7 @@ from functools import cache
 import numpy as np
 
 from graspgen.body.markers import BODY_PARTS, load_marker_set
+from graspgen.geometry.paths import convex_hull_indices
 
 __all__ = [
     "Part",
@@ -262,26 +263,6 @@ def hand_points(markers: np.ndarray, joints: np.ndarray | None = None, side: str
     return np.concatenate([markers[lay["members"]], markers[lay["wrist"]], wrist])
 
 
-def _hull_2d(p: np.ndarray) -> np.ndarray:
-    """Indices of the convex hull of 2-D points ``(N, 2)``, counter-clockwise (monotone chain)."""
-    order = np.lexsort((p[:, 1], p[:, 0]))
-
-    def cross(o, a, b):
-        return (p[a, 0] - p[o, 0]) * (p[b, 1] - p[o, 1]) - (p[a, 1] - p[o, 1]) * (p[b, 0] - p[o, 0])
-
-    lower: list[int] = []
-    for i in order:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], i) <= 0:
-            lower.pop()
-        lower.append(int(i))
-    upper: list[int] = []
-    for i in order[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], i) <= 0:
-            upper.pop()
-        upper.append(int(i))
-    return np.array(lower[:-1] + upper[:-1])
-
-
 def palm_normal(markers: np.ndarray, side: str = "R") -> np.ndarray:
     """Unit normal of the palm's plane, pointing to the back of the hand."""
     lay = _hand_layout(side)
@@ -297,7 +278,7 @@ def _palm_slab(points: np.ndarray, normal: np.ndarray, thickness: float, colour)
     e1 = _unit(np.cross(normal, [0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.cross(normal, [1.0, 0.0, 0.0]))
     e2 = np.cross(normal, e1)
     rel = points - centre
-    hull = _hull_2d(np.stack([rel @ e1, rel @ e2], 1))
+    hull = convex_hull_indices(np.stack([rel @ e1, rel @ e2], 1))
     r = 0.5 * thickness
     rim = points[hull] + r * normal  # mid-plane
     mid = rim.mean(0)

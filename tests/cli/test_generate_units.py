@@ -207,3 +207,17 @@ def test_the_centimetre_mug_generates_with_units_cm(meshes, tmp_path, capsys):
     assert float(v[:, 2].min()) == pytest.approx(0.8, abs=1e-5)
     assert float(v[:, 2].max() - v[:, 2].min()) == pytest.approx(0.10, abs=1e-5)
     assert motion.metadata["command"]["units"] == "cm" and motion.metadata["command"]["up"] == "z"
+
+
+def test_a_table_height_the_object_does_not_stand_at_is_refused_before_the_models(
+    meshes, tmp_path, stop_at_models, capsys
+):
+    err = _refused(_argv(meshes, tmp_path, "box.obj", *ON_TABLE, "--table", "0.5"), capsys)
+    assert err.startswith("graspgen generate: error: --table 0.5:") and "0.5" in err, err
+    with pytest.raises(Reached):  # the height it stands at passes, and so does a mesh
+        main(_argv(meshes, tmp_path, "box.obj", *ON_TABLE, "--table", "0.8"))
+    shelf = trimesh.creation.box(extents=(0.8, 0.3, 0.03))
+    shelf.apply_translation((0.0, 0.0, 0.785))
+    shelf.export(tmp_path / "shelf.obj")
+    with pytest.raises(Reached):
+        main(_argv(meshes, tmp_path, "box.obj", *ON_TABLE, "--table", str(tmp_path / "shelf.obj")))

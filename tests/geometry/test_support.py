@@ -12,12 +12,12 @@ import torch
 import trimesh
 
 from graspgen.geometry.mesh import signed_distance as trimesh_signed_distance
+from graspgen.geometry.paths import convex_hull as convex_hull_2d
 from graspgen.geometry.support import (
     BoxSupport,
     MeshSupport,
     Support,
     auto_table,
-    convex_hull_2d,
     support_from_spec,
 )
 

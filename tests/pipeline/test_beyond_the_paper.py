@@ -134,6 +134,11 @@ def test_a_start_5_m_away_walks_at_least_4_s_stepping_all_the_way(pipe, can):
     swings = sorted(s["frames"][0] for s in motion.metadata["steps"][0]["swings"])
     assert max(b - a for a, b in zip(swings, swings[1:])) <= 1.2 * motion.fps
     assert motion.metadata["plausibility"][0]["final_hand_distance"] <= 0.01
+    # the heels skate no more than from a start 1 m away on the same side
+    _, near = pipe.standing_start(can, 1.0, 120.0)
+    short = _generate(pipe, can, near, num_samples=1, support=TABLE)
+    skating = motion.metadata["plausibility"][0]["heel_skating"]
+    assert skating <= short.metadata["plausibility"][0]["heel_skating"] + 0.03  # measured 0.020 vs 0.0
 
 
 def test_num_frames_and_duration_set_the_length(pipe, can):

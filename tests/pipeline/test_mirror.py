@@ -377,3 +377,26 @@ def test_mirrored_pelvis_rotation_matches_the_matrix_formula(body):
     r = euler_to_matrix(params["angles"][..., 0, :])
     r_m = euler_to_matrix(mirrored["angles"][..., 0, :])
     assert (r_m - m.matrix @ r @ S).abs().max() <= 1e-12
+
+
+def test_a_mesh_support_is_read_through_the_mirror():
+    import trimesh
+
+    from graspgen.geometry.support import BoxSupport, MeshSupport
+    from graspgen.pipeline.mirror import ReflectedSupport, mirror_support
+
+    m = SagittalMirror(torch.tensor([0.3, -0.2, 0.9]), torch.tensor([0.6, 0.8]))
+    box = BoxSupport((1.0, 0.5), size=(1.2, 0.6), height=0.8, yaw=0.4)
+    mesh = MeshSupport.from_trimesh(trimesh.Trimesh(box.vertices.numpy(), box.faces.numpy()))
+    reflected = mirror_support(mesh, m)
+    assert isinstance(reflected, ReflectedSupport) and mirror_support(reflected, m) is mesh
+    as_box = mirror_support(box, m)  # a box stays a box: computed another way
+    points = torch.rand(500, 3, dtype=torch.float64) * torch.tensor([4.0, 4.0, 1.6]) - torch.tensor([1.0, 1.5, 0.0])
+    near = as_box.signed_distance(points).abs() < 0.02  # the mesh's grid is exact near the surface
+    torch.testing.assert_close(
+        reflected.signed_distance(points)[near], as_box.signed_distance(points)[near], atol=6e-3, rtol=0
+    )
+    xy = points[:, :2]
+    assert torch.equal(torch.isfinite(reflected.top_height(xy)), torch.isfinite(as_box.top_height(xy)))
+    area = lambda p: 0.5 * float((p[:, 0] * p.roll(-1, 0)[:, 1] - p.roll(-1, 0)[:, 0] * p[:, 1]).sum())  # noqa: E731
+    assert area(reflected.footprint()) == pytest.approx(1.2 * 0.6, rel=1e-6)  # still counter-clockwise

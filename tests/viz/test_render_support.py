@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from graspgen.geometry.support import BoxSupport, auto_table, convex_hull_2d
+from graspgen.geometry.paths import convex_hull as convex_hull_2d
+from graspgen.geometry.support import BoxSupport, auto_table
 from graspgen.pipeline.motion import GraspMotion
 from graspgen.viz import (
     render_frame,
