@@ -454,7 +454,7 @@ def test_pipeline_row_equals_a_direct_computation(full_run, tiny_checkpoints, sy
     with torch.no_grad():
         for i in range(len(idx)):
             m = chain.generate((batch["object_points"][i], normals[i]), batch["markers"][i, 0], num_samples=K,
-                               generator=generator, warn=False, body="markers")  # fmt: skip
+                               generator=generator, warn=False, body="markers", support=None)  # fmt: skip
             ade_joints.append(F.min_ade(m.joints[None].double(), batch["joints"][i : i + 1].double()))
             ade_markers.append(F.min_ade(m.markers[None].double(), batch["markers"][i : i + 1].double()))
     row = _row(res["motion"]["rows"], "pipeline, marker path")
