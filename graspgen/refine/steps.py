@@ -22,6 +22,10 @@ from graspgen.body.gait import FootPlan, GaitStatistics, plan_footsteps, swing_r
 
 __all__ = ["SWING_LEAD", "StepPlan", "plan_steps", "count_steps"]
 
+WALK_STEPS = 5
+"""From this many steps on, a plan's steps are spaced by the pelvis's progress, not by time
+(:func:`_progress_marks`): a walk's pelvis speeds up, cruises and slows into the approach."""
+
 SWING_LEAD = 0.15
 """Fraction of each planned swing, at its start and at its end, in which the foot only rises or
 lands (:func:`graspgen.body.gait.plan_footsteps`'s ``lead``): the heel leaves and meets the floor
@@ -118,10 +122,16 @@ def plan_steps(
     if not moves.all():
         first_foot = int(np.argmax(moves))
     feet = [(first_foot + k) % 2 if moves.all() else first_foot for k in range(n)]
+    if n >= WALK_STEPS:
+        starts = _progress_marks(progress, t0, t1, n)
+        lengths = [max(float(min_swing), gait.swing_fraction * (b - a)) for a, b in zip(starts, starts[1:])]
+    else:
+        starts = [t0 + k * interval for k in range(n + 1)]
+        lengths = [swing] * n
     windows = []
     for k in range(n):
-        s = t0 + k * interval
-        e = min(s + swing, t - 1.0)
+        s = starts[k]
+        e = min(s + lengths[k], t - 1.0)
         windows.append((int(round(s)), int(round(e))))
     last_of = {f: max(k for k in range(n) if feet[k] == f) for f in set(feet)}
     ankle_z = 0.5 * (start_ankles[:, 2] + end_ankles[:, 2])
@@ -150,6 +160,18 @@ def plan_steps(
             slide = _slide(start_ankles, start_yaw, end_ankles, end_yaw, t)
             plan.ankle[:, f], plan.yaw[:, f] = slide.ankle[:, f], slide.yaw[:, f]
     return StepPlan(plan, steps, first_foot)
+
+
+def _progress_marks(progress: np.ndarray, t0: int, t1: int, n: int) -> list[float]:
+    """The ``n + 1`` frames (fractional) at which the ``n`` steps of a walk start (the last: where
+    it ends): each step covers an equal share of the pelvis's progress, the first and the last
+    half a share (a walk starts and stops with a half step), so that the feet keep up with a
+    pelvis that speeds up from rest, and the last step but one does not land its foot far ahead
+    of a pelvis still on its way."""
+    share = np.r_[0.0, (np.arange(1, n) - 0.5) / (n - 1), 1.0]
+    levels = progress[t0] + share * (progress[t1] - progress[t0])
+    frames = np.arange(t0, t1 + 1, dtype=np.float64)
+    return np.interp(levels, np.maximum.accumulate(progress[t0 : t1 + 1]), frames).tolist()
 
 
 def _leading_foot(generated, start, end, travel, frame: int) -> int:

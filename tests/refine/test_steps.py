@@ -88,3 +88,20 @@ def test_gait_statistics_fit_the_steps_of_clips():
     assert swing_runs(contacts[0][:, 0]) == [(5, 12)]
     with pytest.raises(ValueError, match="at least 2 clips"):
         GaitStatistics.from_clips(paths[:1], contacts[:1])
+
+
+def test_long_walks_space_their_steps_by_progress_with_half_steps_at_both_ends():
+    from graspgen.refine.steps import WALK_STEPS, _progress_marks
+
+    # a pelvis that speeds up from rest, cruises and stops: progress is not linear in time
+    t = np.arange(200, dtype=np.float64)
+    speed = np.clip(t / 40, 0, 1) * np.clip((199 - t) / 40, 0, 1)
+    progress = np.cumsum(speed) / speed.sum()
+    n = WALK_STEPS + 3
+    marks = np.array(_progress_marks(progress, 0, 199, n))
+    assert len(marks) == n + 1 and marks[0] == 0 and marks[-1] == pytest.approx(199)
+    shares = np.diff(np.interp(marks, t, progress))
+    np.testing.assert_allclose(shares[1:-1], 1 / (n - 1), rtol=1e-6)  # equal shares of the progress
+    np.testing.assert_allclose(shares[[0, -1]], 0.5 / (n - 1), rtol=1e-6)  # half a share first and last
+    # while the pelvis speeds up, a share takes longer than at cruise
+    assert marks[2] - marks[1] > marks[n // 2 + 1] - marks[n // 2]
