@@ -134,8 +134,9 @@ def test_a_start_5_m_away_walks_at_least_4_s_stepping_all_the_way(pipe, can):
     swings = sorted(s["frames"][0] for s in motion.metadata["steps"][0]["swings"])
     assert max(b - a for a, b in zip(swings, swings[1:])) <= 1.2 * motion.fps
     assert motion.metadata["plausibility"][0]["final_hand_distance"] <= 0.01
-    # the pelvis does not sink while walking: the feet keep up with it (regular step dips are 3-4 cm)
-    pelvis_z = motion.joints[0, : walk["walk_frames"][0], 0, 2]
+    # the pelvis does not sink while walking: the feet keep up with it (regular step dips are 3-4 cm;
+    # the walk's last frames turn into the approach's pose, which leans towards the object)
+    pelvis_z = motion.joints[0, : walk["walk_frames"][0] - walk["settings"]["blend"], 0, 2]
     assert float(pelvis_z[0] - pelvis_z.min()) < 0.06
     # the heels skate no more than from a start 1 m away on the same side
     _, near = pipe.standing_start(can, 1.0, 120.0)
