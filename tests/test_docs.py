@@ -312,7 +312,7 @@ def test_the_readme_starts_with_the_shipped_model_and_its_commands_run(workdir):
 # numbers of a README paragraph that are not its report's (the paper's GRAB figure; the run's sizes)
 NOT_FROM_THE_REPORT = {"default-model-numbers": {"0.124"}, "ablation-numbers": {"10", "100", "3"}}
 REPORTS = {
-    "default-model-numbers": "graspgen/models/default/evaluation.md",
+    "default-model-numbers": "docs/default-model-eval/results.md",
     "ablation-numbers": "docs/ablation/results.md",
 }
 
