@@ -132,6 +132,8 @@ def plan_steps(
     for k in range(n):
         s = starts[k]
         e = min(s + lengths[k], t - 1.0)
+        if k + 1 < n:  # a foot lands before the other lifts off: never both in the air
+            e = max(min(e, starts[k + 1] - 1.0), s + 1.0)
         windows.append((int(round(s)), int(round(e))))
     last_of = {f: max(k for k in range(n) if feet[k] == f) for f in set(feet)}
     ankle_z = 0.5 * (start_ankles[:, 2] + end_ankles[:, 2])

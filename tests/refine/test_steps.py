@@ -38,6 +38,7 @@ def test_steps_alternate_plant_and_end_on_the_end_feet(distance):
     else:  # 2.5 m in 1.5 s: as many steps as fit with swings of at least min_swing_frames
         assert 4 <= n < wanted
     assert min(e - s for _, s, e, _, _ in plan.steps) >= gait.min_swing_frames
+    assert feet.planted.any(axis=1).all()  # a foot lands before the other lifts off
     assert [s[0] for s in plan.steps] == [(plan.first_foot + k) % 2 for k in range(n)]  # alternating
     windows = [(s, e) for _, s, e, _, _ in plan.steps]
     assert all(e1 <= s2 for (_, e1), (s2, _) in zip(windows, windows[1:], strict=False))  # one foot in the air
