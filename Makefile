@@ -10,7 +10,11 @@ PYTEST_ARGS ?=
 export WANDB_MODE ?= disabled
 
 
-.PHONY: install demo demo-train default-model ablation test test-slow test-all bench lint clean
+NPM    ?= npm
+# the Khronos glTF validator and three.js, which the GLB export is tested against (tests/js)
+JS_TOOLS := tests/js/node_modules/.graspgen-installed
+
+.PHONY: install demo demo-train default-model ablation test test-slow test-browser test-all bench lint clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +26,10 @@ $(STAMP): $(PY) pyproject.toml constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
+
+$(JS_TOOLS): tests/js/package.json tests/js/package-lock.json
+	$(NPM) ci --prefix tests/js --no-audit --no-fund --silent
+	touch $(JS_TOOLS)
 
 # the shipped default model: generate, render and check motions for objects it never saw (~1 min)
 demo: $(STAMP)
@@ -39,14 +47,27 @@ default-model: $(STAMP)
 ablation: $(STAMP)
 	$(VENV)/bin/graspgen ablate --out ablation
 
-test: $(STAMP)
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+# GRASPGEN_REQUIRE_TOOLS: a test whose external checker (node, chromium) is missing fails instead of skipping.
+test: $(STAMP) $(JS_TOOLS)
+	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q $(PYTEST_ARGS)
 
-test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
+test-slow: $(STAMP) $(JS_TOOLS)
+	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 
-test-all: $(STAMP)
-	$(PY) -m pytest -q -m '' $(PYTEST_ARGS)
+# the viewer in headless Chromium (Debian's package, installed when missing); its screenshot is the README's
+BROWSER_STAMP := $(VENV)/.graspgen-browser-installed
+$(BROWSER_STAMP): $(STAMP)
+	@command -v chromium >/dev/null || { apt-get update -q && apt-get install -y -q chromium; } \
+	  || { echo "make test-browser: install Debian's chromium (apt-get install chromium)" >&2; exit 1; }
+	$(PIP) install -q -c constraints.txt -e '.[dev,browser]'
+	touch $(BROWSER_STAMP)
+
+test-browser: $(BROWSER_STAMP) $(JS_TOOLS)
+	GRASPGEN_REQUIRE_TOOLS=1 GRASPGEN_VIEWER_SCREENSHOT=$(CURDIR)/docs/img/viewer.png \
+	  $(PY) -m pytest -q -m browser $(PYTEST_ARGS)
+
+test-all: $(BROWSER_STAMP) $(JS_TOOLS)
+	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q -m '' $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	@set -e; for f in benchmarks/bench_*.py; do echo "== $$f"; $(PY) $$f; done
@@ -56,4 +77,4 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check graspgen tests benchmarks examples
 
 clean:
-	rm -rf $(VENV) demo_out demo_train_out ablation .pytest_cache build
+	rm -rf $(VENV) demo_out demo_train_out ablation .pytest_cache build tests/js/node_modules

@@ -30,7 +30,7 @@ import numpy as np
 
 from graspgen._files import atomic_write_npz
 
-__all__ = ["amass_arrays", "save_amass_npz"]
+__all__ = ["amass_arrays", "amass_arrays_from_params", "save_amass_npz"]
 
 
 def _np(x) -> np.ndarray:
@@ -39,21 +39,39 @@ def _np(x) -> np.ndarray:
 
 def amass_arrays(fit, k: int = 0, fps: float | None = None) -> dict[str, np.ndarray]:
     """The AMASS-layout arrays of sample ``k`` of a :class:`~graspgen.fitting.BodyFit`."""
-    p = fit.params(k)
-    root, body = _np(p["global_orient"]), _np(p["body_pose"])
-    lh, rh, jaw, trans = _np(p["left_hand_pose"]), _np(p["right_hand_pose"]), _np(p["jaw_pose"]), _np(p["transl"])
-    t = root.shape[0]
+    return amass_arrays_from_params(fit.params(k), str(fit.gender), float(fps if fps is not None else fit.fps))
+
+
+def amass_arrays_from_params(params: dict, gender: str = "neutral", fps: float = 30.0) -> dict[str, np.ndarray]:
+    """The AMASS-layout arrays of one SMPL-X motion given as its parameters.
+
+    Args:
+        params: ``global_orient (T, 3)``, ``body_pose (T, 63)``, ``left_hand_pose``/``right_hand_pose``
+            ``(T, 45)``, ``jaw_pose (T, 3)``, ``transl (T, 3)``, ``betas (10,)`` (tensors or arrays;
+            e.g. one sample of a motion file's ``body_params`` with ``body_model == "smplx"``).
+        gender: the SMPL-X model the parameters belong to; fps: the motion's frame rate.
+    """
+    names = ("global_orient", "body_pose", "left_hand_pose", "right_hand_pose", "jaw_pose", "transl", "betas")
+    missing = [n for n in names if n not in params]
+    if missing:
+        raise ValueError(f"SMPL-X parameters lack {missing}: an AMASS file needs {list(names)}")
+    p = {n: _np(params[n]) for n in names}
+    t = p["global_orient"].shape[0]
+    expected = {"global_orient": 3, "body_pose": 63, "left_hand_pose": 45, "right_hand_pose": 45, "jaw_pose": 3}
+    for n, width in (*expected.items(), ("transl", 3)):
+        if p[n].shape != (t, width):
+            raise ValueError(f"SMPL-X parameter {n!r} has shape {p[n].shape}, expected ({t}, {width})")
+    root, body, lh, rh, jaw, trans = (p[n] for n in names[:6])
     eyes = np.zeros((t, 6))
     poses = np.concatenate([root, body, jaw, eyes, lh, rh], axis=1)
-    assert poses.shape == (t, 165)
-    betas = _np(p["betas"])
+    betas = p["betas"].reshape(-1)
     return {
         "poses": poses.astype(np.float32),
         "trans": trans.astype(np.float32),
         "betas": betas.astype(np.float32),
         "num_betas": np.asarray(len(betas), dtype=np.int64),
-        "gender": np.asarray(str(fit.gender)),
-        "mocap_frame_rate": np.asarray(float(fps if fps is not None else fit.fps)),
+        "gender": np.asarray(str(gender)),
+        "mocap_frame_rate": np.asarray(float(fps)),
         "surface_model_type": np.asarray("smplx"),
         "root_orient": root.astype(np.float32),
         "pose_body": body.astype(np.float32),
