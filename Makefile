@@ -54,7 +54,8 @@ test: $(STAMP) $(JS_TOOLS)
 test-slow: $(STAMP) $(JS_TOOLS)
 	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 
-# the viewer in headless Chromium (Debian's package, installed when missing); its screenshot is the README's
+# the viewer and a GLB in three.js, in headless Chromium (Debian's package, installed when missing);
+# their screenshots are docs/img/viewer.png (the README's) and docs/img/glb_three.png
 BROWSER_STAMP := $(VENV)/.graspgen-browser-installed
 $(BROWSER_STAMP): $(STAMP)
 	@command -v chromium >/dev/null || { apt-get update -q && apt-get install -y -q chromium; } \
@@ -64,6 +65,7 @@ $(BROWSER_STAMP): $(STAMP)
 
 test-browser: $(BROWSER_STAMP) $(JS_TOOLS)
 	GRASPGEN_REQUIRE_TOOLS=1 GRASPGEN_VIEWER_SCREENSHOT=$(CURDIR)/docs/img/viewer.png \
+	  GRASPGEN_GLB_SCREENSHOT=$(CURDIR)/docs/img/glb_three.png \
 	  $(PY) -m pytest -q -m browser $(PYTEST_ARGS)
 
 test-all: $(BROWSER_STAMP) $(JS_TOOLS)

@@ -1,7 +1,23 @@
-"""Export fitted bodies: AMASS-layout SMPL-X ``.npz`` files, per-frame ``.ply`` meshes and a
-``.glb`` scene of the grasp frame (docs/bodies.md: opening them in Blender)."""
+"""Export motions and fitted bodies for other programs (docs/bodies.md, "Animation files").
 
-from graspgen.export.amass import amass_arrays, save_amass_npz
+* :func:`write_motion_glb`: glTF 2.0 with the body animated (a skinned mesh, or morph targets of a
+  fitted surface), the object and the table; y-up, metres (Blender, three.js, game engines).
+* AMASS-layout SMPL-X ``.npz`` files (:func:`save_amass_npz`), per-frame ``.ply`` meshes and a
+  ``.glb`` scene of the grasp frame (docs/bodies.md: opening them in Blender).
+"""
+
+from graspgen.export.amass import amass_arrays, amass_arrays_from_params, save_amass_npz
+from graspgen.export.gltf import motion_glb_bytes, motion_gltf, write_motion_glb
 from graspgen.export.meshes import write_frame_meshes, write_mesh, write_scene_glb
 
-__all__ = ["amass_arrays", "save_amass_npz", "write_frame_meshes", "write_mesh", "write_scene_glb"]
+__all__ = [
+    "amass_arrays",
+    "amass_arrays_from_params",
+    "save_amass_npz",
+    "motion_gltf",
+    "motion_glb_bytes",
+    "write_motion_glb",
+    "write_frame_meshes",
+    "write_mesh",
+    "write_scene_glb",
+]
