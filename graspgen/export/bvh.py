@@ -16,12 +16,14 @@ Skeleton (procedural body):
   height plus ``transl``). The rest pose (all rotations zero) is the procedural T-pose.
 - ``End Site`` of the leaf joints: the head's and feet's at the far tip of their skin capsule (top of
   the head, tip of the toes), the wrists' at the middle-finger knuckle.
-- ``CHANNELS``: ``Xposition Yposition Zposition Zrotation Yrotation Xrotation`` for the root,
-  ``Zrotation Yrotation Xrotation`` for every other joint; angles in degrees. BVH composes the
-  rotation channels left to right, ``M = Rz(z) · Ry(y) · Rx(x)``, which is exactly the procedural
-  body's ``R = Rz(γ) · Ry(β) · Rx(α)``. ``rotation_order`` writes any other order instead
-  (``"ZXY"``: ``Zrotation Xrotation Yrotation``), the rotations decomposed again
-  (:func:`euler_channels`).
+- ``CHANNELS``: ``Xposition Yposition Zposition`` and three rotation channels for the root, three
+  rotation channels for every other joint; angles in degrees. BVH composes the rotation channels
+  left to right: ``Zrotation Yrotation Xrotation`` is ``M = Rz(z) · Ry(y) · Rx(x)``, exactly the
+  procedural body's ``R = Rz(γ) · Ry(β) · Rx(α)`` (the default with ``up="z"``: the channels are
+  the stored angles). With ``up="y"`` the default is ``Zrotation Xrotation Yrotation`` (``"ZXY"``):
+  the body's heading, a turn about y, is then the last channel and stays smooth through any turn,
+  where ZYX would put it on the middle channel and lock at a quarter turn. ``rotation_order``
+  writes any permutation (:func:`euler_channels` decomposes the rotations again).
 
 Axes (``up``):
 
@@ -162,10 +164,15 @@ def _positive(name: str, v) -> float:
     return f
 
 
+DEFAULT_ORDER = {"y": "ZXY", "z": "ZYX"}
+
+
 def _check_options(up: str, fps, scale, rotation_order) -> tuple[float, float, str]:
     if up not in ("y", "z"):
         raise ValueError(f"up must be 'y' or 'z', got {up!r}")
-    order = str(rotation_order).upper()
+    # y-up: heading is a turn about y, which ZYX would put on its middle channel (gimbal lock at a
+    # quarter turn); ZXY keeps it on the last channel, smooth through any turn.
+    order = (DEFAULT_ORDER[up] if rotation_order is None else str(rotation_order)).upper()
     if sorted(order) != ["X", "Y", "Z"]:
         raise ValueError(f"rotation_order must be a permutation of 'XYZ' (e.g. 'ZYX', 'ZXY'), got {rotation_order!r}")
     return _positive("fps", fps), _positive("scale", scale), order
@@ -211,7 +218,7 @@ def _skeleton_bvh(
 
 
 def bvh_from_procedural(
-    angles, transl, betas, fps: float = 30.0, *, up: str = "y", scale: float = 1.0, rotation_order: str = "ZYX"
+    angles, transl, betas, fps: float = 30.0, *, up: str = "y", scale: float = 1.0, rotation_order: str | None = None
 ) -> str:
     """The BVH text of one procedural-body motion (module docstring: skeleton, axes, units).
 
@@ -223,8 +230,9 @@ def bvh_from_procedural(
         fps: frames per second (``Frame Time`` = 1 / fps).
         up: ``"y"`` (y-up, the BVH norm) or ``"z"`` (graspgen's frame).
         scale: length unit factor (1 = metres, 100 = centimetres).
-        rotation_order: the rotation channels' order, ``"ZYX"`` (``Zrotation Yrotation Xrotation``)
-            or any other permutation of ``"XYZ"`` (:func:`euler_channels`).
+        rotation_order: the rotation channels' order, any permutation of ``"XYZ"``
+            (:func:`euler_channels`); default (``None``) ``"ZXY"`` for ``up="y"`` (the heading on
+            the last channel, smooth through turns), ``"ZYX"`` for ``up="z"`` (the procedural angles).
 
     Returns:
         The file's text (``HIERARCHY`` ... ``MOTION`` with T frame lines), ending in a newline.
@@ -268,7 +276,7 @@ def bvh_from_smplx(
     *,
     up: str = "y",
     scale: float = 1.0,
-    rotation_order: str = "ZYX",
+    rotation_order: str | None = None,
 ) -> str:
     """The BVH text of one SMPL-X motion's 22 body joints (hands, jaw and eyes dropped).
 
@@ -399,7 +407,7 @@ def bvh_text(
     up: str = "y",
     scale: float = 1.0,
     fps: float | None = None,
-    rotation_order: str = "ZYX",
+    rotation_order: str | None = None,
     rest_joints=None,
 ) -> str:
     """The BVH text of sample ``k`` of a :class:`~graspgen.pipeline.GraspMotion`: with the
@@ -426,7 +434,7 @@ def write_bvh(
     up: str = "y",
     scale: float = 1.0,
     fps: float | None = None,
-    rotation_order: str = "ZYX",
+    rotation_order: str | None = None,
     rest_joints=None,
 ) -> Path:
     """Write :func:`bvh_text` of sample ``k`` to ``path`` (atomically); returns the path.

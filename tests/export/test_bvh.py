@@ -228,8 +228,11 @@ def test_header_joints_channels_frames_and_frame_time(body, tmp_path):
     assert [n for _, n in names] == [JOINT_NAMES[j] for j in BVH_JOINT_ORDER]
     assert sorted(n for _, n in names) == sorted(JOINT_NAMES)
     channels = re.findall(r"CHANNELS (\d+) (.*)$", text, flags=re.M)
-    assert channels[0] == ("6", "Xposition Yposition Zposition Zrotation Yrotation Xrotation")
-    assert channels[1:] == [("3", "Zrotation Yrotation Xrotation")] * 21
+    # y-up's default order keeps the heading (a turn about y) on the last channel
+    assert channels[0] == ("6", "Xposition Yposition Zposition Zrotation Xrotation Yrotation")
+    assert channels[1:] == [("3", "Zrotation Xrotation Yrotation")] * 21
+    z_up = write_bvh(tmp_path / "z.bvh", motion, up="z").read_text()
+    assert re.findall(r"CHANNELS 3 (.*)$", z_up, flags=re.M) == ["Zrotation Yrotation Xrotation"] * 21
     assert text.count("End Site") == 5  # head, two feet, two wrists
     assert "Frames: 7" in lines and "Frame Time: 0.04166667" in lines
     frames = lines[lines.index("Frames: 7") + 2 :]
