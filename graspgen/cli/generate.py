@@ -571,6 +571,8 @@ def _run(args: argparse.Namespace) -> int:
             written.append(render_video(out / "motion.mp4", motion, 0))
     print(summary(motion))
     print("wrote " + ", ".join(str(p) for p in written))
+    motion_file = written[0]
+    print(f"look at it: graspgen view {motion_file}; take it elsewhere: graspgen export {motion_file} --format glb")
     return 0
 
 

@@ -22,6 +22,14 @@ TOOLS: dict[str, tuple[str, str]] = {
         "K grasping motions towards an object mesh from a start pose (motion.npz + pictures)",
     ),
     "render": ("graspgen.cli.render", "a picture (.png) or video (.gif/.mp4) of one sample of a motion file"),
+    "view": (
+        "graspgen.cli.view",
+        "an interactive 3-D viewer of a motion file (or a dataset clip) in the browser; --html for a single file",
+    ),
+    "export": (
+        "graspgen.cli.export",
+        "a motion as an animation for other programs: glb (Blender, three.js), bvh, npz-amass (SMPL-X)",
+    ),
     "evaluate": ("graspgen.cli.evaluate", "the paper's grasp-pose and motion tables, with baselines, on a test split"),
     "train-default": (
         "graspgen.cli.train_default",
