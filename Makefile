@@ -14,7 +14,7 @@ NPM    ?= npm
 # the Khronos glTF validator and three.js, which the GLB export is tested against (tests/js)
 JS_TOOLS := tests/js/node_modules/.graspgen-installed
 
-.PHONY: install demo demo-train default-model ablation test test-slow test-browser test-all bench lint clean
+.PHONY: install demo demo-train default-model ablation test test-slow test-browser test-blender blender-tool test-all bench lint clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -68,7 +68,15 @@ test-browser: $(BROWSER_STAMP) $(JS_TOOLS)
 	  GRASPGEN_GLB_SCREENSHOT=$(CURDIR)/docs/img/glb_three.png \
 	  $(PY) -m pytest -q -m browser $(PYTEST_ARGS)
 
-test-all: $(BROWSER_STAMP) $(JS_TOOLS)
+# the GLB and BVH imported by Blender itself (Debian's blender, installed when missing)
+blender-tool:
+	@command -v blender >/dev/null || { apt-get update -q && apt-get install -y -q --no-install-recommends blender python3-numpy; } \
+	  || { echo "make test-blender: install Blender (apt-get install blender python3-numpy)" >&2; exit 1; }
+
+test-blender: $(STAMP) blender-tool
+	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q -m blender $(PYTEST_ARGS)
+
+test-all: $(BROWSER_STAMP) $(JS_TOOLS) blender-tool
 	GRASPGEN_REQUIRE_TOOLS=1 $(PY) -m pytest -q -m '' $(PYTEST_ARGS)
 
 bench: $(STAMP)
