@@ -96,13 +96,16 @@ class TrackHandles:
     skeleton: object
 
     def part(self, name: str) -> list:
-        return {"surface": [self.surface], "markers": [self.markers], "joints": [self.joints, self.skeleton]}.get(
-            name, []
-        )
+        """Its nodes that the checkbox ``name`` shows or hides (none for object, support, floor)."""
+        parts = {"surface": [self.surface], "markers": [self.markers], "joints": [self.joints, self.skeleton]}
+        return parts.get(name, [])
 
 
 @dataclass
 class LayerHandles:
+    """The viser nodes of one motion: its group (``None`` when it is the only one), object,
+    support, label (several motions only) and samples."""
+
     layer: MotionLayer
     group: object | None
     object: object | None
@@ -179,12 +182,12 @@ def add_scene(server, scene: ViewerScene, visible_samples: str | int = 0) -> Sce
                 f"{layer.name}/label", layer.label, position=(float(centre[0]), float(centre[1]), top),
                 anchor="bottom-center",
             )  # fmt: skip
-        first = layer.tracks[0].sample
+        # The chosen sample, or this motion's first when it has no such sample.
+        shown = layer.tracks[0].sample
+        if visible_samples == ALL_SAMPLES or any(t.sample == visible_samples for t in layer.tracks):
+            shown = visible_samples
         for track in layer.tracks:
-            shown = visible_samples == ALL_SAMPLES or track.sample == visible_samples
-            if not any(t.sample == visible_samples for t in layer.tracks) and visible_samples != ALL_SAMPLES:
-                shown = track.sample == first
-            lh.tracks.append(_add_track(api, track, shown))
+            lh.tracks.append(_add_track(api, track, shown == ALL_SAMPLES or track.sample == shown))
         layers.append(lh)
     handles = SceneHandles(scene, layers, floor)
     server.initial_camera.position = tuple(float(x) for x in scene.camera_position)
@@ -305,12 +308,13 @@ class MotionViewer:
         samples, labels, offset: as :func:`build_scene`.
         host: interface to bind (``"127.0.0.1"``: this machine only; ``"0.0.0.0"``: every one).
         port: the port to try first; when it is busy the next free one is taken (see
-            :attr:`port`, and the message printed).
+            :attr:`port`, and the message printed); 0 for any free one.
         sample: the sample shown at first (``"all"`` for all of them).
         verbose: print the URL (and the port change); viser's own output is always silenced.
 
-    The playback thread advances the frame slider at the motion's fps × the chosen speed; every
-    change of the slider (dragged in the browser, or :meth:`set_frame`) poses the scene.
+    The playback thread advances the frame slider at the motion's fps × the chosen speed (in
+    wall-clock time: frames are skipped when posing is slower), looping; every change of the
+    slider (dragged in the browser, or :meth:`set_frame`) poses the scene.
     Call :meth:`stop` (or use it as a context manager) to shut the server down.
     """
 
@@ -352,7 +356,7 @@ class MotionViewer:
         self._thread = threading.Thread(target=self._loop, name="graspgen-viewer-playback", daemon=True)
         self._thread.start()
         if verbose:
-            if self.port != port:
+            if port and self.port != port:
                 print(f"port {port} is busy; serving on port {self.port} instead")
             print(f"viewer at {self.url}")
 
@@ -477,21 +481,24 @@ class MotionViewer:
 
     # -- playback
     def _loop(self) -> None:
-        due = time.monotonic()
+        """Advance by the frames due since the last step (fps × speed of wall-clock time), so a
+        scene slower to pose than its frame rate skips frames instead of slowing down."""
+        last, due = time.monotonic(), 0.0
         while not self._stopped.is_set():
             if not self._playing.is_set():
                 self._stopped.wait(0.05)
-                due = time.monotonic()
+                last, due = time.monotonic(), 0.0
                 continue
-            due += 1.0 / (self.scene.fps * self._speed)
-            delay = due - time.monotonic()
-            if delay > 0:
-                self._stopped.wait(delay)
-            else:
-                due = time.monotonic()  # fell behind (a slow client): no burst of frames
-            if self._playing.is_set() and not self._stopped.is_set():
+            rate = self.scene.fps * self._speed
+            self._stopped.wait(max(0.0, (1.0 - due) / rate))
+            now = time.monotonic()
+            due += (now - last) * rate
+            last = now
+            steps = int(due)
+            due -= steps
+            if steps and self._playing.is_set() and not self._stopped.is_set():
                 try:
-                    self.set_frame((self.frame + 1) % self.scene.num_frames)
+                    self.set_frame((self.frame + steps) % self.scene.num_frames)
                 except RuntimeError:  # the server went away under us
                     return
 

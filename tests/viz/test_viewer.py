@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import os
 import re
 import socket
 import time
@@ -77,6 +78,18 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _listening(port: int) -> set[str]:
+    """IPv4 addresses with a socket listening on ``port`` (Linux ``/proc/net/tcp``)."""
+    out = set()
+    with open("/proc/net/tcp") as f:
+        for line in f.readlines()[1:]:
+            local, state = line.split()[1], line.split()[3]
+            addr, p = local.split(":")
+            if state == "0A" and int(p, 16) == port:  # 0A: LISTEN
+                out.add(socket.inet_ntoa(bytes.fromhex(addr)[::-1]))
+    return out
 
 
 def _decode_recording(html: str) -> tuple[dict, list[bytes]]:
@@ -270,21 +283,21 @@ def test_checkboxes_toggle_visibility(viewer):
 
 
 def test_play_advances_at_fps_times_speed_and_pause_stops(viewer):
-    viewer.set_speed("2×")
-    assert viewer.speed == 2.0 and viewer.speed_dropdown.value == "2×"
-    start = time.monotonic()
+    viewer.set_speed("0.25×")  # 7.5 frames a second
+    assert viewer.speed == 0.25 and viewer.speed_dropdown.value == "0.25×"
     viewer.play()
     assert viewer.playing and viewer.play_button.label == "Pause"
-    while viewer.frame < 3 and time.monotonic() - start < 5:
-        time.sleep(0.005)
-    elapsed = time.monotonic() - start
+    time.sleep(0.5)
     viewer.pause()
-    assert viewer.frame >= 3 and elapsed < 5
-    assert elapsed > 0.9 * 3 / 60  # 3 frames at 30 fps × 2
-    time.sleep(0.1)
+    assert 2 <= viewer.frame <= 5  # 3.75 frames due (it keeps wall-clock time, skipping when late)
     frame = viewer.frame
-    time.sleep(0.2)
+    time.sleep(0.3)
     assert viewer.frame == frame and viewer.play_button.label == "Play"
+    viewer.set_speed(2.0)
+    viewer.play()
+    time.sleep(0.3)  # 18 frames at 60 a second: loops round the 6-frame motion
+    viewer.pause()
+    assert viewer.speed == 2.0 and 0 <= viewer.frame < T
     with pytest.raises(ValueError, match="speed '3×'"):
         viewer.set_speed("3×")
 
@@ -298,9 +311,9 @@ def test_server_listens_on_localhost_serves_the_client_and_stops(motion, capsys)
         with urllib.request.urlopen(v.url + "/", timeout=10) as r:
             body = r.read().decode("utf-8", "replace")
         assert r.status == 200 and "<html" in body.lower() and "viser" in body.lower()
-        # Bound to 127.0.0.1 only: the listening socket's address.
-        sockets = v.server._websock_server  # noqa: SLF001
-        assert sockets._host == "127.0.0.1"  # noqa: SLF001
+        # Bound to 127.0.0.1 only: the kernel's table of listening sockets.
+        if os.path.exists("/proc/net/tcp"):
+            assert _listening(port) == {"127.0.0.1"}
     finally:
         v.stop()
     v.stop()  # idempotent
@@ -403,6 +416,24 @@ def test_clip_motion_from_the_synthetic_cache(synthetic_cache_dir):
     assert torch.equal(same.markers, clip.markers)
     scene = build_scene(clip)
     assert scene.layers[0].tracks[0].surface.shape[0] == rec["length"]
+
+
+def test_clip_motion_without_meshes_or_objects(synthetic_cache_dir, tmp_path):
+    import shutil
+
+    # A cache copied without objects/: the object's points (from grasp_pose), with a warning.
+    for kind in ("grasp_motion", "grasp_pose"):
+        shutil.copytree(f"{synthetic_cache_dir}/{kind}", tmp_path / kind)
+    clip = clip_motion(tmp_path, 0)
+    assert clip.object_vertices is None and clip.object_points.shape == (2048, 3)
+    assert "missing; showing its points" in clip.metadata["warnings"][0]
+    assert clip.object_contact.sum() > 0 and clip.marker_contact.sum() > 0
+    assert build_scene(clip).layers[0].object_points.shape == (2048, 3)
+    # A continuous-motion cache: no object at all.
+    walk = clip_motion(f"{synthetic_cache_dir}/motion", 0)
+    assert walk.object_points.shape == (0, 3) and walk.marker_contact.sum() == 0
+    scene = build_scene(walk)
+    assert scene.layers[0].object_points is None and scene.layers[0].object_vertices is None
 
 
 def test_clip_motion_errors_name_the_folder_and_the_clip_count(synthetic_cache_dir, tmp_path):
