@@ -42,17 +42,24 @@ def require_browser_tools() -> None:
 
 
 @contextmanager
-def chromium_page(width: int = 1280, height: int = 720) -> Iterator:
-    """A playwright ``Page`` in headless Chromium, ``width × height`` CSS pixels."""
+def chromium_browser() -> Iterator:
+    """A playwright ``Browser``: headless Chromium (skips or fails as :func:`require_browser_tools`)."""
+    require_browser_tools()
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium_path(), args=list(CHROMIUM_ARGS), headless=True)
         try:
-            page = browser.new_page(viewport={"width": width, "height": height})
-            yield page
+            yield browser
         finally:
             browser.close()
+
+
+@contextmanager
+def chromium_page(width: int = 1280, height: int = 720) -> Iterator:
+    """A playwright ``Page`` in headless Chromium, ``width × height`` CSS pixels."""
+    with chromium_browser() as browser:
+        yield browser.new_page(viewport={"width": width, "height": height})
 
 
 def generate_demo_motion(num_samples: int = 2):

@@ -1,4 +1,5 @@
-"""Pictures and videos of bodies, objects and motions (a small numpy rasteriser, headless)."""
+"""Pictures and videos of bodies, objects and motions (a small numpy rasteriser, headless), and an
+interactive browser viewer of motion files (:mod:`graspgen.viz.viewer`, on viser)."""
 
 from graspgen.viz.render import (
     Camera,
@@ -11,6 +12,7 @@ from graspgen.viz.render import (
     render_pose,
     scene_camera,
 )
+from graspgen.viz.viewer import MotionViewer, clip_motion, serve_motion, write_viewer_html
 
 __all__ = [
     "Camera",
@@ -22,4 +24,8 @@ __all__ = [
     "render_motion_video",
     "render_pose",
     "scene_camera",
+    "MotionViewer",
+    "clip_motion",
+    "serve_motion",
+    "write_viewer_html",
 ]

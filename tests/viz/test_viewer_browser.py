@@ -2,8 +2,8 @@
 server and the recorded .html of a motion generated with the shipped model, and the body is
 where the camera says it is.
 
-Needs Debian's ``chromium`` (``/usr/bin/chromium``, or ``GRASPGEN_CHROMIUM``) and the PyPI package
-``playwright`` (no ``playwright install``: the system browser is used). ``make test-browser``.
+Needs Debian's ``chromium`` (or ``GRASPGEN_CHROMIUM``) and the PyPI package ``playwright`` (no
+``playwright install``: the system browser is used): ``make test-browser`` (tests/browser.py).
 Set ``GRASPGEN_VIEWER_SCREENSHOT=PATH.png`` to keep the live viewer's screenshot.
 """
 
@@ -13,21 +13,15 @@ import io
 import math
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+from tests.browser import chromium_browser
+
 pytestmark = pytest.mark.browser
 
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need `pip install playwright`")
-
-CHROMIUM = os.environ.get("GRASPGEN_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
-]  # fmt: skip
 VIEWPORT = {"width": 1280, "height": 720}
 # The client's "software WebGL" notice would cover part of the picture.
 HIDE_NOTICES = ".mantine-Notifications-root { display: none !important; }"
@@ -56,12 +50,8 @@ def generated():
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM}: no Chromium (apt-get install chromium, or set GRASPGEN_CHROMIUM)")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+    with chromium_browser() as b:
         yield b
-        b.close()
 
 
 def _open(browser, url: str):
