@@ -57,6 +57,11 @@ SKIPPED: list[tuple[str, str]] = [
         "tests/stages/test_config_costs.py checks the configs' cost lines",
     ),
     (
+        r"^graspgen view (?!.*--html)",
+        "serves until Ctrl-C; tests/viz/test_viewer.py starts and stops the server, tests/viz/test_viewer_browser.py "
+        "opens it in Chromium",
+    ),
+    (
         r"^torchrun ",
         "launches 2 processes; tests/cli/test_main.py::test_single_command_ddp_launches_both_ranks runs DDP",
     ),
@@ -65,7 +70,7 @@ SKIPPED: list[tuple[str, str]] = [
 # command prefixes (first words) that can run on the built-in data
 RUNNABLE = ("graspgen --help", "graspgen synth", "graspgen fit", "graspgen test", "graspgen predict",
             "graspgen evaluate", "graspgen generate", "graspgen render", "graspgen fit-body",
-            "graspgen config")  # fmt: skip
+            "graspgen config", "graspgen export", "graspgen view")  # fmt: skip
 
 TINY_TRAINER = [
     "--trainer.max_steps", "1", "--trainer.limit_val_batches", "1", "--trainer.limit_test_batches", "1",

@@ -7,6 +7,8 @@
    sides, from 2.5 m and 5 m, and with the left hand) with :meth:`graspgen.GraspPipeline.default`;
 3. **render** a strip and a grasp sheet per scene (``out/<scene>_motion.png``,
    ``out/<scene>_grasps.png``; an MP4 of the first) and keep each motion (``out/<scene>.npz``);
+   the can from its first side also as an offline browser viewer (``out/can_000deg.html``) and an
+   animated glTF file (``out/can_000deg.glb``);
 4. **evaluate** every motion with the plausibility checks — hand on the object, not in it, feet
    on the floor, heels that do not skate, bones that keep their length — in
    ``out/results.md`` (and ``out/summary.json``), beside the shipped model's own evaluation on
@@ -32,6 +34,7 @@ DEMO_KINDS = ("mug", "bottle", "bowl", "box", "wineglass", "camera")
 SIDES = (0.0, 90.0, 180.0, 270.0)
 FAR_STARTS = ((2.5, 45.0), (5.0, 200.0))  # (distance m, angle deg) of the can's far starts
 TABLE = 0.8  # m: the height every object stands at
+VIEWER_SCENE = "can_000deg"  # the README's picture: also as an offline viewer (.html) and an animation (.glb)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -162,6 +165,8 @@ def run_demo(
         rows.append(_scene_row(scene, motion))
         rendered += _render_motion(motion, scene, out, f"{scene}: generated approach and grasp (sample 0)",
                                    video=video and i == 0)  # fmt: skip
+        if scene == VIEWER_SCENE:
+            rendered += _viewer_and_animation(motion, scene, out)
     print(f"[3/4] rendered {len(rendered)} files; generation took {sum(times):.1f} s "
           f"({sum(times) / len(times):.1f} s a scene of K = {num_samples})")  # fmt: skip
     info = getattr(pipe, "info", {})
@@ -206,4 +211,16 @@ def run_demo(
                "rendered": rendered}  # fmt: skip
     atomic_write_json(out / "summary.json", summary)
     print(f"done in {summary['seconds']:.0f} s: {out / 'results.md'}, pictures: {', '.join(rendered[:4])}, ...")
+    if (out / f"{VIEWER_SCENE}.html").is_file():
+        print(f"look at it: open {out / VIEWER_SCENE}.html in a browser, or `graspgen view {out / VIEWER_SCENE}.npz`")
     return summary
+
+
+def _viewer_and_animation(motion, stem: str, out: Path) -> list[str]:
+    """``<stem>.html`` (the browser viewer, offline, every sample) and ``<stem>.glb`` (sample 0 animated)."""
+    from graspgen.export import write_motion_glb
+    from graspgen.viz import write_viewer_html
+
+    write_viewer_html(out / f"{stem}.html", motion)
+    write_motion_glb(out / f"{stem}.glb", motion, 0)
+    return [f"{stem}.html", f"{stem}.glb"]

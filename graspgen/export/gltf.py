@@ -31,6 +31,7 @@ import pygltflib
 import torch
 
 from graspgen._files import atomic_write_bytes
+from graspgen.geometry.rotations import matrix_to_quaternion
 
 if TYPE_CHECKING:
     from graspgen.pipeline.motion import GraspMotion
@@ -76,27 +77,9 @@ def _y_up_rotations(rotations: np.ndarray) -> np.ndarray:
 
 def quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
     """``(..., 3, 3)`` rotation matrices → ``(..., 4)`` unit quaternions ``(x, y, z, w)`` (glTF's
-    order), ``w ≥ 0``; Shepperd's method, stable for every rotation."""
-    r = np.asarray(rotations, dtype=np.float64)
-    m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
-    # 4·q_i² for (w, x, y, z); the largest is computed directly, the others from it.
-    sq = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], axis=-1)
-    best = np.argmax(sq, axis=-1)[..., None]
-    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(sq, best, axis=-1)[..., 0], 1e-300))
-    d21, d02, d10 = r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]
-    s01, s02, s12 = r[..., 0, 1] + r[..., 1, 0], r[..., 0, 2] + r[..., 2, 0], r[..., 1, 2] + r[..., 2, 1]
-    cands = np.stack(
-        [
-            np.stack([d21, d02, d10, s * s / 4], axis=-1),  # w largest
-            np.stack([s * s / 4, s01, s02, d21], axis=-1),  # x largest
-            np.stack([s01, s * s / 4, s12, d02], axis=-1),  # y largest
-            np.stack([s02, s12, s * s / 4, d10], axis=-1),  # z largest
-        ],
-        axis=-2,
-    )
-    q = np.take_along_axis(cands, best[..., None], axis=-2)[..., 0, :] / s[..., None]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., 3:] < 0, -q, q)
+    order), ``w ≥ 0`` (:func:`graspgen.geometry.rotations.matrix_to_quaternion`)."""
+    wxyz = matrix_to_quaternion(torch.as_tensor(np.asarray(rotations, dtype=np.float64)))
+    return wxyz[..., [1, 2, 3, 0]].numpy()
 
 
 def _continuous(q: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Rotation conversions between axis-angle, rotation matrices and the 6D representation.
+"""Rotation conversions between axis-angle, rotation matrices, unit quaternions and the 6D representation.
 
 All functions are batched over leading dimensions and differentiable. Matrices act on
 column vectors (``x' = R @ x``). The 6D representation (Zhou et al., 2019) is the first two
@@ -18,6 +18,7 @@ __all__ = [
     "rotation_about_z",
     "euler_to_matrix",
     "matrix_to_euler",
+    "matrix_to_quaternion",
 ]
 
 
@@ -222,3 +223,33 @@ def matrix_to_euler(matrix: Tensor) -> Tensor:
     alpha = torch.atan2(matrix[..., 2, 1], matrix[..., 2, 2])
     gamma = torch.atan2(matrix[..., 1, 0], matrix[..., 0, 0])
     return torch.stack([alpha, beta, gamma], dim=-1)
+
+
+def matrix_to_quaternion(matrix: Tensor) -> Tensor:
+    """Unit quaternions ``(..., 4)`` as ``(w, x, y, z)``, ``w ≥ 0``, of rotation matrices ``(..., 3, 3)``.
+
+    Shepperd's method: of 4·w², 4·x², 4·y², 4·z² (from the trace and the diagonal) the largest is
+    taken directly and the others from the off-diagonal sums and differences divided by it, so
+    no branch divides by a small number (rotations by π included). glTF wants ``(x, y, z, w)``:
+    ``q[..., [1, 2, 3, 0]]``.
+    """
+    m = matrix
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    sq = torch.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], dim=-1)
+    pivot = sq.argmax(dim=-1, keepdim=True)
+    s = 2 * sq.gather(-1, pivot).clamp_min(1e-12).sqrt()  # 4·q_pivot
+    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    s01, s02, s12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    quarter = s[..., 0] ** 2 / 4
+    candidates = torch.stack(
+        [
+            torch.stack([quarter, d21, d02, d10], dim=-1),  # w largest
+            torch.stack([d21, quarter, s01, s02], dim=-1),  # x largest
+            torch.stack([d02, s01, quarter, s12], dim=-1),  # y largest
+            torch.stack([d10, s02, s12, quarter], dim=-1),  # z largest
+        ],
+        dim=-2,
+    )
+    q = candidates.gather(-2, pivot[..., None].expand(*pivot.shape[:-1], 1, 4))[..., 0, :] / s
+    q = torch.nn.functional.normalize(q, dim=-1)
+    return torch.where(q[..., :1] < 0, -q, q)

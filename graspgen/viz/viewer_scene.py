@@ -21,8 +21,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from graspgen.body.joints import JOINT_PARENTS
+from graspgen.geometry.rotations import matrix_to_quaternion
 from graspgen.viz.shapes import body_forward, body_parts, contact_colour, merge
 
 __all__ = [
@@ -44,36 +46,9 @@ CAMERA_FOV = math.radians(45.0)
 
 
 def matrix_to_wxyz(matrix: np.ndarray) -> np.ndarray:
-    """Unit quaternions ``(..., 4)`` (w, x, y, z; w ≥ 0) of rotation matrices ``(..., 3, 3)``.
-
-    Per matrix the largest of 1 + trace, 1 + 2 R_ii − trace is the pivot (Shepperd), so no
-    branch divides by a small number."""
-    m = np.asarray(matrix, np.float64)
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    # 4 q_i^2 for i = w, x, y, z
-    sq = np.stack([1 + tr, 1 + 2 * m[..., 0, 0] - tr, 1 + 2 * m[..., 1, 1] - tr, 1 + 2 * m[..., 2, 2] - tr], -1)
-    pivot = np.argmax(sq, -1)
-    s = 2 * np.sqrt(np.maximum(np.take_along_axis(sq, pivot[..., None], -1)[..., 0], 1e-12))
-    d = {  # the off-diagonal sums and differences, each 4 q_a q_b
-        "wx": m[..., 2, 1] - m[..., 1, 2],
-        "wy": m[..., 0, 2] - m[..., 2, 0],
-        "wz": m[..., 1, 0] - m[..., 0, 1],
-        "xy": m[..., 0, 1] + m[..., 1, 0],
-        "xz": m[..., 0, 2] + m[..., 2, 0],
-        "yz": m[..., 1, 2] + m[..., 2, 1],
-    }
-    candidates = np.stack(
-        [
-            np.stack([s / 4, d["wx"] / s, d["wy"] / s, d["wz"] / s], -1),
-            np.stack([d["wx"] / s, s / 4, d["xy"] / s, d["xz"] / s], -1),
-            np.stack([d["wy"] / s, d["xy"] / s, s / 4, d["yz"] / s], -1),
-            np.stack([d["wz"] / s, d["xz"] / s, d["yz"] / s, s / 4], -1),
-        ],
-        -2,
-    )
-    q = np.take_along_axis(candidates, pivot[..., None, None], -2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
+    """Unit quaternions ``(..., 4)`` (w, x, y, z; w ≥ 0, viser's order) of rotation matrices
+    ``(..., 3, 3)`` (:func:`graspgen.geometry.rotations.matrix_to_quaternion`)."""
+    return matrix_to_quaternion(torch.as_tensor(np.asarray(matrix, np.float64))).numpy()
 
 
 def skeleton_segments(joints: np.ndarray) -> np.ndarray:

@@ -27,6 +27,10 @@ def test_the_demo_writes_every_scene(demo):
         assert (demo / f"{scene}.npz").is_file()
         assert (demo / f"{scene}_motion.png").stat().st_size > 0 and (demo / f"{scene}_grasps.png").is_file()
     assert (demo / "objects" / "mug_demo.ply").is_file()
+    # the headline scene to look at in a browser and to take into Blender
+    html, glb = (demo / "can_000deg.html").read_text(), (demo / "can_000deg.glb").read_bytes()
+    assert "__VISER_EMBED_DATA__" in html and glb[:4] == b"glTF"
+    assert {"can_000deg.html", "can_000deg.glb"} <= set(summary["rendered"])
     assert "the shipped default model" in summary["model"]
 
 

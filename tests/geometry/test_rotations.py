@@ -60,3 +60,29 @@ def test_rotation_about_z_is_counter_clockwise(angle):
     np.testing.assert_allclose(x.numpy(), [math.cos(angle), math.sin(angle), 0.0], atol=1e-12)
     aa = torch.tensor([0.0, 0.0, angle], dtype=torch.float64)
     np.testing.assert_allclose(r.numpy(), axis_angle_to_matrix(aa).numpy(), atol=1e-12)
+
+
+def test_matrix_to_quaternion_is_the_rotation_at_every_pivot():
+    """Against the quaternion's own rotation formula, at rotations by π about each axis (where a
+    trace-only formula divides by zero) and near it, with w ≥ 0."""
+    from graspgen.geometry.rotations import matrix_to_quaternion
+
+    g = torch.Generator().manual_seed(2)
+    aa = torch.randn(400, 3, generator=g, dtype=torch.float64) * 2
+    aa[:3] = torch.eye(3, dtype=torch.float64) * math.pi
+    aa[3:100] = torch.nn.functional.normalize(aa[3:100], dim=-1) * (math.pi - 1e-7)
+    aa[100] = 0
+    r = axis_angle_to_matrix(aa)
+    q = matrix_to_quaternion(r)
+    assert q.shape == (400, 4) and (q[:, 0] >= 0).all()
+    w, x, y, z = q.unbind(-1)
+    rebuilt = torch.stack(
+        [
+            torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            torch.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            torch.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+    torch.testing.assert_close(rebuilt, r, atol=1e-9, rtol=0)
+    torch.testing.assert_close(q[100], torch.tensor([1.0, 0, 0, 0], dtype=torch.float64))
