@@ -187,7 +187,7 @@ def add_scene(server, scene: ViewerScene, visible_samples: str | int = 0) -> Sce
         if visible_samples == ALL_SAMPLES or any(t.sample == visible_samples for t in layer.tracks):
             shown = visible_samples
         for track in layer.tracks:
-            lh.tracks.append(_add_track(api, track, shown == ALL_SAMPLES or track.sample == shown))
+            lh.tracks.append(_add_track(api, track, shown == ALL_SAMPLES or track.sample == shown, layer.body_colour))
         layers.append(lh)
     handles = SceneHandles(scene, layers, floor)
     server.initial_camera.position = tuple(float(x) for x in scene.camera_position)
@@ -197,9 +197,9 @@ def add_scene(server, scene: ViewerScene, visible_samples: str | int = 0) -> Sce
     return handles
 
 
-def _add_track(api, track: SampleTrack, visible: bool) -> TrackHandles:
+def _add_track(api, track: SampleTrack, visible: bool, body_colour=BODY_COLOUR) -> TrackHandles:
     group = api.add_frame(track.name, show_axes=False, visible=visible)
-    colour = _rgb(BODY_COLOUR)
+    colour = _rgb(body_colour)
     if track.skin is not None:
         skin = track.skin
         wxyz, pos = skin.pose(0)
@@ -407,7 +407,8 @@ class MotionViewer:
         scene = self.scene
         lines = [f"{scene.num_frames} frames at {scene.fps:g} fps."]
         for layer in scene.layers:
-            lines.append(f"**{layer.label}**: {len(layer.tracks)} sample(s), {layer.num_frames} frames")
+            kind = " (recorded, green)" if layer.recorded and len(scene.layers) > 1 else ""
+            lines.append(f"**{layer.label}**{kind}: {len(layer.tracks)} sample(s), {layer.num_frames} frames")
         lines.append("Markers: grey → red by contact.")
         return "\n\n".join(lines)
 

@@ -25,10 +25,11 @@ import torch
 
 from graspgen.body.joints import JOINT_PARENTS
 from graspgen.geometry.rotations import matrix_to_quaternion
-from graspgen.viz.shapes import body_forward, body_parts, contact_colour, merge
+from graspgen.viz.shapes import BODY_COLOUR, body_forward, body_parts, contact_colour, merge
 
 __all__ = [
     "CAMERA_FOV",
+    "RECORDED_COLOUR",
     "RigidSkin",
     "SampleTrack",
     "MotionLayer",
@@ -43,6 +44,8 @@ __all__ = [
 _CAMERA_AZIMUTH = math.radians(15.0)
 _CAMERA_ELEVATION = math.radians(22.0)
 CAMERA_FOV = math.radians(45.0)
+# A recorded clip's body: green-grey, apart from the generated (blue) body, the object and the table.
+RECORDED_COLOUR = np.array([0.45, 0.68, 0.50])
 
 
 def matrix_to_wxyz(matrix: np.ndarray) -> np.ndarray:
@@ -145,6 +148,8 @@ class MotionLayer:
         object_vertices, object_faces: ``(V, 3)``, ``(F, 3)`` the object mesh, or ``None``.
         object_points: ``(P, 3)`` drawn when there is no mesh.
         support_vertices, support_faces: the table/shelf mesh, or ``None``.
+        recorded: a dataset clip (:func:`clip_motion`), drawn in :data:`RECORDED_COLOUR` so that it
+            is told from the generated motions (:data:`~graspgen.viz.shapes.BODY_COLOUR`).
     """
 
     name: str
@@ -159,6 +164,12 @@ class MotionLayer:
     object_points: np.ndarray | None = None
     support_vertices: np.ndarray | None = None
     support_faces: np.ndarray | None = None
+    recorded: bool = False
+
+    @property
+    def body_colour(self) -> np.ndarray:
+        """``(3,)`` RGB in [0, 1] of its bodies."""
+        return RECORDED_COLOUR if self.recorded else BODY_COLOUR
 
 
 @dataclass
@@ -323,10 +334,14 @@ def _node_name(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "_", label).strip("_") or "motion"
 
 
-def _default_label(motion, m: int) -> str:
+def _is_clip(motion) -> bool:
     meta = motion.metadata if isinstance(motion.metadata, dict) else {}
-    if meta.get("source") == "dataset clip" and "clip" in meta:
-        return f"clip_{meta['clip']}"
+    return meta.get("source") == "dataset clip"
+
+
+def _default_label(motion, m: int) -> str:
+    if _is_clip(motion) and "clip" in motion.metadata:
+        return f"clip_{motion.metadata['clip']}"
     return "generated" if m == 0 else f"motion_{m}"
 
 
@@ -413,6 +428,7 @@ def build_scene(
             num_frames=motion.num_frames,
             tracks=[_track(motion, k, f"{prefix}/sample_{k}") for k in sel],
             yaw=yaw,
+            recorded=_is_clip(motion),
         )
         if motion.object_vertices is not None and motion.object_faces is not None:
             layer.object_vertices = _np(motion.object_vertices).astype(np.float32)

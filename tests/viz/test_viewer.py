@@ -543,3 +543,22 @@ def test_add_scene_and_show_frame_on_a_bare_server(motion):
             np.testing.assert_allclose(th.joints.points, motion.joints[k, 2].numpy(), atol=1e-6)
     finally:
         server.stop()
+
+
+def test_a_recorded_clip_is_drawn_in_its_own_colour(motion, synthetic_cache_dir):
+    """Side by side, the clip's body is green-grey and the generated one blue, so they are told apart."""
+    import viser
+
+    from graspgen.viz.shapes import BODY_COLOUR
+    from graspgen.viz.viewer_scene import RECORDED_COLOUR
+
+    scene = build_scene([motion, clip_motion(synthetic_cache_dir, 0)])
+    assert [layer.recorded for layer in scene.layers] == [False, True]
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        handles = add_scene(server, scene, visible_samples="all")
+        colours = [tuple(lh.tracks[0].surface.color) for lh in handles.layers]
+    finally:
+        server.stop()
+    expected = [tuple(int(round(255 * c)) for c in colour) for colour in (BODY_COLOUR, RECORDED_COLOUR)]
+    assert colours == expected and colours[0] != colours[1]
