@@ -25,6 +25,14 @@ def chromium_path() -> str | None:
     return os.environ.get("GRASPGEN_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+def missing_tool(msg: str) -> None:
+    """A checker the test needs is not installed: skip with ``msg`` (how to install it), or fail
+    when ``GRASPGEN_REQUIRE_TOOLS=1`` (the Makefile's test targets, so CI cannot skip silently)."""
+    if os.environ.get("GRASPGEN_REQUIRE_TOOLS") == "1":
+        pytest.fail(msg)
+    pytest.skip(msg)
+
+
 def require_browser_tools() -> None:
     """Skip (fail when ``GRASPGEN_REQUIRE_TOOLS=1``) without Chromium or playwright."""
     missing = []
@@ -35,10 +43,7 @@ def require_browser_tools() -> None:
     except ImportError:
         missing.append("playwright (pip install -e '.[browser]')")
     if missing:
-        msg = f"the browser tests need {' and '.join(missing)}: run `make test-browser`"
-        if os.environ.get("GRASPGEN_REQUIRE_TOOLS") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
+        missing_tool(f"the browser tests need {' and '.join(missing)}: run `make test-browser`")
 
 
 @contextmanager

@@ -4,7 +4,6 @@ joint of every frame where the motion has it, in Blender's z-up world (no axis f
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -14,6 +13,7 @@ import pytest
 
 from graspgen.body.joints import JOINT_NAMES
 from graspgen.export import write_bvh, write_motion_glb
+from tests.browser import generate_demo_motion, missing_tool
 
 pytestmark = pytest.mark.blender
 
@@ -23,11 +23,7 @@ SCRIPT = Path(__file__).with_name("import_animation.py")
 def test_blender_imports_the_glb_and_the_bvh_onto_the_joints(tmp_path):
     blender = shutil.which("blender")
     if blender is None:
-        msg = "Blender is not installed: run `make test-blender` (apt-get install blender python3-numpy)"
-        if os.environ.get("GRASPGEN_REQUIRE_TOOLS") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    from tests.browser import generate_demo_motion
+        missing_tool("Blender is not installed: run `make test-blender` (apt-get install blender python3-numpy)")
 
     motion = generate_demo_motion(num_samples=1)
     glb, bvh = write_motion_glb(tmp_path / "m.glb", motion, 0), write_bvh(tmp_path / "m.bvh", motion, 0)

@@ -9,7 +9,6 @@ skipped, unless ``GRASPGEN_REQUIRE_TOOLS=1`` makes that a failure.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -26,6 +25,7 @@ from graspgen.export.gltf import Z_UP_TO_Y_UP, motion_glb_bytes, motion_gltf, qu
 from graspgen.geometry.rotations import axis_angle_to_matrix
 from graspgen.geometry.support import BoxSupport
 from graspgen.pipeline.motion import GraspMotion
+from tests.browser import missing_tool
 
 JS = Path(__file__).resolve().parents[1] / "js"
 K, T, FPS = 2, 6, 30.0
@@ -40,10 +40,7 @@ def node_tools() -> Path:
     missing = [p for p in ("gltf-validator", "three") if not (JS / "node_modules" / p).is_dir()]
     if shutil.which("node") is None or missing:
         why = "node is not on PATH" if shutil.which("node") is None else f"tests/js lacks {missing}"
-        msg = f"{why}: run `npm ci --prefix tests/js`"
-        if os.environ.get("GRASPGEN_REQUIRE_TOOLS") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
+        missing_tool(f"{why}: run `npm ci --prefix tests/js`")
     return JS
 
 

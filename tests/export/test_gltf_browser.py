@@ -18,6 +18,7 @@ from PIL import Image
 
 from graspgen.export import write_motion_glb
 from tests.browser import chromium_page, require_browser_tools
+from tests.export.test_gltf import node_tools
 
 pytestmark = pytest.mark.browser
 
@@ -41,11 +42,7 @@ class _Handler(http.server.SimpleHTTPRequestHandler):
 @pytest.fixture
 def served_glb(tmp_path, small_motion):
     require_browser_tools()
-    if not (JS / "node_modules" / "three").is_dir():
-        msg = "tests/js lacks three: run `npm ci --prefix tests/js`"
-        if os.environ.get("GRASPGEN_REQUIRE_TOOLS") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
+    node_tools()  # three.js from tests/js
     glb = write_motion_glb(tmp_path / "motion.glb", small_motion, 0)
     handler = type("Handler", (_Handler,), {"glb": glb})
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(handler, directory=str(JS)))
